@@ -1,0 +1,119 @@
+"""The local plane: projection to and from lat/lon. The only module that speaks degrees.
+
+wgs84 scenarios are planned on an oblique stereographic projection of the WGS84
+ellipsoid centred on the scenario. It is conformal, so headings and small circles
+keep their shape, and its scale error grows radially as r^2/(4 R^2) from the centre
+(0.014 % at 150 km) - half that of a transverse Mercator over the same area. What is
+left of that error is removed by the planner's correction loop (see planner.py).
+
+Local scenarios are placed on the Earth for maps and missions only: their plane is an
+azimuthal equidistant projection about `origin`, `unit_m` metres to a unit.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pyproj import Geod, Transformer
+
+from .plan import FrameDoc
+
+GEOD = Geod(ellps="WGS84")
+
+
+def wrap_lon(lon: float, around: float) -> float:
+    """Longitude shifted by whole turns to lie within 180 degrees of `around`."""
+    return (lon - around + 180.0) % 360.0 - 180.0 + around
+
+
+def norm_lon(lon: float) -> float:
+    return (lon + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    kind: str  # "projected" (wgs84 scenarios) or "local"
+    proj: str
+    lat0: float
+    lon0: float
+    alt_m: float
+    unit_m: float = 1.0
+
+    @classmethod
+    def stereographic(cls, lat0: float, lon0: float, alt_m: float) -> "Frame":
+        proj = (f"+proj=sterea +lat_0={lat0:.10f} +lon_0={lon0:.10f} +k=1 "
+                "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs")
+        return cls("projected", proj, lat0, lon0, alt_m)
+
+    @classmethod
+    def local(cls, lat0: float, lon0: float, alt_m: float, unit_m: float) -> "Frame":
+        proj = (f"+proj=aeqd +lat_0={lat0:.10f} +lon_0={lon0:.10f} "
+                "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs")
+        return cls("local", proj, lat0, lon0, alt_m, unit_m)
+
+    @classmethod
+    def from_doc(cls, doc: FrameDoc | dict) -> "Frame":
+        d = doc if isinstance(doc, dict) else doc.model_dump()
+        o = d["origin"]
+        return cls(d["kind"], d["proj"], o["lat"], o["lon"], o.get("alt_m", 0.0), d.get("unit_m", 1.0))
+
+    def doc(self) -> FrameDoc:
+        return FrameDoc(kind=self.kind, proj=self.proj, unit_m=self.unit_m,
+                        origin={"lat": self.lat0, "lon": self.lon0, "alt_m": self.alt_m})
+
+    # pyproj transformers are not hashable-cheap; cache one pair per frame instance.
+    def _tf(self):
+        tf = self.__dict__.get("_tfs")
+        if tf is None:
+            fwd = Transformer.from_crs("EPSG:4326", self.proj, always_xy=True)
+            inv = Transformer.from_crs(self.proj, "EPSG:4326", always_xy=True)
+            tf = (fwd, inv)
+            object.__setattr__(self, "_tfs", tf)
+        return tf
+
+    def forward(self, lat, lon):
+        """lat/lon (degrees) -> plane x, y (plane units)."""
+        lon = np.asarray(lon, dtype=float)
+        lon = (lon - self.lon0 + 180.0) % 360.0 - 180.0 + self.lon0
+        x, y = self._tf()[0].transform(lon, np.asarray(lat, dtype=float))
+        return np.asarray(x) / self.unit_m, np.asarray(y) / self.unit_m
+
+    def inverse(self, x, y):
+        """plane x, y -> lat, lon (degrees, lon normalised to [-180, 180))."""
+        x = np.asarray(x, dtype=float) * self.unit_m
+        y = np.asarray(y, dtype=float) * self.unit_m
+        lon, lat = self._tf()[1].transform(x, y)
+        return np.asarray(lat), (np.asarray(lon) + 180.0) % 360.0 - 180.0
+
+    def latlon(self, p) -> tuple[float, float]:
+        lat, lon = self.inverse(p[0], p[1])
+        return float(lat), float(lon)
+
+    def scale(self, lat: float, lon: float, step_m: float = 50.0) -> float:
+        """Point scale factor k (plane metres per ground metre), measured numerically."""
+        lon2, lat2, _ = GEOD.fwd(lon, lat, 45.0, step_m)
+        x1, y1 = self.forward(lat, lon)
+        x2, y2 = self.forward(lat2, lon2)
+        return float(math.hypot(x2 - x1, y2 - y1)) * self.unit_m / step_m
+
+    def plane_angle(self, lat: float, lon: float, compass_deg: float, step_m: float = 1.0) -> float:
+        """Compass heading at a point -> plane angle (radians CCW from +x).
+
+        Measured by stepping along the geodesic, so meridian convergence is included
+        without relying on a sign convention.
+        """
+        lon2, lat2, _ = GEOD.fwd(lon, lat, compass_deg, step_m)
+        x1, y1 = self.forward(lat, lon)
+        x2, y2 = self.forward(lat2, lon2)
+        return math.atan2(float(y2 - y1), float(x2 - x1)) % (2 * math.pi)
+
+
+def compass_from_angle(theta: float) -> float:
+    """Plane angle (CCW from +x = east) -> compass degrees, ignoring convergence."""
+    return (90.0 - math.degrees(theta)) % 360.0
+
+
+def geodesic_distance(lat1, lon1, lat2, lon2):
+    _, _, d = GEOD.inv(lon1, lat1, lon2, lat2)
+    return d
