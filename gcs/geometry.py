@@ -1,0 +1,194 @@
+"""Plane geometry of Dubins-style paths: directed circles, tangents, arcs and lines.
+
+Conventions: angles in radians counter-clockwise from +x; a directed circle turns
+left (counter-clockwise, d = +1) or right (clockwise, d = -1). For heading theta the
+tangent point of a directed circle is c + d*r*(sin theta, -cos theta): for a left
+tour c + r(sin, -cos), for a right tour c + r(-sin, cos).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+TWO_PI = 2.0 * math.pi
+LEFT, RIGHT = 1, -1
+
+
+def wrap(a: float) -> float:
+    """Angle into [0, 2 pi)."""
+    a = math.fmod(a, TWO_PI)
+    return a + TWO_PI if a < 0 else a
+
+
+def wrap_pi(a: float) -> float:
+    """Angle into [-pi, pi)."""
+    return wrap(a + math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Circle:
+    cx: float
+    cy: float
+    r: float
+    d: int  # +1 left (CCW), -1 right (CW)
+
+    def point(self, phi: float) -> tuple[float, float]:
+        return self.cx + self.r * math.cos(phi), self.cy + self.r * math.sin(phi)
+
+    def angle_of(self, x: float, y: float) -> float:
+        return math.atan2(y - self.cy, x - self.cx)
+
+    def heading_at(self, phi: float) -> float:
+        """Heading of travel at angular position phi."""
+        return wrap(phi + self.d * math.pi / 2)
+
+    def angle_for_heading(self, theta: float) -> float:
+        """Angular position where travel has heading theta."""
+        return wrap(theta - self.d * math.pi / 2)
+
+    def tangent_point(self, theta: float) -> tuple[float, float]:
+        s, c = math.sin(theta), math.cos(theta)
+        return self.cx + self.d * self.r * s, self.cy - self.d * self.r * c
+
+    def sweep(self, phi_from: float, phi_to: float) -> float:
+        """Angle travelled from phi_from to phi_to in this circle's direction, [0, 2 pi)."""
+        return wrap(self.d * (phi_to - phi_from))
+
+
+def turning_circle(x: float, y: float, theta: float, r: float, d: int) -> Circle:
+    """The circle a vehicle at pose (x, y, theta) follows when turning with radius r."""
+    return Circle(x - d * r * math.sin(theta), y + d * r * math.cos(theta), r, d)
+
+
+@dataclass(frozen=True)
+class Tangent:
+    theta: float  # heading along the line
+    start: tuple[float, float]
+    end: tuple[float, float]
+    length: float
+
+
+def tangent_circles(a: Circle, b: Circle) -> Tangent | None:
+    """The line leaving directed circle a and joining directed circle b, both tangentially.
+
+    For directed circles it is unique when it exists: with D = b.c - a.c at angle psi,
+    sin(theta - psi) = (d_a r_a - d_b r_b) / |D| and cos(theta - psi) >= 0.
+    """
+    dx, dy = b.cx - a.cx, b.cy - a.cy
+    dist = math.hypot(dx, dy)
+    if dist == 0.0:
+        return None
+    s = (a.d * a.r - b.d * b.r) / dist
+    if abs(s) > 1.0:
+        return None
+    theta = math.atan2(dy, dx) + math.asin(s)
+    p, q = a.tangent_point(theta), b.tangent_point(theta)
+    return Tangent(wrap(theta), p, q, dist * math.sqrt(max(0.0, 1.0 - s * s)))
+
+
+def tangent_to_point(a: Circle, x: float, y: float) -> Tangent | None:
+    """The line leaving directed circle a tangentially and ending at the point (x, y)."""
+    dx, dy = x - a.cx, y - a.cy
+    dist = math.hypot(dx, dy)
+    if dist < a.r:
+        return None
+    s = a.d * a.r / dist if dist > 0 else 0.0
+    theta = math.atan2(dy, dx) + math.asin(min(1.0, max(-1.0, s)))
+    return Tangent(wrap(theta), a.tangent_point(theta), (x, y), math.sqrt(max(0.0, dist * dist - a.r * a.r)))
+
+
+# --- path pieces ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Arc:
+    circle: Circle
+    phi0: float  # angular position at the start
+    sweep: float  # >= 0, in the circle's direction
+    role: str = "path"
+    airspace: int | None = None
+
+    @property
+    def length(self) -> float:
+        return self.circle.r * self.sweep
+
+    @property
+    def start(self) -> tuple[float, float]:
+        return self.circle.point(self.phi0)
+
+    @property
+    def end(self) -> tuple[float, float]:
+        return self.circle.point(self.phi0 + self.circle.d * self.sweep)
+
+    @property
+    def start_heading(self) -> float:
+        return self.circle.heading_at(self.phi0)
+
+    @property
+    def end_heading(self) -> float:
+        return self.circle.heading_at(self.phi0 + self.circle.d * self.sweep)
+
+    def at(self, s: float) -> tuple[float, float, float]:
+        phi = self.phi0 + self.circle.d * s / self.circle.r
+        x, y = self.circle.point(phi)
+        return x, y, self.circle.heading_at(phi)
+
+
+@dataclass(frozen=True)
+class Line:
+    start: tuple[float, float]
+    end: tuple[float, float]
+    role: str = "path"
+
+    @property
+    def length(self) -> float:
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def heading(self) -> float:
+        return wrap(math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0]))
+
+    def at(self, s: float) -> tuple[float, float, float]:
+        h = self.heading
+        return self.start[0] + s * math.cos(h), self.start[1] + s * math.sin(h), h
+
+
+Piece = Arc | Line
+
+
+def path_length(pieces: list[Piece]) -> float:
+    return sum(p.length for p in pieces)
+
+
+def sample(pieces: list[Piece], step: float) -> list[tuple[float, float, float]]:
+    """Points (x, y, heading) along a path, at most `step` apart, ends included."""
+    out = []
+    for p in pieces:
+        n = max(1, math.ceil(p.length / step))
+        out.extend(p.at(p.length * i / n) for i in range(n))
+    if pieces:
+        last = pieces[-1]
+        out.append(last.at(last.length))
+    return out
+
+
+def point_segment_distance(px, py, ax, ay, bx, by) -> float:
+    vx, vy = bx - ax, by - ay
+    vv = vx * vx + vy * vy
+    t = 0.0 if vv == 0 else max(0.0, min(1.0, ((px - ax) * vx + (py - ay) * vy) / vv))
+    return math.hypot(px - ax - t * vx, py - ay - t * vy)
+
+
+def point_arc_distance(px, py, arc: Arc) -> float:
+    """Distance from a point to an arc (not the whole circle)."""
+    c = arc.circle
+    phi = math.atan2(py - c.cy, px - c.cx)
+    if c.sweep(arc.phi0, phi) <= arc.sweep:
+        return abs(math.hypot(px - c.cx, py - c.cy) - c.r)
+    (sx, sy), (ex, ey) = arc.start, arc.end
+    return min(math.hypot(px - sx, py - sy), math.hypot(px - ex, py - ey))
+
+
+def point_piece_distance(px, py, piece: Piece) -> float:
+    if isinstance(piece, Arc):
+        return point_arc_distance(px, py, piece)
+    return point_segment_distance(px, py, *piece.start, *piece.end)
