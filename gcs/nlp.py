@@ -1,0 +1,93 @@
+"""The interception NLP (the reference model (2)) for a chosen structure, with CasADi + IPOPT.
+
+Variables, for a route that wraps k airspaces: per CS pair j = 0..k an arc length a_j
+and a line length s_j, and the target's length l_T; all >= 0. Constraints, with the
+corrected (tangent) entry points: after the line of pair j-1 the pursuer stands at
+c_j + d_j rho_j (sin theta, -cos theta) for its heading theta (2 equations per wrapped
+airspace), the last line ends on the target's track (2 equations), and the timing
+V_T * sum(pursuer lengths) = V_P * l_T. The system is square, so the objective
+sum(l) only selects among isolated solutions: warm-started from the geometric
+solution IPOPT must land on it, which is the cross-check this module provides.
+
+Lengths are normalised by the turning radius (as OMPL does for Dubins paths) so the
+same tolerances serve a 1-unit paper example and a 10 km real one. One solver is
+built per number of wrapped airspaces and reused with parameters.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+IPOPT_OPTIONS = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": 0,
+    "ipopt.tol": 1e-12,
+    "ipopt.constr_viol_tol": 1e-12,
+    "ipopt.max_iter": 200,
+    "ipopt.bound_push": 1e-14,
+    "ipopt.bound_frac": 1e-14,
+}
+
+
+@dataclass
+class NlpResult:
+    status: str
+    success: bool
+    iterations: int
+    arcs: list[float]
+    lines: list[float]
+    target_length: float
+    solve_s: float
+
+
+@lru_cache(maxsize=None)
+def _solver(k: int):
+    n_var = 2 * (k + 1) + 1
+    x = ca.SX.sym("l", n_var)
+    p = ca.SX.sym("p", 5 + 4 * k + 4)
+    arcs, lines, lt = x[0:k + 1], x[k + 1:2 * k + 2], x[2 * k + 2]
+    px, py, th, r0, d0 = p[0], p[1], p[2], p[3], p[4]
+    g = []
+    rad, d = r0, d0
+    for j in range(k + 1):
+        th1 = th + d * arcs[j] / rad
+        px = px + d * rad * (ca.sin(th1) - ca.sin(th))
+        py = py - d * rad * (ca.cos(th1) - ca.cos(th))
+        px, py, th = px + lines[j] * ca.cos(th1), py + lines[j] * ca.sin(th1), th1
+        if j < k:
+            cx, cy, rad, d = p[5 + 4 * j], p[6 + 4 * j], p[7 + 4 * j], p[8 + 4 * j]
+            g += [px - (cx + d * rad * ca.sin(th)), py - (cy - d * rad * ca.cos(th))]
+    tx, ty, tth, ratio = p[5 + 4 * k], p[6 + 4 * k], p[7 + 4 * k], p[8 + 4 * k]
+    g += [px - (tx + lt * ca.cos(tth)), py - (ty + lt * ca.sin(tth))]
+    g += [ratio * (ca.sum1(arcs) + ca.sum1(lines)) - lt]  # ratio = V_T / V_P
+    nlp = {"x": x, "p": p, "f": ca.sum1(x), "g": ca.vertcat(*g)}
+    return ca.nlpsol(f"intercept_{k}", "ipopt", nlp, IPOPT_OPTIONS)
+
+
+def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess) -> NlpResult:
+    """Solve the model for one structure.
+
+    start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
+    guess: (arcs, lines, target_length) from the geometric solution.
+    """
+    k = len(wrapped)
+    s = rmin  # length unit
+    p = [start[0] / s, start[1] / s, start[2], 1.0, float(start_dir)]
+    for cx, cy, rho, d in wrapped:
+        p += [cx / s, cy / s, rho / s, float(d)]
+    p += [target[0] / s, target[1] / s, target_heading, speed_ratio]
+    arcs, lines, lt = guess
+    x0 = np.concatenate([np.asarray(arcs) / s, np.asarray(lines) / s, [lt / s]])
+    solver = _solver(k)
+    t0 = time.perf_counter()
+    out = solver(x0=x0, p=p, lbx=0, ubx=ca.inf, lbg=0, ubg=0)
+    dt = time.perf_counter() - t0
+    stats = solver.stats()
+    xs = np.asarray(out["x"]).ravel() * s
+    return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
+                     xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[-1]), dt)
