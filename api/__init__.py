@@ -1,0 +1,1 @@
+"""HTTP service for gcs: plans, their missions and session logs, and uploads to vehicles."""

@@ -1,0 +1,29 @@
+"""Service settings from the environment (prefix GCS_), read once through get_settings()."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GCS_")
+
+    data_dir: Path = Field(Path("gcs-data"), description="SQLite index and MCAP session files")
+    max_body_bytes: int = Field(1 << 20, gt=0, description="larger request bodies get 413")
+    # Planning is CPU-bound Python; threads keep the event loop free, processes also use
+    # every core (see docs/api.md for the measurements).
+    plan_executor: Literal["thread", "process"] = "thread"
+    plan_workers: int = Field(2, ge=1, le=64)
+    max_time_budget_s: float = Field(10.0, gt=0, le=60, description="cap on a scenario's time_budget_s")
+    plan_grace_s: float = Field(5.0, ge=0, description="wait this long past the budget before 503")
+    max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")
+    link_timeout_s: float = Field(10.0, gt=0, le=120, description="heartbeat wait when connecting")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

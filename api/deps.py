@@ -1,0 +1,35 @@
+"""Dependencies as Annotated aliases, so routes read as typed parameters and tests override them."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Path, Request
+
+from .config import Settings
+from .planning import PlanRunner
+from .store import PlanRow, Store
+
+
+def settings_dep(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def store_dep(request: Request) -> Store:
+    return request.app.state.store
+
+
+def runner_dep(request: Request) -> PlanRunner:
+    return request.app.state.runner
+
+
+SettingsDep = Annotated[Settings, Depends(settings_dep)]
+StoreDep = Annotated[Store, Depends(store_dep)]
+RunnerDep = Annotated[PlanRunner, Depends(runner_dep)]
+PlanId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="plan id (32 hex digits)")]
+
+
+def plan_row_dep(plan_id: PlanId, store: StoreDep) -> PlanRow:
+    return store.get_plan(plan_id)  # NotFoundError -> 404 in api.errors
+
+
+PlanRowDep = Annotated[PlanRow, Depends(plan_row_dep)]

@@ -1,0 +1,117 @@
+"""Errors to HTTP, in one place.
+
+Every error body has the same shape: {"error": code, "detail": reason, "issues": [{loc, msg}]}.
+
+| error                              | status |
+|------------------------------------|--------|
+| ScenarioError, request validation  | 422 (issues per field) |
+| InfeasibleError, SolverError, VerificationError | 422 (the planner's reason) |
+| PlanningTimeout                    | 503 (load dependent; retry or raise time_budget_s) |
+| NotFoundError                      | 404 |
+| UploadBusyError                    | 409 |
+| TransferError NACK                 | 502 (the MAV_MISSION_RESULT name in detail) |
+| TransferError timeout, LinkError   | 504 |
+| body larger than the limit         | 413 |
+| anything unexpected                | 500, without a traceback |
+"""
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
+                        SolverError, TransferError, VerificationError)
+
+log = logging.getLogger("gcs.api")
+
+
+class NotFoundError(GcsError):
+    code = "not_found"
+
+
+class UploadBusyError(GcsError):
+    code = "busy"
+
+
+STATUS = (  # most specific first
+    (ScenarioError, 422),
+    (InfeasibleError, 422),
+    (SolverError, 422),
+    (VerificationError, 422),
+    (PlanningTimeout, 503),
+    (NotFoundError, 404),
+    (UploadBusyError, 409),
+    (LinkError, 504),
+)
+
+
+def is_nack(err: TransferError) -> bool:
+    """A refusal by the vehicle (MISSION_ACK with an error), as opposed to silence."""
+    result = getattr(err, "result", None)
+    if result is not None:
+        return "ACCEPTED" not in str(result)
+    return "MAV_MISSION_" in err.reason and "timeout" not in err.reason.lower()
+
+
+def status_of(err: GcsError) -> int:
+    if isinstance(err, TransferError) and is_nack(err):
+        return 502
+    for cls, status in STATUS:
+        if isinstance(err, cls):
+            return status
+    return 500
+
+
+def body(code: str, detail: str, issues: list[dict] | None = None) -> dict:
+    return {"error": code, "detail": detail, "issues": issues or []}
+
+
+def _loc(loc: tuple) -> str:
+    # FastAPI prefixes "body"/"query"/"path" and pydantic inserts union tags; what a client
+    # wants is the path inside what it sent, e.g. "pursuer.lat" or "airspaces[2].radius_m".
+    parts = [str(p) for p in loc]
+    where = parts[0] if parts and parts[0] in ("body", "query", "path", "header") else ""
+    out = ""
+    for p in parts[1 if where else 0:]:
+        if p in ("wgs84", "local", "function-after[_names(), GeoScenario]"):
+            continue
+        out += f"[{p}]" if p.isdigit() else (("." if out else "") + p)
+    return out if where in ("", "body") else f"{where}.{out}"
+
+
+def _issue(e: dict) -> dict:
+    if e.get("type") == "json_invalid":  # loc holds a character offset, not a field
+        return {"loc": "", "msg": f"body is not valid JSON ({e.get('ctx', {}).get('error', 'decode error')})"}
+    return {"loc": _loc(tuple(e.get("loc", ()))), "msg": e.get("msg", "invalid")}
+
+
+def _gcs_error(_: Request, err: GcsError) -> JSONResponse:
+    issues = [{"loc": loc, "msg": msg} for loc, msg in getattr(err, "issues", [])]
+    return JSONResponse(body(err.code, err.reason, issues), status_code=status_of(err))
+
+
+def _validation(_: Request, err: RequestValidationError) -> JSONResponse:
+    issues = [_issue(e) for e in err.errors()]
+    detail = "; ".join(f"{i['loc']}: {i['msg']}" if i["loc"] else i["msg"] for i in issues)
+    return JSONResponse(body("invalid_request", detail, issues), status_code=422)
+
+
+def _http(_: Request, err: StarletteHTTPException) -> JSONResponse:
+    code = {404: "not_found", 405: "method_not_allowed", 413: "too_large"}.get(err.status_code, "http_error")
+    return JSONResponse(body(code, str(err.detail)), status_code=err.status_code, headers=err.headers)
+
+
+def _unexpected(_: Request, err: Exception) -> JSONResponse:
+    log.exception("unexpected error")  # the traceback goes to the server log, never to the client
+    return JSONResponse(body("internal", f"internal error ({type(err).__name__})"), status_code=500)
+
+
+def install(app: FastAPI) -> None:
+    app.add_exception_handler(GcsError, _gcs_error)
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(StarletteHTTPException, _http)
+    app.add_exception_handler(Exception, _unexpected)

@@ -1,0 +1,42 @@
+"""The FastAPI application: `create_app(settings)`; run with `gcs serve` or
+`python -m uvicorn api.main:create_app --factory`."""
+from __future__ import annotations
+
+import importlib
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from gcs import __version__
+
+from . import errors
+from .config import Settings, get_settings
+from .limits import BodyLimit
+from .planning import PlanRunner
+from .store import Store
+
+# One module per resource under api/routes/, each exposing `router`. Add one here.
+ROUTERS = ("health", "plans", "uploads")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        app.state.store = Store(settings.data_dir)
+        app.state.runner = PlanRunner(settings.plan_executor, settings.plan_workers)
+        try:
+            yield
+        finally:
+            app.state.runner.close()
+            app.state.store.close()
+
+    app = FastAPI(title="gcs", version=__version__, lifespan=lifespan,
+                  description="Minimum-time interception plans, MAVLink missions, uploads and MCAP session logs.")
+    app.state.settings = settings
+    errors.install(app)
+    for name in ROUTERS:
+        app.include_router(importlib.import_module(f"api.routes.{name}").router)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    return app

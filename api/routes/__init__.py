@@ -1,0 +1,1 @@
+"""One router module per resource; api.main.ROUTERS lists them."""

@@ -1,0 +1,87 @@
+"""Plans: create (plan a scenario), read, list, and what derives from a plan."""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Query
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse, JSONResponse
+
+from gcs.errors import ScenarioError
+from gcs.plan import Plan
+from gcs.session import record_plan
+
+from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep
+from ..errors import NotFoundError
+from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic, PlanSummary
+from ..store import PlanRow
+
+router = APIRouter(prefix="/v1/plans", tags=["plans"])
+
+
+def _public(row: PlanRow) -> PlanPublic:
+    return PlanPublic.model_validate({**row.plan, "id": row.id, "created": row.created})
+
+
+@router.post("", status_code=201, response_model=PlanPublic)
+async def create_plan(
+    scenario: Annotated[PlanCreate, Body(description="a scenario, as `gcs plan` reads it")],
+    store: StoreDep, runner: RunnerDep, settings: SettingsDep,
+    mode: Annotated[Literal["avoid", "tour"] | None, Query(description="override the scenario's mode")] = None,
+    time_budget_s: Annotated[float | None, Query(gt=0, le=60, description="override the time budget")] = None,
+) -> PlanPublic:
+    data: dict[str, Any] = scenario.model_dump(mode="json")
+    if mode is not None:
+        data["mode"] = mode
+    if time_budget_s is not None:
+        data["time_budget_s"] = time_budget_s
+    if data["time_budget_s"] > settings.max_time_budget_s:
+        raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
+    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s)
+    plan_id = store.new_id()
+    # Session file first, then the index row: a plan is listed only once its log exists,
+    # and both are on disk before the 201 goes out.
+    await run_in_threadpool(record_plan, store.session_path(plan_id), plan)
+    row = await run_in_threadpool(store.add_plan, plan_id, plan)
+    return _public(row)
+
+
+@router.get("", response_model=PlanList)
+def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0)] = 0,
+               limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
+    total, rows = store.list_plans(offset, limit)
+    items = [PlanSummary(id=r.id, created=r.created, name=r.name, status=r.status, route=r.route,
+                         intercept_time_s=(r.plan.get("intercept") or {}).get("time_s")) for r in rows]
+    return PlanList(items=items, total=total, offset=offset, limit=limit)
+
+
+@router.get("/{plan_id}", response_model=PlanPublic)
+def get_plan(row: PlanRowDep) -> PlanPublic:
+    return _public(row)
+
+
+@router.get("/{plan_id}/geojson", response_class=JSONResponse,
+            responses={200: {"content": {"application/geo+json": {}}}})
+def get_geojson(row: PlanRowDep) -> JSONResponse:
+    if not row.plan.get("geojson"):
+        raise NotFoundError(f"plan {row.id} has no GeoJSON")
+    return JSONResponse(row.plan["geojson"], media_type="application/geo+json")
+
+
+@router.get("/{plan_id}/mission", response_model=MissionPublic)
+def get_mission(row: PlanRowDep,
+                arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
+                profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
+                ) -> MissionPublic:
+    from gcs.mission import build_mission
+    mission = build_mission(Plan.model_validate(row.plan), arc_mode=arc_mode, profile=profile)
+    return MissionPublic.model_validate(mission.to_dict())
+
+
+@router.get("/{plan_id}/log.mcap", response_class=FileResponse,
+            responses={200: {"content": {"application/octet-stream": {}}}})
+def get_log(row: PlanRowDep, store: StoreDep) -> FileResponse:
+    path = store.session_path(row.id)
+    if not path.exists():
+        raise NotFoundError(f"plan {row.id} has no session log")
+    return FileResponse(path, media_type="application/octet-stream", filename=f"{row.id}.mcap")

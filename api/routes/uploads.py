@@ -1,0 +1,41 @@
+"""Uploads of a plan's mission to a vehicle, recorded in the plan's session log."""
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.concurrency import run_in_threadpool
+
+from gcs.errors import GcsError
+from gcs.plan import Plan
+from gcs.session import UploadOptions, record_upload
+
+from ..deps import PlanRowDep, SettingsDep, StoreDep
+from ..errors import status_of
+from ..schemas import UploadCreate, UploadPublic
+
+router = APIRouter(prefix="/v1/plans/{plan_id}/uploads", tags=["uploads"])
+
+
+@router.post("", status_code=201, response_model=UploadPublic)
+async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep,
+                        settings: SettingsDep) -> UploadPublic:
+    opts = UploadOptions(connect=body.connect, arc_mode=body.arc_mode, fence=body.fence, start=body.start,
+                         verify=body.verify, profile=body.profile, track_s=min(body.track_s, settings.max_track_s))
+    store.claim_upload(row.id)
+    try:
+        # The link blocks on sockets with bounded timeouts: run it on a worker thread.
+        done = await run_in_threadpool(record_upload, store.session_path(row.id), Plan.model_validate(row.plan), opts)
+    except GcsError as err:
+        await run_in_threadpool(store.add_upload, row.id, False,
+                                {"error": err.code, "detail": err.reason, "status": status_of(err)})
+        raise
+    finally:
+        store.release_upload(row.id)
+    doc = done.to_dict()
+    doc.pop("id", None)
+    upload_id, created = await run_in_threadpool(store.add_upload, row.id, True, doc)
+    return UploadPublic.model_validate({**doc, "id": upload_id, "plan_id": row.id, "created": created, "ok": True})
+
+
+@router.get("", response_model=list[UploadPublic])
+def list_uploads(row: PlanRowDep, store: StoreDep) -> list[UploadPublic]:
+    return [UploadPublic.model_validate({"plan_id": row.id, **u}) for u in store.list_uploads(row.id)]

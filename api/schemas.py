@@ -1,0 +1,94 @@
+"""Request (XCreate) and response (XPublic) bodies."""
+from __future__ import annotations
+
+import re
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from gcs.plan import Plan
+from gcs.scenario import Scenario
+
+# The body of POST /v1/plans is a scenario exactly as `gcs plan` reads it.
+PlanCreate = Scenario
+
+
+class PlanPublic(Plan):
+    id: str
+    created: float = Field(description="Unix time the plan was stored")
+
+
+class PlanSummary(BaseModel):
+    id: str
+    created: float
+    name: str | None
+    status: str
+    route: str | None
+    intercept_time_s: float | None
+
+
+class PlanList(BaseModel):
+    items: list[PlanSummary]
+    total: int
+    offset: int
+    limit: int
+
+
+class MissionPublic(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    arc_mode: str
+    profile: str
+    items: list[dict[str, Any]]
+    report: list[str]
+
+
+# pymavlink connection strings this service accepts: host:port for the network kinds,
+# a device path (optionally ",baud") for serial.
+_NET = re.compile(r"^(udpin|udpout|udp|tcp|tcpin):([A-Za-z0-9.\-]+):(\d{1,5})$")
+_SERIAL = re.compile(r"^/dev/[A-Za-z0-9_./\-]+(,\d{3,7})?$")
+
+
+class UploadCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    connect: str = Field(description="pymavlink connection string, e.g. udpout:127.0.0.1:14550",
+                         examples=["udpout:127.0.0.1:14550"], max_length=200)
+    arc_mode: Literal["loiter", "waypoints"] = "loiter"
+    fence: bool = False
+    start: bool = False
+    verify: bool = True
+    profile: Literal["ardupilot-plane", "generic"] = "ardupilot-plane"
+    track_s: float = Field(0.0, ge=0, le=3600,
+                           description="with start: record the flight this long (or until the last item)")
+
+    @field_validator("connect")
+    @classmethod
+    def _connect(cls, v: str) -> str:
+        m = _NET.match(v)
+        if m:
+            if not 1 <= int(m.group(3)) <= 65535:
+                raise ValueError("port must be 1-65535")
+            return v
+        if _SERIAL.match(v):
+            return v
+        raise ValueError("expected udpin:|udpout:|udp:|tcp:|tcpin:HOST:PORT or a serial device /dev/...[,BAUD]")
+
+
+class UploadPublic(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    id: int
+    plan_id: str
+    created: float
+    ok: bool
+    items_acked: int | None = None
+    retries: int | None = None
+    duration_s: float | None = None
+    verified: bool | None = None
+    started: bool | None = None
+    report: list[str] = Field(default_factory=list)
+    track: dict[str, Any] | None = None
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    plans: int

@@ -1,0 +1,118 @@
+"""A session: one plan and everything done with it, recorded in one MCAP file.
+
+`record_plan` starts the file with the scenario, the plan and its GeoJSON.
+`record_upload` appends an upload to it: the mission and fence as built, every
+MAVLink message sent and received (through the link's `on_message` hook), the
+vehicle's position as foxglove.LocationFix, and the upload's outcome - a failed
+upload is recorded too, then its error is raised again.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+from .errors import GcsError
+from .log import SessionWriter, location_fix, mavlink_record
+from .plan import Plan
+
+ArcMode = Literal["loiter", "waypoints"]
+Profile = Literal["ardupilot-plane", "generic"]
+
+
+@dataclass(frozen=True)
+class UploadOptions:
+    connect: str
+    arc_mode: ArcMode = "loiter"
+    fence: bool = False
+    start: bool = False
+    verify: bool = True
+    profile: Profile = "ardupilot-plane"
+    track_s: float = 0.0  # after start: record telemetry this long, or until the last item
+
+
+@dataclass
+class RecordedUpload:
+    """What `record_upload` returns: the link's UploadResult plus what the log saw."""
+
+    result: Any  # gcs.link.UploadResult
+    track: dict | None
+    messages: dict[str, int]
+
+    def to_dict(self) -> dict:
+        return {**self.result.to_dict(), "track": self.track, "messages": dict(self.messages)}
+
+
+def record_plan(path: str | Path, plan: Plan) -> Path:
+    """Write a new session file for `plan` (replacing any file at `path`)."""
+    with SessionWriter(path) as log:
+        log.write("/scenario", plan.scenario or {})
+        log.write("/plan", plan.model_dump(mode="json"))
+        if plan.geojson is not None:
+            log.write("/plan/geojson", {"geojson": json.dumps(plan.geojson)})
+    return Path(path)
+
+
+class _Recorder:
+    """The link's on_message hook: every message to /mavlink/*, positions to /vehicle/fix."""
+
+    def __init__(self, log: SessionWriter):
+        self.log = log
+        self.counts = {"tx": 0, "rx": 0, "fix": 0}
+
+    def __call__(self, direction: str, msg: Any) -> None:
+        if direction not in ("tx", "rx") or msg.get_type() == "BAD_DATA":
+            return
+        t = self.log.write(f"/mavlink/{direction}", mavlink_record(msg))
+        self.counts[direction] += 1
+        if direction == "rx" and msg.get_type() == "GLOBAL_POSITION_INT":
+            self.log.write("/vehicle/fix", location_fix(t, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0), t)
+            self.counts["fix"] += 1
+
+
+def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
+                  progress: Callable[[int, int], None] | None = None):
+    """Upload `plan` to the vehicle at `opts.connect`, appending everything to the session file.
+
+    Returns a RecordedUpload; raises LinkError/TransferError (after recording the failure).
+    """
+    from .link import Vehicle, upload_plan  # the link pulls in pymavlink; keep log readers light
+    from .mission import build_fence, build_mission
+
+    path = Path(path)
+    with SessionWriter(path) as log:
+        if path.exists():
+            log.copy_from(path)
+        rec = _Recorder(log)
+        log.write("/upload/status", {"state": "started", "connect": opts.connect, "options": asdict(opts)})
+        try:
+            # Built here as well as inside upload_plan so the log holds the mission even when
+            # the transfer fails; building is deterministic, so both are the same items.
+            mission = build_mission(plan, arc_mode=opts.arc_mode, profile=opts.profile)
+            log.write("/mission", mission.to_dict())
+            if opts.fence:
+                log.write("/fence", {"items": [i.to_dict() for i in build_fence(plan)]})
+            result = upload_plan(plan, opts.connect, arc_mode=opts.arc_mode, fence=opts.fence,
+                                 start=opts.start, verify=opts.verify, profile=opts.profile,
+                                 on_message=rec, progress=progress)
+            track = None
+            if opts.start and opts.track_s > 0:
+                track = _track(Vehicle, opts, len(mission.items) - 1, rec)
+        except GcsError as err:
+            log.write("/upload/status", {"state": "failed", "connect": opts.connect, "code": err.code,
+                                         "error": err.reason, "messages": dict(rec.counts)})
+            raise
+        done = RecordedUpload(result, track, dict(rec.counts))
+        log.write("/upload/status", {"state": "done", "connect": opts.connect, **done.to_dict()})
+    return done
+
+
+def _track(vehicle_cls, opts: UploadOptions, last_seq: int, rec: _Recorder) -> dict:
+    """Record the flight after MISSION_START until the last item is reached or track_s passes."""
+    t0 = time.monotonic()
+    with vehicle_cls.connect(opts.connect, on_message=rec) as vehicle:
+        points = vehicle.track(until_seq=last_seq, timeout_s=opts.track_s)
+    return {"positions": len(points), "duration_s": round(time.monotonic() - t0, 3),
+            "until_seq": last_seq}
