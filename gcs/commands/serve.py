@@ -1,0 +1,35 @@
+"""`gcs serve`: run the HTTP service (api.main) under uvicorn."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("serve", help="run the HTTP service",
+                              description="Serve the gcs HTTP API (OpenAPI at /openapi.json, docs at /docs).")
+    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="TCP port, 0 for any free one (default 8000)")
+    p.add_argument("--data-dir", type=Path, default=None,
+                   help="SQLite index and MCAP session logs (default $GCS_DATA_DIR or ./gcs-data)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="uvicorn worker processes sharing the data dir (default 1)")
+    p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
+                   help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or thread)")
+    p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    import uvicorn
+
+    # Settings are read from the environment in every worker process, so flags go there.
+    if args.data_dir is not None:
+        os.environ["GCS_DATA_DIR"] = str(args.data_dir)
+    if args.plan_executor is not None:
+        os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
+    uvicorn.run("api.main:create_app", factory=True, host=args.host, port=args.port,
+                workers=args.workers, log_level=args.log_level)
+    return 0

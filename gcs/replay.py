@@ -1,0 +1,195 @@
+"""Replay a session file: re-plan its scenario, compare with the logged plan, summarise it.
+
+Numbers are compared field path by field path with a relative tolerance of 1e-9 (plus
+an absolute floor of 1e-12 so that values which are zero up to rounding compare equal);
+timing fields of the solver and verifier (wall-clock, iteration counts) are skipped
+because they change from run to run without the plan changing.
+
+`python -m gcs.replay regenerate DIR` re-records the reference sessions kept in
+tests/data (one per examples/*.json scenario, plus one with an upload to the mock vehicle).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import GcsError
+from .log import LogError, SessionLog, read_session
+
+REL_TOL = 1e-9
+ABS_TOL = 1e-12
+# Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan.
+IGNORED = re.compile(r"^(solver|verification)\.(.*\.)?[^.]*(time|wall|elapsed|duration|iter|_s$|_ms$)[^.]*"
+                     r"|^solver\.(started|finished|host|version).*")
+
+
+@dataclass(frozen=True)
+class Drift:
+    path: str
+    logged: Any
+    replayed: Any
+
+    def __str__(self) -> str:
+        return f"{self.path or '(root)'}: logged {_short(self.logged)} != replayed {_short(self.replayed)}"
+
+
+def _short(v: Any) -> str:
+    s = repr(v)
+    return s if len(s) <= 80 else s[:77] + "..."
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def compare(logged: Any, replayed: Any, path: str = "") -> list[Drift]:
+    """Every difference between two JSON documents, by field path."""
+    if IGNORED.match(path):
+        return []
+    if isinstance(logged, dict) and isinstance(replayed, dict):
+        out: list[Drift] = []
+        for key in sorted(set(logged) | set(replayed), key=str):
+            sub = f"{path}.{key}" if path else str(key)
+            if key not in logged or key not in replayed:
+                if not IGNORED.match(sub):
+                    out.append(Drift(sub, logged.get(key, "<missing>"), replayed.get(key, "<missing>")))
+                continue
+            out.extend(compare(logged[key], replayed[key], sub))
+        return out
+    if isinstance(logged, list) and isinstance(replayed, list):
+        if len(logged) != len(replayed):
+            return [Drift(f"{path}.length" if path else "length", len(logged), len(replayed))]
+        out = []
+        for i, (a, b) in enumerate(zip(logged, replayed)):
+            out.extend(compare(a, b, f"{path}[{i}]"))
+        return out
+    if _num(logged) and _num(replayed):
+        a, b = float(logged), float(replayed)
+        if math.isclose(a, b, rel_tol=REL_TOL, abs_tol=ABS_TOL):
+            return []
+        return [Drift(path, logged, replayed)]
+    return [] if logged == replayed else [Drift(path, logged, replayed)]
+
+
+@dataclass
+class ReplayReport:
+    path: Path
+    summary: dict[str, Any]
+    drift: list[Drift] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.drift
+
+
+def summarise(log: SessionLog) -> dict[str, Any]:
+    plan = log.last("/plan") or {}
+    counts = log.counts()
+    out: dict[str, Any] = {
+        "file": str(log.path),
+        "scenario": (log.last("/scenario") or {}).get("name"),
+        "status": plan.get("status"),
+        "route": plan.get("route"),
+        "intercept": plan.get("intercept"),
+        "f": plan.get("f"),
+        "messages": {t: counts[t] for t in log.channels},
+    }
+    finals = [s for s in log.all("/upload/status") if s.get("state") in ("done", "failed")]
+    out["uploads"] = [{k: s.get(k) for k in ("state", "connect", "items_acked", "retries", "verified",
+                                             "started", "code", "error") if s.get(k) is not None}
+                      for s in finals]
+    fixes = log.messages.get("/vehicle/fix", [])
+    if fixes:
+        lats = [m["latitude"] for _, m in fixes]
+        lons = [m["longitude"] for _, m in fixes]
+        out["telemetry"] = {"fixes": len(fixes), "duration_s": (fixes[-1][0] - fixes[0][0]) / 1e9,
+                            "lat": [min(lats), max(lats)], "lon": [min(lons), max(lons)]}
+    return out
+
+
+def replan(scenario: dict) -> dict:
+    """The plan document the current planner makes for `scenario`, or its error as a document."""
+    from .planner import plan_scenario
+    from .scenario import parse_scenario
+    try:
+        return plan_scenario(parse_scenario(scenario)).model_dump(mode="json")
+    except GcsError as err:
+        return {"status": err.code, "reason": err.reason}
+
+
+def replay(path: str | Path) -> ReplayReport:
+    log = read_session(path)
+    scenario, logged = log.last("/scenario"), log.last("/plan")
+    if scenario is None or logged is None:
+        raise LogError(f"{path} has no /scenario or /plan message: not a plan session")
+    report = ReplayReport(Path(path), summarise(log))
+    replayed = replan(scenario)
+    if replayed.get("status") != logged.get("status"):
+        report.drift = [Drift("status", logged.get("status"), f"{replayed.get('status')}: {replayed.get('reason')}")]
+    else:
+        report.drift = compare(logged, replayed)
+    return report
+
+
+def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
+    """Upload the logged mission (and fence, if one was logged) again, item for item."""
+    from .link import Vehicle
+    from .mission import MissionItem
+
+    log = read_session(path)
+    mission = log.last("/mission")
+    if mission is None:
+        raise LogError(f"{path} has no /mission message: nothing to resend")
+    items = [MissionItem.from_dict(d) for d in mission["items"]]
+    fence = [MissionItem.from_dict(d) for d in (log.last("/fence") or {}).get("items", [])]
+    out: dict[str, Any] = {}
+    with Vehicle.connect(url, timeout_s=timeout_s) as vehicle:
+        out["mission"] = vehicle.upload(items).to_dict()
+        if fence:
+            out["fence"] = vehicle.upload(fence, mission_type=1).to_dict()
+    return out
+
+
+def record(scenario_path: str | Path, out: str | Path, upload_url: str | None = None, **upload) -> Path:
+    """Plan a scenario file and write its session (optionally with an upload) to `out`."""
+    from .planner import plan_scenario
+    from .scenario import load_scenario
+    from .session import UploadOptions, record_plan, record_upload
+
+    plan = plan_scenario(load_scenario(scenario_path))
+    record_plan(out, plan)
+    if upload_url:
+        record_upload(out, plan, UploadOptions(connect=upload_url, **upload))
+    return Path(out)
+
+
+def regenerate(out_dir: Path, examples: Path) -> list[Path]:
+    """Re-record tests/data: every example scenario, and one upload flown on the mock vehicle."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [record(p, out_dir / f"{p.stem}.mcap") for p in sorted(examples.glob("*.json"))]
+    from sitl_mock import MockVehicle
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50) as vehicle:
+        written.append(record(examples / "bangladesh.json", out_dir / "bangladesh-upload.mcap",
+                              upload_url=f"udpout:127.0.0.1:{vehicle.port}", start=True, track_s=5.0))
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m gcs.replay")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    g = sub.add_parser("regenerate", help="re-record the reference sessions")
+    g.add_argument("out_dir", type=Path)
+    g.add_argument("--examples", type=Path, default=Path("examples"))
+    args = p.parse_args(argv)
+    for path in regenerate(args.out_dir, args.examples):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
