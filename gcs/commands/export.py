@@ -1,0 +1,37 @@
+"""`gcs export`: a plan as a QGroundControl .plan, QGC WPL 110 .waypoints, GeoJSON or CSV file."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..export import FORMATS, SUFFIX, export_plan, load_input
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "export", help="write a plan as .plan, .waypoints, GeoJSON or CSV",
+        description="Export a plan (or a scenario, planned first, or a session .mcap's plan). "
+                    "qgc and waypoints hold the same mission items `gcs upload` sends.")
+    p.add_argument("input", metavar="PLAN", help="plan JSON, scenario JSON or session .mcap")
+    p.add_argument("--format", "-f", choices=FORMATS, required=True)
+    p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter",
+                   help="how mission arcs are encoded (qgc, waypoints)")
+    p.add_argument("--profile", choices=("ardupilot-plane", "generic"), default="ardupilot-plane",
+                   help="vehicle profile the mission is built for (qgc, waypoints)")
+    p.add_argument("--out", "-o", metavar="FILE",
+                   help="output file (default: INPUT's name with the format's suffix; '-' for stdout)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    plan = load_input(args.input).plan
+    text = export_plan(plan, args.format, arc_mode=args.arc_mode, profile=args.profile)
+    if args.out == "-":
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.out) if args.out else Path(Path(args.input).stem + SUFFIX[args.format])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0

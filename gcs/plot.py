@@ -1,0 +1,390 @@
+"""Plan figure: the paper's interception diagram, drawn for an operator.
+
+Geometry is sampled in the plan's plane and mapped to the axes at the end, so one
+drawing routine serves both axis kinds: lon/lat (wgs84 plans, the default) and the
+local plane in km (or in the scenario's own units when one unit is not one metre).
+The Agg canvas is attached to each figure here rather than selected globally, so
+importing this module never changes pyplot's backend and the API can render from
+worker threads.
+"""
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+from matplotlib import rc_context
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+from .errors import GcsError
+from .export import ell_indices, ell_label, target_index
+from .frame import GEOD, Frame
+from .plan import ArcSegment, Plan
+
+AXES = ("auto", "lonlat", "local")
+FORMATS = ("png", "svg")
+FIG_SIZE_IN = (12.0, 8.5)
+DPI = 110  # 1320 x 935 px
+
+# One colour per meaning; arcs and straights differ in colour and width so they read
+# apart in greyscale prints too.
+C_ARC = "#1565c0"
+C_LINE = "#0d2b52"
+C_EXIT = "#7b1fa2"
+C_TARGET = "#c62828"
+C_AIRSPACE = "#ef9a9a"
+C_CLEAR = "#b71c1c"
+C_TURN = "#78909c"
+C_FLOWN = "#ff8f00"
+
+
+class PlotError(GcsError):
+    """The input cannot be drawn (not an ok plan, unknown axes or format)."""
+
+    code = "plot_failed"
+
+
+@dataclass(frozen=True)
+class View:
+    """How plane coordinates become axis coordinates."""
+
+    kind: str  # "lonlat" or "local"
+    frame: Frame
+    scale: float  # axis units per plane unit (local axes)
+    unit: str  # axis unit name for labels and the scale bar
+    step: float  # a short plane distance for finding directions on the axes
+
+    def direction(self, at, vec) -> float:
+        """On-screen angle (radians) of plane direction `vec` at plane point `at`."""
+        n = np.hypot(vec[0], vec[1]) or 1.0
+        x0, y0 = self.xy(at[0], at[1])
+        x1, y1 = self.xy(at[0] + self.step * vec[0] / n, at[1] + self.step * vec[1] / n)
+        return math.atan2(float(y1 - y0) * _aspect(self), float(x1 - x0))
+
+    def xy(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if self.kind == "local":
+            return x * self.scale, y * self.scale
+        lat, lon = self.frame.inverse(x, y)
+        # Keep a plan that straddles the antimeridian continuous on the axes.
+        lon = (np.asarray(lon) - self.frame.lon0 + 180.0) % 360.0 - 180.0 + self.frame.lon0
+        return lon, np.asarray(lat)
+
+    def from_latlon(self, lat, lon) -> tuple[np.ndarray, np.ndarray]:
+        if self.kind == "lonlat":
+            lon = (np.asarray(lon, dtype=float) - self.frame.lon0 + 180.0) % 360.0 - 180.0 + self.frame.lon0
+            return lon, np.asarray(lat, dtype=float)
+        x, y = self.frame.forward(lat, lon)
+        return self.xy(x, y)
+
+
+def make_view(plan: Plan, axes: str = "auto") -> View:
+    if axes not in AXES:
+        raise PlotError(f"axes must be one of {', '.join(AXES)}, not {axes!r}")
+    if plan.frame is None:
+        raise PlotError("plan has no frame: cannot place it on axes")
+    frame = Frame.from_doc(plan.frame)
+    geographic = frame.kind == "projected"
+    kind = ("lonlat" if geographic else "local") if axes == "auto" else axes
+    step = 1e-3 * max(1e-9, sum(s.length for s in plan.segments))
+    if geographic or frame.unit_m != 1.0:
+        return View(kind, frame, frame.unit_m / 1000.0, "km", step)
+    # Abstract paper units: keep them, a kilometre axis would read 0.025 km.
+    return View(kind, frame, 1.0, "units", step)
+
+
+# --- sampling in the plane --------------------------------------------------------------
+
+def arc_points(seg: ArcSegment, step_rad: float = math.radians(2.0)) -> np.ndarray:
+    sweep = seg.length / seg.radius * (1.0 if seg.turn == "L" else -1.0)
+    a0 = math.atan2(seg.start[1] - seg.center[1], seg.start[0] - seg.center[0])
+    a = a0 + np.linspace(0.0, sweep, max(2, int(abs(sweep) / step_rad) + 2))
+    return np.column_stack([seg.center[0] + seg.radius * np.cos(a), seg.center[1] + seg.radius * np.sin(a)])
+
+
+def circle_points(cx: float, cy: float, r: float, n: int = 181) -> np.ndarray:
+    a = np.linspace(0.0, 2 * math.pi, n)
+    return np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
+
+
+def line_points(p, q, n: int = 24) -> np.ndarray:
+    # Densified so a straight in the plane maps to the right curve on lon/lat axes.
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return np.asarray(p, dtype=float) * (1 - t) + np.asarray(q, dtype=float) * t
+
+
+def segment_points(seg) -> np.ndarray:
+    return arc_points(seg) if seg.type == "arc" else line_points(seg.start, seg.end)
+
+
+# --- the figure -------------------------------------------------------------------------
+
+def figure(plan: Plan, flown: Sequence[tuple[float, float]] | None = None, axes: str = "auto") -> Figure:
+    """Draw `plan` (and an optional flown track of (lat, lon) pairs) on a new Figure."""
+    if not plan.ok or not plan.segments:
+        raise PlotError(f"only an ok plan with segments can be drawn (status {plan.status!r})")
+    view = make_view(plan, axes)
+    fig = Figure(figsize=FIG_SIZE_IN, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    plot = lambda pts, **kw: ax.plot(*view.xy(pts[:, 0], pts[:, 1]), **kw)  # noqa: E731
+
+    _airspaces(ax, plan, view)
+    _turn_circles(plan, plot)
+    _path(ax, plan, view, plot)
+    _target(ax, plan, view, plot)
+    if flown:
+        lat, lon = zip(*flown)
+        ax.plot(*view.from_latlon(lat, lon), color=C_FLOWN, lw=1.4, alpha=0.9, zorder=6,
+                label="flown track (log)")
+
+    _frame_axes(ax, plan, view)
+    _labels(ax, plan, view)
+    _scale_bar(ax, view)
+    _north_arrow(ax, view)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
+    ax.set_title(_title(plan), fontsize=12, loc="left")
+    return fig
+
+
+def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float]] | None = None,
+                axes: str = "auto") -> bytes:
+    """The plan figure as PNG or SVG bytes."""
+    if fmt not in FORMATS:
+        raise PlotError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
+    fig = figure(plan, flown=flown, axes=axes)
+    buf = io.BytesIO()
+    # SVG keeps text as text (searchable, small); no date, so equal plans give equal files.
+    meta = {"Date": None} if fmt == "svg" else {}
+    with rc_context({"svg.fonttype": "none", "svg.hashsalt": "gcs"}):
+        fig.savefig(buf, format=fmt, metadata=meta)
+    return buf.getvalue()
+
+
+def _airspaces(ax, plan: Plan, view: View) -> None:
+    for i, a in enumerate(plan.airspaces or []):
+        pts = circle_points(a["x"], a["y"], a["radius"])
+        ax.add_patch(Polygon(np.column_stack(view.xy(pts[:, 0], pts[:, 1])), closed=True,
+                             facecolor=C_AIRSPACE, edgecolor=C_CLEAR, lw=1.0, alpha=0.55, zorder=1,
+                             label="restricted airspace" if i == 0 else None))
+        clear = a.get("clearance_radius", a["radius"])
+        if clear > a["radius"] * (1 + 1e-6):
+            pts = circle_points(a["x"], a["y"], clear)
+            ax.plot(*view.xy(pts[:, 0], pts[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
+                    label="clearance (radius + margin)" if i == 0 else None)
+        ax.annotate(a.get("name") or f"airspace {i + 1}", view.xy(a["x"], a["y"]), ha="center",
+                    va="center", fontsize=9, color="#5d1010", zorder=3)
+
+
+def _turn_circles(plan: Plan, plot: Callable) -> None:
+    seen: set[tuple[float, float, float]] = set()
+    for seg in plan.segments:
+        if seg.type != "arc":
+            continue
+        key = (round(seg.center[0], 6), round(seg.center[1], 6), round(seg.radius, 6))
+        if key in seen:
+            continue
+        seen.add(key)
+        plot(circle_points(seg.center[0], seg.center[1], seg.radius), color=C_TURN, lw=0.8,
+             ls=(0, (5, 4)), zorder=2, label="turning circle" if len(seen) == 1 else None)
+
+
+def _path(ax, plan: Plan, view: View, plot: Callable) -> None:
+    labelled: set[str] = set()
+
+    def once(name: str) -> str | None:
+        if name in labelled:
+            return None
+        labelled.add(name)
+        return name
+
+    for seg in plan.segments:
+        pts = segment_points(seg)
+        if seg.role in ("exit", "hold"):
+            plot(pts, color=C_EXIT, lw=2.0, ls=(0, (3, 2)), zorder=4, label=once(f"{seg.role} leg (after intercept)"))
+        elif seg.type == "arc":
+            plot(pts, color=C_ARC, lw=3.0, zorder=5, solid_capstyle="butt", label=once("pursuer arc (C)"))
+        else:
+            plot(pts, color=C_LINE, lw=1.8, zorder=5, label=once("pursuer straight (S)"))
+    # Tangent points: where the pursuer leaves one circle (exit) and joins the next (entry).
+    exits, entries = [], []
+    segs = plan.segments
+    for a, b in zip(segs, segs[1:]):
+        if a.type == "arc" and b.type == "line":
+            exits.append(b.start)
+        elif a.type == "line" and b.type == "arc":
+            entries.append(b.start)
+    if exits:
+        ax.scatter(*view.xy(*np.array(exits).T), s=34, marker="o", facecolor="white", edgecolor=C_LINE,
+                   lw=1.4, zorder=7, label="exit tangent point")
+    if entries:
+        ax.scatter(*view.xy(*np.array(entries).T), s=34, marker="o", color=C_LINE, zorder=7,
+                   label="entry tangent point")
+    p = plan.pursuer or {"x": segs[0].start[0], "y": segs[0].start[1], "theta": _start_heading(segs[0])}
+    _pose(ax, view, p["x"], p["y"], p["theta"], C_LINE, "pursuer start")
+
+
+def _start_heading(seg) -> float:
+    return seg.start_heading if seg.type == "arc" else seg.heading
+
+
+def _target(ax, plan: Plan, view: View, plot: Callable) -> None:
+    ic, tg = plan.intercept, plan.target
+    if tg:
+        pts = line_points((tg["x"], tg["y"]), (ic.x, ic.y))
+        plot(pts, color=C_TARGET, lw=1.8, ls=(0, (6, 2, 1, 2)), zorder=4, label="target track")
+        _pose(ax, view, tg["x"], tg["y"], tg["theta"], C_TARGET, "target start")
+        # Arrowhead half-way along the track shows the direction of travel.
+        m, n = pts[len(pts) // 2 - 1], pts[len(pts) // 2]
+        ax.annotate("", view.xy(*n), xytext=view.xy(*m), zorder=4,
+                    arrowprops=dict(arrowstyle="-|>", color=C_TARGET, lw=1.5, mutation_scale=16))
+    ax.scatter(*view.xy(ic.x, ic.y), s=220, marker="*", color="#ffd600", edgecolor="black", lw=0.8,
+               zorder=8, label=f"intercept at t = {ic.time_s:.1f} s")
+
+
+def _pose(ax, view: View, x: float, y: float, theta: float, color: str, label: str) -> None:
+    """A start marker with a heading arrow of fixed on-screen length."""
+    ax.scatter(*view.xy(x, y), s=60, marker="s", color=color, zorder=7, label=label)
+    x0, y0 = view.xy(x, y)
+    d = view.direction((x, y), (math.cos(theta), math.sin(theta)))
+    # "<|-" puts the head at the text end: the arrow starts at the pose and points ahead.
+    ax.annotate("", (float(x0), float(y0)), xytext=(34 * math.cos(d), 34 * math.sin(d)),
+                textcoords="offset points", zorder=7,
+                arrowprops=dict(arrowstyle="<|-", color=color, lw=1.6, mutation_scale=14, shrinkA=0, shrinkB=0))
+
+
+def _aspect(view: View) -> float:
+    """Display units per axis unit of y relative to x (1 on local axes)."""
+    if view.kind == "local":
+        return 1.0
+    return 1.0 / math.cos(math.radians(view.frame.lat0))
+
+
+def _frame_axes(ax, plan: Plan, view: View) -> None:
+    ax.set_aspect(_aspect(view), adjustable="datalim")
+    ax.grid(True, color="#e0e0e0", lw=0.6, zorder=0)
+    ax.set_axisbelow(True)
+    if view.kind == "lonlat":
+        ax.set_xlabel("longitude (° E)")
+        ax.set_ylabel("latitude (° N)")
+    else:
+        ax.set_xlabel(f"x east ({view.unit}, local plane)")
+        ax.set_ylabel(f"y north ({view.unit}, local plane)")
+    ax.margins(0.06)
+
+
+def _labels(ax, plan: Plan, view: View) -> None:
+    """l-labels at each segment's midpoint, pushed off the path on the outside of turns."""
+    unit, scale = _length_unit(plan)
+    offset_pt = 14.0
+    for seg, ell in zip(plan.segments, ell_indices(plan)):
+        if ell is None or seg.length <= 0:
+            continue
+        pts = segment_points(seg)
+        mid = pts[len(pts) // 2]
+        if seg.type == "arc":
+            n = np.subtract(mid, seg.center)
+        else:
+            n = np.array([-math.sin(seg.heading), math.cos(seg.heading)])
+        _label(ax, view, mid, n, offset_pt, f"{ell_label(ell)} = {seg.length * scale:.2f}", C_ARC if seg.type == "arc" else C_LINE)
+    ic, tg = plan.intercept, plan.target
+    if tg and plan.target_length is not None:
+        mid = np.array([(tg["x"] + ic.x) / 2, (tg["y"] + ic.y) / 2])
+        n = np.array([math.sin(tg["theta"]), -math.cos(tg["theta"])])
+        _label(ax, view, mid, n, offset_pt, f"{ell_label(target_index(plan))} = {plan.target_length * scale:.2f}",
+               C_TARGET)
+
+
+def _label(ax, view: View, at, normal, offset_pt: float, text: str, color: str) -> None:
+    x0, y0 = view.xy(*at)
+    d = view.direction(at, normal)
+    ax.annotate(text, (float(x0), float(y0)), xytext=(offset_pt * math.cos(d), offset_pt * math.sin(d)),
+                textcoords="offset points", ha="center", va="center", fontsize=9, color=color, zorder=9,
+                bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=color, lw=0.6, alpha=0.9))
+
+
+def _length_unit(plan: Plan) -> tuple[str, float]:
+    """Unit the l-labels are printed in: km for metre plans, the scenario's own units otherwise."""
+    frame = plan.frame
+    if frame is not None and (frame.kind == "projected" or frame.unit_m != 1.0):
+        return "km", frame.unit_m / 1000.0
+    return "units", 1.0
+
+
+def _nice(x: float) -> float:
+    """Largest 1, 2 or 5 times a power of ten not above x."""
+    p = 10 ** math.floor(math.log10(x))
+    return max(m * p for m in (1, 2, 5) if m * p <= x)
+
+
+def _scale_bar(ax, view: View) -> None:
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    if view.kind == "local":
+        length = _nice((x1 - x0) / 5)
+        size = length
+    else:
+        # Ground distance across the axes at mid-latitude, then back to degrees of longitude.
+        lat = (y0 + y1) / 2
+        _, _, width_m = GEOD.inv(x0, lat, x1, lat)
+        unit_m = view.frame.unit_m if view.unit == "km" else 1.0
+        length = _nice(width_m / 5 / (1000.0 if view.unit == "km" else unit_m))
+        lon2, _, _ = GEOD.fwd((x0 + x1) / 2, lat, 90.0, length * (1000.0 if view.unit == "km" else 1.0))
+        size = lon2 - (x0 + x1) / 2
+    label = f"{length:g} {view.unit}"
+    # Beside the axes, under the legend, where it can never hide part of the path.
+    bar = AnchoredSizeBar(ax.transData, size, label, loc="lower left", pad=0.4, borderpad=0.0,
+                          sep=4, frameon=False, size_vertical=0, color="black",
+                          fontproperties={"size": 10}, bbox_to_anchor=(1.03, 0.02),
+                          bbox_transform=ax.transAxes)
+    bar.set_clip_on(False)
+    ax.add_artist(bar)
+
+
+def _north_arrow(ax, view: View) -> None:
+    """Arrow to true north at the middle of the view (grid north differs on local axes)."""
+    if view.kind == "lonlat":
+        d = math.pi / 2
+    else:
+        x0, x1 = ax.get_xlim()
+        y0, y1 = ax.get_ylim()
+        cx, cy = (x0 + x1) / 2 / view.scale, (y0 + y1) / 2 / view.scale
+        lat, lon = view.frame.latlon((cx, cy))
+        d = view.frame.plane_angle(lat, lon, 0.0)
+    tip = (1.07, 0.2)
+    ax.annotate("N", xy=tip, xycoords="axes fraction", xytext=(-30 * math.cos(d), -30 * math.sin(d)),
+                annotation_clip=False,
+                textcoords="offset points", ha="center", va="center", fontsize=11, fontweight="bold",
+                arrowprops=dict(arrowstyle="-|>", color="black", lw=1.6, mutation_scale=18, shrinkA=6),
+                zorder=10)
+
+
+def _title(plan: Plan) -> str:
+    name = (plan.scenario or {}).get("name") or "plan"
+    unit, scale = _length_unit(plan)
+    parts = [f"{name}: {plan.route or 'route'}"]
+    if plan.f is not None:
+        parts.append(f"f = {plan.f * scale:.2f} {unit}")
+    if plan.intercept:
+        parts.append(f"intercept t = {plan.intercept.time_s:.1f} s")
+    return "   ".join(parts)
+
+
+def flown_from_positions(rows: Iterable[dict]) -> list[tuple[float, float]]:
+    """(lat, lon) pairs from GLOBAL_POSITION_INT-like dicts or LocationFix-like dicts."""
+    out = []
+    for r in rows:
+        if "latitude" in r:
+            out.append((float(r["latitude"]), float(r["longitude"])))
+        else:
+            lat, lon = r["lat"], r["lon"]
+            # GLOBAL_POSITION_INT carries degE7 integers.
+            if isinstance(lat, int) and abs(lat) > 1000:
+                lat, lon = lat / 1e7, lon / 1e7
+            out.append((float(lat), float(lon)))
+    return out
