@@ -1,0 +1,333 @@
+"""Mission builder: a Plan becomes MAVLink mission items (ArduPilot conventions).
+
+Layout of a mission: item 0 = home (the pursuer's start), item 1 = DO_CHANGE_SPEED to
+the planned airspeed, then the path, the exit leg (segments with role "exit") and a
+final NAV_LOITER_UNLIM. Arcs are encoded either as LOITER_TURNS with tangent exit
+(`arc_mode="loiter"`) or densified into waypoints (`arc_mode="waypoints"`); the profile
+(gcs/profiles.py) decides what the vehicle can store, and every arc it cannot store
+exactly falls back to waypoints with a line in `Mission.report`. The rules and the
+ArduPilot sources behind them are in docs/mavlink.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from .errors import ScenarioError
+from .frame import Frame
+from .plan import ArcSegment, LineSegment, Plan
+from .profiles import (DO_CHANGE_SPEED, NAV_FENCE_CIRCLE_EXCLUSION, NAV_LOITER_TURNS,
+                       NAV_LOITER_UNLIM, NAV_WAYPOINT, Profile, f32, get_profile)
+
+MISSION = 0  # MAV_MISSION_TYPE_MISSION
+FENCE = 1  # MAV_MISSION_TYPE_FENCE
+FRAME_GLOBAL = 0
+FRAME_RELATIVE_ALT_INT = 6
+
+ARC_MODES = ("loiter", "waypoints")
+MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    seq: int
+    command: int
+    frame: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int  # latitude * 1e7
+    y: int  # longitude * 1e7
+    z: float  # altitude, metres (relative to home in frame 6)
+    current: int = 0
+    autocontinue: int = 1
+    mission_type: int = MISSION
+    # Planned time the vehicle completes this item (s from mission start); exported
+    # in documents only, never sent over MAVLink, and not part of equality.
+    eta_s: float | None = field(default=None, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        if d["eta_s"] is None:
+            del d["eta_s"]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MissionItem":
+        names = cls.__dataclass_fields__
+        unknown = set(d) - set(names)
+        if unknown:
+            raise ScenarioError([(k, "unknown mission item field") for k in sorted(unknown)])
+        try:
+            return cls(**d)
+        except TypeError as err:
+            raise ScenarioError([("", f"bad mission item: {err}")]) from None
+
+
+@dataclass
+class Mission:
+    items: list[MissionItem]
+    report: list[str]
+    arc_mode: str
+    profile: str
+    intercept_seq: int | None = None  # the NAV_WAYPOINT at the intercept point
+    ground_speed_mps: float | None = None
+    airspeed_mps: float | None = None
+    fallbacks: int = 0  # arcs that could not be loiters
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"arc_mode": self.arc_mode, "profile": self.profile,
+                "intercept_seq": self.intercept_seq, "ground_speed_mps": self.ground_speed_mps,
+                "airspeed_mps": self.airspeed_mps, "fallbacks": self.fallbacks,
+                "items": [i.to_dict() for i in self.items], "report": list(self.report)}
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    acceptance_max_m: float = 5.0  # waypoint acceptance radius cap (param2)
+    max_step_deg: float = 12.0  # densification: at most this much arc per waypoint...
+    max_sag_m: float = 2.0  # ...and chords no more than this inside the arc
+    radius_tolerance_m: float = 0.6  # flown loiter radius vs plan, when the vehicle scales radii
+    lim_bank_deg: float = 0.0  # the vehicle's NAVL1_LIM_BANK
+    home_amsl_m: float = 0.0  # home elevation above sea level (for the radius scaling)
+
+
+def _options(options: dict[str, Any]) -> BuildOptions:
+    known = BuildOptions.__dataclass_fields__
+    bad = [k for k in options if k not in known]
+    if bad:
+        raise ScenarioError([(k, f"unknown mission option; known: {', '.join(known)}") for k in bad])
+    opts = BuildOptions(**options)
+    for name in ("acceptance_max_m", "max_step_deg", "max_sag_m", "radius_tolerance_m"):
+        v = getattr(opts, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ScenarioError([(name, "must be a positive number")])
+    return opts
+
+
+class _Context:
+    """What every encoder needs: the frame, altitude, speeds and the profile."""
+
+    def __init__(self, plan: Plan, profile: Profile, opts: BuildOptions):
+        if plan.frame is None:
+            raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
+        self.frame = Frame.from_doc(plan.frame)
+        self.unit = self.frame.unit_m
+        p = plan.pursuer or {}
+        self.alt = round(float(p.get("alt_m", self.frame.alt_m)), 2)
+        speed = p.get("speed_mps") or (p.get("speed", 0.0) * self.unit)
+        r_min = p.get("min_turn_radius_m") or (p.get("min_turn_radius", 0.0) * self.unit)
+        if not speed or speed <= 0:
+            raise ScenarioError([("pursuer.speed_mps", "the plan has no pursuer speed")])
+        if not r_min or r_min <= 0:
+            raise ScenarioError([("pursuer.min_turn_radius_m", "the plan has no turn radius")])
+        self.speed = float(speed)
+        self.r_min = float(r_min)
+        self.profile = profile
+        self.opts = opts
+
+    def latlon_ints(self, p, latlon=None) -> tuple[int, int]:
+        lat, lon = latlon if latlon is not None else self.frame.latlon(p)
+        return round(lat * 1e7), round(lon * 1e7)
+
+    def acceptance(self, spacing_m: float) -> float:
+        # Whole metres (ArduPlane keeps param2 as an integer); never 0, which would
+        # mean "use WP_RADIUS" (50 m by default) and reach the waypoint early.
+        a = min(self.opts.acceptance_max_m, spacing_m / 4.0, self.r_min / 10.0)
+        return float(max(1, math.floor(a)))
+
+    def waypoint(self, point, latlon, eta: float, spacing_m: float) -> MissionItem:
+        x, y = self.latlon_ints(point, latlon)
+        return MissionItem(0, NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, self.acceptance(spacing_m),
+                           0.0, 0.0, x, y, f32(self.alt), eta_s=eta)
+
+
+def _sweep(arc: ArcSegment) -> float:
+    return arc.length / arc.radius if arc.radius > 0 else 0.0
+
+
+def _radius_m(ctx: _Context, arc: ArcSegment) -> float:
+    return float(arc.radius_m) if arc.radius_m else arc.radius * ctx.unit
+
+
+def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
+    """Arc -> waypoints every `step` of arc, step = min(12 deg, chord sag <= max_sag_m)."""
+    r_m = _radius_m(ctx, arc)
+    step = math.radians(ctx.opts.max_step_deg)
+    ratio = ctx.opts.max_sag_m / r_m
+    if ratio < 2.0:
+        step = min(step, 2.0 * math.acos(1.0 - ratio))
+    sweep = _sweep(arc)
+    n = max(1, math.ceil(sweep / step - 1e-9))
+    cx, cy = arc.center
+    a0 = math.atan2(arc.start[1] - cy, arc.start[0] - cx)
+    sign = 1.0 if arc.turn == "L" else -1.0
+    chord_m = 2.0 * r_m * math.sin(sweep / n / 2.0)
+    out = []
+    for k in range(1, n + 1):
+        eta = arc.t_start + (arc.t_end - arc.t_start) * k / n
+        if k == n:
+            out.append(ctx.waypoint(arc.end, arc.end_latlon, eta, chord_m))
+            continue
+        a = a0 + sign * sweep * k / n
+        p = (cx + arc.radius * math.cos(a), cy + arc.radius * math.sin(a))
+        out.append(ctx.waypoint(p, None, eta, chord_m))
+    return out
+
+
+def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
+    """Commanded radius whose stored and flown radius equals the plan, or (None, why)."""
+    prof = ctx.profile
+    scale = prof.flown_radius(planned_m, ctx.alt, ctx.speed) / planned_m  # flown / commanded
+    candidates = set(prof.candidate_radii(planned_m / scale)) | set(prof.candidate_radii(planned_m))
+    if not candidates:
+        return None, f"radius {planned_m:.1f} m cannot be stored (LOITER_TURNS radius is at most 2,550 m)"
+    best = min(candidates, key=lambda c: abs(prof.flown_radius(c, ctx.alt, ctx.speed) - planned_m))
+    flown = prof.flown_radius(best, ctx.alt, ctx.speed)
+    if abs(scale - 1.0) < 1e-12:
+        if abs(best - planned_m) > 1e-3:
+            return None, (f"radius {planned_m:.2f} m is not storable exactly (whole metres up to "
+                          "255 m, tens of metres up to 2,550 m)")
+        return best, ""
+    # Absolute cap for large circles, 1 % for small ones (a 0.5 m plan must not fly 1 m).
+    tolerance = min(ctx.opts.radius_tolerance_m, 0.01 * planned_m)
+    if abs(flown - planned_m) > tolerance:
+        return None, (f"radius {planned_m:.2f} m: the nearest storable radius {best:.0f} m would fly "
+                      f"as {flown:.2f} m (x{scale:.4f} scaling), more than "
+                      f"{tolerance:.2f} m off")
+    note = (f"radius {planned_m:.2f} m commanded as {best:.0f} m: the vehicle enlarges loiters "
+            f"x{scale:.4f} (EAS2TAS^2 at {prof.home_amsl_m + ctx.alt:.0f} m AMSL, NAVL1_LIM_BANK="
+            f"{prof.lim_bank_deg:g}) and flies {flown:.2f} m")
+    return best, note
+
+
+def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list[MissionItem] | None:
+    """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable."""
+    prof = ctx.profile
+    planned_m = _radius_m(ctx, arc)
+    turns = _sweep(arc) / (2.0 * math.pi)
+    label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
+    radius, note = _loiter_radius(ctx, planned_m)
+    if radius is None:
+        report.append(f"{label}: {note}; encoded as waypoints")
+        return None
+    if note:
+        report.append(f"{label}: {note}")
+    signed = radius if arc.turn == "R" else -radius  # ArduPilot: positive = clockwise
+    x, y = ctx.latlon_ints(arc.center, arc.center_latlon)
+    duration = arc.t_end - arc.t_start
+
+    def item(n_turns: float, exit_flag: float, eta: float) -> MissionItem:
+        return MissionItem(0, NAV_LOITER_TURNS, FRAME_RELATIVE_ALT_INT, f32(n_turns), 0.0,
+                           f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
+
+    if not prof.quantised:
+        return [item(turns, 1.0, arc.t_end)]
+    whole = math.floor(turns + 1e-9)
+    frac = math.floor((turns - whole) * 256.0) / 256.0  # short of the plan, never past it
+    if whole > 255:
+        report.append(f"{label}: {whole} turns exceed ArduPlane's 255; encoded as waypoints")
+        return None
+    if whole == 0 and frac == 0.0:
+        report.append(f"{label}: less than 1/256 turn; encoded as waypoints")
+        return None
+    out = []
+    if whole:
+        out.append(item(whole, 0.0 if frac else 1.0,
+                        arc.t_start + duration * min(1.0, whole / turns)))
+    if frac:
+        out.append(item(frac, 1.0, arc.t_end))
+    return out
+
+
+def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
+            counts: dict[str, int]) -> list[MissionItem]:
+    out: list[MissionItem] = []
+    for i, seg in enumerate(segments):
+        if isinstance(seg, LineSegment):
+            out.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end, seg.length * ctx.unit))
+            continue
+        items = None
+        if arc_mode == "loiter":
+            nxt = segments[i + 1] if i + 1 < len(segments) else None
+            if isinstance(nxt, LineSegment):
+                items = _loiter(ctx, seg, i, report)
+            else:
+                report.append(f"arc {i}: no straight follows it for a tangent exit; "
+                              "encoded as waypoints")
+            counts["fallbacks"] += items is None
+        out.extend(items if items is not None else _densify(ctx, seg))
+    return out
+
+
+def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
+                  **options: Any) -> Mission:
+    if arc_mode not in ARC_MODES:
+        raise ScenarioError([("arc_mode", f"must be one of {', '.join(ARC_MODES)}, not {arc_mode!r}")])
+    if not plan.ok:
+        raise ScenarioError([("status", f"plan is not ok ({plan.status}: {plan.reason})")])
+    opts = _options(options)
+    prof = get_profile(profile, lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m)
+    ctx = _Context(plan, prof, opts)
+    segs = [s for s in plan.segments if s.length * ctx.unit > MIN_SEGMENT_M]
+    if not segs:
+        raise ScenarioError([("segments", "the plan has no path segments")])
+    path = [s for s in segs if s.role != "exit"]
+    exit_leg = [s for s in segs if s.role == "exit"]
+
+    p = plan.pursuer or {}
+    start = (p.get("x", segs[0].start[0]), p.get("y", segs[0].start[1]))
+    start_ll = (p["lat"], p["lon"]) if "lat" in p and "lon" in p else None
+    hx, hy = ctx.latlon_ints(start, start_ll)
+    items = [MissionItem(0, NAV_WAYPOINT, FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0, hx, hy,
+                         f32(prof.home_amsl_m), eta_s=0.0),
+             # Speed type 0 (airspeed): ArduPlane holds it; type 1 only sets a minimum.
+             # Frame GLOBAL: a command without a position ignores it, and ArduPilot
+             # stores and returns it that way, so the read-back compares equal.
+             MissionItem(0, DO_CHANGE_SPEED, FRAME_GLOBAL, 0.0, f32(ctx.speed), -1.0, 0.0, 0, 0,
+                         0.0, eta_s=0.0)]
+    report = [f"speed: plan ground speed {ctx.speed:.2f} m/s, commanded airspeed {f32(ctx.speed):.2f} "
+              "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds); equal in still air only, "
+              "wind makes the ground speed differ"]
+    counts = {"fallbacks": 0}
+    items += _encode(ctx, path, arc_mode, report, counts)
+    intercept_index = len(items) - 1
+    if exit_leg:
+        items += _encode(ctx, exit_leg, arc_mode, report, counts)
+    else:
+        report.append("the plan has no exit leg: the mission ends loitering at the intercept point")
+    last = items[-1]
+    scale = prof.flown_radius(ctx.r_min, ctx.alt, ctx.speed) / ctx.r_min
+    loiter_r = max(1.0, math.ceil(ctx.r_min / scale))  # whole metres, never tighter than R_min
+    items.append(MissionItem(0, NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0,
+                             f32(min(loiter_r, 65535.0)), 0.0, last.x, last.y, f32(ctx.alt),
+                             eta_s=last.eta_s))
+    items = [_with_seq(it, n) for n, it in enumerate(items)]
+    if counts["fallbacks"] and arc_mode == "loiter":
+        report.append(f"{counts['fallbacks']} arc(s) encoded as waypoints instead of loiters")
+    return Mission(items, report, arc_mode, prof.name, intercept_seq=intercept_index,
+                   ground_speed_mps=ctx.speed, airspeed_mps=f32(ctx.speed),
+                   fallbacks=counts["fallbacks"])
+
+
+def _with_seq(item: MissionItem, seq: int) -> MissionItem:
+    return replace(item, seq=seq)
+
+
+def build_fence(plan: Plan) -> list[MissionItem]:
+    """One MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION per airspace, at its true radius (no margin)."""
+    if plan.frame is None:
+        raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
+    frame = Frame.from_doc(plan.frame)
+    out = []
+    for i, a in enumerate(plan.airspaces or []):
+        if "lat" in a and "lon" in a:
+            lat, lon = a["lat"], a["lon"]
+        else:
+            lat, lon = frame.latlon((a["x"], a["y"]))
+        radius = a.get("radius_m") or a["radius"] * frame.unit_m
+        out.append(MissionItem(i, NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, f32(radius), 0.0, 0.0,
+                               0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE))
+    return out

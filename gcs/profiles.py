@@ -1,0 +1,159 @@
+"""Vehicle profiles: what an autopilot stores of each mission item, and how it flies loiters.
+
+`ardupilot-plane` models ArduPlane (see docs/mavlink.md for the source files):
+  - LOITER_TURNS turns: strictly between 0 and 1 kept in steps of 1/256 (rounded down);
+    1 or more truncated to a whole number, at most 255 (AP_Mission.cpp / AP_Mission.h
+    `get_loiter_turns`).
+  - LOITER_TURNS radius: whole metres up to 255 m, tens of metres (truncated) above, at
+    most 2,550 m; the sign (direction) survives; param4 is reduced to a 0/1 flag.
+  - NAV_WAYPOINT: only the acceptance radius (param2) and pass-by distance (param3)
+    are kept, each as a whole number of metres up to 255.
+  - Loiter radii are flown enlarged by EAS2TAS^2 unless NAVL1_LIM_BANK > 0
+    (AP_L1_Control.cpp `loiter_radius`).
+`generic` keeps every MAVLink field exactly (as float32 on the wire) and flies radii as sent.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .mission import MissionItem
+
+# MAV_CMD ids used by the builder (common.xml).
+NAV_WAYPOINT = 16
+NAV_LOITER_UNLIM = 17
+NAV_LOITER_TURNS = 18
+DO_CHANGE_SPEED = 178
+NAV_FENCE_CIRCLE_EXCLUSION = 5004
+NAV_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS}
+FENCE_TYPE = 1  # MAV_MISSION_TYPE_FENCE
+
+GRAVITY = 9.80665
+# ISA troposphere (AP_Baro uses the same lapse-rate model for EAS2TAS).
+ISA_T0_K = 288.15
+ISA_LAPSE_K_PER_M = 0.0065
+ISA_DENSITY_EXPONENT = GRAVITY / (287.05287 * ISA_LAPSE_K_PER_M) - 1.0  # 4.2559
+
+PROFILE_NAMES = ("ardupilot-plane", "generic")
+
+
+def f32(v: float) -> float:
+    """The value a MAVLink float field carries (IEEE single precision)."""
+    return struct.unpack("<f", struct.pack("<f", float(v)))[0]
+
+
+def eas2tas_sq(alt_amsl_m: float) -> float:
+    """Density ratio rho0 / rho at an altitude in the ISA troposphere."""
+    t = ISA_T0_K - ISA_LAPSE_K_PER_M * min(max(alt_amsl_m, -500.0), 11000.0)
+    return (t / ISA_T0_K) ** (-ISA_DENSITY_EXPONENT)
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    quantised: bool  # stores items the ArduPlane way
+    lim_bank_deg: float = 0.0  # NAVL1_LIM_BANK; 0 (default) = radius scaled with altitude
+    home_amsl_m: float = 0.0  # home ground elevation: mission altitudes are relative to it
+    auto_mode: int = 10  # custom_mode of AUTO (ArduPlane)
+
+    # --- how the vehicle flies a loiter ---------------------------------------------
+    def scales_radius(self) -> bool:
+        return self.quantised
+
+    def flown_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float) -> float:
+        """Radius flown for a commanded loiter radius (AP_L1_Control::loiter_radius)."""
+        r = abs(commanded_m)
+        if not self.scales_radius():
+            return r
+        e2 = eas2tas_sq(self.home_amsl_m + alt_rel_m)
+        bank = min(max(self.lim_bank_deg, 0.0), 89.0)
+        lat_acc = math.tan(math.radians(bank)) * GRAVITY
+        if bank == 0.0 or airspeed_mps <= 0.0 or lat_acc == 0.0:
+            return r * e2
+        sea_level_radius = airspeed_mps ** 2 / lat_acc
+        if sea_level_radius > r:
+            return r * e2
+        return max(sea_level_radius * e2, r)
+
+    # --- what the vehicle stores ----------------------------------------------------
+    def stored_turns(self, turns: float) -> float:
+        if not self.quantised:
+            return f32(turns)
+        if 0.0 < turns < 1.0:
+            return _u8(turns * 256.0) / 256.0
+        return float(_u8(turns))
+
+    def stored_radius(self, radius_m: float) -> float:
+        """Signed loiter radius as read back."""
+        if not self.quantised:
+            return f32(radius_m)
+        a = abs(radius_m)
+        stored = float(_u8(a)) if a <= 255.0 else float(_u8(a * 0.1) * 10)
+        return math.copysign(stored, radius_m) if stored else 0.0
+
+    def radius_representable(self, radius_m: float) -> bool:
+        return radius_m != 0.0 and self.stored_radius(radius_m) == f32(radius_m)
+
+    def candidate_radii(self, approx_m: float) -> list[float]:
+        """Storable radii around `approx_m` (the nearest below and above)."""
+        if not self.quantised:
+            return [f32(approx_m)]
+        step = 1.0 if approx_m < 255.0 else 10.0
+        lo = math.floor(approx_m / step) * step
+        out = [r for r in (lo, lo + step) if 0 < r <= 2550.0]
+        return [r for r in out if self.radius_representable(r)]
+
+    def stored(self, item: "MissionItem") -> "MissionItem":
+        """The item as a download from this vehicle returns it (home excepted)."""
+        p = [f32(item.param1), f32(item.param2), f32(item.param3), f32(item.param4)]
+        frame, z = item.frame, f32(item.z)
+        if item.mission_type == FENCE_TYPE:
+            # Fences keep position and radius only (AC_PolyFence_loader).
+            return replace(item, frame=0, param1=p[0], param2=0.0, param3=0.0, param4=0.0,
+                           z=0.0, current=0, autocontinue=1)
+        if self.quantised:
+            # AP_Mission keeps altitude in whole centimetres (float32 metres * 100, truncated).
+            z = f32(int(np.float32(item.z) * np.float32(100.0)) * 0.01)
+            if item.command == NAV_LOITER_TURNS:
+                p = [self.stored_turns(p[0]), 0.0, self.stored_radius(p[2]), 1.0 if p[3] > 0 else 0.0]
+            elif item.command == NAV_WAYPOINT:
+                p = [0.0, float(_u8(p[1])), float(_u8(p[2])), 0.0]
+            elif item.command == NAV_LOITER_UNLIM:
+                r = float(min(65535, int(abs(p[2]))))
+                p = [0.0, 0.0, -r if p[2] < 0 else r, 0.0]
+            elif item.command == DO_CHANGE_SPEED:
+                p = [float(_u8(p[0])), p[1], p[2], 0.0]
+            if item.command not in NAV_COMMANDS:  # no location: returned as zeros, frame GLOBAL
+                return replace(item, frame=0, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                               x=0, y=0, z=0.0, current=0, autocontinue=1)
+        return replace(item, frame=frame, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=z,
+                       current=0)
+
+
+def _u8(v: float) -> int:
+    """C float -> uint8 as MIN(255, v) stores it: truncated, negatives saturate to 0."""
+    return int(min(255.0, max(0.0, v)))
+
+
+def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
+                home_amsl_m: float = 0.0) -> Profile:
+    from .errors import ScenarioError
+    if name not in PROFILE_NAMES:
+        raise ScenarioError([("profile", f"unknown vehicle profile {name!r}; "
+                                         f"choose one of {', '.join(PROFILE_NAMES)}")])
+    if not 0.0 <= lim_bank_deg <= 89.0:
+        raise ScenarioError([("lim_bank_deg", "NAVL1_LIM_BANK must be within 0..89 degrees")])
+    return Profile(name, quantised=(name == "ardupilot-plane"), lim_bank_deg=lim_bank_deg,
+                   home_amsl_m=home_amsl_m)
+
+
+_EQUIVALENT_FRAMES = {5: 0, 6: 3, 11: 10}  # *_INT frames describe the same datum
+
+
+def same_frame(a: int, b: int) -> bool:
+    return _EQUIVALENT_FRAMES.get(a, a) == _EQUIVALENT_FRAMES.get(b, b)
