@@ -12,6 +12,7 @@ azimuthal equidistant projection about `origin`, `unit_m` metres to a unit.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,26 @@ def wrap_lon(lon: float, around: float) -> float:
 
 def norm_lon(lon: float) -> float:
     return (lon + 180.0) % 360.0 - 180.0
+
+
+_LOCAL = threading.local()
+
+
+def _transformers(proj: str):
+    """(forward, inverse) transformers for a PROJ string, cached per thread.
+
+    Building a Transformer costs milliseconds (more than a whole paper-case plan), and
+    pyproj objects should not be shared between threads, so each thread keeps its own.
+    """
+    cache = _LOCAL.__dict__.setdefault("cache", {})
+    tf = cache.get(proj)
+    if tf is None:
+        if len(cache) > 256:
+            cache.clear()
+        tf = (Transformer.from_crs("EPSG:4326", proj, always_xy=True),
+              Transformer.from_crs(proj, "EPSG:4326", always_xy=True))
+        cache[proj] = tf
+    return tf
 
 
 @dataclass(frozen=True)
@@ -62,15 +83,8 @@ class Frame:
         return FrameDoc(kind=self.kind, proj=self.proj, unit_m=self.unit_m,
                         origin={"lat": self.lat0, "lon": self.lon0, "alt_m": self.alt_m})
 
-    # pyproj transformers are not hashable-cheap; cache one pair per frame instance.
     def _tf(self):
-        tf = self.__dict__.get("_tfs")
-        if tf is None:
-            fwd = Transformer.from_crs("EPSG:4326", self.proj, always_xy=True)
-            inv = Transformer.from_crs(self.proj, "EPSG:4326", always_xy=True)
-            tf = (fwd, inv)
-            object.__setattr__(self, "_tfs", tf)
-        return tf
+        return _transformers(self.proj)
 
     def forward(self, lat, lon):
         """lat/lon (degrees) -> plane x, y (plane units)."""

@@ -36,6 +36,7 @@ class Obstacle:
     rho: float  # radius the path follows around it: max(clearance, R_min)
     rc: float  # clearance radius: airspace radius + margin
     name: str
+    r: float = 0.0  # the airspace's own radius (without margin)
 
 
 @dataclass

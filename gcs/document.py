@@ -1,0 +1,185 @@
+"""Build the plan document (gcs.plan.Plan) from a planned solution."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frame import GEOD, compass_from_angle
+from .geometry import Arc, Line
+from .plan import ArcSegment, Intercept, LineSegment, Plan
+
+TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
+POLYGON_VERTICES = 72
+
+
+def route_string(pl) -> str:
+    parts = []
+    for k in pl.sol.route.circles:
+        parts.append(("L" if pl.graph.circles[k].d > 0 else "R") + "S")
+    return "+".join(parts + ["S_T"])
+
+
+def lengths_vector(pl) -> list[float]:
+    """The paper's l-vector: per CS pair [left arc, right arc, straight], then the target."""
+    out = []
+    pieces = pl.sol.pieces
+    for j, k in enumerate(pl.sol.route.circles):
+        arc, line = pieces[2 * j], pieces[2 * j + 1]
+        left = pl.graph.circles[k].d > 0
+        out += [arc.length if left else 0.0, 0.0 if left else arc.length, line.length]
+    return out + [pl.prob.vt * pl.sol.time]
+
+
+def _segments(pl) -> list:
+    frame, prob = pl.frame, pl.prob
+    segs, s = [], 0.0
+    heading = prob.theta0
+    for piece in pl.sol.pieces:
+        t0, t1 = s / prob.vp, (s + piece.length) / prob.vp
+        s += piece.length
+        start_ll, end_ll = frame.latlon(piece.start), frame.latlon(piece.end)
+        if isinstance(piece, Arc):
+            c = piece.circle
+            centre_ll = frame.latlon((c.cx, c.cy))
+            k = _scale(pl, centre_ll)
+            segs.append(ArcSegment(
+                start=piece.start, end=piece.end, center=(c.cx, c.cy), radius=c.r,
+                turn="L" if c.d > 0 else "R", length=piece.length,
+                start_heading=piece.start_heading, end_heading=piece.end_heading,
+                t_start=t0, t_end=t1, role=piece.role,
+                airspace=None if piece.airspace is None else pl.names[piece.airspace],
+                start_latlon=start_ll, end_latlon=end_ll, center_latlon=centre_ll,
+                radius_m=c.r * frame.unit_m / k))
+            heading = piece.end_heading
+        else:
+            # A zero-length tangent keeps the heading it was built with.
+            h = piece.heading if piece.length > 1e-12 * prob.scale else heading
+            segs.append(LineSegment(start=piece.start, end=piece.end, length=piece.length, heading=h,
+                                    t_start=t0, t_end=t1, role=piece.role,
+                                    start_latlon=start_ll, end_latlon=end_ll))
+            heading = h
+    return segs
+
+
+def _scale(pl, latlon) -> float:
+    if pl.frame.kind == "local":
+        return 1.0
+    return pl.frame.scale(*latlon)
+
+
+def track_points(pl) -> np.ndarray:
+    """Densified planar track (x, y) of the pursuer."""
+    pts = []
+    for piece in pl.sol.pieces:
+        if isinstance(piece, Arc):
+            n = max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG))
+        else:
+            n = 1
+        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
+    pts.append(pl.sol.pieces[-1].end if pl.sol.pieces else (pl.prob.x0, pl.prob.y0))
+    return np.array(pts)
+
+
+def _ring(pl, name_idx) -> list:
+    scn = pl.scenario
+    a = scn.airspaces[name_idx]
+    if pl.frame.kind == "local":
+        phi = np.linspace(0, 2 * math.pi, POLYGON_VERTICES + 1)
+        lat, lon = pl.frame.inverse(a.x + a.radius * np.cos(phi), a.y + a.radius * np.sin(phi))
+    else:
+        az = np.linspace(0, 360, POLYGON_VERTICES + 1)
+        n = az.size
+        lon, lat, _ = GEOD.fwd(np.full(n, a.lon), np.full(n, a.lat), az, np.full(n, a.radius_m))
+        lon, lat = lon[::-1], lat[::-1]  # GeoJSON outer rings run counter-clockwise
+    return [[float(x), float(y)] for x, y in zip(lon, lat)]
+
+
+def target_track(pl, n: int = 64) -> np.ndarray:
+    """Target positions (lat, lon) from the start to the intercept."""
+    scn, T = pl.scenario, pl.sol.time
+    if pl.frame.kind == "local":
+        ts = np.linspace(0, T, n)
+        x, y = pl.prob.target_at(ts)
+        lat, lon = pl.frame.inverse(x, y)
+        return np.column_stack([lat, lon])
+    t = scn.target
+    d = np.linspace(0, t.speed_mps * T, n)
+    lon, lat, _ = GEOD.fwd(np.full(n, t.lon), np.full(n, t.lat), np.full(n, t.heading_deg), d)
+    return np.column_stack([lat, lon])
+
+
+def geojson(pl, track_ll: np.ndarray, intercept: Intercept) -> dict:
+    feats = [{
+        "type": "Feature", "properties": {"role": "pursuer", "route": route_string(pl)},
+        "geometry": {"type": "LineString", "coordinates": [[float(lo), float(la)] for la, lo in track_ll]},
+    }]
+    tt = target_track(pl)
+    feats.append({"type": "Feature", "properties": {"role": "target"},
+                  "geometry": {"type": "LineString", "coordinates": [[float(lo), float(la)] for la, lo in tt]}})
+    for i, name in enumerate(pl.names):
+        feats.append({"type": "Feature", "properties": {"role": "airspace", "name": name},
+                      "geometry": {"type": "Polygon", "coordinates": [_ring(pl, i)]}})
+    feats.append({"type": "Feature", "properties": {"role": "intercept", "time_s": intercept.time_s},
+                  "geometry": {"type": "Point", "coordinates": [intercept.lon, intercept.lat]}})
+    feats.append({"type": "Feature", "properties": {"role": "pursuer-start"},
+                  "geometry": {"type": "Point", "coordinates": [float(track_ll[0][1]), float(track_ll[0][0])]}})
+    return {"type": "FeatureCollection", "features": feats}
+
+
+def context(pl) -> tuple[dict, dict, list[dict]]:
+    """Pursuer, target and airspaces as planned (plane units) plus their inputs."""
+    prob, scn = pl.prob, pl.scenario
+    pursuer = {"x": prob.x0, "y": prob.y0, "theta": prob.theta0, "speed": prob.vp, "min_turn_radius": prob.rmin}
+    vt = prob.vt
+    target = {"x": prob.tx, "y": prob.ty, "theta": math.atan2(prob.tvy, prob.tvx) if vt else 0.0, "speed": vt}
+    lat, lon = pl.frame.latlon((prob.x0, prob.y0))
+    if pl.frame.kind == "local":
+        u = pl.frame.unit_m
+        pursuer.update(lat=lat, lon=lon, alt_m=scn.origin.alt_m, heading_deg=compass_from_angle(prob.theta0),
+                       speed_mps=prob.vp * u, min_turn_radius_m=prob.rmin * u)
+        tl = pl.frame.latlon((prob.tx, prob.ty))
+        target.update(lat=tl[0], lon=tl[1], heading_deg=compass_from_angle(target["theta"]), speed_mps=vt * u)
+    else:
+        p, t = scn.pursuer, scn.target
+        pursuer.update(lat=p.lat, lon=p.lon, alt_m=p.alt_m, heading_deg=p.heading_deg,
+                       speed_mps=p.speed_mps, min_turn_radius_m=p.min_turn_radius_m)
+        target.update(lat=t.lat, lon=t.lon, heading_deg=t.heading_deg, speed_mps=t.speed_mps)
+    airspaces = []
+    for i, (o, a) in enumerate(zip(prob.obstacles, scn.airspaces)):
+        d = {"name": o.name, "x": o.cx, "y": o.cy, "clearance_radius": o.rc, "tour_radius": o.rho}
+        if pl.frame.kind == "local":
+            u = pl.frame.unit_m
+            ll = pl.frame.latlon((a.x, a.y))
+            d.update(radius=a.radius, lat=ll[0], lon=ll[1], radius_m=a.radius * u,
+                     margin_m=(o.rc - a.radius) * u)
+        else:
+            d.update(radius=o.r, lat=a.lat, lon=a.lon, radius_m=a.radius_m, margin_m=scn.margin())
+        airspaces.append(d)
+    return pursuer, target, airspaces
+
+
+def build_document(pl, nlp_report: dict) -> Plan:
+    segs = _segments(pl)
+    T = pl.sol.time
+    end = pl.sol.pieces[-1].end if pl.sol.pieces else (pl.prob.x0, pl.prob.y0)
+    lat, lon = pl.frame.latlon(end)
+    intercept = Intercept(time_s=T, x=end[0], y=end[1], lat=lat, lon=lon)
+    track = track_points(pl)
+    tlat, tlon = pl.frame.inverse(track[:, 0], track[:, 1])
+    track_ll = np.column_stack([tlat, tlon])
+    pursuer, target, airspaces = context(pl)
+    pursuer_length = sum(s.length for s in segs)
+    target_length = pl.prob.vt * T
+    return Plan(
+        status="ok", mode=pl.mode, route=route_string(pl), intercept=intercept,
+        pursuer_length=pursuer_length, target_length=target_length, f=pursuer_length + target_length,
+        lengths=lengths_vector(pl), segments=segs, frame=pl.frame.doc(),
+        geojson=geojson(pl, track_ll, intercept),
+        solver={"nlp": nlp_report, "search": {"grid_points": pl.sol.grid_points,
+                                              "evaluations": pl.sol.evaluations,
+                                              "notes": pl.sol.notes},
+                "timings": pl.timings},
+        pursuer=pursuer, target=target, airspaces=airspaces,
+        scenario=pl.scenario.model_dump(mode="json"),
+    )

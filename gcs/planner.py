@@ -1,0 +1,250 @@
+"""Scenario -> verified plan document: the pipeline every interface calls.
+
+scenario -> frame (projection) -> search (global structure and intercept time) ->
+nlp (cross-check of the structure with IPOPT) -> verify (independent checker) ->
+document (segments, lat/lon, GeoJSON).
+
+For wgs84 scenarios one planar solve is not enough: the projection's scale factor
+makes planar lengths differ from ground lengths (1.4e-4 at 150 km from the centre,
+tens of metres over a long intercept) and the target's geodesic is not a straight
+line in the plane. The planner therefore iterates on the ellipsoid: after each
+planar solve it (1) replaces the target's planar line by the secant through the
+projected geodesic position at the intercept time, and (2) sets the pursuer's
+planar speed to V_P times the path's mean scale factor (planar length over geodesic
+length of the same densified track). At the fixed point the planar intercept is the
+true geodesic target position and the planar timing is the ground timing; the
+residuals are reported. Airspaces are planned as the circle that circumscribes the
+projected geodesic circle, so planar clearance implies geodesic clearance.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import nlp
+from .document import build_document
+from .errors import InfeasibleError, PlanningTimeout, SolverError, VerificationError
+from .frame import GEOD, Frame, wrap_lon
+from .plan import Plan
+from .scenario import GeoScenario, LocalScenario, parse_scenario
+from .search import Graph, Obstacle, Problem, Solution, earliest_intercept
+from .verify import verify, verify_geodesic
+
+MAX_GEO_ITERATIONS = 8
+NLP_AGREEMENT = 1e-6
+CIRCLE_SAMPLES = 72
+
+
+@dataclass
+class Planned:
+    """Everything the document builder needs."""
+
+    scenario: GeoScenario | LocalScenario
+    mode: str
+    frame: Frame
+    prob: Problem
+    graph: Graph
+    sol: Solution
+    names: list[str]
+    timings: dict
+    geo: dict | None = None
+
+
+class _Clock:
+    def __init__(self, budget: float):
+        self.t0 = time.perf_counter()
+        self.budget = budget
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def check(self, stage: str):
+        if self.elapsed() > self.budget:
+            raise PlanningTimeout(f"planning exceeded its {self.budget:g} s budget during {stage}")
+
+
+def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | None = None) -> Plan:
+    """Plan a scenario (a validated model or a dict). Raises GcsError subclasses."""
+    scn = scenario if isinstance(scenario, (GeoScenario, LocalScenario)) else parse_scenario(scenario)
+    mode = mode or scn.mode
+    clock = _Clock(time_budget_s or scn.time_budget_s)
+    if isinstance(scn, LocalScenario):
+        planned = _plan_local(scn, mode, clock)
+    else:
+        planned = _plan_geo(scn, mode, clock)
+    clock.check("search")
+    nlp_report = _cross_check(planned)
+    planned.timings["total_s"] = clock.elapsed()
+    plan = build_document(planned, nlp_report)
+    if planned.geo is not None:
+        planned.geo.update(verify_geodesic(plan).to_dict())
+    rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s)
+    plan.verification = {**rep.to_dict(), **({"geodesic": planned.geo} if planned.geo else {})}
+    if not rep.ok:
+        raise VerificationError("computed path failed verification: " + "; ".join(rep.failures))
+    if planned.geo is not None and not planned.geo["ok"]:
+        raise VerificationError("path is not consistent on the ellipsoid: " + "; ".join(planned.geo["failures"]))
+    return plan
+
+
+# --- local scenarios --------------------------------------------------------------
+
+def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
+    p, t = scn.pursuer, scn.target
+    margin = scn.margin()
+    obstacles = [Obstacle(a.x, a.y, max(a.radius + margin, p.min_turn_radius), a.radius + margin, a.name,
+                          a.radius) for a in scn.airspaces]
+    prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
+                   t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s)
+    _check_start(prob, [a.radius for a in scn.airspaces])
+    t0 = time.perf_counter()
+    graph = Graph(prob)
+    sol = earliest_intercept(prob, graph)
+    frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
+                   {"search_s": time.perf_counter() - t0})
+
+
+def _check_start(prob: Problem, radii: list[float]):
+    for o, r in zip(prob.obstacles, radii):
+        d = math.hypot(prob.x0 - o.cx, prob.y0 - o.cy)
+        if d < r:
+            raise InfeasibleError(f"the pursuer starts inside airspace {o.name}")
+        if d < o.rc:
+            raise InfeasibleError(f"the pursuer starts within the safety margin of airspace {o.name}")
+
+
+# --- geographic scenarios ---------------------------------------------------------
+
+def _centre(scn: GeoScenario) -> tuple[float, float]:
+    lon_ref = scn.pursuer.lon
+    lats = [scn.pursuer.lat, scn.target.lat] + [a.lat for a in scn.airspaces]
+    lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(a.lon, lon_ref) for a in scn.airspaces]
+    lon = (0.5 * (min(lons) + max(lons)) + 180.0) % 360.0 - 180.0
+    return 0.5 * (min(lats) + max(lats)), lon
+
+
+def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, float]:
+    """Projected centre and the planar radius enclosing the projected geodesic circle."""
+    cx, cy = frame.forward(lat, lon)
+    az = np.linspace(0.0, 360.0, CIRCLE_SAMPLES, endpoint=False)
+    lons, lats, _ = GEOD.fwd(np.full(az.size, lon), np.full(az.size, lat), az, np.full(az.size, radius_m))
+    x, y = frame.forward(lats, lons)
+    # Between samples the boundary bulges by at most r(1 - cos(pi/N)) beyond the chords.
+    r = float(np.max(np.hypot(x - cx, y - cy))) / math.cos(math.pi / CIRCLE_SAMPLES)
+    return float(cx), float(cy), r
+
+
+def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
+    lat0, lon0 = _centre(scn)
+    frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
+    p, t = scn.pursuer, scn.target
+    margin = scn.margin()
+    x0, y0 = (float(v) for v in frame.forward(p.lat, p.lon))
+    th0 = frame.plane_angle(p.lat, p.lon, p.heading_deg)
+    tx, ty = (float(v) for v in frame.forward(t.lat, t.lon))
+    k_t = frame.scale(t.lat, t.lon)
+    tth = frame.plane_angle(t.lat, t.lon, t.heading_deg)
+    obstacles, radii = [], []
+    ks = [frame.scale(p.lat, p.lon), k_t]
+    for a in scn.airspaces:
+        cx, cy, rc = _circumscribed(frame, a.lat, a.lon, a.radius_m + margin)
+        _, _, r_true = _circumscribed(frame, a.lat, a.lon, a.radius_m)
+        ks.append(frame.scale(a.lat, a.lon))
+        obstacles.append([cx, cy, rc, a.name, r_true])
+        radii.append(r_true)
+    rmin = p.min_turn_radius_m * max(ks)  # planar radius never below R_min on the ground
+    obs = [Obstacle(cx, cy, max(rc, rmin), rc, name, r) for cx, cy, rc, name, r in obstacles]
+    vt_plane = t.speed_mps * k_t
+    prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
+                   vt_plane * math.sin(tth), obs, mode, scn.horizon_s)
+    _check_start(prob, radii)
+    t_search = time.perf_counter()
+    graph = Graph(prob)
+    sol = earliest_intercept(prob, graph)
+    history = []
+    for it in range(MAX_GEO_ITERATIONS):
+        clock.check("the ellipsoid correction")
+        T = sol.time
+        # (1) the target's true position at T, and the secant line through it
+        glon, glat, _ = GEOD.fwd(t.lon, t.lat, t.heading_deg, t.speed_mps * T)
+        gx, gy = (float(v) for v in frame.forward(glat, glon))
+        # (2) the pursuer's planar speed from the path's mean scale factor
+        kbar, true_len = _mean_scale(frame, sol)
+        end = sol.pieces[-1].end if sol.pieces else (x0, y0)
+        miss = _ground_distance(frame, end, (glat, glon))
+        timing = true_len / p.speed_mps - T
+        history.append({"time_s": T, "endpoint_miss_m": miss, "timing_residual_s": timing})
+        if miss < 1e-3 and abs(timing) * p.speed_mps < 1e-3:
+            break
+        if T > 0:
+            prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
+        prob.vp = p.speed_mps * kbar
+        graph = Graph(prob)
+        sol = earliest_intercept(prob, graph)
+    geo = {"iterations": len(history), "history": history,
+           "endpoint_miss_m": history[-1]["endpoint_miss_m"],
+           "timing_residual_s": history[-1]["timing_residual_s"]}
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
+                   {"search_s": time.perf_counter() - t_search}, geo)
+
+
+def _densify(sol: Solution, step: float):
+    pts = []
+    for piece in sol.pieces:
+        n = max(1, math.ceil(piece.length / step))
+        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
+    if sol.pieces:
+        pts.append(sol.pieces[-1].end)
+    return np.array(pts).reshape(-1, 2)
+
+
+def _mean_scale(frame: Frame, sol: Solution) -> tuple[float, float]:
+    """(planar / ground length ratio of the path, ground length of the path)."""
+    plane_len = sum(p.length for p in sol.pieces)
+    if plane_len == 0:
+        return 1.0, 0.0
+    pts = _densify(sol, max(plane_len / 2000, 1.0))
+    lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
+    _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
+    kbar = float(chords.sum() / np.sum(d))
+    return kbar, plane_len / kbar
+
+
+def _ground_distance(frame: Frame, p, latlon) -> float:
+    lat, lon = frame.inverse(p[0], p[1])
+    _, _, d = GEOD.inv(float(lon), float(lat), latlon[1], latlon[0])
+    return float(d)
+
+
+# --- NLP cross-check --------------------------------------------------------------
+
+def _cross_check(pl: Planned) -> dict:
+    sol, prob, graph = pl.sol, pl.prob, pl.graph
+    if not sol.pieces:
+        return {"status": "skipped", "reason": "zero-length path"}
+    circles = [graph.circles[k] for k in sol.route.circles]
+    arcs = [p.length for p in sol.pieces[0::2]]
+    lines = [p.length for p in sol.pieces[1::2]]
+    lt = prob.vt * sol.time
+    res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
+                    [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
+                    (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
+                    (arcs, lines, lt))
+    geo_x = np.array(arcs + lines + [lt])
+    nlp_x = np.array(res.arcs + res.lines + [res.target_length])
+    scale = max(1.0, float(geo_x.sum()))
+    diff = float(np.max(np.abs(nlp_x - geo_x)) / scale)
+    report = {"status": res.status, "success": res.success, "iterations": res.iterations,
+              "solve_s": res.solve_s, "max_relative_difference": diff,
+              "f_nlp": float(nlp_x.sum()), "f_geometric": float(geo_x.sum())}
+    if sol.slack > 1e-9 * prob.scale:
+        report["note"] = "delayed intercept: the NLP timing row does not apply to the hold"
+        return report
+    if not res.success or diff > NLP_AGREEMENT:
+        raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative")
+    return report
