@@ -24,8 +24,8 @@ from .log import LogError, SessionLog, read_session
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
 # Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan.
-IGNORED = re.compile(r"^(solver|verification)\.(.*\.)?[^.]*(time|wall|elapsed|duration|iter|_s$|_ms$)[^.]*"
-                     r"|^solver\.(started|finished|host|version).*")
+IGNORED = re.compile(r"^(solver|verification)(\.[^.]+)*?\.(timings|solve_s|search_s|total_s"
+                     r"|[a-z_]*(wall|elapsed|duration)[a-z_]*)(\.|\[|$)")
 
 
 @dataclass(frozen=True)
