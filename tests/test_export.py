@@ -12,6 +12,7 @@ from gcs.errors import ScenarioError
 from gcs.export import (CSV_COLUMNS, ExportError, InputError, ell_indices, export_plan, load_input,
                         segment_table)
 from gcs.frame import Frame
+from gcs.mission import MissionItem, build_fence, build_mission
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 
 
@@ -66,9 +67,11 @@ def small_plan() -> Plan:
                 intercept=Intercept(time_s=s.t_end, x=1000, y=3000, lat=lat, lon=lon),
                 pursuer_length=a.length + s.length, target_length=2000.0, f=a.length + s.length + 2000.0,
                 lengths=[a.length, 0, 2000.0, 2000.0], geojson=geo,
-                pursuer={"x": 0, "y": 0, "theta": 0.0, "speed": 50.0, "speed_mps": 50.0},
+                pursuer={"x": 0, "y": 0, "theta": 0.0, "speed": 50.0, "speed_mps": 50.0, "alt_m": 120.0,
+                         "min_turn_radius": 1000.0, "min_turn_radius_m": 1000.0},
                 target={"x": 3000, "y": 3000, "theta": math.pi, "speed": 2000 / s.t_end, "lat": tlat, "lon": tlon},
-                airspaces=[])
+                airspaces=[{"name": "zone", "x": 2500.0, "y": 1000.0, "radius": 600.0, "clearance_radius": 670.0,
+                            "radius_m": 600.0}])
 
 
 def test_csv_has_one_row_per_segment_and_the_target():
@@ -109,3 +112,56 @@ def test_load_input_reads_plans_and_reports_bad_files(tmp_path):
         load_input(f)
     with pytest.raises(InputError, match="cannot read"):
         load_input(tmp_path / "missing.json")
+
+
+def qgc_to_items(doc: dict) -> list[MissionItem]:
+    """Read a .plan's SimpleItems back as mission items (seq = doJumpId, home prepended)."""
+    out = []
+    for it in doc["mission"]["items"]:
+        p = [math.nan if v is None else v for v in it["params"]]
+        out.append(MissionItem(it["doJumpId"], it["command"], it["frame"], p[0], p[1], p[2], p[3],
+                               round(p[4] * 1e7), round(p[5] * 1e7), p[6], 0, int(it["autoContinue"])))
+    return out
+
+
+@pytest.mark.parametrize("arc_mode", ["loiter", "waypoints"])
+def test_qgc_plan_holds_the_missions_items_home_and_fence(arc_mode):
+    plan = small_plan()
+    mission = build_mission(plan, arc_mode=arc_mode)
+    doc = json.loads(export_plan(plan, "qgc", arc_mode=arc_mode))
+    assert (doc["fileType"], doc["version"], doc["groundStation"]) == ("Plan", 1, "QGroundControl")
+    m = doc["mission"]
+    assert (m["version"], m["firmwareType"], m["vehicleType"], m["globalPlanAltitudeMode"]) == (2, 3, 1, 1)
+    assert m["cruiseSpeed"] == 50.0 and m["hoverSpeed"] > 0
+    home = mission.items[0]
+    assert m["plannedHomePosition"] == [home.x / 1e7, home.y / 1e7, home.z]
+    assert qgc_to_items(doc) == mission.items[1:]
+    for it in m["items"]:
+        assert it["type"] == "SimpleItem" and len(it["params"]) == 7
+        if it["command"] == 16:  # NAV_WAYPOINT carries the altitude keys
+            assert it["AMSLAltAboveTerrain"] is None and it["Altitude"] == it["params"][6]
+            assert it["AltitudeMode"] == 1
+    fence = build_fence(plan)
+    assert doc["geoFence"] == {"version": 2, "polygons": [], "circles": [
+        {"circle": {"center": [f.x / 1e7, f.y / 1e7], "radius": f.param1}, "inclusion": False, "version": 1}
+        for f in fence]}
+    assert doc["rallyPoints"] == {"points": [], "version": 2}
+
+
+@pytest.mark.parametrize("arc_mode", ["loiter", "waypoints"])
+def test_waypoints_file_loads_in_pymavlink_as_the_same_items(tmp_path, arc_mode):
+    from pymavlink import mavwp
+
+    plan = small_plan()
+    mission = build_mission(plan, arc_mode=arc_mode)
+    path = tmp_path / "m.waypoints"
+    path.write_text(export_plan(plan, "waypoints", arc_mode=arc_mode))
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(path)) == len(mission.items)
+    for it, wp in zip(mission.items, (loader.wp(i) for i in range(loader.count()))):
+        assert (wp.seq, wp.current, wp.frame, wp.command, wp.autocontinue) == \
+            (it.seq, it.current, it.frame, it.command, it.autocontinue)
+        for name in ("param1", "param2", "param3", "param4", "z"):
+            a, b = getattr(wp, name), getattr(it, name)
+            assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-9, abs=1e-9), name
+        assert (round(wp.x * 1e7), round(wp.y * 1e7)) == (it.x, it.y)
