@@ -1,0 +1,49 @@
+"""Paper-style tables of a plan: l per segment in left/right/straight columns, times, totals."""
+from __future__ import annotations
+
+from .plan import Plan
+
+
+def _columns(plan: Plan) -> list[tuple[str, str]]:
+    n_pairs = (len(plan.lengths) - 1) // 3
+    cols = []
+    for j in range(n_pairs):
+        cols += [(f"l{3 * j + 1}", "L"), (f"l{3 * j + 2}", "R"), (f"l{3 * j + 3}", "S")]
+    return cols + [(f"l{3 * n_pairs + 1}", "S_T")]
+
+
+def format_table(plan: Plan) -> str:
+    """A text table in the layout of the reference paper's Tables 2 and 3."""
+    geo = plan.frame is not None and plan.frame.kind == "projected"
+    div, unit = (1000.0, "km") if geo else (1.0, "units")
+    vp, vt = plan.pursuer["speed"], plan.target["speed"]
+    cols = _columns(plan)
+    width = 10
+    head1 = f"{'':10}" + "".join(f"{c:>{width}}" for c, _ in cols) + f"{'f / t':>{width + 2}}"
+    head2 = f"{'':10}" + "".join(f"{k:>{width}}" for _, k in cols) + f"{'total':>{width + 2}}"
+    lengths = [v / div for v in plan.lengths]
+    times = [v / vp for v in plan.lengths[:-1]] + [plan.intercept.time_s]
+    row_l = f"{'length':10}" + "".join(f"{v:>{width}.4g}" for v in lengths) + f"{plan.f / div:>{width + 2}.6g}"
+    row_t = f"{'time s':10}" + "".join(f"{v:>{width}.4g}" for v in times) + f"{plan.intercept.time_s:>{width + 2}.6g}"
+    i = plan.intercept
+    lines = [
+        f"route {plan.route}   mode {plan.mode}   lengths in {unit}"
+        + (f"   (target speed {vt:.6g}/s, pursuer {vp:.6g}/s)" if not geo else ""),
+        head1, head2, row_l, row_t,
+        f"intercept at t = {i.time_s:.6g} s, plane ({i.x:.6g}, {i.y:.6g}), lat {i.lat:.7f} lon {i.lon:.7f}",
+        f"pursuer {plan.pursuer_length / div:.6g} {unit}, target {plan.target_length / div:.6g} {unit}, "
+        f"f = {plan.f / div:.6g} {unit}",
+    ]
+    ver = plan.verification or {}
+    if ver:
+        lines.append(f"verified: {'yes' if ver.get('ok') else 'NO'}; min clearance "
+                     f"{(ver.get('min_clearance') or 0) / div:.3g} {unit}; intercept miss {ver.get('intercept_miss', 0):.2g}")
+    geo_v = ver.get("geodesic")
+    if geo_v:
+        lines.append(f"on the ellipsoid: end point {geo_v['endpoint_miss_m']:.3g} m from the target, timing residual "
+                     f"{geo_v['timing_residual_s']:.2g} s, {geo_v['iterations']} correction iterations")
+    nlp = (plan.solver or {}).get("nlp", {})
+    if nlp:
+        lines.append(f"IPOPT: {nlp.get('status')} in {nlp.get('iterations')} iterations, "
+                     f"agreement {nlp.get('max_relative_difference', 0):.1e} relative")
+    return "\n".join(lines)
