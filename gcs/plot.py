@@ -147,6 +147,7 @@ def figure(plan: Plan, flown: Sequence[tuple[float, float]] | None = None, axes:
     _labels(ax, plan, view)
     _scale_bar(ax, view)
     _north_arrow(ax, view)
+    _length_table(ax, plan)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, frameon=False)
     ax.set_title(_title(plan), fontsize=12, loc="left")
     return fig
@@ -238,13 +239,28 @@ def _target(ax, plan: Plan, view: View, plot: Callable) -> None:
     if tg:
         pts = line_points((tg["x"], tg["y"]), (ic.x, ic.y))
         plot(pts, color=C_TARGET, lw=1.8, ls=(0, (6, 2, 1, 2)), zorder=4, label="target track")
-        _pose(ax, view, tg["x"], tg["y"], tg["theta"], C_TARGET, "target start")
+        ax.scatter(*view.xy(tg["x"], tg["y"]), s=60, marker="s", color=C_TARGET, zorder=7, label="target start")
         # Arrowhead half-way along the track shows the direction of travel.
-        m, n = pts[len(pts) // 2 - 1], pts[len(pts) // 2]
-        ax.annotate("", view.xy(*n), xytext=view.xy(*m), zorder=4,
-                    arrowprops=dict(arrowstyle="-|>", color=C_TARGET, lw=1.5, mutation_scale=16))
+        mid = pts[len(pts) // 3]  # not at the middle, where the l-label sits
+        d = view.direction(mid, (ic.x - tg["x"], ic.y - tg["y"]))
+        ax.annotate("", tuple(float(v) for v in view.xy(*mid)), xytext=(-14 * math.cos(d), -14 * math.sin(d)),
+                    textcoords="offset points", zorder=4,
+                    arrowprops=dict(arrowstyle="-|>", color=C_TARGET, lw=1.5, mutation_scale=18,
+                                    shrinkA=0, shrinkB=0))
     ax.scatter(*view.xy(ic.x, ic.y), s=220, marker="*", color="#ffd600", edgecolor="black", lw=0.8,
-               zorder=8, label=f"intercept at t = {ic.time_s:.1f} s")
+               zorder=8, label=f"intercept, t = {ic.time_s:.1f} s\n{_where(plan, view)}")
+
+
+def _where(plan: Plan, view: View) -> str:
+    """The intercept point as an operator reads it: lat/lon, or x, y for abstract local plans."""
+    ic = plan.intercept
+    if view.unit == "units":
+        return f"x = {ic.x:.2f}, y = {ic.y:.2f}"
+    return _latlon_text(ic.lat, ic.lon)
+
+
+def _latlon_text(lat: float, lon: float) -> str:
+    return f"{abs(lat):.4f}° {'N' if lat >= 0 else 'S'}, {abs(lon):.4f}° {'E' if lon >= 0 else 'W'}"
 
 
 def _pose(ax, view: View, x: float, y: float, theta: float, color: str, label: str) -> None:
@@ -253,8 +269,9 @@ def _pose(ax, view: View, x: float, y: float, theta: float, color: str, label: s
     x0, y0 = view.xy(x, y)
     d = view.direction((x, y), (math.cos(theta), math.sin(theta)))
     # "<|-" puts the head at the text end: the arrow starts at the pose and points ahead.
-    ax.annotate("", (float(x0), float(y0)), xytext=(34 * math.cos(d), 34 * math.sin(d)),
-                textcoords="offset points", zorder=7,
+    # Above the l-labels (zorder 9), which may sit on the start turn.
+    ax.annotate("", (float(x0), float(y0)), xytext=(38 * math.cos(d), 38 * math.sin(d)),
+                textcoords="offset points", zorder=10,
                 arrowprops=dict(arrowstyle="<|-", color=color, lw=1.6, mutation_scale=14, shrinkA=0, shrinkB=0))
 
 
@@ -288,7 +305,21 @@ def _labels(ax, plan: Plan, view: View) -> None:
         pts = segment_points(seg)
         mid = pts[len(pts) // 2]
         if seg.type == "arc":
+            # Outside an airspace arc; inside the (empty) start-turn circle, since the
+            # outside of the start turn is where the heading arrow points.
             n = np.subtract(mid, seg.center)
+            if seg.role == "start-turn":
+                # Keep clear of the start heading arrow: inside a large start circle, or
+                # beside the start, away from the circle, for a small one.
+                if _radius_pt(ax, view, seg) > 45.0:
+                    n = -n
+                else:
+                    h = seg.start_heading
+                    side = 1.0 if seg.turn == "R" else -1.0  # left of the heading for R: away from the centre
+                    n = np.array([-side * math.sin(h), side * math.cos(h)])
+                    _label(ax, view, mid, n, 2.2 * offset_pt, f"{ell_label(ell)} = {seg.length * scale:.2f}",
+                           C_ARC)
+                    continue
         else:
             n = np.array([-math.sin(seg.heading), math.cos(seg.heading)])
         _label(ax, view, mid, n, offset_pt, f"{ell_label(ell)} = {seg.length * scale:.2f}", C_ARC if seg.type == "arc" else C_LINE)
@@ -300,12 +331,40 @@ def _labels(ax, plan: Plan, view: View) -> None:
                C_TARGET)
 
 
+def _radius_pt(ax, view: View, seg: ArcSegment) -> float:
+    """Approximate on-screen radius of an arc's circle, in points, at the current limits."""
+    x0, y0 = view.xy(*seg.center)
+    x1, y1 = view.xy(seg.center[0], seg.center[1] + seg.radius)
+    lo, hi = ax.get_ylim()
+    height_pt = ax.get_position().height * ax.figure.get_figheight() * 72.0
+    return abs(float(y1 - y0)) / (hi - lo) * height_pt
+
+
 def _label(ax, view: View, at, normal, offset_pt: float, text: str, color: str) -> None:
     x0, y0 = view.xy(*at)
     d = view.direction(at, normal)
     ax.annotate(text, (float(x0), float(y0)), xytext=(offset_pt * math.cos(d), offset_pt * math.sin(d)),
                 textcoords="offset points", ha="center", va="center", fontsize=9, color=color, zorder=9,
                 bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=color, lw=0.6, alpha=0.9))
+
+
+MAX_TABLE_ROWS = 16  # beyond this the side panel has no room; the labels still carry the values
+
+
+def _length_table(ax, plan: Plan) -> None:
+    """The paper's l-vector and f beside the axes, as in its result tables."""
+    if not plan.lengths or len(plan.lengths) > MAX_TABLE_ROWS:
+        return
+    unit, scale = _length_unit(plan)
+    names = [ell_label(i) for i in range(1, len(plan.lengths) + 1)]
+    values = [f"{v * scale:.2f}" for v in plan.lengths]
+    if plan.f is not None:
+        names.append("f")
+        values.append(f"{plan.f * scale:.2f}")
+    # Two columns (names left, values right-aligned): DejaVu Sans Mono has no ℓ glyph.
+    style = dict(transform=ax.transAxes, va="top", fontsize=9, linespacing=1.3, clip_on=False)
+    ax.text(1.03, 0.64, f"lengths ({unit})\n" + "\n".join(names), ha="left", **style)
+    ax.text(1.03 + 0.13, 0.64, "\n" + "\n".join(values), ha="right", **style)
 
 
 def _length_unit(plan: Plan) -> tuple[str, float]:
