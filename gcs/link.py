@@ -1,0 +1,395 @@
+"""Talking to a vehicle: a thin socket loop that drives the gcs.transfer state machines.
+
+The MAVLink dialect (ardupilotmega) and the wire version (MAVLink 2) are chosen here
+and only here: every connection gets its own v2 encoder, so pymavlink's process-wide
+dialect (set from environment variables) does not matter. pymavlink messages exist
+only at the wire; the rest of gcs sees MissionItem and the transfer messages.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from . import transfer as tr
+from .errors import LinkError, TransferError
+from .mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
+from .plan import Plan
+from .profiles import Profile, get_profile, same_frame
+
+OnMessage = Callable[[str, Any], None]
+Progress = Callable[[str, int, int], None]
+
+GCS_SYSTEM = 255
+GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
+HEARTBEAT_PERIOD_S = 1.0
+POLL_S = 0.05
+
+SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin", "serial")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    scheme: str
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 57600
+
+    def pymavlink(self) -> str:
+        if self.scheme == "serial":
+            return self.device
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+def parse_url(url: str) -> Endpoint:
+    """`udpout:HOST:PORT`, `udpin:HOST:PORT`, `tcp:HOST:PORT`, `serial:/dev/X[:BAUD]` or a device path."""
+    if not isinstance(url, str) or not url.strip():
+        raise LinkError("connection string is empty")
+    url = url.strip()
+    if url.startswith("/") or url.upper().startswith("COM"):
+        url = "serial:" + url
+    scheme, _, rest = url.partition(":")
+    if scheme not in SCHEMES:
+        raise LinkError(f"connection string {url!r}: unknown scheme {scheme!r} "
+                        f"(use one of {', '.join(SCHEMES)})")
+    if scheme == "serial":
+        device, _, baud = rest.partition(":")
+        if not device:
+            raise LinkError(f"connection string {url!r}: no serial device")
+        if baud and not baud.isdigit():
+            raise LinkError(f"connection string {url!r}: baud rate {baud!r} is not a number")
+        return Endpoint("serial", device=device, baud=int(baud or 57600))
+    host, _, port = rest.rpartition(":")
+    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise LinkError(f"connection string {url!r}: expected {scheme}:HOST:PORT with a port 0-65535")
+    if int(port) == 0 and scheme not in ("udpin", "udp", "tcpin"):
+        raise LinkError(f"connection string {url!r}: port 0 only makes sense for a listening socket")
+    return Endpoint(scheme, host=host, port=int(port))
+
+
+@dataclass
+class TransferResult:
+    result: str
+    items_acked: int
+    retries: int
+    duration_s: float
+    confirmed_by_download: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def differences(sent: list[MissionItem], got: list[MissionItem], profile: Profile,
+                mission_type: int = MISSION) -> list[str]:
+    """How a read-back differs from what the profile says the vehicle stores.
+
+    Item 0 of a mission is the vehicle's own home and is not compared; *_INT frames
+    compare equal to their float twins (a download may report either).
+    """
+    if len(sent) != len(got):
+        return [f"the vehicle holds {len(got)} items, {len(sent)} were uploaded"]
+    out = []
+    for s, g in zip(sent, got):
+        if mission_type == MISSION and s.seq == 0:
+            continue
+        want = profile.stored(s)
+        for name in ("seq", "command", "param1", "param2", "param3", "param4", "x", "y", "z",
+                     "mission_type"):
+            a, b = getattr(want, name), getattr(g, name)
+            if a != b:
+                out.append(f"item {s.seq}: {name} expected {a!r}, read back {b!r}")
+        if not same_frame(want.frame, g.frame):
+            out.append(f"item {s.seq}: frame expected {want.frame}, read back {g.frame}")
+    return out
+
+
+class Vehicle:
+    """One MAVLink connection to one vehicle (found by its HEARTBEAT)."""
+
+    def __init__(self, conn, endpoint: Endpoint, *, on_message: OnMessage | None = None,
+                 timing: tr.Timing | None = None, clock: Callable[[], float] = time.monotonic,
+                 profile: str = "ardupilot-plane"):
+        self.conn = conn
+        self.endpoint = endpoint
+        self.on_message = on_message
+        self.timing = timing or tr.Timing()
+        self.clock = clock
+        self.profile = get_profile(profile)
+        self.target_system = 0
+        self.target_component = 0
+        self.heartbeat: dict[str, int] = {}
+        self.reached: list[int] = []
+        self._next_heartbeat = 0.0
+
+    # --- connection ---------------------------------------------------------------------
+    @classmethod
+    def connect(cls, url: str, *, timeout_s: float = 10.0, on_message: OnMessage | None = None,
+                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
+                timing: tr.Timing | None = None, profile: str = "ardupilot-plane") -> "Vehicle":
+        ep = parse_url(url)
+        try:
+            conn = mavutil.mavlink_connection(ep.pymavlink(), baud=ep.baud, source_system=source_system,
+                                              source_component=source_component, autoreconnect=False,
+                                              retries=0)
+        except Exception as err:  # pymavlink raises OSError, ValueError, serial errors...
+            raise LinkError(f"cannot open {url}: {err}") from None
+        # The one place the dialect and MAVLink 2 are chosen.
+        conn.mav = mavlink.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+        conn.mav.robust_parsing = True
+        conn.WIRE_PROTOCOL_VERSION = "2.0"
+        conn.first_byte = False
+        vehicle = cls(conn, ep, on_message=on_message, timing=timing, profile=profile)
+        try:
+            vehicle._wait_heartbeat(timeout_s)
+        except BaseException:
+            vehicle.close()
+            raise
+        return vehicle
+
+    def __enter__(self) -> "Vehicle":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass
+
+    def _wait_heartbeat(self, timeout_s: float) -> None:
+        deadline = self.clock() + timeout_s
+        while self.clock() < deadline:
+            self._heartbeat_if_due()
+            msg = self._recv(min(POLL_S * 4, max(0.0, deadline - self.clock())))
+            if msg is None or msg.get_type() != "HEARTBEAT" or msg.type == mavlink.MAV_TYPE_GCS:
+                continue
+            self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+            self.heartbeat = {"type": msg.type, "autopilot": msg.autopilot, "base_mode": msg.base_mode,
+                              "custom_mode": msg.custom_mode, "system_status": msg.system_status}
+            return
+        raise LinkError(f"no HEARTBEAT from a vehicle on {self.endpoint.pymavlink()} "
+                        f"within {timeout_s:g} s")
+
+    # --- wire ---------------------------------------------------------------------------
+    def _send(self, msg) -> None:
+        try:
+            self.conn.mav.send(msg)
+        except OSError as err:
+            raise LinkError(f"send failed on {self.endpoint.pymavlink()}: {err}") from None
+        if self.on_message:
+            self.on_message("tx", msg)
+
+    def _heartbeat_if_due(self) -> None:
+        now = self.clock()
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + HEARTBEAT_PERIOD_S
+            self._send(self.conn.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                                      0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    def _recv(self, timeout_s: float):
+        try:
+            msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
+        except OSError as err:
+            raise LinkError(f"receive failed on {self.endpoint.pymavlink()}: {err}") from None
+        if msg is None or msg.get_type() == "BAD_DATA":
+            return None
+        if self.on_message:
+            self.on_message("rx", msg)
+        return msg
+
+    def _for_us(self, msg) -> bool:
+        if self.target_system and msg.get_srcSystem() != self.target_system:
+            return False
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        me = self.conn.mav
+        return ts in (0, me.srcSystem) and tc in (0, me.srcComponent)
+
+    def _decode(self, msg) -> tr.Message | None:
+        kind = msg.get_type()
+        if kind not in ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_COUNT", "MISSION_ITEM_INT",
+                        "MISSION_ITEM", "MISSION_ACK", "COMMAND_ACK") or not self._for_us(msg):
+            return None
+        mt = getattr(msg, "mission_type", 0)
+        if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+            return tr.Request(msg.seq, mt, legacy=kind == "MISSION_REQUEST")
+        if kind == "MISSION_COUNT":
+            return tr.Count(msg.count, mt)
+        if kind == "MISSION_ACK":
+            return tr.Ack(msg.type, mt)
+        if kind == "COMMAND_ACK":
+            return tr.CommandAck(msg.command, msg.result)
+        if kind == "MISSION_ITEM":
+            x, y = round(msg.x * 1e7), round(msg.y * 1e7)
+        else:
+            x, y = msg.x, msg.y
+        return tr.Item(MissionItem(msg.seq, msg.command, msg.frame, msg.param1, msg.param2, msg.param3,
+                                   msg.param4, x, y, msg.z, msg.current, msg.autocontinue, mt))
+
+    def _encode(self, m: tr.Message):
+        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
+        if isinstance(m, tr.Count):
+            return mav.mission_count_encode(ts, tc, m.count, m.mission_type)
+        if isinstance(m, tr.Item):
+            i = m.item
+            return mav.mission_item_int_encode(ts, tc, i.seq, i.frame, i.command, i.current, i.autocontinue,
+                                               i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z,
+                                               i.mission_type)
+        if isinstance(m, tr.Ack):
+            return mav.mission_ack_encode(ts, tc, m.result, m.mission_type)
+        if isinstance(m, tr.RequestList):
+            return mav.mission_request_list_encode(ts, tc, m.mission_type)
+        if isinstance(m, tr.Request):
+            return mav.mission_request_int_encode(ts, tc, m.seq, m.mission_type)
+        if isinstance(m, tr.ClearAll):
+            return mav.mission_clear_all_encode(ts, tc, m.mission_type)
+        if isinstance(m, tr.Command):
+            return mav.command_long_encode(ts, tc, m.command, m.confirmation, *m.params)
+        raise TypeError(f"cannot encode {m!r}")
+
+    def _run(self, op: tr.Operation, progress: Callable[[tr.Operation], None] | None = None):
+        for m in op.start():
+            self._send(self._encode(m))
+        while not op.done:
+            self._heartbeat_if_due()
+            raw = self._recv(POLL_S)
+            decoded = self._decode(raw) if raw is not None else None
+            out = op.on_message(decoded) if decoded is not None else []
+            out += op.tick()
+            for m in out:
+                self._send(self._encode(m))
+            if progress:
+                progress(op)
+        return op
+
+    # --- mission protocol ---------------------------------------------------------------
+    def upload(self, items: list[MissionItem], mission_type: int = MISSION,
+               progress: Progress | None = None) -> TransferResult:
+        t0 = self.clock()
+        op = tr.Upload(items, self.clock, self.timing, mission_type)
+        kind = tr.MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
+        self._run(op, (lambda o: progress(f"upload {kind}", o.items_acked, len(items))) if progress else None)
+        confirmed = False
+        if op.result is tr.Result.UNCONFIRMED:
+            # The final ACK was lost: the vehicle's copy decides.
+            diffs = differences(items, self.download(mission_type), self.profile, mission_type)
+            if diffs:
+                raise TransferError(f"{kind} upload unconfirmed (no MISSION_ACK) and the read-back "
+                                    f"differs: {'; '.join(diffs[:3])}")
+            confirmed = True
+        elif op.result is not tr.Result.SUCCESS:
+            raise op.error()
+        return TransferResult(op.result.value, len(items), op.retries, self.clock() - t0, confirmed)
+
+    def download(self, mission_type: int = MISSION) -> list[MissionItem]:
+        op = self._run(tr.Download(self.clock, self.timing, mission_type))
+        if op.result is not tr.Result.SUCCESS:
+            raise op.error()
+        return op.items
+
+    def clear(self, mission_type: int = MISSION) -> None:
+        op = self._run(tr.Clear(self.clock, self.timing, mission_type))
+        if op.result is not tr.Result.SUCCESS:
+            raise op.error()
+
+    def command(self, command: int, params: tuple[float, ...], label: str) -> None:
+        op = self._run(tr.CommandOp(command, params, self.clock, self.timing, label))
+        if op.result is not tr.Result.SUCCESS:
+            raise op.error()
+
+    def start(self) -> None:
+        """AUTO mode, arm, then MAV_CMD_MISSION_START from the first item."""
+        self.command(mavlink.MAV_CMD_DO_SET_MODE,
+                     (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.profile.auto_mode), "set mode AUTO")
+        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
+        self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
+
+    def track(self, until_seq: int, timeout_s: float,
+              on_position: Callable[[dict], None] | None = None) -> list[dict]:
+        """GLOBAL_POSITION_INT samples until MISSION_ITEM_REACHED >= until_seq, or timeout."""
+        deadline = self.clock() + timeout_s
+        out: list[dict] = []
+        while self.clock() < deadline:
+            self._heartbeat_if_due()
+            msg = self._recv(POLL_S)
+            if msg is None or (self.target_system and msg.get_srcSystem() != self.target_system):
+                continue
+            kind = msg.get_type()
+            if kind == "GLOBAL_POSITION_INT":
+                pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat * 1e-7, "lon": msg.lon * 1e-7,
+                       "alt_m": msg.relative_alt * 1e-3, "alt_amsl_m": msg.alt * 1e-3,
+                       "vx_mps": msg.vx * 0.01, "vy_mps": msg.vy * 0.01, "vz_mps": msg.vz * 0.01,
+                       "heading_deg": None if msg.hdg == 65535 else msg.hdg * 0.01}
+                out.append(pos)
+                if on_position:
+                    on_position(pos)
+            elif kind == "MISSION_ITEM_REACHED":
+                self.reached.append(msg.seq)
+                if msg.seq >= until_seq:
+                    break
+        return out
+
+
+@dataclass
+class UploadResult:
+    items_acked: int
+    retries: int
+    duration_s: float
+    verified: bool | None
+    mission: Mission
+    fence_items: list[MissionItem] = field(default_factory=list)
+    started: bool = False
+    report: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"items_acked": self.items_acked, "retries": self.retries,
+                "duration_s": round(self.duration_s, 3), "verified": self.verified,
+                "mission": self.mission.to_dict(), "fence_items": [i.to_dict() for i in self.fence_items],
+                "started": self.started, "report": list(self.report)}
+
+
+def upload_plan(plan: Plan | dict, url: str, *, arc_mode: str = "loiter", fence: bool = False,
+                start: bool = False, verify: bool = True, profile: str = "ardupilot-plane",
+                on_message: OnMessage | None = None, progress: Progress | None = None,
+                timeout_s: float = 10.0, timing: tr.Timing | None = None,
+                **mission_options: Any) -> UploadResult:
+    """Build the mission (and fence) for a plan, upload, optionally verify and start."""
+    if isinstance(plan, dict):
+        plan = Plan.model_validate(plan)
+    mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **mission_options)
+    fence_items = build_fence(plan) if fence else []
+    report = list(mission.report)
+    t0 = time.monotonic()
+    if progress:
+        progress("connect", 0, 1)
+    with Vehicle.connect(url, timeout_s=timeout_s, on_message=on_message, timing=timing,
+                         profile=profile) as v:
+        results = [v.upload(mission.items, MISSION, progress)]
+        if fence:
+            results.append(v.upload(fence_items, FENCE, progress))
+        for r, kind in zip(results, ("mission", "fence")):
+            if r.confirmed_by_download:
+                report.append(f"{kind}: the final MISSION_ACK was lost; the read-back confirms the upload")
+        verified = None
+        if verify:
+            checks = [(mission.items, MISSION)] + ([(fence_items, FENCE)] if fence else [])
+            for items, mt in checks:
+                if progress:
+                    progress(f"verify {tr.MISSION_TYPE_NAMES[mt]}", 0, len(items))
+                diffs = differences(items, v.download(mt), v.profile, mt)
+                if diffs:
+                    raise TransferError(f"{tr.MISSION_TYPE_NAMES[mt]} read-back differs from the "
+                                        f"upload: {'; '.join(diffs[:5])}")
+            verified = True
+        if start:
+            v.start()
+    return UploadResult(items_acked=sum(r.items_acked for r in results),
+                        retries=sum(r.retries for r in results), duration_s=time.monotonic() - t0,
+                        verified=verified, mission=mission, fence_items=fence_items, started=start,
+                        report=report)
