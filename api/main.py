@@ -16,7 +16,7 @@ from .planning import PlanRunner
 from .store import Store
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads")
+ROUTERS = ("health", "plans", "uploads", "outputs")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
