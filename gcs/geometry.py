@@ -90,7 +90,7 @@ def tangent_to_point(a: Circle, x: float, y: float) -> Tangent | None:
     """The line leaving directed circle a tangentially and ending at the point (x, y)."""
     dx, dy = x - a.cx, y - a.cy
     dist = math.hypot(dx, dy)
-    if dist < a.r:
+    if dist < a.r * (1 - 1e-12):
         return None
     s = a.d * a.r / dist if dist > 0 else 0.0
     theta = math.atan2(dy, dx) + math.asin(min(1.0, max(-1.0, s)))

@@ -375,11 +375,12 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None) -> Solution:
 
 
 def _solve_at(prob, graph, t, g, m, evals) -> Solution:
-    gv, length, node, circle = g(np.array([t]))
-    route = graph.route_to(int(node[0]), int(circle[0]))
-    gx, gy = prob.target_at(t)
-    pieces = build_path(prob, graph, route, gx, gy)
-    return Solution(t, route, pieces, float(length[0]), float(-gv[0]), m, evals)
+    """Intercept at the start: the target is where the pursuer already is."""
+    start = (prob.x0, prob.y0)
+    c = graph.circles[0]
+    phi = c.angle_of(*start)
+    return Solution(0.0, Route((0,)), [Arc(c, phi, 0.0, "start-turn"), Line(start, start)], 0.0, 0.0, m, evals,
+                    notes=["the target starts at the pursuer's position"])
 
 
 def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> Solution:
