@@ -126,6 +126,7 @@ COMMAND_RESULTS: dict[int, tuple[str, Result]] = {
     6: ("MAV_RESULT_CANCELLED", Result.CANCELLED),
 }
 COMMAND_IN_PROGRESS = 5
+FINAL_ACK_TRIES = 3  # offers of the last item before an upload is left to a download
 MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
 
 
@@ -219,6 +220,8 @@ class Upload(Operation):
         self._backoff = self.timing.backoff_s
         self._retry_at = 0.0
         self._busy_until = 0.0
+        self._quiet = 0  # silent timeouts after the last item went out
+        self._resent_last = False
 
     @property
     def items_acked(self) -> int:
@@ -257,6 +260,7 @@ class Upload(Operation):
                                 f"vehicle requested item {seq} of a {n}-item upload")
         self._state = "items"
         self._last = self.clock()
+        self._quiet = 0
         if seq in self._requested:
             self._stall(f"vehicle kept re-requesting item {seq}")
             if self.done:
@@ -283,6 +287,12 @@ class Upload(Operation):
                 return []
             return self._finish(result, f"{name}: the vehicle refused the upload for "
                                         f"{self.timing.busy_window_s:.0f} s (no room, or still initialising)")
+        if self._resent_last and len(self._requested) == len(self.items):
+            # A refusal of the repeated last item: the vehicle had finished; its copy decides.
+            return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")
+        if self._resent_last and len(self._requested) == len(self.items):
+            # A refusal of the repeated last item: the vehicle had finished; its copy decides.
+            return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")
         return self._finish(result, f"vehicle answered {name}"
                                     + (f" after item {max(self._requested)}" if self._requested else ""))
 
@@ -303,9 +313,16 @@ class Upload(Operation):
             return self._send_count()
         # Items: the vehicle drives; wait for it to ask again.
         self._last = now
-        if len(self._requested) == len(self.items) and self._stalls >= 1:
-            # Every item went out and the vehicle is silent: its ACK was most likely lost.
-            return self._finish(Result.UNCONFIRMED, "every item was sent but no MISSION_ACK came")
+        if len(self._requested) == len(self.items):
+            # Every item went out and the vehicle is quiet: either the last item or the
+            # ACK was lost. Offering the last item again completes the first case and
+            # draws a repeated ACK in the second; a download settles the rest.
+            self._quiet += 1
+            self.retries += 1
+            if self._quiet > FINAL_ACK_TRIES:
+                return self._finish(Result.UNCONFIRMED, "every item was sent but no MISSION_ACK came")
+            self._resent_last = True
+            return [Item(self.items[-1])]
         return self._stall(f"the vehicle stopped requesting items after "
                            f"{len(self._requested)} of {len(self.items)} (restarted, or link lost)")
 
