@@ -1,0 +1,431 @@
+"""The mock vehicle: a UDP socket loop around the mission server and the autopilot.
+
+udpin semantics as SITL: the vehicle binds the address and talks to whoever sent
+to it last (telemetry, events). Direct answers (mission protocol, COMMAND_ACK,
+PARAM_VALUE) go to the address the request came from, and upload item requests
+to the uploading client, so two clients can be told apart.
+
+Simulated time runs `speedup` times faster than wall time, in fixed steps of
+`sim_step_s`; if the host cannot keep up, simulated time runs slower (time_boot_ms
+in every message is simulated time, so clients never need the wall clock).
+Mission-protocol timers (re-request after 1 s, cancel after 8 s) run on wall time,
+as a ground station's do.
+"""
+from __future__ import annotations
+
+import math
+import random
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+from . import aircraft
+from .autopilot import MODE_NAMES, MODES, Autopilot, NavSettings
+from .faults import Faults, FaultyPipe
+from .geo import LocalPlane, compass_deg, maths_rad
+from .guidance import L1Params
+from .protocol import MissionServer, Peer
+from .storage import FENCE, MISSION, PROFILES
+from .wire import Codec, Endpoint, mavlink
+
+C = mavlink
+
+
+@dataclass
+class VehicleConfig:
+    listen: str = "udpin:127.0.0.1:14550"
+    home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0)  # lat, lon, alt AMSL
+    heading_deg: float = 0.0  # compass course at the start
+    start_alt_m: float = 100.0  # start height above home
+    speedup: float = 1.0
+    profile: str = "ardupilot-plane"
+    boot_delay_s: float = 0.0  # simulated seconds in INITIALISING (uploads refused)
+    airspeed_mps: float = 22.0
+    turn_radius_m: float = 50.0
+    lim_bank_deg: float = 0.0
+    wp_radius_m: float = 50.0
+    loiter_radius_m: float = 60.0
+    loss: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    delay_ms: float = 0.0
+    seed: int | None = None
+    sim_step_s: float = 0.02
+    position_rate_hz: float = 10.0  # simulated-time rate of GLOBAL_POSITION_INT ...
+    max_wall_rate_hz: float = 100.0  # ... but never more often than this in wall time
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile: {self.profile!r} is not one of {', '.join(PROFILES)}")
+        for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz",
+                     "max_wall_rate_hz"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+        lat, lon, _ = self.home
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            raise ValueError(f"home: {self.home} is not a valid lat, lon, alt")
+        Endpoint.parse(self.listen)
+        Faults(self.loss, self.duplicate, self.reorder, self.delay_ms / 1000.0)
+
+
+# PARAMs the vehicle exposes: name -> (NavSettings attribute path, default from config)
+PARAMS = ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_CRUISE", "NAVL1_LIM_BANK", "NAVL1_PERIOD",
+          "NAVL1_DAMPING", "SIM_TURN_RAD")
+
+
+class MockVehicle:
+    """A fixed-wing MAVLink vehicle behaving like ArduPlane. Start it with start() or `with`."""
+
+    def __init__(self, listen: str = "udpin:127.0.0.1:14550", **options):
+        self.config = VehicleConfig(listen=listen, **options)
+        cfg = self.config
+        self._endpoint = Endpoint.parse(cfg.listen)
+        self._codec = Codec()
+        rng = random.Random(cfg.seed)
+        faults = Faults(cfg.loss, cfg.duplicate, cfg.reorder, cfg.delay_ms / 1000.0)
+        self._in = FaultyPipe(faults, rng)
+        self._out = FaultyPipe(faults, rng)
+        self._lock = threading.RLock()  # guards state shared with in-process callers
+        lat, lon, alt = cfg.home
+        self._plane = LocalPlane(lat, lon)
+        self.nav = NavSettings(profile=cfg.profile, airspeed=cfg.airspeed_mps, wp_radius=cfg.wp_radius_m,
+                               loiter_radius=cfg.loiter_radius_m, min_turn_radius=cfg.turn_radius_m,
+                               l1=L1Params(lim_bank_deg=cfg.lim_bank_deg))
+        start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
+                                       cfg.airspeed_mps)
+        self.autopilot = Autopilot(self._plane, cfg.home, start, self.nav)
+        self.server = MissionServer(cfg.profile, lambda: self.config.home, self._on_commit, self._text_info)
+        self._sock: socket.socket | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._last_addr: tuple | None = None
+        self._outbox: list[tuple[bytes, tuple]] = []
+        self._boot_wall = time.monotonic()
+        self._next_hb = 0.0
+        self._next_pos_sim = 0.0
+        self._next_pos_wall = 0.0
+        self._reported_seq: int | None = None
+
+    # -- lifecycle ----------------------------------------------------------------------
+
+    @property
+    def port(self) -> int:
+        if self._sock is None:
+            raise RuntimeError("vehicle not started")
+        return self._sock.getsockname()[1]
+
+    @property
+    def url(self) -> str:
+        return f"udpin:{self._endpoint.host}:{self.port}"
+
+    def bind(self) -> None:
+        if self._sock is None:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind((self._endpoint.host, self._endpoint.port))
+            sock.setblocking(False)
+            self._sock = sock
+
+    def start(self) -> "MockVehicle":
+        self.bind()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self.run, name="sitl-mock", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def __enter__(self) -> "MockVehicle":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def restart(self) -> None:
+        """Reboot: transfers in progress are dropped, stored mission and fence are kept."""
+        with self._lock:
+            self.server.restart()
+            self.autopilot.reset()
+            self._sim_debt = 0.0
+            self._next_pos_sim = 0.0
+            self._reported_seq = None
+
+    # -- in-process inspection (tests) --------------------------------------------------
+
+    @property
+    def sim_time(self) -> float:
+        return self.autopilot.t
+
+    def mission(self, mission_type: int = MISSION) -> list:
+        with self._lock:
+            return [self.server.item(mission_type, i) for i in range(self.server.count(mission_type))]
+
+    @property
+    def mode_name(self) -> str:
+        return "INITIALISING" if self._initialising else MODE_NAMES[self.autopilot.mode]
+
+    # -- main loop ----------------------------------------------------------------------
+
+    def run(self) -> None:
+        self.bind()
+        cfg = self.config
+        self._sim_debt = 0.0
+        last = time.monotonic()
+        while not self._stop.is_set():
+            readable, _, _ = select.select([self._sock], [], [], 0.005)
+            now = time.monotonic()
+            if readable:
+                self._read(now)
+            with self._lock:
+                for data, addr in self._in.due(now):
+                    self._receive(data, addr, now)
+                self._advance_sim((now - last) * cfg.speedup, now)
+                self._send_many(self.server.tick(now))
+                self._telemetry(now)
+            last = now
+            self._flush(now)
+
+    def _read(self, now: float) -> None:
+        while True:
+            try:
+                data, addr = self._sock.recvfrom(4096)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return  # e.g. ICMP port unreachable reported on a UDP socket
+            self._in.push((data, addr), now)
+
+    def _flush(self, now: float) -> None:
+        with self._lock:
+            pending, self._outbox = self._outbox, []
+        for data, addr in pending:
+            self._out.push((data, addr), now)
+        for data, addr in self._out.due(now):
+            try:
+                self._sock.sendto(data, addr)
+            except OSError:
+                pass  # the client went away; UDP has no one to tell
+
+    def _advance_sim(self, sim_seconds: float, now: float) -> None:
+        cfg = self.config
+        # Never owe more than 0.25 s of wall time: a slow host slows the simulation
+        # instead of making it jump.
+        self._sim_debt = min(self._sim_debt + sim_seconds, 0.25 * cfg.speedup + cfg.sim_step_s)
+        deadline = now + 0.02
+        while self._sim_debt >= cfg.sim_step_s:
+            self._sim_debt -= cfg.sim_step_s
+            self.autopilot.step(cfg.sim_step_s)
+            self._sim_events()
+            if self.autopilot.t >= self._next_pos_sim and now >= self._next_pos_wall:
+                self._next_pos_sim = self.autopilot.t + 1.0 / cfg.position_rate_hz
+                self._next_pos_wall = now + 1.0 / cfg.max_wall_rate_hz
+                self._broadcast(self._position_msg())
+            if time.monotonic() > deadline:
+                break  # keep answering the socket
+        self.server.refuse_uploads = self._initialising
+
+    @property
+    def _initialising(self) -> bool:
+        return self.autopilot.t < self.config.boot_delay_s
+
+    # -- messages in ----------------------------------------------------------------------
+
+    def _receive(self, data: bytes, addr: tuple, now: float) -> None:
+        self._last_addr = addr
+        for msg in self._codec.decode(data):
+            peer = Peer(msg.get_srcSystem(), msg.get_srcComponent(), addr)
+            kind = msg.get_type()
+            if kind.startswith("MISSION_") and kind not in ("MISSION_SET_CURRENT", "MISSION_ACK"):
+                self._send_many(self.server.handle(msg, peer, now))
+            elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+                self._command(msg, peer)
+            elif kind == "SET_MODE":
+                if msg.target_system in (0, 1):
+                    self._set_mode(msg.custom_mode)
+            elif kind == "MISSION_SET_CURRENT":
+                if self.autopilot.set_current(msg.seq):
+                    self._sim_events()
+            elif kind.startswith("PARAM_"):
+                self._param(msg, peer)
+
+    def _command(self, msg, peer: Peer) -> None:
+        if msg.target_system not in (0, 1):
+            return
+        cmd = msg.command
+        ap = self.autopilot
+        result = C.MAV_RESULT_ACCEPTED
+        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
+            if self._initialising and msg.param1 == 1:
+                result = C.MAV_RESULT_TEMPORARILY_REJECTED
+            else:
+                ap.arm(msg.param1 == 1)
+        elif cmd == C.MAV_CMD_DO_SET_MODE:
+            if not self._set_mode(int(msg.param2)):
+                result = C.MAV_RESULT_FAILED
+        elif cmd == C.MAV_CMD_MISSION_START:
+            if self._initialising:
+                result = C.MAV_RESULT_TEMPORARILY_REJECTED
+            else:
+                ap.start_mission(int(msg.param1) if msg.param1 >= 1 else 1)
+        elif cmd == C.MAV_CMD_DO_CHANGE_SPEED:
+            ap.change_speed(int(msg.param1), msg.param2)
+        elif cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if not ap.set_current(int(msg.param1)):
+                result = C.MAV_RESULT_DENIED
+        elif cmd == C.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and msg.param1 == 1:
+            self._reply(C.MAVLink_command_ack_message(cmd, result, 0, 0, peer.sysid, peer.compid), peer)
+            self.restart()
+            return
+        elif cmd in (C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAV_CMD_REQUEST_MESSAGE):
+            pass  # streams are fixed; accept so clients do not retry
+        else:
+            result = C.MAV_RESULT_UNSUPPORTED
+        self._reply(C.MAVLink_command_ack_message(cmd, result, 0, 0, peer.sysid, peer.compid), peer)
+        self._sim_events()
+
+    def _set_mode(self, custom_mode: int) -> bool:
+        if self._initialising:
+            return False
+        return self.autopilot.set_mode(custom_mode)
+
+    def _param(self, msg, peer: Peer) -> None:
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            for i, name in enumerate(PARAMS):
+                self._reply(self._param_msg(name, i), peer)
+            return
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
+        if kind == "PARAM_REQUEST_READ":
+            if msg.param_index >= 0:
+                name = PARAMS[msg.param_index] if msg.param_index < len(PARAMS) else ""
+            if name in PARAMS:
+                self._reply(self._param_msg(name, PARAMS.index(name)), peer)
+        elif kind == "PARAM_SET" and name in PARAMS:
+            self._set_param(name, msg.param_value)
+            self._broadcast(self._param_msg(name, PARAMS.index(name)))
+
+    def _param_value(self, name: str) -> float:
+        nav = self.nav
+        return {"WP_RADIUS": nav.wp_radius, "WP_LOITER_RAD": nav.loiter_radius,
+                "AIRSPEED_CRUISE": nav.airspeed, "NAVL1_LIM_BANK": nav.l1.lim_bank_deg,
+                "NAVL1_PERIOD": nav.l1.period_s, "NAVL1_DAMPING": nav.l1.damping,
+                "SIM_TURN_RAD": nav.min_turn_radius}[name]
+
+    def _set_param(self, name: str, value: float) -> None:
+        nav = self.nav
+        if name == "WP_RADIUS":
+            nav.wp_radius = max(0.0, value)
+        elif name == "WP_LOITER_RAD":
+            nav.loiter_radius = value
+        elif name == "AIRSPEED_CRUISE" and value > 0:
+            nav.airspeed = value
+            self.autopilot.airspeed = value
+        elif name == "SIM_TURN_RAD" and value > 0:
+            nav.min_turn_radius = value
+        elif name in ("NAVL1_LIM_BANK", "NAVL1_PERIOD", "NAVL1_DAMPING"):
+            l1 = nav.l1
+            fields = {"NAVL1_LIM_BANK": "lim_bank_deg", "NAVL1_PERIOD": "period_s", "NAVL1_DAMPING": "damping"}
+            if name != "NAVL1_LIM_BANK" and value <= 0:
+                return
+            nav.l1 = L1Params(**{**l1.__dict__, fields[name]: value})
+
+    def _param_msg(self, name: str, index: int):
+        return C.MAVLink_param_value_message(name.encode(), self._param_value(name),
+                                             C.MAV_PARAM_TYPE_REAL32, len(PARAMS), index)
+
+    def _on_commit(self, mission_type: int, items: list) -> None:
+        if mission_type == MISSION:
+            self.autopilot.set_mission(items)
+            self._sim_events()
+        elif mission_type == FENCE:
+            self.autopilot.set_fence(items)
+
+    def _text_info(self, text: str) -> None:
+        self._broadcast(C.MAVLink_statustext_message(C.MAV_SEVERITY_INFO, text.encode()[:50], 0, 0))
+
+    # -- messages out -----------------------------------------------------------------------
+
+    def _sim_events(self) -> None:
+        ap = self.autopilot
+        events, ap.events = ap.events, []
+        for ev in events:
+            if ev[0] == "reached":
+                self._broadcast(C.MAVLink_mission_item_reached_message(ev[1]))
+            elif ev[0] == "text":
+                self._broadcast(C.MAVLink_statustext_message(ev[1], ev[2].encode()[:50], 0, 0))
+            elif ev[0] == "current":
+                self._reported_seq = ev[1]
+                self._broadcast(self._mission_current_msg())
+
+    def _telemetry(self, now: float) -> None:
+        if now < self._next_hb:
+            return
+        self._next_hb = now + 1.0  # 1 Hz of wall time, whatever the speed-up
+        self._broadcast(self._heartbeat_msg())
+        self._broadcast(C.MAVLink_sys_status_message(0, 0, 0, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0))
+        self._broadcast(self._mission_current_msg())
+        if self.autopilot.fence:
+            ap = self.autopilot
+            self._broadcast(C.MAVLink_fence_status_message(int(ap.breached), ap.breach_count,
+                                                           C.FENCE_BREACH_BOUNDARY if ap.breached else 0,
+                                                           int(ap.t * 1000) & 0xFFFFFFFF, 0))
+
+    def _heartbeat_msg(self):
+        ap = self.autopilot
+        if self._initialising:
+            custom, status = MODES["INITIALISING"], C.MAV_STATE_BOOT
+        else:
+            custom, status = ap.mode, C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY
+        base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if ap.armed:
+            base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+        if custom in (MODES["AUTO"], MODES["RTL"], MODES["LOITER"], MODES["GUIDED"]):
+            base |= C.MAV_MODE_FLAG_AUTO_ENABLED | C.MAV_MODE_FLAG_GUIDED_ENABLED | C.MAV_MODE_FLAG_STABILIZE_ENABLED
+        return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                           base, custom, status, 3)
+
+    def _mission_current_msg(self):
+        ap = self.autopilot
+        total = self.server.count(MISSION)
+        if not ap.items:
+            state = C.MISSION_STATE_NO_MISSION
+        elif ap.running and ap.mode == MODES["AUTO"]:
+            state = C.MISSION_STATE_ACTIVE
+        elif ap.mode == MODES["RTL"] and ap.current_seq >= len(ap.items):
+            state = C.MISSION_STATE_COMPLETE
+        else:
+            state = C.MISSION_STATE_NOT_STARTED
+        return C.MAVLink_mission_current_message(ap.current_seq, total, state, 0)
+
+    def _position_msg(self):
+        ap = self.autopilot
+        s = ap.state
+        lat, lon = self._plane.to_latlon(s.e, s.n)
+        ve, vn = s.vel
+        return C.MAVLink_global_position_int_message(
+            int(ap.t * 1000) & 0xFFFFFFFF, int(round(lat * 1e7)), int(round(lon * 1e7)),
+            int(round(s.alt * 1000)), int(round((s.alt - self.config.home[2]) * 1000)),
+            int(round(vn * 100)), int(round(ve * 100)), int(round(-s.climb * 100)),
+            int(round(compass_deg(s.psi) * 100)) % 36000)
+
+    def _broadcast(self, msg) -> None:
+        if self._last_addr is not None:
+            self._outbox.append((self._codec.encode(msg), self._last_addr))
+
+    def _reply(self, msg, peer: Peer) -> None:
+        self._outbox.append((self._codec.encode(msg), peer.addr))
+
+    def _send_many(self, replies) -> None:
+        for msg, peer in replies:
+            self._reply(msg, peer)

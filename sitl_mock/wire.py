@@ -1,0 +1,67 @@
+"""The MAVLink wire: dialect, framing and endpoint strings, chosen in one place.
+
+The mock speaks MAVLink 2 with the ardupilotmega dialect. It imports the
+generated dialect module directly instead of going through
+``pymavlink.mavutil``, whose dialect is picked from environment variables at
+import time.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+SYSTEM_ID = 1
+COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed ``udpin:HOST:PORT`` connection string (the only kind the mock serves)."""
+
+    host: str
+    port: int
+
+    @classmethod
+    def parse(cls, url: str) -> "Endpoint":
+        scheme, sep, rest = url.partition(":")
+        if not sep or scheme != "udpin":
+            raise ValueError(f"listen address {url!r}: expected udpin:HOST:PORT")
+        host, sep, port = rest.rpartition(":")
+        if not sep or not host:
+            raise ValueError(f"listen address {url!r}: expected udpin:HOST:PORT")
+        try:
+            port_n = int(port)
+        except ValueError:
+            raise ValueError(f"listen address {url!r}: port {port!r} is not a number") from None
+        if not 0 <= port_n <= 65535:
+            raise ValueError(f"listen address {url!r}: port {port_n} out of range 0-65535")
+        return cls(host, port_n)
+
+
+class _Sink:
+    """File-like target for pymavlink's encoder: keeps the last packed frame."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+
+class Codec:
+    """Encodes messages as system 1 / component 1 and decodes incoming datagrams."""
+
+    def __init__(self) -> None:
+        self._sink = _Sink()
+        self._tx = mavlink.MAVLink(self._sink, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self._rx = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self._rx.robust_parsing = True  # skip garbage instead of raising
+
+    def encode(self, msg) -> bytes:
+        self._tx.send(msg)  # packs, writes to the sink and advances the sequence number
+        return self._sink.frames.pop()
+
+    def decode(self, datagram: bytes) -> list:
+        msgs = self._rx.parse_buffer(datagram) or []
+        return [m for m in msgs if m.get_type() != "BAD_DATA"]
