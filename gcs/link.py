@@ -358,8 +358,10 @@ def upload_plan(plan: Plan | dict, url: str, *, arc_mode: str = "loiter", fence:
                 start: bool = False, verify: bool = True, profile: str = "ardupilot-plane",
                 on_message: OnMessage | None = None, progress: Progress | None = None,
                 timeout_s: float = 10.0, timing: tr.Timing | None = None,
+                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
                 **mission_options: Any) -> UploadResult:
     """Build the mission (and fence) for a plan, upload, optionally verify and start."""
+    parse_url(url)  # a bad connection string fails before anything else happens
     if isinstance(plan, dict):
         plan = Plan.model_validate(plan)
     mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **mission_options)
@@ -369,7 +371,8 @@ def upload_plan(plan: Plan | dict, url: str, *, arc_mode: str = "loiter", fence:
     if progress:
         progress("connect", 0, 1)
     with Vehicle.connect(url, timeout_s=timeout_s, on_message=on_message, timing=timing,
-                         profile=profile) as v:
+                         profile=profile, source_system=source_system,
+                         source_component=source_component) as v:
         results = [v.upload(mission.items, MISSION, progress)]
         if fence:
             results.append(v.upload(fence_items, FENCE, progress))

@@ -426,13 +426,18 @@ class CommandOp(Operation):
         self.params = tuple(params) + (0.0,) * (7 - len(params))
         self.label = label or f"MAV_CMD {command}"
         self.name = self.label
+        self._retry_at: float | None = None
+        self._busy_until = 0.0
+        self._timeouts = 0
 
     def _send(self) -> list[Message]:
         self._last = self.clock()
+        self._retry_at = None
         return [Command(self.command, self.params, min(self.retries, 255))]
 
     def start(self) -> list[Message]:
         self._begin()
+        self._busy_until = self.clock() + self.timing.busy_window_s
         return self._send()
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -442,13 +447,23 @@ class CommandOp(Operation):
             self._last = self.clock()
             return []
         name, result = COMMAND_RESULTS.get(msg.result, (f"MAV_RESULT {msg.result}", Result.FAILED))
+        if result is Result.REJECTED and self.clock() < self._busy_until:
+            # "Temporarily rejected" (e.g. still initialising): ask again after a pause.
+            self.retries += 1
+            self._retry_at = self.clock() + self.timing.backoff_s
+            return []
         return self._finish(result, "" if result is Result.SUCCESS else f"vehicle answered {name}")
 
     def tick(self) -> list[Message]:
-        if self.done or self._overdue() or self._silent_for() <= self.timing.timeout_s:
+        if self.done or self._overdue():
+            return []
+        if self._retry_at is not None:
+            return self._send() if self.clock() >= self._retry_at else []
+        if self._silent_for() <= self.timing.timeout_s:
             return []
         self.retries += 1
-        if self.retries > self.timing.count_retries:
+        self._timeouts += 1
+        if self._timeouts > self.timing.count_retries:
             return self._finish(Result.TIMEOUT, "no COMMAND_ACK came")
         return self._send()
 
