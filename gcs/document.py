@@ -13,22 +13,41 @@ TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
 POLYGON_VERTICES = 72
 
 
+def pairs(pieces) -> list[tuple[list[Arc], Line]]:
+    """Group a path into the paper's CS pairs: the arcs up to a line, and the line."""
+    out, arcs = [], []
+    for p in pieces:
+        if isinstance(p, Arc):
+            arcs.append(p)
+        else:
+            out.append((arcs, p))
+            arcs = []
+    return out
+
+
 def route_string(pl) -> str:
-    parts = []
-    for k in pl.sol.route.circles:
-        parts.append(("L" if pl.graph.circles[k].d > 0 else "R") + "S")
+    parts = ["".join("L" if a.circle.d > 0 else "R" for a in arcs) + "S" for arcs, _ in pairs(pl.sol.pieces)]
     return "+".join(parts + ["S_T"])
 
 
 def lengths_vector(pl) -> list[float]:
-    """The paper's l-vector: per CS pair [left arc, right arc, straight], then the target."""
+    """The paper's l-vector: per CS pair [left arcs, right arcs, straight], then the target."""
     out = []
-    pieces = pl.sol.pieces
-    for j, k in enumerate(pl.sol.route.circles):
-        arc, line = pieces[2 * j], pieces[2 * j + 1]
-        left = pl.graph.circles[k].d > 0
-        out += [arc.length if left else 0.0, 0.0 if left else arc.length, line.length]
+    for arcs, line in pairs(pl.sol.pieces):
+        out += [sum(a.length for a in arcs if a.circle.d > 0), sum(a.length for a in arcs if a.circle.d < 0),
+                line.length]
     return out + [pl.prob.vt * pl.sol.time]
+
+
+def delay_doc(pl) -> dict | None:
+    h = pl.sol.hold
+    if h is None:
+        return None
+    return {"needed": True, "delay_s": h.delay_s, "shortest_length": h.shortest_length,
+            "hold_length": h.hold_length, "absorbed_by": "start-turn extension",
+            "segment_kinds": [s for s in ("hold arc", "arc" if not h.merged else None) if s],
+            "full_turns": h.full_turns, "extra_angle_rad": h.extra_angle,
+            "turn": "L" if h.direction > 0 else "R"}
 
 
 def _segments(pl) -> list:
@@ -54,7 +73,7 @@ def _segments(pl) -> list:
             heading = piece.end_heading
         else:
             # A zero-length tangent keeps the heading it was built with.
-            h = piece.heading if piece.length > 1e-12 * prob.scale else heading
+            h = piece.heading if piece.length > 1e-9 * prob.scale else heading
             segs.append(LineSegment(start=piece.start, end=piece.end, length=piece.length, heading=h,
                                     t_start=t0, t_end=t1, role=piece.role,
                                     start_latlon=start_ll, end_latlon=end_ll))
@@ -180,6 +199,6 @@ def build_document(pl, nlp_report: dict) -> Plan:
                                               "evaluations": pl.sol.evaluations,
                                               "notes": pl.sol.notes},
                 "timings": pl.timings},
-        pursuer=pursuer, target=target, airspaces=airspaces,
+        pursuer=pursuer, target=target, airspaces=airspaces, delay=delay_doc(pl),
         scenario=pl.scenario.model_dump(mode="json"),
     )

@@ -43,16 +43,28 @@ class NlpResult:
     lines: list[float]
     target_length: float
     solve_s: float
+    hold: float = 0.0
 
 
 @lru_cache(maxsize=None)
-def _solver(k: int):
-    n_var = 2 * (k + 1) + 1
+def _solver(k: int, hold: bool):
+    """Solver for a route wrapping k airspaces; `hold` adds a second start-circle arc.
+
+    With a hold (a delayed intercept, see delay.py) the first CS pair is C C S: the
+    start turn, then the turn the shortest path leaves from. The caller fixes l_T,
+    which keeps the system square.
+    """
+    n_var = 2 * (k + 1) + 1 + (1 if hold else 0)
     x = ca.SX.sym("l", n_var)
-    p = ca.SX.sym("p", 5 + 4 * k + 4)
+    p = ca.SX.sym("p", 5 + 4 * k + 4 + (1 if hold else 0))
     arcs, lines, lt = x[0:k + 1], x[k + 1:2 * k + 2], x[2 * k + 2]
     px, py, th, r0, d0 = p[0], p[1], p[2], p[3], p[4]
     g = []
+    if hold:  # the hold arc on the start circle comes first
+        th1 = th + d0 * x[2 * k + 3] / r0
+        px = px + d0 * r0 * (ca.sin(th1) - ca.sin(th))
+        py = py - d0 * r0 * (ca.cos(th1) - ca.cos(th))
+        th, d0 = th1, p[5 + 4 * k + 4]
     rad, d = r0, d0
     for j in range(k + 1):
         th1 = th + d * arcs[j] / rad
@@ -64,16 +76,19 @@ def _solver(k: int):
             g += [px - (cx + d * rad * ca.sin(th)), py - (cy - d * rad * ca.cos(th))]
     tx, ty, tth, ratio = p[5 + 4 * k], p[6 + 4 * k], p[7 + 4 * k], p[8 + 4 * k]
     g += [px - (tx + lt * ca.cos(tth)), py - (ty + lt * ca.sin(tth))]
-    g += [ratio * (ca.sum1(arcs) + ca.sum1(lines)) - lt]  # ratio = V_T / V_P
+    pursuer = ca.sum1(arcs) + ca.sum1(lines) + (x[2 * k + 3] if hold else 0)
+    g += [ratio * pursuer - lt]  # ratio = V_T / V_P
     nlp = {"x": x, "p": p, "f": ca.sum1(x), "g": ca.vertcat(*g)}
-    return ca.nlpsol(f"intercept_{k}", "ipopt", nlp, IPOPT_OPTIONS)
+    return ca.nlpsol(f"intercept_{k}{'_hold' if hold else ''}", "ipopt", nlp, IPOPT_OPTIONS)
 
 
-def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess) -> NlpResult:
+def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess,
+          hold: tuple[float, int] | None = None) -> NlpResult:
     """Solve the model for one structure.
 
     start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
-    guess: (arcs, lines, target_length) from the geometric solution.
+    guess: (arcs, lines, target_length) from the geometric solution; hold: (length of
+    the hold arc on the start circle, direction of the turn after it), with l_T fixed.
     """
     k = len(wrapped)
     s = rmin  # length unit
@@ -83,11 +98,18 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
     p += [target[0] / s, target[1] / s, target_heading, speed_ratio]
     arcs, lines, lt = guess
     x0 = np.concatenate([np.asarray(arcs) / s, np.asarray(lines) / s, [lt / s]])
-    solver = _solver(k)
+    lbx, ubx = np.zeros(x0.size), np.full(x0.size, np.inf)
+    if hold:
+        p.append(float(hold[1]))
+        x0 = np.append(x0, hold[0] / s)
+        lbx, ubx = np.append(lbx, 0.0), np.append(ubx, np.inf)
+        lbx[2 * k + 2] = ubx[2 * k + 2] = lt / s  # the intercept time is fixed by the delay
+    solver = _solver(k, hold is not None)
     t0 = time.perf_counter()
-    out = solver(x0=x0, p=p, lbx=0, ubx=ca.inf, lbg=0, ubg=0)
+    out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
     dt = time.perf_counter() - t0
     stats = solver.stats()
     xs = np.asarray(out["x"]).ravel() * s
     return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
-                     xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[-1]), dt)
+                     xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[2 * k + 2]), dt,
+                     float(xs[2 * k + 3]) if hold else 0.0)

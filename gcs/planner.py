@@ -31,10 +31,14 @@ from .frame import GEOD, Frame, wrap_lon
 from .plan import Plan
 from .scenario import GeoScenario, LocalScenario, parse_scenario
 from .search import Graph, Obstacle, Problem, Solution, earliest_intercept
+from .delay import absorb
 from .verify import verify, verify_geodesic
 
 MAX_GEO_ITERATIONS = 8
 NLP_AGREEMENT = 1e-6
+# Started from the exact geometric solution IPOPT may stop with "search direction too
+# small": it is already there. Agreement and residuals decide, the status is reported.
+NLP_ACCEPTED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"}
 CIRCLE_SAMPLES = 72
 
 
@@ -102,10 +106,17 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
     graph = Graph(prob)
-    sol = earliest_intercept(prob, graph)
+    sol = _solve(prob, graph)
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
                    {"search_s": time.perf_counter() - t0})
+
+
+def _solve(prob: Problem, graph: Graph) -> Solution:
+    sol = earliest_intercept(prob, graph)
+    if sol.slack > 1e-10 * max(prob.scale, prob.vp * sol.time):
+        sol = absorb(prob, graph, sol)
+    return sol
 
 
 def _check_start(prob: Problem, radii: list[float]):
@@ -164,7 +175,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
     _check_start(prob, radii)
     t_search = time.perf_counter()
     graph = Graph(prob)
-    sol = earliest_intercept(prob, graph)
+    sol = _solve(prob, graph)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -184,7 +195,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
         graph = Graph(prob)
-        sol = earliest_intercept(prob, graph)
+        sol = _solve(prob, graph)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"]}
@@ -228,23 +239,29 @@ def _cross_check(pl: Planned) -> dict:
     if not sol.pieces:
         return {"status": "skipped", "reason": "zero-length path"}
     circles = [graph.circles[k] for k in sol.route.circles]
-    arcs = [p.length for p in sol.pieces[0::2]]
-    lines = [p.length for p in sol.pieces[1::2]]
+    pieces = list(sol.pieces)
+    hold = None
+    h = sol.hold
+    if h is not None and not h.merged:
+        hold_arc = pieces.pop(0)
+        hold = (hold_arc.length, h.next_direction)
+    arcs = [p.length for p in pieces[0::2]]
+    lines = [p.length for p in pieces[1::2]]
     lt = prob.vt * sol.time
-    res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
+    first_dir = h.next_direction if hold else circles[0].d
+    res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d if hold else first_dir,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
-                    (arcs, lines, lt))
-    geo_x = np.array(arcs + lines + [lt])
-    nlp_x = np.array(res.arcs + res.lines + [res.target_length])
+                    (arcs, lines, lt), hold)
+    geo_x = np.array(arcs + lines + [lt] + ([hold[0]] if hold else []))
+    nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else []))
     scale = max(1.0, float(geo_x.sum()))
     diff = float(np.max(np.abs(nlp_x - geo_x)) / scale)
     report = {"status": res.status, "success": res.success, "iterations": res.iterations,
               "solve_s": res.solve_s, "max_relative_difference": diff,
               "f_nlp": float(nlp_x.sum()), "f_geometric": float(geo_x.sum())}
-    if sol.slack > 1e-9 * prob.scale:
-        report["note"] = "delayed intercept: the NLP timing row does not apply to the hold"
-        return report
-    if not res.success or diff > NLP_AGREEMENT:
+    if hold:
+        report["note"] = "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
+    if res.status not in NLP_ACCEPTED or diff > NLP_AGREEMENT:
         raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative")
     return report

@@ -332,6 +332,7 @@ class Solution:
     grid_points: int = 0
     evaluations: int = 0
     notes: list[str] = field(default_factory=list)
+    hold: object = None  # delay.Hold when a delay was absorbed
 
 
 def default_horizon(prob: Problem) -> float:

@@ -94,10 +94,13 @@ def verify(segments, pursuer: dict, target: dict, airspaces: list[dict], interce
     prev_end, prev_heading = (x0, y0), th0
     for i, s in enumerate(segments):
         start, end = _get(s, "start"), _get(s, "end")
-        h0 = _get(s, "heading") if _get(s, "type") == "line" else _get(s, "start_heading")
-        h1 = _get(s, "heading") if _get(s, "type") == "line" else _get(s, "end_heading")
+        if _get(s, "type") == "line":
+            # a vanishing line has no heading of its own: it keeps the one it joins
+            h0 = h1 = _get(s, "heading") if _get(s, "length") > tol else prev_heading
+        else:
+            h0, h1 = _get(s, "start_heading"), _get(s, "end_heading")
         gap = math.hypot(start[0] - prev_end[0], start[1] - prev_end[1])
-        hgap = abs(_ang(h0 - prev_heading)) if _get(s, "length") > tol or _get(s, "type") == "arc" else 0.0
+        hgap = abs(_ang(h0 - prev_heading))
         if i == 0:
             rep.start_position_error, rep.start_heading_error = gap, hgap
         rep.max_position_gap = max(rep.max_position_gap, gap)
@@ -118,6 +121,8 @@ def verify(segments, pursuer: dict, target: dict, airspaces: list[dict], interce
                     fail(f"segment {i} {name} is {off:.3g} off its circle")
         # integrate from our own pose, not the declared start
         x, y, th = _integrate(x, y, th, s)
+        if _get(s, "type") == "line" and _get(s, "length") <= tol:
+            th = prev_heading
         err = math.hypot(x - end[0], y - end[1])
         rep.max_integration_error = max(rep.max_integration_error, err)
         if err > tol or abs(_ang(th - h1)) > ang_tol:
