@@ -226,7 +226,8 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
     if not prof.quantised:
         return [item(turns, 1.0, arc.t_end)]
     whole = math.floor(turns + 1e-9)
-    frac = math.floor((turns - whole) * 256.0) / 256.0  # short of the plan, never past it
+    # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
+    frac = math.floor((turns - whole) * 256.0 + 1e-6) / 256.0
     if whole > 255:
         report.append(f"{label}: {whole} turns exceed ArduPlane's 255; encoded as waypoints")
         return None

@@ -103,10 +103,11 @@ class Profile:
         """Storable radii around `approx_m` (the nearest below and above)."""
         if not self.quantised:
             return [f32(approx_m)]
-        step = 1.0 if approx_m < 255.0 else 10.0
-        lo = math.floor(approx_m / step) * step
-        out = [r for r in (lo, lo + step) if 0 < r <= 2550.0]
-        return [r for r in out if self.radius_representable(r)]
+        out = set()
+        for step in (1.0, 10.0):  # whole metres up to 255 m, tens of metres above
+            lo = math.floor(approx_m / step) * step
+            out |= {lo, lo + step}
+        return sorted(r for r in out if 0 < r <= 2550.0 and self.radius_representable(r))
 
     def stored(self, item: "MissionItem") -> "MissionItem":
         """The item as a download from this vehicle returns it (home excepted)."""
