@@ -6,7 +6,8 @@ Every error body has the same shape: {"error": code, "detail": reason, "issues":
 |------------------------------------|--------|
 | ScenarioError, request validation  | 422 (issues per field) |
 | InfeasibleError, SolverError, VerificationError | 422 (the planner's reason) |
-| PlanningTimeout                    | 503 (load dependent; retry or raise time_budget_s) |
+| PlanningTimeout (the scenario's own time_budget_s ran out) | 422 (raise the budget) |
+| OverloadedError (no worker finished the job in budget + grace) | 503 with Retry-After |
 | NotFoundError                      | 404 |
 | UploadBusyError                    | 409 |
 | TransferError NACK                 | 502 (the MAV_MISSION_RESULT name in detail) |
@@ -37,12 +38,19 @@ class UploadBusyError(GcsError):
     code = "busy"
 
 
+class OverloadedError(GcsError):
+    """The job waited for a planning worker past its budget: the service, not the input, is at fault."""
+
+    code = "overloaded"
+
+
 STATUS = (  # most specific first
     (ScenarioError, 422),
     (InfeasibleError, 422),
     (SolverError, 422),
     (VerificationError, 422),
-    (PlanningTimeout, 503),
+    (PlanningTimeout, 422),
+    (OverloadedError, 503),
     (NotFoundError, 404),
     (UploadBusyError, 409),
     (LinkError, 504),
@@ -91,7 +99,9 @@ def _issue(e: dict) -> dict:
 
 def _gcs_error(_: Request, err: GcsError) -> JSONResponse:
     issues = [{"loc": loc, "msg": msg} for loc, msg in getattr(err, "issues", [])]
-    return JSONResponse(body(err.code, err.reason, issues), status_code=status_of(err))
+    status = status_of(err)
+    headers = {"Retry-After": "1"} if status == 503 else None
+    return JSONResponse(body(err.code, err.reason, issues), status_code=status, headers=headers)
 
 
 def _validation(_: Request, err: RequestValidationError) -> JSONResponse:

@@ -7,6 +7,7 @@ the parent raises the error again.
 from __future__ import annotations
 
 import asyncio
+import logging
 import multiprocessing
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
@@ -14,6 +15,9 @@ from typing import Any
 from gcs import errors
 from gcs.plan import Plan
 
+from .errors import OverloadedError
+
+log = logging.getLogger("gcs.api")
 _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.PlanningTimeout,
                                          errors.SolverError, errors.VerificationError, errors.GcsError)}
 
@@ -29,6 +33,11 @@ def plan_job(data: dict[str, Any]) -> tuple[str, Any]:
     except errors.GcsError as err:
         name = type(err).__name__
         return (name if name in _ERRORS else "GcsError"), err.reason
+    except (ArithmeticError, ValueError) as err:
+        # Extreme but schema-valid numbers (a 1e307 m turn radius, a 5e-324 m/s speed) overflow inside the
+        # search; that is the input's magnitude, not a service fault, so it is a 422.
+        log.warning("planner arithmetic failure", exc_info=True)
+        return "SolverError", f"numbers out of range for the planner ({type(err).__name__}: {err})"
     return "ok", plan.model_dump(mode="json")
 
 
@@ -52,7 +61,7 @@ class PlanRunner:
         try:
             kind, payload = await asyncio.wait_for(fut, timeout_s)
         except asyncio.TimeoutError:
-            raise errors.PlanningTimeout(f"no plan within {timeout_s:.1f} s (service busy or budget too small)") from None
+            raise OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
         if kind == "ok":
             return Plan.model_validate(payload)
         if kind == "ScenarioError":

@@ -35,6 +35,8 @@ async def create_plan(
         data["mode"] = mode
     if time_budget_s is not None:
         data["time_budget_s"] = time_budget_s
+    if time_budget_s is None and "time_budget_s" not in scenario.model_fields_set:
+        data["time_budget_s"] = min(data["time_budget_s"], settings.max_time_budget_s)  # the default
     if data["time_budget_s"] > settings.max_time_budget_s:
         raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
     plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s)
@@ -47,7 +49,7 @@ async def create_plan(
 
 
 @router.get("", response_model=PlanList)
-def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0)] = 0,
+def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
                limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
     total, rows = store.list_plans(offset, limit)
     items = [PlanSummary(id=r.id, created=r.created, name=r.name, status=r.status, route=r.route,
