@@ -27,7 +27,6 @@ from .wire import mavlink
 
 REQUEST_RESEND_S = 1.0  # ArduPilot: wp_recv_timeout_ms = 1000 + stream slowdown
 UPLOAD_TIMEOUT_S = 8.0  # ArduPilot: upload_timeout_ms = 8000
-REACK_WINDOW_S = 8.0
 
 R = mavlink  # MAV_MISSION_* result codes
 
@@ -65,8 +64,11 @@ class _Finished:
 class MissionServer:
     def __init__(self, profile: str, home: Callable[[], tuple[float, float, float]],
                  on_commit: Callable[[int, list[Item]], None] | None = None,
-                 warn: Callable[[str], None] | None = None):
+                 warn: Callable[[str], None] | None = None,
+                 request_resend_s: float = REQUEST_RESEND_S, upload_timeout_s: float = UPLOAD_TIMEOUT_S):
         self.profile = profile
+        self.request_resend_s = request_resend_s
+        self.upload_timeout_s = upload_timeout_s
         self._home = home  # () -> (lat, lon, alt_m): item 0 always reads back as this
         self._on_commit = on_commit or (lambda mission_type, items: None)
         self._warn = warn or (lambda text: None)
@@ -75,6 +77,7 @@ class MissionServer:
         self._finished: dict[int, _Finished] = {}
         self.refuse_uploads = False  # set while the vehicle is initialising
         self._warned_request = False
+        self.re_requests = 0  # items asked for again after a timeout
 
     # -- state ----------------------------------------------------------------------
 
@@ -119,11 +122,12 @@ class MissionServer:
     def tick(self, now: float) -> Outgoing:
         out: Outgoing = []
         for mtype, up in list(self._uploads.items()):
-            if now - up.last_rx > UPLOAD_TIMEOUT_S:
+            if now - up.last_rx > self.upload_timeout_s:
                 del self._uploads[mtype]
                 self._warn("Mission upload timeout")
                 out.append((_ack(up.peer, R.MAV_MISSION_OPERATION_CANCELLED, mtype), up.peer))
-            elif now - up.last_request > REQUEST_RESEND_S:
+            elif now - up.last_request > self.request_resend_s:
+                self.re_requests += 1
                 out.append(self._request(up, mtype, now))
         return out
 
@@ -160,7 +164,7 @@ class MissionServer:
         if up is None:
             done = self._finished.get(mtype)
             if (done is not None and done.peer[:2] == peer[:2] and msg.seq == done.last_seq
-                    and now - done.at < REACK_WINDOW_S):
+                    and now - done.at < self.upload_timeout_s):
                 return [(_ack(peer, done.result, mtype), peer)]
             return [(_ack(peer, R.MAV_MISSION_ERROR, mtype), peer)]
         if msg.seq != up.next_seq:

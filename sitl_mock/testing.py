@@ -79,33 +79,43 @@ class GroundClient:
         return None
 
     def upload(self, items: list[Item], mission_type: int = MISSION, timeout: float = 10.0,
-               use_int: bool = True) -> int:
-        """Answer MISSION_REQUESTs until the final ACK; returns its MAV_MISSION_RESULT (-1 on timeout)."""
+               use_int: bool = True, quiet_s: float = 1.0) -> int:
+        """Answer MISSION_REQUESTs until the final ACK; returns its MAV_MISSION_RESULT (-1 on timeout).
+
+        After `quiet_s` of silence it repeats MISSION_COUNT (nothing asked yet) or the
+        last item sent (its ACK may be lost), so it survives a lossy link.
+        """
         self.drain(("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"))
-        self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), mission_type))
+        count = mavlink.MAVLink_mission_count_message(1, 1, len(items), mission_type)
+        self.send(count)
+        last = None
+        self.requests: list[int] = []
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            m = self.recv(("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"), timeout=0.5,
+            m = self.recv(("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"), timeout=quiet_s,
                           where=lambda m: m.mission_type == mission_type)
             if m is None:
+                self.send(count if last is None else last)
                 continue
             if m.get_type() == "MISSION_ACK":
                 if m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                     continue  # the vehicle keeps the transfer open
                 return m.type
+            self.requests.append(m.seq)
             if m.seq < len(items):
                 it = items[m.seq]
-                msg = it.to_item_int(1, 1) if use_int else it.to_item(1, 1)
-                self.send(msg)
+                last = it.to_item_int(1, 1) if use_int else it.to_item(1, 1)
+                self.send(last)
         return -1
 
-    def download(self, mission_type: int = MISSION, timeout: float = 10.0) -> list[Item] | None:
+    def download(self, mission_type: int = MISSION, timeout: float = 10.0,
+                 retry_s: float = 0.5) -> list[Item] | None:
         self.drain(("MISSION_COUNT", "MISSION_ITEM_INT"))
         deadline = time.monotonic() + timeout
         count = None
         while count is None and time.monotonic() < deadline:
             self.send(mavlink.MAVLink_mission_request_list_message(1, 1, mission_type))
-            m = self.recv("MISSION_COUNT", timeout=0.5, where=lambda m: m.mission_type == mission_type)
+            m = self.recv("MISSION_COUNT", timeout=retry_s, where=lambda m: m.mission_type == mission_type)
             count = None if m is None else m.count
         if count is None:
             return None
@@ -113,7 +123,7 @@ class GroundClient:
         while len(items) < count and time.monotonic() < deadline:
             seq = len(items)
             self.send(mavlink.MAVLink_mission_request_int_message(1, 1, seq, mission_type))
-            m = self.recv("MISSION_ITEM_INT", timeout=0.5,
+            m = self.recv("MISSION_ITEM_INT", timeout=retry_s,
                           where=lambda m: m.seq == seq and m.mission_type == mission_type)
             if m is not None:
                 items.append(Item.from_msg(m))

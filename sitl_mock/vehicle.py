@@ -52,6 +52,8 @@ class VehicleConfig:
     reorder: float = 0.0
     delay_ms: float = 0.0
     seed: int | None = None
+    request_resend_s: float = 1.0  # ask again for an item that has not come (wall s)
+    upload_timeout_s: float = 8.0  # cancel an upload after this long without an item (wall s)
     sim_step_s: float = 0.02
     position_rate_hz: float = 10.0  # simulated-time rate of GLOBAL_POSITION_INT ...
     max_wall_rate_hz: float = 100.0  # ... but never more often than this in wall time
@@ -60,7 +62,7 @@ class VehicleConfig:
         if self.profile not in PROFILES:
             raise ValueError(f"profile: {self.profile!r} is not one of {', '.join(PROFILES)}")
         for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz",
-                     "max_wall_rate_hz"):
+                     "max_wall_rate_hz", "request_resend_s", "upload_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
         for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms"):
@@ -99,7 +101,8 @@ class MockVehicle:
         start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
                                        cfg.airspeed_mps)
         self.autopilot = Autopilot(self._plane, cfg.home, start, self.nav)
-        self.server = MissionServer(cfg.profile, lambda: self.config.home, self._on_commit, self._text_info)
+        self.server = MissionServer(cfg.profile, lambda: self.config.home, self._on_commit, self._text_info,
+                                    cfg.request_resend_s, cfg.upload_timeout_s)
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -110,6 +113,7 @@ class MockVehicle:
         self._next_pos_sim = 0.0
         self._next_pos_wall = 0.0
         self._reported_seq: int | None = None
+        self._sim_debt = 0.0
 
     # -- lifecycle ----------------------------------------------------------------------
 
@@ -170,6 +174,11 @@ class MockVehicle:
     def mission(self, mission_type: int = MISSION) -> list:
         with self._lock:
             return [self.server.item(mission_type, i) for i in range(self.server.count(mission_type))]
+
+    @property
+    def dropped(self) -> int:
+        """Datagrams the fault injection has dropped, both ways."""
+        return self._in.dropped + self._out.dropped
 
     @property
     def mode_name(self) -> str:
