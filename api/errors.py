@@ -18,6 +18,7 @@ Every error body has the same shape: {"error": code, "detail": reason, "issues":
 from __future__ import annotations
 
 import logging
+import re
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -58,11 +59,12 @@ STATUS = (  # most specific first
 
 
 def is_nack(err: TransferError) -> bool:
-    """A refusal by the vehicle (MISSION_ACK with an error), as opposed to silence."""
-    result = getattr(err, "result", None)
-    if result is not None:
-        return "ACCEPTED" not in str(result)
-    return "MAV_MISSION_" in err.reason and "timeout" not in err.reason.lower()
+    """The vehicle answered and refused (a MISSION_ACK error, a differing read-back),
+    as opposed to going silent (timeout, unconfirmed), which is a gateway timeout."""
+    m = re.search(r"failed \((\w+)\)", err.reason)
+    if m:
+        return m.group(1) not in ("timeout", "unconfirmed", "unfinished")
+    return "timeout" not in err.reason.lower() and "timed out" not in err.reason.lower()
 
 
 def status_of(err: GcsError) -> int:

@@ -1,11 +1,11 @@
 """Request (XCreate) and response (XPublic) bodies."""
 from __future__ import annotations
 
-import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from gcs.errors import LinkError
 from gcs.plan import Plan
 from gcs.scenario import Scenario
 
@@ -42,12 +42,6 @@ class MissionPublic(BaseModel):
     report: list[str]
 
 
-# pymavlink connection strings this service accepts: host:port for the network kinds,
-# a device path (optionally ",baud") for serial.
-_NET = re.compile(r"^(udpin|udpout|udp|tcp|tcpin):([A-Za-z0-9.\-]+):(\d{1,5})$")
-_SERIAL = re.compile(r"^/dev/[A-Za-z0-9_./\-]+(,\d{3,7})?$")
-
-
 class UploadCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     connect: str = Field(description="pymavlink connection string, e.g. udpout:127.0.0.1:14550",
@@ -63,14 +57,13 @@ class UploadCreate(BaseModel):
     @field_validator("connect")
     @classmethod
     def _connect(cls, v: str) -> str:
-        m = _NET.match(v)
-        if m:
-            if not 1 <= int(m.group(3)) <= 65535:
-                raise ValueError("port must be 1-65535")
-            return v
-        if _SERIAL.match(v):
-            return v
-        raise ValueError("expected udpin:|udpout:|udp:|tcp:|tcpin:HOST:PORT or a serial device /dev/...[,BAUD]")
+        # The link's own parser decides, so the API and `gcs upload` accept the same strings.
+        from gcs.link import parse_url
+        try:
+            parse_url(v)
+        except LinkError as err:
+            raise ValueError(err.reason) from None
+        return v
 
 
 class UploadPublic(BaseModel):

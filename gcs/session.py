@@ -31,6 +31,7 @@ class UploadOptions:
     verify: bool = True
     profile: Profile = "ardupilot-plane"
     track_s: float = 0.0  # after start: record telemetry this long, or until the last item
+    timeout_s: float = 10.0  # heartbeat wait when connecting
 
 
 @dataclass
@@ -73,7 +74,7 @@ class _Recorder:
 
 
 def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
-                  progress: Callable[[int, int], None] | None = None):
+                  progress: Callable[[str, int, int], None] | None = None):
     """Upload `plan` to the vehicle at `opts.connect`, appending everything to the session file.
 
     Returns a RecordedUpload; raises LinkError/TransferError (after recording the failure).
@@ -96,7 +97,7 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
                 log.write("/fence", {"items": [i.to_dict() for i in build_fence(plan)]})
             result = upload_plan(plan, opts.connect, arc_mode=opts.arc_mode, fence=opts.fence,
                                  start=opts.start, verify=opts.verify, profile=opts.profile,
-                                 on_message=rec, progress=progress)
+                                 on_message=rec, progress=progress, timeout_s=opts.timeout_s)
             track = None
             if opts.start and opts.track_s > 0:
                 track = _track(Vehicle, opts, len(mission.items) - 1, rec)
@@ -112,7 +113,8 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
 def _track(vehicle_cls, opts: UploadOptions, last_seq: int, rec: _Recorder) -> dict:
     """Record the flight after MISSION_START until the last item is reached or track_s passes."""
     t0 = time.monotonic()
-    with vehicle_cls.connect(opts.connect, on_message=rec) as vehicle:
+    with vehicle_cls.connect(opts.connect, timeout_s=opts.timeout_s, on_message=rec,
+                            profile=opts.profile) as vehicle:
         points = vehicle.track(until_seq=last_seq, timeout_s=opts.track_s)
     return {"positions": len(points), "duration_s": round(time.monotonic() - t0, 3),
             "until_seq": last_seq}
