@@ -54,7 +54,8 @@ def _segments(pl) -> list:
     frame, prob = pl.frame, pl.prob
     segs, s = [], 0.0
     heading = prob.theta0
-    for piece in pl.sol.pieces:
+    exit_pieces = pl.exit.pieces if pl.exit else []
+    for piece in list(pl.sol.pieces) + exit_pieces:
         t0, t1 = s / prob.vp, (s + piece.length) / prob.vp
         s += piece.length
         start_ll, end_ll = frame.latlon(piece.start), frame.latlon(piece.end)
@@ -128,6 +129,30 @@ def target_track(pl, n: int = 64) -> np.ndarray:
     return np.column_stack([lat, lon])
 
 
+def exit_doc(pl) -> dict:
+    e = pl.exit
+    if e is None:
+        return {"available": False, "reason": "no straight or turning exit leg with a loiter is clear of the airspaces"}
+    centre_ll = pl.frame.latlon(e.loiter_center)
+    k = _scale(pl, centre_ll)
+    return {"available": True, "length": e.length, "turned_deg": e.turned_deg,
+            "loiter": {"center": e.loiter_center, "radius": e.loiter_radius, "turn": "L" if e.loiter_turn > 0 else "R",
+                       "center_latlon": centre_ll, "radius_m": e.loiter_radius * pl.frame.unit_m / k}}
+
+
+def _exit_track(pl) -> list:
+    if pl.exit is None:
+        return []
+    pts = []
+    for piece in pl.exit.pieces:
+        n = max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG)) if isinstance(piece, Arc) else 1
+        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
+    pts.append(pl.exit.pieces[-1].end)
+    xy = np.array(pts)
+    lat, lon = pl.frame.inverse(xy[:, 0], xy[:, 1])
+    return [[float(a), float(b)] for a, b in zip(lon, lat)]
+
+
 def geojson(pl, track_ll: np.ndarray, intercept: Intercept) -> dict:
     feats = [{
         "type": "Feature", "properties": {"role": "pursuer", "route": route_string(pl)},
@@ -141,6 +166,15 @@ def geojson(pl, track_ll: np.ndarray, intercept: Intercept) -> dict:
                       "geometry": {"type": "Polygon", "coordinates": [_ring(pl, i)]}})
     feats.append({"type": "Feature", "properties": {"role": "intercept", "time_s": intercept.time_s},
                   "geometry": {"type": "Point", "coordinates": [intercept.lon, intercept.lat]}})
+    exit_track = _exit_track(pl)
+    if exit_track:
+        loiter = exit_doc(pl)["loiter"]
+        feats.append({"type": "Feature", "properties": {"role": "exit"},
+                      "geometry": {"type": "LineString", "coordinates": exit_track}})
+        feats.append({"type": "Feature", "properties": {"role": "exit-loiter", "radius_m": loiter["radius_m"],
+                                                         "turn": loiter["turn"]},
+                      "geometry": {"type": "Point", "coordinates": [loiter["center_latlon"][1],
+                                                                    loiter["center_latlon"][0]]}})
     feats.append({"type": "Feature", "properties": {"role": "pursuer-start"},
                   "geometry": {"type": "Point", "coordinates": [float(track_ll[0][1]), float(track_ll[0][0])]}})
     return {"type": "FeatureCollection", "features": feats}
@@ -188,7 +222,7 @@ def build_document(pl, nlp_report: dict) -> Plan:
     tlat, tlon = pl.frame.inverse(track[:, 0], track[:, 1])
     track_ll = np.column_stack([tlat, tlon])
     pursuer, target, airspaces = context(pl)
-    pursuer_length = sum(s.length for s in segs)
+    pursuer_length = sum(s.length for s in segs if s.role != "exit")
     target_length = pl.prob.vt * T
     return Plan(
         status="ok", mode=pl.mode, route=route_string(pl), intercept=intercept,
@@ -199,6 +233,6 @@ def build_document(pl, nlp_report: dict) -> Plan:
                                               "evaluations": pl.sol.evaluations,
                                               "notes": pl.sol.notes},
                 "timings": pl.timings},
-        pursuer=pursuer, target=target, airspaces=airspaces, delay=delay_doc(pl),
+        pursuer=pursuer, target=target, airspaces=airspaces, delay=delay_doc(pl), exit=exit_doc(pl),
         scenario=pl.scenario.model_dump(mode="json"),
     )

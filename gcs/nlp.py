@@ -44,6 +44,7 @@ class NlpResult:
     target_length: float
     solve_s: float
     hold: float = 0.0
+    constraint_violation: float = 0.0  # max |g| at the returned point, normalised units
 
 
 @lru_cache(maxsize=None)
@@ -112,4 +113,5 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
     xs = np.asarray(out["x"]).ravel() * s
     return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
                      xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[2 * k + 2]), dt,
-                     float(xs[2 * k + 3]) if hold else 0.0)
+                     float(xs[2 * k + 3]) if hold else 0.0,
+                     float(np.max(np.abs(np.asarray(out["g"])))) if out["g"].numel() else 0.0)

@@ -89,7 +89,9 @@ class Plan(_Doc):
     pursuer: dict[str, Any] | None = Field(None, description="start pose and limits, plane units")
     target: dict[str, Any] | None = Field(None, description="target start, heading and speed")
     airspaces: list[dict[str, Any]] | None = Field(None, description="as planned: centre, radius, inflated radius")
-    delay: dict[str, Any] | None = None
+    delay: dict[str, Any] | None = Field(None, description="present when the intercept needed a delay")
+    exit: dict[str, Any] | None = Field(
+        None, description="exit leg past the intercept: length, loiter {center, radius, turn, center_latlon, radius_m}")
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")
 
     @property

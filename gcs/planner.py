@@ -28,17 +28,21 @@ from . import nlp
 from .document import build_document
 from .errors import InfeasibleError, PlanningTimeout, SolverError, VerificationError
 from .frame import GEOD, Frame, wrap_lon
+from .geometry import Arc
 from .plan import Plan
 from .scenario import GeoScenario, LocalScenario, parse_scenario
 from .search import Graph, Obstacle, Problem, Solution, earliest_intercept
 from .delay import absorb
+from .exit_leg import plan_exit
 from .verify import verify, verify_geodesic
 
 MAX_GEO_ITERATIONS = 8
 NLP_AGREEMENT = 1e-6
-# Started from the exact geometric solution IPOPT may stop with "search direction too
-# small": it is already there. Agreement and residuals decide, the status is reported.
-NLP_ACCEPTED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small"}
+# Started from the exact geometric solution IPOPT sometimes stops with "search direction
+# too small" or even "infeasible" at tolerances near machine precision while standing on
+# the solution. What decides is the returned point: it must satisfy the model's
+# constraints and agree with the geometric solution. The status is reported as is.
+NLP_MAX_VIOLATION = 1e-8
 CIRCLE_SAMPLES = 72
 
 
@@ -55,6 +59,7 @@ class Planned:
     names: list[str]
     timings: dict
     geo: dict | None = None
+    exit: object = None  # exit_leg.ExitLeg, or None when no clear exit exists
 
 
 class _Clock:
@@ -80,18 +85,31 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     else:
         planned = _plan_geo(scn, mode, clock)
     clock.check("search")
+    planned.exit = _exit(planned)
     nlp_report = _cross_check(planned)
     planned.timings["total_s"] = clock.elapsed()
     plan = build_document(planned, nlp_report)
     if planned.geo is not None:
         planned.geo.update(verify_geodesic(plan).to_dict())
-    rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s)
+    rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s,
+                 loiter=(plan.exit or {}).get("loiter"))
     plan.verification = {**rep.to_dict(), **({"geodesic": planned.geo} if planned.geo else {})}
     if not rep.ok:
         raise VerificationError("computed path failed verification: " + "; ".join(rep.failures))
     if planned.geo is not None and not planned.geo["ok"]:
         raise VerificationError("path is not consistent on the ellipsoid: " + "; ".join(planned.geo["failures"]))
     return plan
+
+
+def _exit(pl: Planned):
+    sol = pl.sol
+    heading = pl.prob.theta0
+    for piece in sol.pieces:
+        heading = piece.end_heading if isinstance(piece, Arc) else (
+            piece.heading if piece.length > 1e-9 * pl.prob.scale else heading)
+    end = sol.pieces[-1].end if sol.pieces else (pl.prob.x0, pl.prob.y0)
+    distance = pl.scenario.exit_distance() / pl.frame.unit_m
+    return plan_exit(pl.prob, pl.graph, end, heading, distance)
 
 
 # --- local scenarios --------------------------------------------------------------
@@ -259,9 +277,11 @@ def _cross_check(pl: Planned) -> dict:
     diff = float(np.max(np.abs(nlp_x - geo_x)) / scale)
     report = {"status": res.status, "success": res.success, "iterations": res.iterations,
               "solve_s": res.solve_s, "max_relative_difference": diff,
+              "constraint_violation": res.constraint_violation,
               "f_nlp": float(nlp_x.sum()), "f_geometric": float(geo_x.sum())}
     if hold:
         report["note"] = "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
-    if res.status not in NLP_ACCEPTED or diff > NLP_AGREEMENT:
-        raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative")
+    if res.constraint_violation > NLP_MAX_VIOLATION or diff > NLP_AGREEMENT:
+        raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative "
+                          f"(constraint violation {res.constraint_violation:.3g})")
     return report

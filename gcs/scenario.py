@@ -129,6 +129,13 @@ class GeoScenario(_Common):
     safety_margin_m: float | None = Field(
         None, ge=0, le=100000,
         description="extra clearance around every airspace; default max(10 m, R_min/15)")
+    exit_leg_m: float | None = Field(
+        None, ge=0, le=1000000, description="straight leg flown past the intercept; default max(1 km, 4 R_min)")
+
+    def exit_distance(self) -> float:
+        if self.exit_leg_m is not None:
+            return self.exit_leg_m
+        return max(1000.0, 4 * self.pursuer.min_turn_radius_m)
 
     def margin(self) -> float:
         if self.safety_margin_m is not None:
@@ -144,6 +151,10 @@ class LocalScenario(_Common):
     safety_margin: float = Field(0.0, ge=0, description="extra clearance, local units")
     origin: GeoOrigin = Field(default_factory=GeoOrigin)
     unit_m: float = Field(1.0, gt=0, description="metres per local unit, for maps and missions")
+    exit_leg: float | None = Field(None, ge=0, description="straight leg past the intercept; default 4 R_min")
+
+    def exit_distance(self) -> float:
+        return self.exit_leg if self.exit_leg is not None else 4 * self.pursuer.min_turn_radius
 
     def margin(self) -> float:
         return self.safety_margin

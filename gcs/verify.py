@@ -79,8 +79,13 @@ def _dist_segment(px, py, seg) -> float:
 
 
 def verify(segments, pursuer: dict, target: dict, airspaces: list[dict], intercept_time: float,
-           *, tol: float | None = None) -> Report:
-    """Check a path. Plane units throughout; airspaces carry `clearance_radius`."""
+           *, loiter: dict | None = None, tol: float | None = None) -> Report:
+    """Check a path. Plane units throughout; airspaces carry `clearance_radius`.
+
+    Segments with role "exit" (after the intercept) are checked for continuity, turn
+    radius and clearance but not timing; `loiter` ({center, radius}) is the circle the
+    mission ends on, which must be clear too.
+    """
     x0, y0, th0 = pursuer["x"], pursuer["y"], pursuer["theta"]
     vp, rmin = pursuer["speed"], pursuer["min_turn_radius"]
     scale = max([rmin] + [a["clearance_radius"] for a in airspaces])
@@ -136,6 +141,14 @@ def verify(segments, pursuer: dict, target: dict, airspaces: list[dict], interce
         if cl < -tol:
             fail(f"path enters airspace {a['name']} by {-cl:.3g}")
 
+    if loiter:
+        (lx, ly), lr = loiter["center"], loiter["radius"]
+        if lr < rmin * (1 - 1e-9):
+            fail(f"exit loiter radius {lr:.6g} < minimum {rmin:.6g}")
+        for a in airspaces:
+            cl = math.hypot(lx - a["x"], ly - a["y"]) - lr - a["clearance_radius"]
+            if cl < -tol:
+                fail(f"exit loiter enters airspace {a['name']} by {-cl:.3g}")
     rep.pursuer_length = sum(_get(s, "length") for s in path)
     t_arrive = rep.pursuer_length / vp
     rep.timing_error_s = abs(t_arrive - intercept_time)
@@ -177,10 +190,12 @@ def verify_geodesic(plan, *, max_miss_m: float = 5.0) -> GeodesicReport:
     track = next(f for f in feats if f["properties"].get("role") == "pursuer")["geometry"]["coordinates"]
     lon = [c[0] for c in track]
     lat = [c[1] for c in track]
-    rep = GeodesicReport(ok=True, vertices=len(track))
+    # the exit leg must stay clear too
+    both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in f["geometry"]["coordinates"]]
+    rep = GeodesicReport(ok=True, vertices=len(both))
     for a in plan.airspaces:
-        n = len(lon)
-        _, _, d = geod.inv([a["lon"]] * n, [a["lat"]] * n, lon, lat)
+        n = len(both)
+        _, _, d = geod.inv([a["lon"]] * n, [a["lat"]] * n, [c[0] for c in both], [c[1] for c in both])
         cl = float(min(d)) - a["radius_m"]
         rep.min_clearance_m[a["name"]] = cl
         if cl < 0:

@@ -47,7 +47,7 @@ def test_every_example_plans_and_verifies(plans, name, mode):
 def test_nlp_agrees_with_the_geometric_solution(plans, name):
     for plan in plans[name].values():
         nlp = plan.solver["nlp"]
-        assert nlp["success"] and nlp["status"] == "Solve_Succeeded"
+        assert nlp["status"] == "Solve_Succeeded" and nlp["constraint_violation"] < 1e-9
         assert nlp["max_relative_difference"] < 1e-6
         assert nlp["iterations"] >= 0
 

@@ -1,0 +1,72 @@
+"""The exit leg: where the aircraft goes after the intercept.
+
+An autopilot that reaches the end of its mission returns home, and that route can
+cross an airspace. Every plan therefore continues past the intercept on a leg clear
+of every airspace: straight on for `distance`, then a loiter circle of radius R_min
+tangent to the leg's end. When straight on is blocked, the leg first turns on the
+final turning circle (15-degree steps, up to a half turn, either side) and may be
+shortened; the least turning, longest leg that is clear wins. Leg and loiter are
+checked against every clearance circle.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .geometry import Arc, Line, Piece, point_segment_distance, turning_circle
+from .search import Graph, Problem, arc_clear, blocked_intervals
+
+TURN_STEP_DEG = 15
+SHORTEN = (1.0, 0.5, 0.25)
+
+
+@dataclass(frozen=True)
+class ExitLeg:
+    pieces: list[Piece]
+    loiter_center: tuple[float, float]
+    loiter_radius: float
+    loiter_turn: int  # +1 left (counter-clockwise), -1 right
+    turned_deg: float
+    length: float
+
+
+def _line_clear(prob: Problem, p, q, eps) -> bool:
+    return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - eps for o in prob.obstacles)
+
+
+def _circle_clear(prob: Problem, c, r, eps) -> bool:
+    return all(math.hypot(o.cx - c[0], o.cy - c[1]) >= o.rc + r - eps for o in prob.obstacles)
+
+
+def plan_exit(prob: Problem, graph: Graph, end: tuple[float, float], heading: float,
+              distance: float) -> ExitLeg | None:
+    eps = 1e-9 * prob.scale
+    r = prob.rmin
+    steps = [0] + [s * k for k in range(TURN_STEP_DEG, 181, TURN_STEP_DEG) for s in (1, -1)]
+    for frac in SHORTEN:
+        length = distance * frac
+        for deg in steps:
+            pieces: list[Piece] = []
+            x, y, h = end[0], end[1], heading
+            if deg:
+                d = 1 if deg > 0 else -1
+                c = turning_circle(x, y, h, r, d)
+                phi0 = c.angle_of(x, y)
+                sweep = math.radians(abs(deg))
+                blocked = blocked_intervals(c, prob.obstacles, None, eps)
+                if not arc_clear(blocked, phi0, sweep, d):
+                    continue
+                arc = Arc(c, phi0, sweep, "exit")
+                pieces.append(arc)
+                x, y = arc.end
+                h = arc.end_heading
+            q = (x + length * math.cos(h), y + length * math.sin(h))
+            if not _line_clear(prob, (x, y), q, eps):
+                continue
+            for side in (1, -1):
+                centre = (q[0] - side * r * math.sin(h), q[1] + side * r * math.cos(h))
+                if _circle_clear(prob, centre, r, eps):
+                    pieces.append(Line((x, y), q, "exit"))
+                    return ExitLeg(pieces, centre, r, side, float(deg), sum(p.length for p in pieces))
+    return None
+
