@@ -14,7 +14,7 @@ from .errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, Scen
                      SolverError, VerificationError)
 
 # Add a command by adding its module name here.
-COMMANDS = ("plan", "plot", "export", "serve", "replay", "upload")
+COMMANDS = ("plan", "plot", "export", "serve", "replay", "upload", "demo")
 
 EXIT_CODES = (  # most specific first
     (ScenarioError, 2),

@@ -1,0 +1,353 @@
+"""The end-to-end demo: plan, upload to the mock vehicle, fly it fast, write every output.
+
+One session, in order: plan the scenario; start `sitl_mock.MockVehicle` in this process
+on a loopback port chosen by the OS; upload mission and fence with
+`gcs.link.upload_plan` (read back and compared); start the mission and record the
+flight until the intercept waypoint; then write the plan, its exports, the figure
+with the flown track and the MCAP session log, and measure how far the aircraft was
+from the target when the plan said it would intercept it.
+
+The mock flies the plan's own start state (position, course, height, speed), so
+"mission time" is time since it was armed; the target moves on the WGS84 geodesic
+from its start along its initial course, as the scenario describes it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+import numpy as np
+
+from .errors import GcsError, LinkError
+from .export import build_for_export, to_qgc, to_waypoints
+from .frame import GEOD
+from .log import SessionWriter, location_fix, mavlink_record
+from .plan import Plan
+
+DEFAULT_SPEEDUP = 100.0
+# The simulated airframe turns a little tighter than the planning limit, as a real one
+# must: L1 guidance needs some authority left over to correct onto a minimum-radius arc.
+TURN_HEADROOM = 0.8
+FLIGHT_MARGIN = 3.0  # wall-time allowance for the flight, as a multiple of the planned time
+MAX_FLIGHT_WALL_S = 45.0  # keeps the whole demo under a minute whatever the speedup
+AFTER_INTERCEPT_SIM_S = 5.0  # keep recording a little past the intercept to interpolate there
+
+FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot.png", "plot.svg",
+         "session.mcap")
+
+
+class DemoError(GcsError):
+    """The demo could not complete (a bad speedup, or the flight never reached the intercept)."""
+
+    code = "demo_failed"
+
+
+@dataclass(frozen=True)
+class DemoOptions:
+    out_dir: Path = Path("gcs-demo")
+    scenario: Path | None = None  # None: the embedded Bangladesh case
+    speedup: float = DEFAULT_SPEEDUP
+    arc_mode: str = "loiter"
+    profile: str = "ardupilot-plane"
+
+
+@dataclass(frozen=True)
+class Miss:
+    """Flown track against the target, both at the same mission time."""
+
+    at_intercept_m: float | None  # at the planned intercept time (interpolated)
+    closest_m: float  # over every recorded position
+    closest_t_s: float
+    t0_boot_ms: float  # vehicle boot time at which mission time 0 was measured
+
+
+@dataclass
+class DemoResult:
+    plan: Plan
+    files: dict[str, Path]
+    upload: Any  # gcs.link.UploadResult
+    positions: list[dict]
+    miss: Miss | None
+    reached: bool
+    plan_s: float
+    flight_wall_s: float
+    speedup: float
+    report: list[str] = field(default_factory=list)
+
+
+# --- progress on stderr ---------------------------------------------------------------
+
+class ProgressBar:
+    """A plain-text bar: redrawn in place on a terminal, a line per tenth otherwise."""
+
+    def __init__(self, stream: TextIO | None = None, width: int = 30):
+        self.stream = stream or sys.stderr
+        self.width = width
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._label = ""
+        self._tenth = -1
+
+    def update(self, label: str, frac: float, detail: str = "") -> None:
+        frac = min(1.0, max(0.0, frac))
+        if label != self._label:
+            self.finish()
+            self._label, self._tenth = label, -1
+        tenth = int(frac * 10)
+        if not self.tty and tenth == self._tenth:
+            return
+        self._tenth = tenth
+        n = int(round(frac * self.width))
+        line = f"{label:<16} [{'#' * n}{'.' * (self.width - n)}] {frac * 100:3.0f}% {detail}"
+        self.stream.write(("\r" + line + "\x1b[K") if self.tty else line + "\n")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self.tty and self._label:
+            self.stream.write("\n")
+            self.stream.flush()
+        self._label = ""
+
+
+# --- the session recorder -------------------------------------------------------------
+
+class FlightRecorder:
+    """The link's on_message hook: every message to /mavlink/*, positions to /vehicle/fix.
+
+    Positions are also kept (time_boot_ms, lat, lon) for the miss-distance measurement.
+    """
+
+    def __init__(self, log: SessionWriter, on_position: Callable[[dict], None] | None = None):
+        self.log = log
+        self.on_position = on_position
+        self.positions: list[dict] = []
+        self.counts = {"tx": 0, "rx": 0, "fix": 0}
+
+    def __call__(self, direction: str, msg: Any) -> None:
+        if direction not in ("tx", "rx") or msg.get_type() == "BAD_DATA":
+            return
+        t = self.log.write(f"/mavlink/{direction}", mavlink_record(msg))
+        self.counts[direction] += 1
+        if direction == "rx" and msg.get_type() == "GLOBAL_POSITION_INT":
+            pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
+                   "alt_m": msg.alt / 1000.0}
+            self.log.write("/vehicle/fix", location_fix(t, pos["lat"], pos["lon"], pos["alt_m"]), t)
+            self.counts["fix"] += 1
+            self.positions.append(pos)
+            if self.on_position:
+                self.on_position(pos)
+
+
+# --- miss distance --------------------------------------------------------------------
+
+def target_at(plan: Plan, t_s):
+    """The target's (lat, lon) at mission time(s) t: geodesic from its start along its course."""
+    tg = plan.target
+    t = np.asarray(t_s, dtype=float)
+    lon, lat, _ = GEOD.fwd(np.full_like(t, tg["lon"]), np.full_like(t, tg["lat"]),
+                           np.full_like(t, tg["heading_deg"]), tg["speed_mps"] * t)
+    return np.asarray(lat), np.asarray(lon)
+
+
+def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
+    """Boot time (ms) at which the aircraft left its start state.
+
+    The mock holds the aircraft at the start until armed; the first moved position and
+    its distance from the start, flown at the planned speed, place the arming instant
+    between two position reports.
+    """
+    if not positions:
+        return None
+    p0 = positions[0]
+    for p in positions[1:]:
+        _, _, d = GEOD.inv(p0["lon"], p0["lat"], p["lon"], p["lat"])
+        if d > 0.5:
+            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer["speed_mps"]
+    return None
+
+
+MISS_STEP_S = 0.1  # resolution of the closest-approach search between position reports
+
+
+def miss_distance(plan: Plan, positions: list[dict]) -> Miss | None:
+    """Distance from the flown track to the target at the same mission time.
+
+    The track is interpolated linearly between reports (a second or two apart, so the
+    error is metres) on a fine time grid; the target is placed exactly at each time.
+    """
+    t0 = mission_start_ms(plan, positions)
+    if t0 is None:
+        return None
+    t = np.array([(p["time_boot_ms"] - t0) / 1000.0 for p in positions])
+    keep = t >= 0
+    if keep.sum() < 2:
+        return None
+    t = t[keep]
+    lat = np.array([p["lat"] for p in positions])[keep]
+    # Unwrapped so a track across the antimeridian interpolates the short way.
+    lon = np.degrees(np.unwrap(np.radians([p["lon"] for p in positions])))[keep]
+    grid = np.union1d(t, np.arange(t[0], t[-1], MISS_STEP_S))
+    T = plan.intercept.time_s
+    if t[0] <= T <= t[-1]:
+        grid = np.union1d(grid, [T])
+    flat, flon = np.interp(grid, t, lat), np.interp(grid, t, lon)
+    tlat, tlon = target_at(plan, grid)
+    d = np.asarray(GEOD.inv(flon, flat, tlon, tlat)[2])
+    k = int(np.argmin(d))
+    at = float(d[np.searchsorted(grid, T)]) if t[0] <= T <= t[-1] else None
+    return Miss(at, float(d[k]), float(grid[k]), float(t0))
+
+
+# --- the demo -------------------------------------------------------------------------
+
+def start_from_rest(vehicle) -> None:
+    """AUTO, MISSION_START, then arm: the flight begins at the start state on item 1.
+
+    `Vehicle.start()` arms before MISSION_START; the aircraft then flies in AUTO for the
+    command round trip (seconds of simulated time at a high speedup), and MISSION_START
+    sends it back to item 1 - a waypoint already behind it, so it turns around. Arming
+    last keeps the flown mission time equal to the planned one.
+    """
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    vehicle.command(mav.MAV_CMD_DO_SET_MODE,
+                    (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, vehicle.profile.auto_mode), "set mode AUTO")
+    vehicle.command(mav.MAV_CMD_MISSION_START, (0, 0), "mission start")
+    vehicle.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
+
+
+def load_demo_scenario(path: Path | None):
+    from .scenario import default_scenario, load_scenario
+    return default_scenario() if path is None else load_scenario(path)
+
+
+def _vehicle_config(plan: Plan, speedup: float) -> dict:
+    p = plan.pursuer
+    return dict(home=(p["lat"], p["lon"], 0.0), heading_deg=p["heading_deg"], start_alt_m=p["alt_m"],
+                airspeed_mps=p["speed_mps"], turn_radius_m=TURN_HEADROOM * p["min_turn_radius_m"],
+                speedup=speedup)
+
+
+def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
+    """Everything `gcs demo` does; returns what the summary needs. Always stops the vehicle."""
+    from sitl_mock import MockVehicle  # the mock is only needed here
+
+    from .link import Vehicle, upload_plan
+    from .planner import plan_scenario
+
+    if not (math.isfinite(opts.speedup) and 1.0 <= opts.speedup <= 1000.0):
+        raise DemoError(f"speedup must be between 1 and 1000, not {opts.speedup:g}")
+    bar = bar or ProgressBar()
+    scenario = load_demo_scenario(opts.scenario)
+    bar.update("plan", 0.0)
+    t = time.monotonic()
+    plan = plan_scenario(scenario)
+    plan_s = time.monotonic() - t
+    bar.update("plan", 1.0, f"{plan.route} in {plan_s:.2f} s")
+    bar.finish()
+
+    out = Path(opts.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {name: out / name for name in FILES}
+    mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
+    files["plan.json"].write_text(plan.model_dump_json(indent=1) + "\n")
+    files["plan.geojson"].write_text(json.dumps(plan.geojson, indent=1) + "\n")
+    files["mission.plan"].write_text(to_qgc(plan, mission, fence))
+    files["mission.waypoints"].write_text(to_waypoints(mission))
+
+    planned_end = plan.intercept.time_s
+    # Generous (a loaded host slows the simulation down) but bounded.
+    flight_timeout = min(MAX_FLIGHT_WALL_S, max(20.0, FLIGHT_MARGIN * planned_end / opts.speedup + 5.0))
+    vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
+                          **_vehicle_config(plan, opts.speedup))
+    with SessionWriter(files["session.mcap"]) as log:
+        log.write("/scenario", plan.scenario or {})
+        log.write("/plan", plan.model_dump(mode="json"))
+        log.write("/plan/geojson", {"geojson": json.dumps(plan.geojson)})
+        log.write("/mission", mission.to_dict())
+        log.write("/fence", {"items": [i.to_dict() for i in fence]})
+        t_fly = [None]
+
+        def flying(pos: dict) -> None:
+            if t_fly[0] is None:
+                t_fly[0] = pos["time_boot_ms"]
+            else:
+                dt = (pos["time_boot_ms"] - t_fly[0]) / 1000.0
+                bar.update("fly", dt / planned_end, f"t = {dt:6.0f} s of {planned_end:.0f} s")
+
+        rec = FlightRecorder(log)
+        try:
+            vehicle.start()
+        except OSError as err:
+            raise LinkError(f"cannot start the mock vehicle on 127.0.0.1: {err}") from None
+        url = f"udpout:127.0.0.1:{vehicle.port}"
+        try:
+            log.write("/upload/status", {"state": "started", "connect": url})
+            upload = upload_plan(plan, url, arc_mode=opts.arc_mode, fence=True, start=False, verify=True,
+                                 profile=opts.profile, on_message=rec,
+                                 progress=lambda stage, done, total: bar.update(stage, done / max(1, total)))
+            bar.finish()
+            rec.positions.clear()  # held at the start until armed: keep the flight only
+            t = time.monotonic()
+            with Vehicle.connect(url, on_message=rec, profile=opts.profile) as v:
+                start_from_rest(v)
+                rec.on_position = flying
+                v.track(until_seq=mission.intercept_seq, timeout_s=flight_timeout)
+                reached = any(seq >= mission.intercept_seq for seq in v.reached)
+                v.track(until_seq=len(mission.items) + 1, timeout_s=max(0.2, AFTER_INTERCEPT_SIM_S / opts.speedup))
+            flight_wall_s = time.monotonic() - t
+            bar.finish()
+        except GcsError as err:
+            log.write("/upload/status", {"state": "failed", "connect": url,
+                                         "code": err.code, "error": err.reason, "messages": dict(rec.counts)})
+            raise
+        finally:
+            vehicle.stop()
+        miss = miss_distance(plan, rec.positions)
+        log.write("/upload/status", {"state": "done", "connect": url, "result": upload.to_dict(),
+                                     "messages": dict(rec.counts), "reached_intercept": reached})
+
+    flown = [(p["lat"], p["lon"]) for p in rec.positions]
+    bar.update("plot", 0.0)
+    from .plot import render_plan
+    files["plot.png"].write_bytes(render_plan(plan, "png", flown=flown))
+    files["plot.svg"].write_bytes(render_plan(plan, "svg", flown=flown))
+    bar.update("plot", 1.0)
+    bar.finish()
+    return DemoResult(plan, files, upload, list(rec.positions), miss, reached, plan_s, flight_wall_s,
+                      opts.speedup, list(upload.report))
+
+
+# --- summary --------------------------------------------------------------------------
+
+def summary(res: DemoResult) -> str:
+    from .table import format_table
+
+    plan = res.plan
+    ic = plan.intercept
+    name = (plan.scenario or {}).get("name") or "scenario"
+    m = res.upload.mission
+    lines = [
+        f"{name}: {plan.mode} mode, route {plan.route}, planned in {res.plan_s:.2f} s, "
+        f"verified {'yes' if (plan.verification or {}).get('ok') else 'NO'}",
+        "",
+        format_table(plan),
+        "",
+        f"intercept: {ic.lat:.6f} N, {ic.lon:.6f} E at t = {ic.time_s:.1f} s",
+        f"mission: {len(m.items)} items ({m.arc_mode} arcs, {m.fallbacks} as waypoints), "
+        f"fence: {len(res.upload.fence_items)} exclusion circles; {res.upload.items_acked} items acked, "
+        f"{res.upload.retries} retries, read back {'equal' if res.upload.verified else 'not checked'}",
+        f"flight: x{res.speedup:g} in {res.flight_wall_s:.1f} s wall, {len(res.positions)} positions, "
+        + ("intercept waypoint reached" if res.reached else "intercept waypoint NOT reached"),
+    ]
+    if res.miss is not None:
+        at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
+        lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "
+                     f"approach {res.miss.closest_m:.0f} m at t = {res.miss.closest_t_s:.1f} s")
+    lines.append("files:")
+    lines += [f"  {p}" for p in res.files.values()]
+    return "\n".join(lines)

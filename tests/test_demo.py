@@ -1,0 +1,159 @@
+"""`gcs demo` end to end: a real subprocess, the real mock vehicle on loopback, every file checked."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import pytest
+from mcap.reader import make_reader
+from pymavlink import mavwp
+
+from gcs.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
+from gcs.frame import Frame
+from gcs.mission import MissionItem, build_mission
+from gcs.plan import Plan
+from gcs.planner import plan_scenario
+from gcs.scenario import default_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+SPEEDUP = "250"  # the 1081 s Bangladesh flight in about 5 s
+
+
+def qgc_items(doc: dict) -> list[MissionItem]:
+    out = []
+    for it in doc["mission"]["items"]:
+        p = [math.nan if v is None else v for v in it["params"]]
+        out.append(MissionItem(it["doJumpId"], it["command"], it["frame"], p[0], p[1], p[2], p[3],
+                               round(p[4] * 1e7), round(p[5] * 1e7), p[6], 0, int(it["autoContinue"])))
+    return out
+
+
+def processes_mentioning(text: str) -> list[int]:
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and int(d.name) != os.getpid():
+            try:
+                if text.encode() in (d / "cmdline").read_bytes():
+                    pids.append(int(d.name))
+            except OSError:
+                pass
+    return pids
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "demo", "--out", str(out), "--speedup", SPEEDUP],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-3000:]
+    assert processes_mentioning(str(out)) == []  # nothing left running
+    return out, stdout, stderr
+
+
+def test_demo_writes_every_file_and_a_summary(demo_dir):
+    out, stdout, stderr = demo_dir
+    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
+    assert "route RS+RS+RS+S_T" in stdout and "miss distance:" in stdout
+    assert "intercept waypoint reached" in stdout
+    for name in FILES:
+        assert str(out / name) in stdout
+    assert "fly" in stderr and "100%" in stderr  # the progress bar
+
+
+def test_demo_plan_verifies_and_exports_match_the_mission(demo_dir):
+    out, _, _ = demo_dir
+    plan = Plan.model_validate_json((out / "plan.json").read_text())
+    assert plan.ok and plan.verification["ok"] is True
+    assert json.loads((out / "plan.geojson").read_text()) == plan.geojson
+    mission = build_mission(plan, arc_mode="loiter")
+    doc = json.loads((out / "mission.plan").read_text())
+    assert doc["fileType"] == "Plan" and qgc_items(doc) == mission.items[1:]
+    assert len(doc["geoFence"]["circles"]) == len(plan.airspaces)
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(out / "mission.waypoints")) == len(mission.items)
+    for it in mission.items:
+        wp = loader.wp(it.seq)
+        assert (wp.command, wp.frame, round(wp.x * 1e7), round(wp.y * 1e7)) == (it.command, it.frame, it.x, it.y)
+        assert wp.param1 == pytest.approx(it.param1) and wp.z == pytest.approx(it.z)
+
+
+def test_demo_figures_and_session_log_read_back(demo_dir):
+    out, _, _ = demo_dir
+    img = mpimg.imread(str(out / "plot.png"))
+    assert img.shape[1] >= 800 and img.shape[0] >= 600
+    svg = (out / "plot.svg").read_text()
+    ET.fromstring(svg)
+    assert "flown track" in svg
+    with open(out / "session.mcap", "rb") as f:
+        reader = make_reader(f)
+        counts: dict[str, int] = {}
+        for _, channel, _ in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    for topic in ("/scenario", "/plan", "/plan/geojson", "/mission", "/fence", "/upload/status"):
+        assert counts.get(topic, 0) >= 1, topic
+    assert counts["/vehicle/fix"] > 100 and counts["/mavlink/tx"] > 50 and counts["/mavlink/rx"] > 100
+
+
+def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path):
+    before = set(threading.enumerate())
+    res = run_demo(DemoOptions(out_dir=tmp_path, speedup=float(SPEEDUP)), ProgressBar(open(os.devnull, "w")))
+    assert set(threading.enumerate()) <= before
+    assert res.reached and res.miss is not None
+    # The flight ends within a few hundred metres of the target at the planned time
+    # (1 s between position reports at 222 m/s; guidance error on 10 km arcs).
+    assert res.miss.at_intercept_m is not None and res.miss.at_intercept_m < 500
+    assert res.miss.closest_m <= res.miss.at_intercept_m + 1e-6
+    assert abs(res.miss.closest_t_s - res.plan.intercept.time_s) < 10
+
+
+def planned_position(plan: Plan, t: float) -> tuple[float, float]:
+    """(lat, lon) of the planned pursuer at mission time t, from the segment geometry.
+
+    Past the intercept it continues on the target's track, as if it had caught it.
+    """
+    if t > plan.intercept.time_s:
+        lat, lon = target_at(plan, t)
+        return float(lat), float(lon)
+    frame = Frame.from_doc(plan.frame)
+    for seg in plan.segments:
+        if seg.t_start <= t <= seg.t_end:
+            w = (t - seg.t_start) / (seg.t_end - seg.t_start)
+            if seg.type == "line":
+                x = seg.start[0] + w * (seg.end[0] - seg.start[0])
+                y = seg.start[1] + w * (seg.end[1] - seg.start[1])
+            else:
+                a0 = math.atan2(seg.start[1] - seg.center[1], seg.start[0] - seg.center[0])
+                a = a0 + w * seg.length / seg.radius * (1 if seg.turn == "L" else -1)
+                x, y = seg.center[0] + seg.radius * math.cos(a), seg.center[1] + seg.radius * math.sin(a)
+            return frame.latlon((x, y))
+    raise ValueError(t)
+
+
+def test_miss_distance_of_the_planned_path_itself_is_near_zero():
+    plan = plan_scenario(default_scenario())
+    T = plan.intercept.time_s
+    boot = 40_000.0  # armed 40 s after boot
+    times = [0.0, 1.0, 2.0] + [T - 3 + k for k in range(4)] + [T + 0.5]
+    track = [{"time_boot_ms": boot - 5000, "lat": plan.pursuer["lat"], "lon": plan.pursuer["lon"]}]
+    track += [{"time_boot_ms": boot + t * 1000, **dict(zip(("lat", "lon"), planned_position(plan, t)))}
+              for t in times[1:]]
+    miss = miss_distance(plan, track)
+    assert miss.t0_boot_ms == pytest.approx(boot, abs=2.0)  # from the first moved report
+    assert miss.at_intercept_m < 2.0 and miss.closest_m < 2.0
+    assert miss.closest_t_s == pytest.approx(T, abs=0.01)
+    # A track 3 s late misses by the target's and pursuer's relative motion over 3 s.
+    late = [dict(p, time_boot_ms=p["time_boot_ms"] + 3000) if i > 1 else p for i, p in enumerate(track)]
+    assert miss_distance(plan, late).at_intercept_m > 300
