@@ -287,9 +287,19 @@ class Upload(Operation):
                 return []
             return self._finish(result, f"{name}: the vehicle refused the upload for "
                                         f"{self.timing.busy_window_s:.0f} s (no room, or still initialising)")
+        if result is Result.INVALID_SEQUENCE and self._state == "items":
+            # ArduPilot NACKs a duplicated or reordered item this way but keeps the
+            # transfer open and asks for the item it wants again.
+            self._stall(f"vehicle kept answering {name}")
+            return []
         if self._resent_last and len(self._requested) == len(self.items):
             # A refusal of the repeated last item: the vehicle had finished; its copy decides.
             return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")
+        if result is Result.INVALID_SEQUENCE and self._state == "items":
+            # ArduPilot NACKs a duplicated or reordered item this way but keeps the
+            # transfer open and asks for the item it wants again.
+            self._stall(f"vehicle kept answering {name}")
+            return []
         if self._resent_last and len(self._requested) == len(self.items):
             # A refusal of the repeated last item: the vehicle had finished; its copy decides.
             return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")

@@ -150,9 +150,21 @@ def test_upload_fails_with_the_nack_name():
     op = tr.Upload(items(3), clock)
     op.start()
     op.on_message(tr.Request(0, legacy=True))
+    op.on_message(tr.Ack(8))
+    assert op.result is tr.Result.INVALID_PARAM
+    assert "MAV_MISSION_INVALID_PARAM3 after item 0" in op.detail
+
+
+def test_invalid_sequence_for_a_duplicated_item_keeps_the_transfer_open():
+    clock = FakeClock()
+    op = tr.Upload(items(2), clock)
+    op.start()
+    op.on_message(tr.Request(0))
     op.on_message(tr.Ack(13))
-    assert op.result is tr.Result.INVALID_SEQUENCE
-    assert "MAV_MISSION_INVALID_SEQUENCE after item 0" in op.detail
+    assert not op.done and op.retries == 1
+    op.on_message(tr.Request(1))
+    op.on_message(tr.Ack(0))
+    assert op.result is tr.Result.SUCCESS
 
 
 def test_upload_refuses_a_request_beyond_the_count():

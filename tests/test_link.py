@@ -1,0 +1,209 @@
+"""Link acceptance: real UDP on 127.0.0.1 against the in-process mock vehicle."""
+from __future__ import annotations
+
+import glob
+import socket
+import threading
+from pathlib import Path
+
+import pytest
+from test_mission_plans import HOME, notes_plan
+
+from gcs import transfer as tr
+from gcs.errors import LinkError, TransferError
+from gcs.link import Vehicle, differences, parse_url, upload_plan
+from gcs.mission import FENCE, MISSION, build_fence, build_mission
+from gcs.planner import plan_scenario
+from gcs.profiles import get_profile, same_frame
+from gcs.scenario import load_scenario
+from sitl_mock import MockVehicle
+
+EXAMPLES = sorted(glob.glob(str(Path(__file__).resolve().parent.parent / "examples" / "*.json")))
+FAST = tr.Timing(timeout_s=0.4, count_retries=4, item_retries=4, busy_window_s=5.0)
+
+
+@pytest.fixture(scope="module")
+def plans():
+    return {Path(p).stem: plan_scenario(load_scenario(p)) for p in EXAMPLES}
+
+
+@pytest.fixture
+def vehicle():
+    v = MockVehicle(listen="udpin:127.0.0.1:0", speedup=50)
+    v.start()
+    try:
+        yield v
+    finally:
+        v.stop()
+
+
+def url(v: MockVehicle) -> str:
+    return f"udpout:127.0.0.1:{v.port}"
+
+
+def assert_read_back_equal(sent, got, mission_type=MISSION):
+    """Identical items; item 0 of a mission is the vehicle's home; *_INT frames equal their twins."""
+    assert len(sent) == len(got)
+    for s, g in zip(sent, got):
+        if mission_type == MISSION and s.seq == 0:
+            continue
+        assert same_frame(s.frame, g.frame), (s, g)
+        assert (s.seq, s.command, s.param1, s.param2, s.param3, s.param4, s.x, s.y, s.z, s.mission_type) == \
+               (g.seq, g.command, g.param1, g.param2, g.param3, g.param4, g.x, g.y, g.z, g.mission_type)
+
+
+def test_every_example_round_trips_in_both_encodings(vehicle, plans):
+    with Vehicle.connect(url(vehicle), timeout_s=5) as v:
+        for name, plan in plans.items():
+            for mode in ("loiter", "waypoints"):
+                mission = build_mission(plan, arc_mode=mode)
+                res = v.upload(mission.items)
+                assert res.items_acked == len(mission.items)
+                assert_read_back_equal(mission.items, v.download())
+            fence = build_fence(plan)
+            v.upload(fence, FENCE)
+            assert_read_back_equal(fence, v.download(FENCE), FENCE)
+
+
+def test_bangladesh_uploads_with_a_clear_fallback_report(vehicle, plans):
+    res = upload_plan(plans["bangladesh"], url(vehicle), fence=True)
+    assert res.verified is True and res.mission.fallbacks == 3
+    assert sum("cannot be stored" in line and "encoded as waypoints" in line for line in res.report) == 3
+    assert len(res.fence_items) == 2 and res.fence_items[0].param1 == 20000.0
+
+
+def test_generic_profile_round_trips_unquantised_values():
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, profile="generic") as mock:
+        plan = notes_plan()
+        res = upload_plan(plan, url(mock), profile="generic")
+        assert res.verified is True
+        assert any(i.param3 not in (-150.0, 250.0) and i.command == 18 for i in res.mission.items) is False
+
+
+def test_upload_completes_and_verifies_under_loss_duplicates_and_reordering(plans):
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, loss=0.3, duplicate=0.1, reorder=0.1,
+                     seed=11) as mock:
+        # Shorter client timeouts than the protocol's 1.5 s only to keep the test quick.
+        res = upload_plan(plans["ex2b"], url(mock), timeout_s=10,
+                          timing=tr.Timing(timeout_s=0.5, count_retries=10, item_retries=12))
+        assert res.verified is True and res.retries > 0
+        assert_read_back_equal(res.mission.items, mock.mission())
+
+
+def test_silent_vehicle_fails_with_a_clear_error():
+    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    silent.bind(("127.0.0.1", 0))
+    try:
+        port = silent.getsockname()[1]
+        with pytest.raises(LinkError, match="no HEARTBEAT from a vehicle .* within 2 s"):
+            upload_plan(notes_plan(), f"udpout:127.0.0.1:{port}", timeout_s=2)
+    finally:
+        silent.close()
+
+
+def test_vehicle_that_ignores_the_mission_protocol_times_out_with_the_reason():
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.1)
+    stop = threading.Event()
+
+    def heartbeat_only():
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        hb = mav.heartbeat_encode(mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4)
+        buf = hb.pack(mav)
+        while not stop.is_set():
+            try:
+                _, addr = sock.recvfrom(4096)
+                sock.sendto(buf, addr)
+            except OSError:
+                pass
+
+    t = threading.Thread(target=heartbeat_only, daemon=True)
+    t.start()
+    try:
+        with Vehicle.connect(f"udpout:127.0.0.1:{sock.getsockname()[1]}", timeout_s=5, timing=FAST) as v:
+            with pytest.raises(TransferError, match="no MISSION_REQUEST after 5 MISSION_COUNT"):
+                v.upload(build_mission(notes_plan()).items)
+    finally:
+        stop.set()
+        t.join(timeout=2)
+        sock.close()
+
+
+def test_restart_mid_upload_is_a_clear_error_and_the_next_upload_succeeds():
+    plan = notes_plan()
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=20, boot_delay_s=10.0) as mock:
+        with Vehicle.connect(url(mock), timeout_s=5, timing=FAST) as v:
+            items = build_mission(plan, arc_mode="waypoints").items
+            # The vehicle boots initialising: the first upload rides out MAV_MISSION_NO_SPACE.
+            v.upload(items)
+
+            def progress(stage, done, total):
+                if done == 4 and not progress.fired:
+                    progress.fired = True
+                    mock.restart()
+            progress.fired = False
+            other = build_mission(plan, arc_mode="loiter").items
+            with pytest.raises(TransferError, match="mission upload failed"):
+                v.upload(other, progress=progress)
+            res = v.upload(other)
+            assert res.items_acked == len(other)
+            assert_read_back_equal(other, v.download())
+
+
+def test_two_clients_at_once_never_leave_a_mixed_mission(plans):
+    a = build_mission(plans["ex2a"], arc_mode="waypoints").items
+    b = build_mission(plans["ex2d"], arc_mode="waypoints").items
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50) as mock:
+        outcome = {}
+
+        def client(name, items, component):
+            try:
+                with Vehicle.connect(url(mock), timeout_s=5, source_component=component, timing=FAST) as v:
+                    outcome[name] = v.upload(items)
+            except TransferError as err:
+                outcome[name] = err
+
+        threads = [threading.Thread(target=client, args=("a", a, 190)),
+                   threading.Thread(target=client, args=("b", b, 191))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=60)
+        assert set(outcome) == {"a", "b"}
+        ok = [k for k, v in outcome.items() if not isinstance(v, Exception)]
+        assert ok, outcome
+        for k, v in outcome.items():
+            if isinstance(v, Exception):
+                assert "MAV_MISSION_DENIED" in str(v) or "timeout" in str(v)
+        with Vehicle.connect(url(mock), timeout_s=5) as v:
+            held = v.download()
+        prof = get_profile()
+        assert not differences(a, held, prof) or not differences(b, held, prof)
+
+
+def test_start_flies_the_mission_to_the_intercept_waypoint():
+    plan = notes_plan()
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(HOME[0], HOME[1], 584.0),
+                     heading_deg=90.0) as mock:
+        res = upload_plan(plan, url(mock), start=True)
+        assert res.started
+        with Vehicle.connect(url(mock), timeout_s=5) as v:
+            track = v.track(res.mission.intercept_seq, timeout_s=30.0)
+            assert track and res.mission.intercept_seq in v.reached
+        assert mock.mode_name == "AUTO"
+
+
+@pytest.mark.parametrize("bad", ["", "bogus:1", "udpout:127.0.0.1", "udpout:host:99999", "tcp:h:0",
+                                 "serial:"])
+def test_bad_connection_strings_are_link_errors(bad):
+    with pytest.raises(LinkError, match="connection string"):
+        parse_url(bad)
+
+
+def test_connection_strings_parse_into_endpoints():
+    assert parse_url("udpout:127.0.0.1:14550").port == 14550
+    assert parse_url("/dev/ttyUSB0").device == "/dev/ttyUSB0"
+    assert parse_url("serial:/dev/ttyACM0:115200").baud == 115200
+    assert parse_url("tcp:localhost:5760").pymavlink() == "tcp:localhost:5760"
