@@ -1,0 +1,88 @@
+"""`gcs upload` end to end: CLI subprocess against the mock vehicle run as a subprocess."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gcs.mission import build_fence, build_mission
+from gcs.planner import plan_scenario
+from gcs.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+EX2A = str(ROOT / "examples" / "ex2a.json")
+
+
+def gcs(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "gcs.cli", "upload", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def mock_url():
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_mock", "--listen", "udpin:127.0.0.1:0",
+                             "--speedup", "50"], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        line = proc.stdout.readline().strip()  # "listening on udpin:127.0.0.1:PORT"
+        assert line.startswith("listening on udpin:"), line
+        port = int(line.rsplit(":", 1)[1])
+        yield f"udpout:127.0.0.1:{port}"
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url):
+    plan = plan_scenario(load_scenario(EX2A))
+    n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
+    r = gcs(EX2A, "--connect", mock_url, "--fence")
+    assert r.returncode == 0, r.stderr
+    assert f"uploaded {n} mission items + {n_fence} fence items" in r.stdout
+    assert "verified yes" in r.stdout and "retries 0" in r.stdout
+    assert "upload mission" in r.stderr and f"{n}/{n}" in r.stderr
+
+
+def test_upload_plan_document_as_waypoints_with_json_result(mock_url, tmp_path):
+    plan = plan_scenario(load_scenario(EX2A))
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan.model_dump(mode="json")))
+    r = gcs(str(path), "--connect", mock_url, "--arc-mode", "waypoints", "--json", "--no-verify")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["verified"] is None and doc["mission"]["arc_mode"] == "waypoints"
+    assert not any(i["command"] == 18 for i in doc["mission"]["items"])
+    assert all("eta_s" in i for i in doc["mission"]["items"])
+
+
+def test_bangladesh_upload_reports_its_fallbacks(mock_url):
+    r = gcs(str(ROOT / "examples" / "bangladesh.json"), "--connect", mock_url)
+    assert r.returncode == 0, r.stderr
+    assert "arcs as waypoints instead of loiters: 3" in r.stdout
+    assert r.stdout.count("cannot be stored") == 3
+
+
+def test_no_vehicle_is_a_link_error_exit():
+    r = gcs(EX2A, "--connect", "udpout:127.0.0.1:9", "--timeout", "1")
+    assert r.returncode == 6
+    assert "link_error: no HEARTBEAT" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_connection_string_is_a_link_error_exit():
+    r = gcs(EX2A, "--connect", "udpout:nowhere")
+    assert r.returncode == 6 and "expected udpout:HOST:PORT" in r.stderr
+
+
+def test_bad_plan_document_names_the_field(tmp_path):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps({"status": "ok", "segments": [{"type": "line", "start": [0, 0]}]}))
+    r = gcs(str(path), "--connect", "udpout:127.0.0.1:9")
+    assert r.returncode == 2
+    assert "segments[0]" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_missing_file_is_a_scenario_error(tmp_path):
+    r = gcs(str(tmp_path / "nope.json"))
+    assert r.returncode == 2 and "cannot read" in r.stderr
