@@ -1,6 +1,7 @@
 """Service settings from the environment (prefix GCS_), read once through get_settings()."""
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -14,10 +15,10 @@ class Settings(BaseSettings):
 
     data_dir: Path = Field(Path("gcs-data"), description="SQLite index and MCAP session files")
     max_body_bytes: int = Field(1 << 20, gt=0, description="larger request bodies get 413")
-    # Planning is CPU-bound Python; threads keep the event loop free, processes also use
-    # every core (see docs/api.md for the measurements).
-    plan_executor: Literal["thread", "process"] = "thread"
-    plan_workers: int = Field(2, ge=1, le=64)
+    # Planning is CPU-bound and the planner is not thread-safe: processes plan in parallel
+    # on every core, threads one at a time (see api/planning.py and docs/api.md).
+    plan_executor: Literal["thread", "process"] = "process"
+    plan_workers: int = Field(default_factory=lambda: os.cpu_count() or 2, ge=1, le=64)
     max_time_budget_s: float = Field(10.0, gt=0, le=60, description="cap on a scenario's time_budget_s")
     plan_grace_s: float = Field(5.0, ge=0, description="wait this long past the budget before 503")
     max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")

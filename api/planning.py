@@ -1,4 +1,9 @@
-"""Planning off the event loop: a thread pool (default) or a process pool.
+"""Planning off the event loop: a process pool (default) or a thread pool.
+
+The planner is not thread-safe (concurrent casadi solves crash the process), so the
+thread pool runs one plan at a time behind a lock: it keeps the event loop free but
+plans serially. The process pool runs one single-threaded planner per process, in
+parallel on every core, and is rebuilt if a worker dies.
 
 Jobs return plain data so they cross a process boundary: gcs errors do not pickle with
 their fields (ScenarioError's issues), so a job returns (error class name, payload) and
@@ -9,7 +14,9 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from gcs import errors
@@ -45,21 +52,40 @@ def _warm() -> None:
     import gcs.planner  # noqa: F401  (first import of casadi/pyproj costs about a second)
 
 
+_THREAD_LOCK = threading.Lock()
+
+
+def locked_plan_job(data: dict[str, Any]) -> tuple[str, Any]:
+    with _THREAD_LOCK:
+        return plan_job(data)
+
+
 class PlanRunner:
-    def __init__(self, kind: str = "thread", workers: int = 2):
+    def __init__(self, kind: str = "process", workers: int = 2):
         self.kind = kind
-        if kind == "process":
+        self.workers = workers
+        self.pool = self._make_pool()
+
+    def _make_pool(self) -> Executor:
+        if self.kind == "process":
             # spawn, not fork: the server has threads, and a forked child inherits their locks.
-            self.pool: Executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            pool: Executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
         else:
-            self.pool = ThreadPoolExecutor(workers, thread_name_prefix="plan")
-        self._warmup = [self.pool.submit(_warm) for _ in range(workers)]
+            pool = ThreadPoolExecutor(self.workers, thread_name_prefix="plan")
+        for _ in range(self.workers):
+            pool.submit(_warm)
+        return pool
 
     async def plan(self, data: dict[str, Any], timeout_s: float) -> Plan:
         loop = asyncio.get_running_loop()
-        fut = loop.run_in_executor(self.pool, plan_job, data)
+        job = plan_job if self.kind == "process" else locked_plan_job
+        fut = loop.run_in_executor(self.pool, job, data)
         try:
             kind, payload = await asyncio.wait_for(fut, timeout_s)
+        except BrokenProcessPool:
+            log.error("a planning worker died; restarting the pool")
+            self.pool = self._make_pool()
+            raise errors.SolverError("the planner process crashed on this scenario") from None
         except asyncio.TimeoutError:
             raise OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
         if kind == "ok":

@@ -26,7 +26,7 @@ def data_dir(tmp_path) -> Path:
 
 @pytest.fixture
 def client(data_dir):
-    with TestClient(create_app(Settings(data_dir=data_dir, max_body_bytes=64 * 1024))) as c:
+    with TestClient(create_app(Settings(data_dir=data_dir, max_body_bytes=64 * 1024, plan_executor="thread"))) as c:
         yield c
 
 
@@ -132,10 +132,10 @@ def test_upload_with_a_bad_connect_url_is_422(client):
 
 def test_pagination_and_persistence_across_restarts(data_dir):
     ids = []
-    with TestClient(create_app(Settings(data_dir=data_dir))) as c:
+    with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:
         for name in ("ex1a", "ex1b", "ex1c"):
             ids.append(c.post("/v1/plans", json=scenario(name)).json()["id"])
-    with TestClient(create_app(Settings(data_dir=data_dir))) as c:
+    with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:
         page = c.get("/v1/plans", params={"offset": 1, "limit": 1}).json()
         assert page["total"] == 3 and [i["id"] for i in page["items"]] == ids[1:2]
         assert [c.get(f"/v1/plans/{i}").status_code for i in ids] == [200] * 3
@@ -149,7 +149,7 @@ def test_process_pool_plans_the_same_as_threads(data_dir, tmp_path):
         bad = copy.deepcopy(sc)
         bad["pursuer"]["speed"] = -1
         assert c.post("/v1/plans", json=bad).status_code == 422
-    with TestClient(create_app(Settings(data_dir=tmp_path / "other"))) as c:
+    with TestClient(create_app(Settings(data_dir=tmp_path / "other", plan_executor="thread"))) as c:
         by_thread = c.post("/v1/plans", json=sc).json()
     assert by_process["lengths"] == by_thread["lengths"] and by_process["route"] == by_thread["route"]
 

@@ -33,7 +33,8 @@ TRANSPORT_KEYS = ("method", "url", "params", "json", "headers", "content", "data
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     # A short budget keeps generated scenarios (up to 64 airspaces) cheap to plan.
-    app = create_app(Settings(data_dir=tmp_path_factory.mktemp("fuzz"), max_time_budget_s=0.5, max_track_s=0))
+    app = create_app(Settings(data_dir=tmp_path_factory.mktemp("fuzz"), max_time_budget_s=0.5, max_track_s=0,
+                              plan_executor="thread"))
     with TestClient(app, raise_server_exceptions=False) as c:
         yield c
 

@@ -19,7 +19,8 @@ router = APIRouter(prefix="/v1/plans/{plan_id}/uploads", tags=["uploads"])
 async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep,
                         settings: SettingsDep) -> UploadPublic:
     opts = UploadOptions(connect=body.connect, arc_mode=body.arc_mode, fence=body.fence, start=body.start,
-                         verify=body.verify, profile=body.profile, track_s=min(body.track_s, settings.max_track_s))
+                         verify=body.verify, profile=body.profile, track_s=min(body.track_s, settings.max_track_s),
+                         timeout_s=settings.link_timeout_s)
     store.claim_upload(row.id)
     try:
         # The link blocks on sockets with bounded timeouts: run it on a worker thread.

@@ -15,7 +15,7 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=int, default=1,
                    help="uvicorn worker processes sharing the data dir (default 1)")
     p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
-                   help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or thread)")
+                   help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or process)")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)")
     p.set_defaults(func=run)
 

@@ -1,0 +1,230 @@
+"""End to end: `gcs serve` and the mock vehicle as real subprocesses on 127.0.0.1.
+
+Every subprocess is killed in a finally; every wait has a deadline.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import random
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+import pytest
+from mcap.reader import make_reader
+
+from gcs.log import TOPICS, read_session
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+BANGLADESH_HOME = "22.7376833,89.057125,10"
+
+
+def scenario(name: str) -> dict:
+    return json.loads((EXAMPLES / f"{name}.json").read_text())
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc: subprocess.Popen, sig=signal.SIGTERM) -> None:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+class Server:
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None):
+        self.data_dir = data_dir
+        self.env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+        self.proc: subprocess.Popen | None = None
+        self.url = ""
+
+    def start(self) -> "Server":
+        for _ in range(3):  # the free port can be taken between the probe and the bind
+            port = free_port()
+            self.url = f"http://127.0.0.1:{port}"
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "gcs.cli", "serve", "--port", str(port), "--data-dir", str(self.data_dir)],
+                cwd=ROOT, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and self.proc.poll() is None:
+                try:
+                    if httpx.get(f"{self.url}/healthz", timeout=1).status_code == 200:
+                        return self
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            _stop(self.proc, signal.SIGKILL)
+        raise RuntimeError(f"server did not start: {self.proc.stderr.read().decode()[-2000:]}")
+
+    def kill(self) -> None:
+        if self.proc is not None:
+            _stop(self.proc, signal.SIGKILL)
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            _stop(self.proc)
+
+
+@contextmanager
+def server(data_dir: Path, **env: str):
+    s = Server(data_dir, env)
+    try:
+        yield s.start()
+    finally:
+        s.kill()
+
+
+@contextmanager
+def mock_vehicle(*args: str):
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_mock", "--listen", "udpin:127.0.0.1:0", *args],
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 30)
+        line = proc.stdout.readline() if ready else ""
+        if not line.startswith("listening on udpin:127.0.0.1:"):
+            raise RuntimeError(f"mock vehicle did not start: {line!r}")
+        yield int(line.rsplit(":", 1)[1])
+    finally:
+        _stop(proc, signal.SIGKILL)
+
+
+def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
+    with server(tmp_path / "data") as srv, mock_vehicle("--speedup", "50", "--home", BANGLADESH_HOME) as port:
+        plan = httpx.post(f"{srv.url}/v1/plans", json=scenario("bangladesh"), timeout=30).json()
+        r = httpx.post(f"{srv.url}/v1/plans/{plan['id']}/uploads", timeout=90,
+                       json={"connect": f"udpout:127.0.0.1:{port}", "start": True, "fence": True, "track_s": 4})
+        assert r.status_code == 201, r.text
+        up = r.json()
+        assert up["verified"] is True and up["started"] is True and up["ok"] is True
+        assert [u["id"] for u in httpx.get(f"{srv.url}/v1/plans/{plan['id']}/uploads").json()] == [up["id"]]
+        log_bytes = httpx.get(f"{srv.url}/v1/plans/{plan['id']}/log.mcap", timeout=30).content
+    path = tmp_path / "session.mcap"
+    path.write_bytes(log_bytes)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic for c in summary.channels.values()}
+        by_topic: dict[str, list] = {t: [] for t in topics}
+        for _, channel, message in reader.iter_messages():
+            by_topic[channel.topic].append((message.log_time, json.loads(message.data)))
+    assert topics == set(TOPICS)
+    assert all(by_topic[t] for t in TOPICS), {t: len(m) for t, m in by_topic.items()}
+    n_items = len(by_topic["/mission"][0][1]["items"])
+    n_fence = len(by_topic["/fence"][0][1]["items"])
+    tx = [m["name"] for _, m in by_topic["/mavlink/tx"]]
+    rx = [m["name"] for _, m in by_topic["/mavlink/rx"]]
+    assert tx.count("MISSION_ITEM_INT") >= n_items + n_fence
+    assert tx.count("MISSION_COUNT") >= 2 and tx.count("COMMAND_LONG") >= 3
+    assert rx.count("MISSION_ACK") >= 2 and "GLOBAL_POSITION_INT" in rx
+    assert up["items_acked"] == n_items + n_fence
+    fixes = by_topic["/vehicle/fix"]
+    stamps = [m["timestamp"]["sec"] * 10**9 + m["timestamp"]["nsec"] for _, m in fixes]
+    assert stamps == sorted(stamps) and [t for t, _ in fixes] == sorted(t for t, _ in fixes)
+    assert len(fixes) == rx.count("GLOBAL_POSITION_INT")
+    states = [m["state"] for _, m in by_topic["/upload/status"]]
+    assert states == ["started", "done"]
+
+
+def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
+    data = tmp_path / "data"
+    with mock_vehicle("--speedup", "2", "--home", BANGLADESH_HOME) as port:
+        with server(data) as srv:
+            ids = [httpx.post(f"{srv.url}/v1/plans", json=scenario(n), timeout=30).json()["id"]
+                   for n in ("ex1a", "ex2c", "bangladesh")]
+            upload = threading.Thread(target=lambda: _quiet_post(
+                f"{srv.url}/v1/plans/{ids[2]}/uploads",
+                {"connect": f"udpout:127.0.0.1:{port}", "start": True, "track_s": 60}), daemon=True)
+            upload.start()
+            part = data / "sessions" / f"{ids[2]}.mcap.part"
+            deadline = time.monotonic() + 30
+            while not part.exists() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert part.exists(), "the upload never started writing its session"
+            time.sleep(0.5)  # well into the transfer
+            srv.kill()
+            upload.join(timeout=30)
+        with server(data) as srv:
+            for pid in ids:
+                got = httpx.get(f"{srv.url}/v1/plans/{pid}", timeout=10)
+                assert got.status_code == 200 and got.json()["id"] == pid
+            sessions = sorted((data / "sessions").iterdir())
+            assert [p.name for p in sessions] == sorted(f"{i}.mcap" for i in ids)  # the part file is gone
+            for p in sessions:
+                log = read_session(p)
+                assert log.counts()["/plan"] == 1
+            # The interrupted upload left the session as it was before the upload began.
+            assert read_session(data / "sessions" / f"{ids[2]}.mcap").counts()["/upload/status"] == 0
+
+
+def _quiet_post(url: str, body: dict) -> None:
+    try:
+        httpx.post(url, json=body, timeout=60)
+    except httpx.HTTPError:
+        pass  # the server is killed mid-request
+
+
+def _perturbed(rng: random.Random, name: str) -> dict:
+    sc = scenario(name)
+    sc["target"]["x"] += rng.uniform(-0.3, 0.3)
+    sc["target"]["y"] += rng.uniform(-0.3, 0.3)
+    sc["name"] = f"{name}-{rng.randrange(10**6)}"
+    return sc
+
+
+def test_fifty_concurrent_posts_all_plan_and_verify(tmp_path):
+    rng = random.Random(7)
+    names = sorted(p.stem for p in EXAMPLES.glob("ex*.json"))
+    bodies = [_perturbed(rng, names[i % len(names)]) for i in range(50)]
+
+    async def post_all(url: str) -> list[httpx.Response]:
+        async with httpx.AsyncClient(base_url=url, timeout=120) as client:
+            return await asyncio.gather(*(client.post("/v1/plans", json=b) for b in bodies))
+
+    with server(tmp_path / "data") as srv:
+        responses = asyncio.run(post_all(srv.url))
+        assert [r.status_code for r in responses] == [201] * 50, [r.text for r in responses if r.status_code != 201][:2]
+        plans = [r.json() for r in responses]
+        assert all(p["verification"]["ok"] is True for p in plans)
+        assert len({p["id"] for p in plans}) == 50
+        assert len({(p["route"], round(p["f"], 9)) for p in plans}) == 50  # 50 different answers
+        for body, plan in zip(bodies, plans):
+            assert plan["scenario"]["target"]["x"] == body["target"]["x"]
+        assert httpx.get(f"{srv.url}/v1/plans", params={"limit": 100}).json()["total"] == 50
+
+
+def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
+    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    silent.bind(("127.0.0.1", 0))  # bound, so nothing answers and nothing errors either
+    try:
+        with server(tmp_path / "data", GCS_LINK_TIMEOUT_S="1") as srv:
+            pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
+            r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30,
+                           json={"connect": f"udpout:127.0.0.1:{silent.getsockname()[1]}"})
+            assert r.status_code == 504 and r.json()["error"] == "link_error"
+            failed = httpx.get(f"{srv.url}/v1/plans/{pid}/uploads").json()
+            assert failed[0]["ok"] is False and failed[0]["status"] == 504
+            log = httpx.get(f"{srv.url}/v1/plans/{pid}/log.mcap").content
+        path = tmp_path / "s.mcap"
+        path.write_bytes(log)
+        states = [s["state"] for s in read_session(path).all("/upload/status")]
+        assert states == ["started", "failed"]
+    finally:
+        silent.close()
