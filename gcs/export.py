@@ -127,8 +127,9 @@ def target_index(plan: Plan) -> int:
     return 3 * n + 4
 
 
-def ell_label(i: int) -> str:
-    return f"ℓ{i}"
+def ell_label(i: int, ascii: bool = False) -> str:
+    """"ℓ3" for figures; "l3" where plain ASCII travels better (CSV for spreadsheets)."""
+    return f"l{i}" if ascii else f"ℓ{i}"
 
 
 # --- segment table, CSV and GeoJSON -----------------------------------------------------
@@ -164,7 +165,7 @@ def segment_table(plan: Plan) -> list[SegmentRow]:
         s_ll = seg.start_latlon or (None, None)
         e_ll = seg.end_latlon or (None, None)
         rows.append(SegmentRow(
-            index=i, ell=ell_label(ell) if ell else "", type=seg.type,
+            index=i, ell=ell_label(ell, ascii=True) if ell else "", type=seg.type,
             turn=seg.turn if seg.type == "arc" else "S", role=seg.role, length=seg.length,
             start_x=seg.start[0], start_y=seg.start[1], end_x=seg.end[0], end_y=seg.end[1],
             start_lat=s_ll[0], start_lon=s_ll[1], end_lat=e_ll[0], end_lon=e_ll[1],
@@ -172,7 +173,7 @@ def segment_table(plan: Plan) -> list[SegmentRow]:
     if plan.target and plan.intercept:
         tg, ic = plan.target, plan.intercept
         rows.append(SegmentRow(
-            index=len(rows) + 1, ell=ell_label(target_index(plan)), type="line", turn="S",
+            index=len(rows) + 1, ell=ell_label(target_index(plan), ascii=True), type="line", turn="S",
             role="target", length=plan.target_length if plan.target_length is not None
             else math.hypot(ic.x - tg["x"], ic.y - tg["y"]),
             start_x=tg["x"], start_y=tg["y"], end_x=ic.x, end_y=ic.y,

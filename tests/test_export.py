@@ -78,7 +78,7 @@ def test_csv_has_one_row_per_segment_and_the_target():
     text = export_plan(small_plan(), "csv")
     rows = list(csv.DictReader(io.StringIO(text)))
     assert tuple(rows[0]) == CSV_COLUMNS
-    assert [r["ell"] for r in rows] == ["ℓ1", "ℓ3", "ℓ4"]
+    assert [r["ell"] for r in rows] == ["l1", "l3", "l4"]
     assert [r["turn"] for r in rows] == ["L", "S", "S"]
     assert float(rows[0]["length"]) == pytest.approx(math.pi * 500)
     assert float(rows[1]["end_y"]) == 3000.0

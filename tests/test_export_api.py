@@ -70,8 +70,11 @@ def test_export_serves_each_format_as_an_attachment(app_and_plan, fmt):
         assert r.json() == plan["geojson"]
     else:
         rows = list(csv.DictReader(io.StringIO(r.text)))
-        assert rows[-1]["ell"] == "ℓ10" and rows[-1]["role"] == "target"
-        assert sum(float(r["length"]) for r in rows[:-1]) == pytest.approx(plan["pursuer_length"], rel=1e-9)
+        assert rows[-1]["ell"] == "l10" and rows[-1]["role"] == "target"
+        path = [r for r in rows if r["role"] not in ("exit", "hold", "target")]
+        assert all(r["ell"] for r in path) and sum(float(r["length"]) for r in path) == \
+            pytest.approx(plan["pursuer_length"], rel=1e-9)
+        assert [r["ell"] for r in rows if r["role"] == "exit"] == [""]  # past the intercept: no l-index
 
 
 def test_export_rejects_unknown_formats_and_plans(app_and_plan):
