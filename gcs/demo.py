@@ -234,7 +234,13 @@ def _vehicle_config(plan: Plan, speedup: float) -> dict:
 
 def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     """Everything `gcs demo` does; returns what the summary needs. Always stops the vehicle."""
-    from sitl_mock import MockVehicle  # the mock is only needed here
+    try:
+        from sitl_mock import MockVehicle  # the mock is only needed here
+    except ImportError as err:
+        # An editable install made before sitl_mock/__init__.py existed maps it as a
+        # namespace package; reinstalling fixes the mapping.
+        raise DemoError(f"the mock vehicle (sitl_mock) cannot be imported ({err}); "
+                        "reinstall with `pip install -e .`") from None
 
     from .link import Vehicle, upload_plan
     from .planner import plan_scenario
