@@ -290,8 +290,9 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
              MissionItem(0, DO_CHANGE_SPEED, FRAME_GLOBAL, 0.0, f32(ctx.speed), -1.0, 0.0, 0, 0,
                          0.0, eta_s=0.0)]
     report = [f"speed: plan ground speed {ctx.speed:.2f} m/s, commanded airspeed {f32(ctx.speed):.2f} "
-              "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds); equal in still air only, "
-              "wind makes the ground speed differ"]
+              "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds; it ignores a value outside "
+              "its AIRSPEED_MIN..AIRSPEED_MAX); equal in still air only, wind makes the ground "
+              "speed differ"]
     counts = {"fallbacks": 0}
     items += _encode(ctx, path, arc_mode, report, counts)
     intercept_index = len(items) - 1
