@@ -207,3 +207,23 @@ def test_connection_strings_parse_into_endpoints():
     assert parse_url("/dev/ttyUSB0").device == "/dev/ttyUSB0"
     assert parse_url("serial:/dev/ttyACM0:115200").baud == 115200
     assert parse_url("tcp:localhost:5760").pymavlink() == "tcp:localhost:5760"
+
+
+def test_on_message_sees_every_message_both_ways(vehicle):
+    seen = []
+    res = upload_plan(notes_plan(), url(vehicle), on_message=lambda d, m: seen.append((d, m.get_type(),
+                                                                                         m.get_msgbuf())))
+    tx = [t for d, t, _ in seen if d == "tx"]
+    rx = [t for d, t, _ in seen if d == "rx"]
+    n = len(res.mission.items)
+    assert tx.count("MISSION_ITEM_INT") == n and tx.count("MISSION_COUNT") == 1
+    assert rx.count("MISSION_REQUEST") == n and "MISSION_ACK" in rx and "HEARTBEAT" in rx
+    assert tx.count("MISSION_REQUEST_INT") == n  # the verifying download
+    assert all(isinstance(buf, (bytes, bytearray)) and buf[0] == 0xFD for _, _, buf in seen)
+
+
+def test_unreachable_endpoints_are_link_errors():
+    with pytest.raises(LinkError, match="cannot open tcp:127.0.0.1:9"):
+        Vehicle.connect("tcp:127.0.0.1:9", timeout_s=1)
+    with pytest.raises(LinkError, match="could not open port"):
+        Vehicle.connect("serial:/dev/nonexistent-gcs-test", timeout_s=1)
