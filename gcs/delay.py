@@ -54,7 +54,7 @@ def _clear_extent(graph: Graph, ci: int, phi0: float) -> float:
     return lo
 
 
-def absorb(prob: Problem, graph: Graph, sol: Solution) -> Solution:
+def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
     T = sol.time
     gx, gy = prob.target_at(T)
     total_needed = prob.vp * T
@@ -70,6 +70,8 @@ def absorb(prob: Problem, graph: Graph, sol: Solution) -> Solution:
         want = total_needed - k * turn
 
         def total(alpha):
+            if check:
+                check("absorbing the delay")
             x, y = c.point(phi0 + d * alpha)
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
             g2 = Graph(sub)

@@ -124,16 +124,16 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
     graph = Graph(prob)
-    sol = _solve(prob, graph)
+    sol = _solve(prob, graph, clock)
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
                    {"search_s": time.perf_counter() - t0})
 
 
-def _solve(prob: Problem, graph: Graph) -> Solution:
-    sol = earliest_intercept(prob, graph)
+def _solve(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
+    sol = earliest_intercept(prob, graph, clock.check)
     if sol.slack > 1e-10 * max(prob.scale, prob.vp * sol.time):
-        sol = absorb(prob, graph, sol)
+        sol = absorb(prob, graph, sol, clock.check)
     return sol
 
 
@@ -193,7 +193,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
     _check_start(prob, radii)
     t_search = time.perf_counter()
     graph = Graph(prob)
-    sol = _solve(prob, graph)
+    sol = _solve(prob, graph, clock)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -213,7 +213,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
         graph = Graph(prob)
-        sol = _solve(prob, graph)
+        sol = _solve(prob, graph, clock)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"]}

@@ -26,6 +26,7 @@ from .geometry import (TWO_PI, Arc, Circle, Line, Piece, point_segment_distance,
                        tangent_circles, tangent_to_point, turning_circle, wrap)
 
 GRID_MIN, GRID_MAX = 64, 4096
+CHUNK = 128
 REFINE_LEVELS, REFINE_POINTS = 4, 17
 
 
@@ -136,21 +137,8 @@ class Graph:
         self.blocked = [blocked_intervals(c, obs, self.obstacle_of[k], self.eps)
                         for k, c in enumerate(self.circles)]
         tour = prob.mode == "tour"
-        self.edges: list[Edge] = []
-        self.out: list[list[int]] = [[] for _ in self.circles]
-        for a, ca in enumerate(self.circles):
-            ia = self.obstacle_of[a]
-            for b, cb in enumerate(self.circles):
-                ib = self.obstacle_of[b]
-                if ib is None or ib == ia:
-                    continue
-                if tour and ib != (0 if ia is None else ia + 1):
-                    continue
-                t = tangent_circles(ca, cb)
-                if t is None or not self.line_clear(t.start, t.end):
-                    continue
-                self.out[a].append(len(self.edges))
-                self.edges.append(Edge(a, b, ca.angle_of(*t.start), cb.angle_of(*t.end), t.length))
+        self._vectorise()
+        self._build_edges(tour)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -162,34 +150,95 @@ class Graph:
         return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - self.eps
                    for o in self.prob.obstacles)
 
+    def _build_edges(self, tour: bool):
+        """All tangent lines between directed circles that are clear of every airspace."""
+        n_c = len(self.circles)
+        obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
+        a, b = (v.ravel() for v in np.meshgrid(np.arange(n_c), np.arange(n_c), indexing="ij"))
+        keep = (obs_of[b] >= 0) & (obs_of[b] != obs_of[a])
+        if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
+            keep &= obs_of[b] == obs_of[a] + 1
+        a, b = a[keep], b[keep]
+        cx, cy, r, d = self.cx, self.cy, self.cr, self.cd
+        dx, dy = cx[b] - cx[a], cy[b] - cy[a]
+        dist = np.hypot(dx, dy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(dist > 0, (d[a] * r[a] - d[b] * r[b]) / dist, 2.0)
+        ok = np.abs(s) <= 1.0
+        s = np.clip(s, -1.0, 1.0)
+        theta = np.arctan2(dy, dx) + np.arcsin(s)
+        sin, cos = np.sin(theta), np.cos(theta)
+        px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
+        qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
+        length = dist * np.sqrt(1.0 - s * s)
+        if len(self.ox):
+            ok &= self._segments_clear(px, py, qx, qy)
+        idx = np.flatnonzero(ok)
+        phi_exit = np.arctan2(py - cy[a], px - cx[a])
+        phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
+        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
+                      for i in idx]
+        self.out = [[] for _ in self.circles]
+        for e, edge in enumerate(self.edges):
+            self.out[edge.a].append(e)
+        # per circle, its out-edges as arrays for vectorised relaxation
+        self._out_arr = []
+        for k in range(n_c):
+            es = np.array(self.out[k], dtype=int)
+            self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
+                                  np.array([self.edges[e].length for e in es])))
+
+    def line_clear(self, p, q) -> bool:
+        return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - self.eps
+                   for o in self.prob.obstacles)
+
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
         n_nodes = 2 + len(self.edges)
         self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
         self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
-        dist = [math.inf] * n_nodes
-        pred = [-1] * n_nodes
+        dist = np.full(n_nodes, np.inf)
+        pred = np.full(n_nodes, -1, dtype=int)
         dist[0] = dist[1] = 0.0
+        done = np.zeros(n_nodes, dtype=bool)
         heap = [(0.0, 0), (0.0, 1)]
         while heap:
             du, u = heapq.heappop(heap)
-            if du > dist[u]:
+            if done[u]:
                 continue
+            done[u] = True
             a = self.node_circle[u]
-            ca, phi_u = self.circles[a], self.node_phi[u]
-            for e in self.out[a]:
-                edge = self.edges[e]
-                sw = snap_sweep(ca.sweep(phi_u, edge.phi_exit))
-                if not arc_clear(self.blocked[a], phi_u, sw, ca.d):
-                    continue
-                nd = du + ca.r * sw + edge.length
-                v = 2 + e
-                if nd < dist[v]:
-                    dist[v], pred[v] = nd, u
-                    heapq.heappush(heap, (nd, v))
-        self.dist = np.array(dist)
-        self.pred = pred
-        self._vectorise()
+            es, pe, ln = self._out_arr[a]
+            if es.size == 0:
+                continue
+            dirn, phi_u = self.cd[a], self.node_phi[u]
+            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            clear = self._arcs_clear(a, phi_u, sw)
+            nd = du + self.cr[a] * sw + ln
+            v = es + 2
+            better = clear & (nd < dist[v])
+            for vi, di in zip(v[better], nd[better]):
+                dist[vi], pred[vi] = di, u
+                heapq.heappush(heap, (float(di), int(vi)))
+        self.dist = dist
+        self.pred = pred.tolist()
+        goal = np.zeros(len(self.circles), dtype=bool)
+        goal[self.goal_circles] = True
+        self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+
+    def _arcs_clear(self, k: int, phi_from: float, sweeps: np.ndarray) -> np.ndarray:
+        """Arcs on circle k from phi_from with the given sweeps: clear of airspaces?"""
+        bl = self.blocked[k]
+        if not bl:
+            return np.ones(sweeps.shape, dtype=bool)
+        lo = phi_from if self.cd[k] > 0 else np.mod(phi_from - sweeps, TWO_PI)
+        ok = np.ones(sweeps.shape, dtype=bool)
+        for b_lo, b_len in bl:
+            if b_len >= TWO_PI:
+                return np.zeros(sweeps.shape, dtype=bool)
+            ok &= ~((np.mod(b_lo - lo, TWO_PI) < sweeps) | (np.mod(lo - b_lo, TWO_PI) < b_len))
+        return ok
 
     def _vectorise(self):
         c = self.circles
@@ -197,10 +246,6 @@ class Graph:
         self.cy = np.array([k.cy for k in c])
         self.cr = np.array([k.r for k in c])
         self.cd = np.array([k.d for k in c], dtype=float)
-        goal = np.zeros(len(c), dtype=bool)
-        goal[self.goal_circles] = True
-        keep = np.isfinite(self.dist) & goal[self.node_circle]
-        self.gnodes = np.flatnonzero(keep)
         nb = max([1] + [len(b) for b in self.blocked])
         self.b_lo = np.zeros((len(c), nb))
         self.b_len = np.zeros((len(c), nb))
@@ -259,15 +304,16 @@ class Graph:
         return length, nodes[best], nc[best]
 
     def _segments_clear(self, px, py, qx, qy):
-        """(C, m) segments p->q clear of every obstacle's clearance circle."""
+        """Segments p->q (arrays of any shape) clear of every obstacle's clearance circle?"""
         vx, vy = qx - px, qy - py
         vv = vx * vx + vy * vy
-        ox, oy, rc = (a[None, None, :] for a in (self.ox, self.oy, self.orc))
+        shape = (1,) * np.ndim(px) + (-1,)
+        ox, oy, rc = (a.reshape(shape) for a in (self.ox, self.oy, self.orc))
         wx, wy = ox - px[..., None], oy - py[..., None]
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.clip(np.where(vv[..., None] > 0, (wx * vx[..., None] + wy * vy[..., None]) / vv[..., None], 0.0), 0, 1)
         dist = np.hypot(wx - t * vx[..., None], wy - t * vy[..., None])
-        return (dist >= rc - self.eps).all(axis=2)
+        return (dist >= rc - self.eps).all(axis=-1)
 
     def route_to(self, node: int, circle: int) -> Route:
         chain = []
@@ -343,7 +389,9 @@ def default_horizon(prob: Problem) -> float:
     return 10.0 * (d0 + detour) / prob.vp
 
 
-def earliest_intercept(prob: Problem, graph: Graph | None = None) -> Solution:
+def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) -> Solution:
+    """Earliest T with an admissible path no longer than V_P T. `check(stage)` may raise
+    to enforce a time budget."""
     graph = graph or Graph(prob)
     horizon = prob.horizon or default_horizon(prob)
     step = min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
@@ -358,11 +406,17 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None) -> Solution:
         return length - prob.vp * ts, length, node, circle
 
     ts = np.linspace(0.0, horizon, m)
-    gv, *_ = g(ts)
-    hit = np.flatnonzero(gv <= 0)
-    if hit.size == 0:
+    k = None
+    for c0 in range(0, m, CHUNK):  # in time order: most intercepts come early in the horizon
+        if check:
+            check("the intercept-time search")
+        gv, *_ = g(ts[c0:c0 + CHUNK])
+        hit = np.flatnonzero(gv <= 0)
+        if hit.size:
+            k = c0 + int(hit[0])
+            break
+    if k is None:
         raise InfeasibleError(_no_intercept_reason(prob, graph, horizon))
-    k = int(hit[0])
     if k == 0:
         return _solve_at(prob, graph, 0.0, g, m, evals)
     lo, hi = ts[k - 1], ts[k]
