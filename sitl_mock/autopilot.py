@@ -88,6 +88,7 @@ class Autopilot:
         self.mode = MODES["MANUAL"]
         self.current_seq = 1
         self.running = False  # a nav command is loaded and the mission is active
+        self.completed = False
         self._kind: int | None = None
         self.prev_wp = self.state.pos
         self.next_wp = self.state.pos
@@ -130,20 +131,34 @@ class Autopilot:
         elif mode in LOITERING_MODES:
             self._begin_loiter_at(self.state.pos, self.nav.loiter_radius, 1)
         if entering_auto:
-            self.next_wp = self.state.pos  # AUTO starts its first leg from here
-            self._advance(self.current_seq)
+            self._enter_auto()
         return True
+
+    def _enter_auto(self) -> None:
+        # start_or_resume(): carry on from the current item, or from the start once
+        # the mission has completed.
+        if self.completed:
+            self.current_seq, self.completed = 1, False
+            self._jumps.clear()
+        self.next_wp = self.state.pos  # AUTO starts its first leg from here
+        self._advance(self.current_seq)
 
     def arm(self, on: bool) -> None:
         self.armed = on
 
     def start_mission(self, first: int = 1) -> None:
-        """MAV_CMD_MISSION_START: AUTO from `first` (the first real item by default)."""
-        self.current_seq = max(1, first)
-        self._jumps.clear()
+        """MAV_CMD_MISSION_START: switch to AUTO, which starts (or resumes) the mission.
+
+        Already flying the mission in AUTO, it carries on; a completed mission starts
+        again from `first`.
+        """
+        if self.mode == MODES["AUTO"] and self.running:
+            return
+        if self.mode == MODES["AUTO"] or self.completed:
+            self.current_seq, self.completed = max(1, first), False
+            self._jumps.clear()
         self.mode = MODES["AUTO"]
-        self.next_wp = self.state.pos
-        self._advance(self.current_seq)
+        self._enter_auto()
 
     def set_current(self, seq: int) -> bool:
         if not 1 <= seq <= len(self.items):
@@ -395,6 +410,7 @@ class Autopilot:
 
     def _complete(self) -> None:
         self.running = False
+        self.completed = True
         self.events.append(("text", C.MAV_SEVERITY_INFO, "Mission complete, changing mode to RTL"))
         self.set_mode(MODES["RTL"])
 

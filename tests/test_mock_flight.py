@@ -1,0 +1,213 @@
+"""The mock flies stored missions the way ArduPlane does, within its turn-rate limit."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from pyproj import Geod
+
+from sitl_mock import MockVehicle
+from sitl_mock.guidance import eas2tas
+from sitl_mock.storage import FENCE, Item
+from sitl_mock.testing import GroundClient
+from sitl_mock.wire import mavlink as C
+
+GEOD = Geod(ellps="WGS84")
+HOME = (47.397742, 8.545594, 488.0)
+ALT = 100.0
+SPEED = 22.0
+R_MIN = 60.0
+REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+
+def _offset(north: float, east: float) -> tuple[int, int]:
+    lon, lat, _ = GEOD.fwd(HOME[1], HOME[0], math.degrees(math.atan2(east, north)), math.hypot(north, east))
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+def _wp(seq, north, east, accept=10.0) -> Item:
+    x, y = _offset(north, east)
+    return Item(seq, C.MAV_CMD_NAV_WAYPOINT, REL, param2=accept, x=x, y=y, z=ALT)
+
+
+def _loiter(seq, north, east, turns, radius, xtrack=1.0) -> Item:
+    x, y = _offset(north, east)
+    return Item(seq, C.MAV_CMD_NAV_LOITER_TURNS, REL, param1=turns, param3=radius, param4=xtrack, x=x, y=y, z=ALT)
+
+
+def _unlim(seq, north, east, radius=80.0) -> Item:
+    x, y = _offset(north, east)
+    return Item(seq, C.MAV_CMD_NAV_LOITER_UNLIM, REL, param3=radius, x=x, y=y, z=ALT)
+
+
+def _home() -> Item:
+    return Item(0, C.MAV_CMD_NAV_WAYPOINT, C.MAV_FRAME_GLOBAL, x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=0)
+
+
+def _vehicle(**kw) -> MockVehicle:
+    opts = dict(home=HOME, heading_deg=0.0, start_alt_m=ALT, speedup=100.0, airspeed_mps=SPEED,
+                turn_radius_m=R_MIN, position_rate_hz=10.0, max_wall_rate_hz=1000.0)
+    opts.update(kw)
+    return MockVehicle("udpin:127.0.0.1:0", **opts)
+
+
+def _fly(v: MockVehicle, g: GroundClient, until_seq: int, timeout: float = 20.0, linger: float = 0.2):
+    """Start the mission; record positions, MISSION_ITEM_REACHED and STATUSTEXT until `until_seq`
+    is reached (and `linger` seconds more)."""
+    assert g.command(C.MAV_CMD_DO_SET_MODE, 1, 10) == C.MAV_RESULT_ACCEPTED
+    assert g.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1) == C.MAV_RESULT_ACCEPTED
+    assert g.command(C.MAV_CMD_MISSION_START) == C.MAV_RESULT_ACCEPTED
+    track, reached, texts = [], [], []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        g.poll()
+        msgs, g.inbox = g.inbox, []
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "GLOBAL_POSITION_INT":
+                track.append(m)
+            elif kind == "MISSION_ITEM_REACHED":
+                reached.append((m.seq, len(track)))
+            elif kind == "STATUSTEXT":
+                texts.append(m.text)
+        if reached and reached[-1][0] >= until_seq:
+            deadline = min(deadline, time.monotonic() + linger)
+    return track, reached, texts
+
+
+def _en(track) -> np.ndarray:
+    """(t, east, north, hdg_deg) of each sample, metres from home."""
+    rows = []
+    for m in track:
+        az, _, d = GEOD.inv(HOME[1], HOME[0], m.lon * 1e-7, m.lat * 1e-7)
+        a = math.radians(az)
+        rows.append((m.time_boot_ms * 1e-3, d * math.sin(a), d * math.cos(a), m.hdg * 0.01))
+    return np.array(rows)
+
+
+SQUARE = [_home(), _wp(1, 800, 0), _wp(2, 800, 800), _wp(3, 0, 800), _wp(4, 0, 0),
+          _loiter(5, -300, 0, 1.0, 150.0), _wp(6, 600, -600), _unlim(7, 900, -900)]
+
+
+@pytest.fixture(scope="module")
+def square_flight():
+    with _vehicle() as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(SQUARE) == C.MAV_MISSION_ACCEPTED
+        track, reached, texts = _fly(v, g, until_seq=6)
+    return _en(track), reached, texts
+
+
+def test_items_are_reached_in_order(square_flight):
+    _, reached, texts = square_flight
+    assert [seq for seq, _ in reached] == [1, 2, 3, 4, 5, 6]
+    assert any(t.startswith("Reached waypoint #1") for t in texts)
+
+
+def test_turn_rate_never_exceeds_speed_over_min_radius(square_flight):
+    t, _, _, hdg = square_flight[0].T
+    rates = np.abs((np.diff(hdg) + 180.0) % 360.0 - 180.0) / np.diff(t)
+    limit = math.degrees(SPEED / R_MIN)
+    assert rates.max() <= limit * 1.01
+    assert rates.max() >= limit * 0.9  # the square's corners do need the full rate
+
+
+def test_waypoints_are_flown_within_their_acceptance_radius(square_flight):
+    en, reached, _ = square_flight
+    for seq, (north, east) in zip((1, 2, 3, 4), ((800, 0), (800, 800), (0, 800), (0, 0))):
+        d = np.hypot(en[:, 1] - east, en[:, 2] - north).min()
+        assert d < 25.0, f"waypoint {seq}: closest approach {d:.1f} m"
+
+
+def test_loiter_flies_the_altitude_scaled_radius_then_leaves_toward_the_next_waypoint(square_flight):
+    en, reached, _ = square_flight
+    i4, i5 = dict(reached)[4], dict(reached)[5]
+    seg = en[i4:i5]
+    d = np.hypot(seg[:, 1] - 0.0, seg[:, 2] + 300.0)
+    settled = d[len(d) // 3:]
+    expected = 150.0 * eas2tas(HOME[2] + ALT) ** 2  # NAVL1_LIM_BANK = 0
+    assert np.median(settled) == pytest.approx(expected, abs=3.0)
+    # Tangent exit: the course at the end of the loiter points at waypoint 6 (within 10 deg + a step).
+    t, e, n, hdg = en[i5]
+    bearing = math.degrees(math.atan2(-600 - e, 600 - n)) % 360
+    assert abs((hdg - bearing + 180) % 360 - 180) < 13.0
+
+
+def test_positive_lim_bank_keeps_the_commanded_radius():
+    mission = [_home(), _loiter(1, 400, 0, 2.0, 150.0), _wp(2, 1500, 0)]
+    with _vehicle(lim_bank_deg=45.0, speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        track, reached, _ = _fly(v, g, until_seq=1)
+    en = _en(track)
+    d = np.hypot(en[:, 1], en[:, 2] - 400.0)[len(en) // 2:]
+    assert np.median(d) == pytest.approx(150.0, abs=3.0)
+
+
+@pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0), (1, 15.0, SPEED), (1, 27.0, 27.0)])
+def test_change_speed_airspeed_holds_and_ground_speed_is_only_a_minimum(speed_type, value, expected):
+    mission = [_home(), Item(1, C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, param1=speed_type, param2=value),
+               _wp(2, 1500, 0), _unlim(3, 2000, 0)]
+    with _vehicle(speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        track, reached, _ = _fly(v, g, until_seq=2)
+    assert [s for s, _ in reached] == [1, 2]
+    speeds = [math.hypot(m.vx, m.vy) * 0.01 for m in track[5:]]
+    assert np.median(speeds) == pytest.approx(expected, abs=0.05)
+
+
+def test_default_acceptance_is_wp_radius_for_a_full_turn():
+    # Waypoint 1 is followed by a 90 degree turn: with param2 = 0 it is reached at WP_RADIUS (50 m,
+    # scaled by EAS2TAS^2 as turn_distance() does), well before the waypoint itself.
+    mission = [_home(), _wp(1, 1000, 0, accept=0.0), _wp(2, 1000, 1000, accept=0.0), _unlim(3, 1000, 2000)]
+    with _vehicle(speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        track, reached, texts = _fly(v, g, until_seq=1)
+    en = _en(track)
+    at = dict(reached)[1]
+    to_go = np.hypot(en[:, 1], 1000.0 - en[:, 2])
+    accept = 50.0 * eas2tas(HOME[2] + ALT) ** 2
+    assert to_go[at - 1] > accept >= to_go[at]
+
+
+def test_mission_end_switches_to_rtl():
+    mission = [_home(), _wp(1, 600, 0)]
+    with _vehicle(speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        _, reached, texts = _fly(v, g, until_seq=1)
+        assert any("Mission complete" in t for t in texts + [m.text for m in g.drain(("STATUSTEXT",))])
+        assert g.recv("HEARTBEAT", timeout=3, where=lambda m: m.custom_mode == 11) is not None
+
+
+def test_fence_breach_is_reported_with_the_circle():
+    mission = [_home(), _wp(1, 2000, 0), _unlim(2, 2500, 0)]
+    cx, cy = _offset(1000, 50)
+    fence = [Item(0, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, C.MAV_FRAME_GLOBAL_INT, param1=300.0, x=cx,
+                  y=cy + 90000, mission_type=FENCE),  # about 700 m east of the track
+             Item(1, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, C.MAV_FRAME_GLOBAL_INT, param1=200.0, x=cx, y=cy,
+                  mission_type=FENCE)]
+    with _vehicle(speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        assert g.upload(fence, mission_type=FENCE) == C.MAV_MISSION_ACCEPTED
+        _, reached, texts = _fly(v, g, until_seq=1)
+    breaches = [t for t in texts if t.startswith("fence breach:")]
+    assert breaches == ["fence breach: circle 1"]
+    assert "fence breach cleared: circle 1" in texts
+
+
+def test_vehicle_is_held_at_its_start_state_until_armed():
+    with _vehicle(heading_deg=135.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        first = g.recv("GLOBAL_POSITION_INT", timeout=2)
+        time.sleep(0.3)
+        g.drain()
+        later = g.recv("GLOBAL_POSITION_INT", timeout=2)
+    assert (later.lat, later.lon) == (first.lat, first.lon) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
+    assert later.time_boot_ms > first.time_boot_ms
+    assert later.hdg == 13500 and later.relative_alt == int(ALT * 1000)
