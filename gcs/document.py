@@ -10,6 +10,7 @@ from .geometry import Arc, Line
 from .plan import ArcSegment, Intercept, LineSegment, Plan
 
 TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
+LINE_PIECES = 16  # and lines into 16 pieces, so the track shows how a straight maps to the ground
 POLYGON_VERTICES = 72
 
 
@@ -88,14 +89,17 @@ def _scale(pl, latlon) -> float:
     return pl.frame.scale(*latlon)
 
 
+def _pieces_count(piece) -> int:
+    if isinstance(piece, Arc):
+        return max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG))
+    return LINE_PIECES if piece.length > 0 else 1
+
+
 def track_points(pl) -> np.ndarray:
     """Densified planar track (x, y) of the pursuer."""
     pts = []
     for piece in pl.sol.pieces:
-        if isinstance(piece, Arc):
-            n = max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG))
-        else:
-            n = 1
+        n = _pieces_count(piece)
         pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
     pts.append(pl.sol.pieces[-1].end if pl.sol.pieces else (pl.prob.x0, pl.prob.y0))
     return np.array(pts)
@@ -145,7 +149,7 @@ def _exit_track(pl) -> list:
         return []
     pts = []
     for piece in pl.exit.pieces:
-        n = max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG)) if isinstance(piece, Arc) else 1
+        n = _pieces_count(piece)
         pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
     pts.append(pl.exit.pieces[-1].end)
     xy = np.array(pts)

@@ -216,9 +216,40 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         sol = _solve(prob, graph, clock)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
-           "timing_residual_s": history[-1]["timing_residual_s"]}
+           "timing_residual_s": history[-1]["timing_residual_s"],
+           **_projection_accuracy(frame, sol, margin)}
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
                    {"search_s": time.perf_counter() - t_search}, geo)
+
+
+def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
+    """How far the plane is from the ground along this path.
+
+    An autopilot flies a straight leg between two waypoints along (nearly) the
+    geodesic, while the plan's leg is straight in the projection; the sagitta between
+    the two grows with the leg's length and its distance from the projection centre.
+    The safety margin has to cover it: a scenario whose legs deviate by more than half
+    the margin (or 1 m) is refused as too large for the projection.
+    """
+    worst, scale_err = 0.0, 0.0
+    for piece in sol.pieces:
+        lat, lon = frame.latlon(piece.start)
+        scale_err = max(scale_err, abs(frame.scale(lat, lon) - 1.0))
+        if isinstance(piece, Arc) or piece.length == 0:
+            continue
+        (la1, lo1), (la2, lo2) = (lat, lon), frame.latlon(piece.end)
+        mid = frame.latlon(((piece.start[0] + piece.end[0]) / 2, (piece.start[1] + piece.end[1]) / 2))
+        az, _, dist = GEOD.inv(lo1, la1, lo2, la2)
+        glon, glat, _ = GEOD.fwd(lo1, la1, az, dist / 2)
+        _, _, dev = GEOD.inv(glon, glat, mid[1], mid[0])
+        worst = max(worst, float(dev))
+    limit = max(1.0, margin / 2)
+    if worst > limit:
+        raise InfeasibleError(
+            f"the scenario spans too large an area for the local projection: straight legs deviate up to "
+            f"{worst:.3g} m from the geodesic an autopilot flies (limit {limit:.3g} m, half the safety margin); "
+            "split the mission or raise safety_margin_m")
+    return {"max_line_deviation_m": worst, "max_scale_error": scale_err, "line_deviation_limit_m": limit}
 
 
 def _densify(sol: Solution, step: float):
@@ -241,7 +272,7 @@ def _mean_scale(frame: Frame, sol: Solution) -> tuple[float, float]:
     _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
     kbar = float(chords.sum() / np.sum(d))
-    return kbar, plane_len / kbar
+    return kbar, float(plane_len / kbar)
 
 
 def _ground_distance(frame: Frame, p, latlon) -> float:
