@@ -173,7 +173,11 @@ def regenerate(out_dir: Path, examples: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [record(p, out_dir / f"{p.stem}.mcap") for p in sorted(examples.glob("*.json"))]
     from sitl_mock import MockVehicle
-    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50) as vehicle:
+    from .scenario import load_scenario
+    pursuer = load_scenario(examples / "bangladesh.json").pursuer
+    # The mock starts at the scenario's start point so the recorded flight follows the plan.
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(pursuer.lat, pursuer.lon, 10.0),
+                     heading_deg=pursuer.heading_deg) as vehicle:
         written.append(record(examples / "bangladesh.json", out_dir / "bangladesh-upload.mcap",
                               upload_url=f"udpout:127.0.0.1:{vehicle.port}", start=True, track_s=5.0))
     return written
