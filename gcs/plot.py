@@ -298,37 +298,39 @@ def _frame_axes(ax, plan: Plan, view: View) -> None:
 def _labels(ax, plan: Plan, view: View) -> None:
     """l-labels at each segment's midpoint, pushed off the path on the outside of turns."""
     unit, scale = _length_unit(plan)
-    offset_pt = 14.0
-    for seg, ell in zip(plan.segments, ell_indices(plan)):
-        if ell is None or seg.length <= 0:
+    tiny = 1e-6 * sum(seg.length for seg in plan.segments)  # zero-length pieces get no label
+    for k, (seg, ell) in enumerate(zip(plan.segments, ell_indices(plan))):
+        if ell is None or seg.length <= tiny:
             continue
-        pts = segment_points(seg)
-        mid = pts[len(pts) // 2]
-        if seg.type == "arc":
-            # Outside an airspace arc; inside the (empty) start-turn circle, since the
-            # outside of the start turn is where the heading arrow points.
-            n = np.subtract(mid, seg.center)
-            if seg.role == "start-turn":
-                # Keep clear of the start heading arrow: inside a large start circle, or
-                # beside the start, away from the circle, for a small one.
-                if _radius_pt(ax, view, seg) > 45.0:
-                    n = -n
-                else:
-                    h = seg.start_heading
-                    side = 1.0 if seg.turn == "R" else -1.0  # left of the heading for R: away from the centre
-                    n = np.array([-side * math.sin(h), side * math.cos(h)])
-                    _label(ax, view, mid, n, 2.2 * offset_pt, f"{ell_label(ell)} = {seg.length * scale:.2f}",
-                           C_ARC)
-                    continue
-        else:
-            n = np.array([-math.sin(seg.heading), math.cos(seg.heading)])
-        _label(ax, view, mid, n, offset_pt, f"{ell_label(ell)} = {seg.length * scale:.2f}", C_ARC if seg.type == "arc" else C_LINE)
+        at, normal, offset = _label_place(ax, view, seg, first=k == 0)
+        _label(ax, view, at, normal, offset, f"{ell_label(ell)} = {seg.length * scale:.2f}",
+               C_ARC if seg.type == "arc" else C_LINE)
     ic, tg = plan.intercept, plan.target
     if tg and plan.target_length is not None:
         mid = np.array([(tg["x"] + ic.x) / 2, (tg["y"] + ic.y) / 2])
         n = np.array([math.sin(tg["theta"]), -math.cos(tg["theta"])])
-        _label(ax, view, mid, n, offset_pt, f"{ell_label(target_index(plan))} = {plan.target_length * scale:.2f}",
+        _label(ax, view, mid, n, LABEL_OFFSET_PT, f"{ell_label(target_index(plan))} = {plan.target_length * scale:.2f}",
                C_TARGET)
+
+
+LABEL_OFFSET_PT = 14.0
+
+
+def _label_place(ax, view: View, seg, first: bool):
+    """Anchor (plane), direction (plane) and offset (points) of a segment's l-label."""
+    mid = segment_points(seg)[len(segment_points(seg)) // 2]
+    if seg.type == "line":
+        return mid, (-math.sin(seg.heading), math.cos(seg.heading)), LABEL_OFFSET_PT
+    outward = np.subtract(mid, seg.center)
+    if not first:
+        return mid, outward, LABEL_OFFSET_PT
+    # The first arc starts under the heading arrow. Inside a large circle is empty space;
+    # for a small circle, beside the start on the side away from the circle.
+    if _radius_pt(ax, view, seg) > 45.0:
+        return mid, -outward, LABEL_OFFSET_PT
+    h = seg.start_heading
+    away = 1.0 if seg.turn == "R" else -1.0  # an R turn's centre is on the right: go left
+    return seg.start, (-away * math.sin(h), away * math.cos(h)), 2.6 * LABEL_OFFSET_PT
 
 
 def _radius_pt(ax, view: View, seg: ArcSegment) -> float:
