@@ -503,6 +503,11 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
 
 
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
+    ts = np.linspace(0.0, horizon, 257)
+    gx, gy = prob.target_at(ts)
+    for o in prob.obstacles:
+        if (np.hypot(gx - o.cx, gy - o.cy) < o.rc).all():
+            return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
     if prob.vp <= prob.vt:
         return (f"the target ({prob.vt:.6g}/s) is at least as fast as the pursuer ({prob.vp:.6g}/s) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")
