@@ -300,18 +300,33 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
         items += _encode(ctx, exit_leg, arc_mode, report, counts)
     else:
         report.append("the plan has no exit leg: the mission ends loitering at the intercept point")
-    last = items[-1]
-    scale = prof.flown_radius(ctx.r_min, ctx.alt, ctx.speed) / ctx.r_min
-    loiter_r = max(1.0, math.ceil(ctx.r_min / scale))  # whole metres, never tighter than R_min
-    items.append(MissionItem(0, NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0,
-                             f32(min(loiter_r, 65535.0)), 0.0, last.x, last.y, f32(ctx.alt),
-                             eta_s=last.eta_s))
+    items.append(_final_loiter(ctx, plan, items[-1], report))
     items = [_with_seq(it, n) for n, it in enumerate(items)]
     if counts["fallbacks"] and arc_mode == "loiter":
         report.append(f"{counts['fallbacks']} arc(s) encoded as waypoints instead of loiters")
     return Mission(items, report, arc_mode, prof.name, intercept_seq=intercept_index,
                    ground_speed_mps=ctx.speed, airspeed_mps=f32(ctx.speed),
                    fallbacks=counts["fallbacks"])
+
+
+def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str]) -> MissionItem:
+    """NAV_LOITER_UNLIM on the planner's clear exit loiter, else at the last point."""
+    exit_doc = getattr(plan, "exit", None) or {}
+    circle = exit_doc.get("loiter") if exit_doc.get("available") else None
+    if circle and circle.get("center_latlon") and circle.get("radius_m"):
+        radius_m, sign = float(circle["radius_m"]), (-1.0 if circle.get("turn") == "L" else 1.0)
+        x, y = ctx.latlon_ints(None, circle["center_latlon"])
+        where = "the planner's clear exit loiter"
+    else:
+        radius_m, sign, x, y = ctx.r_min, 1.0, last.x, last.y
+        where = "the last path point"
+    scale = ctx.profile.flown_radius(radius_m, ctx.alt, ctx.speed) / radius_m
+    # Whole metres (stored so), compensated for the vehicle's radius scaling.
+    commanded = float(min(65535, max(1, round(radius_m / scale))))
+    report.append(f"mission ends in NAV_LOITER_UNLIM on {where}: radius {radius_m:.1f} m, "
+                  f"commanded {commanded:.0f} m {'counter-clockwise' if sign < 0 else 'clockwise'}")
+    return MissionItem(0, NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0, f32(sign * commanded), 0.0,
+                       x, y, f32(ctx.alt), eta_s=last.eta_s)
 
 
 def _with_seq(item: MissionItem, seq: int) -> MissionItem:

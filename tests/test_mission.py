@@ -10,6 +10,7 @@ from test_mission_plans import hand_plan, notes_plan
 from gcs.errors import ScenarioError
 from gcs.frame import GEOD
 from gcs.mission import FENCE, MissionItem, build_fence, build_mission
+from gcs.plan import Plan
 from gcs.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
                           eas2tas_sq, get_profile, same_frame)
 
@@ -226,3 +227,27 @@ def test_failed_plan_is_refused():
         build_mission(plan)
     with pytest.raises(ScenarioError, match="unknown mission item field"):
         MissionItem.from_dict({"seq": 0, "bogus": 1})
+
+
+def test_mission_ends_on_the_planners_clear_exit_loiter():
+    base = hand_plan([("L", 150.0, 60.0), ("S", 400.0)], exit_pieces=[("S", 800.0)])
+    centre = (base.segments[-1].end_latlon[0] + 0.0013, base.segments[-1].end_latlon[1])
+    plan = Plan.model_validate({**base.model_dump(mode="json"), "exit": {
+        "available": True, "loiter": {"center_latlon": list(centre), "radius_m": 150.0, "turn": "L"}}})
+    m = build_mission(plan, lim_bank_deg=45.0)
+    last = m.items[-1]
+    assert last.command == NAV_LOITER_UNLIM and last.param3 == -150.0
+    assert ground(latlon(last), centre) < 0.02
+    assert any("clear exit loiter" in line for line in m.report)
+
+
+def test_every_planned_example_ends_with_its_exit_loiter():
+    from gcs.planner import plan_scenario
+    from gcs.scenario import load_scenario
+    for path in sorted(glob.glob("examples/*.json")):
+        plan = plan_scenario(load_scenario(path))
+        m = build_mission(plan)
+        assert m.items[m.intercept_seq].eta_s == pytest.approx(plan.intercept.time_s)
+        loiter = plan.exit["loiter"] if plan.exit and plan.exit.get("available") else None
+        if loiter:
+            assert ground(latlon(m.items[-1]), loiter["center_latlon"]) < 0.05
