@@ -36,6 +36,7 @@ TURN_HEADROOM = 0.8
 FLIGHT_MARGIN = 3.0  # wall-time allowance for the flight, as a multiple of the planned time
 MAX_FLIGHT_WALL_S = 45.0  # keeps the whole demo under a minute whatever the speedup
 AFTER_INTERCEPT_SIM_S = 5.0  # keep recording a little past the intercept to interpolate there
+TRACKING_FLOOR_M = 50.0  # misses below this are guidance noise at any scale
 
 FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot.png", "plot.svg",
          "session.mcap")
@@ -354,6 +355,11 @@ def summary(res: DemoResult) -> str:
         at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
         lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "
                      f"approach {res.miss.closest_m:.0f} m at t = {res.miss.closest_t_s:.1f} s")
+        path_m = plan.pursuer_length * (plan.frame.unit_m if plan.frame else 1.0)
+        if res.miss.at_intercept_m is None or res.miss.at_intercept_m > max(TRACKING_FLOOR_M, 0.02 * path_m):
+            lines.append(f"note: the flight did not follow the plan (path {path_m:.0f} m, turn radius "
+                         f"{plan.pursuer['min_turn_radius_m']:g} m): the vehicle model cannot fly it at "
+                         "this scale; see plot.png")
     lines.append("files:")
     lines += [f"  {p}" for p in res.files.values()]
     return "\n".join(lines)
