@@ -75,6 +75,9 @@ class VehicleConfig:
         Faults(self.loss, self.duplicate, self.reorder, self.delay_ms / 1000.0)
 
 
+SENSORS = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_GPS
+           | C.MAV_SYS_STATUS_AHRS)
+
 # PARAMs the vehicle exposes: name -> (NavSettings attribute path, default from config)
 PARAMS = ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_CRUISE", "NAVL1_LIM_BANK", "NAVL1_PERIOD",
           "NAVL1_DAMPING", "SIM_TURN_RAD")
@@ -382,13 +385,20 @@ class MockVehicle:
             return
         self._next_hb = now + 1.0  # 1 Hz of wall time, whatever the speed-up
         self._broadcast(self._heartbeat_msg())
-        self._broadcast(C.MAVLink_sys_status_message(0, 0, 0, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0))
+        self._broadcast(self._sys_status_msg())
         self._broadcast(self._mission_current_msg())
         if self.autopilot.fence:
             ap = self.autopilot
             self._broadcast(C.MAVLink_fence_status_message(int(ap.breached), ap.breach_count,
                                                            C.FENCE_BREACH_BOUNDARY if ap.breached else 0,
                                                            int(ap.t * 1000) & 0xFFFFFFFF, 0))
+
+    def _sys_status_msg(self):
+        ap = self.autopilot
+        present = SENSORS | C.MAV_SYS_STATUS_GEOFENCE
+        enabled = SENSORS | (C.MAV_SYS_STATUS_GEOFENCE if ap.fence else 0)
+        health = present & ~(C.MAV_SYS_STATUS_GEOFENCE if ap.breached else 0)
+        return C.MAVLink_sys_status_message(present, enabled, health, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
 
     def _heartbeat_msg(self):
         ap = self.autopilot
