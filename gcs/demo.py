@@ -155,17 +155,15 @@ def target_at(plan: Plan, t_s):
 
 
 def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
-    """Boot time (ms) at which the aircraft left its start state.
+    """Boot time (ms) at which the aircraft left the plan's start point.
 
-    The mock holds the aircraft at the start until armed; the first moved position and
-    its distance from the start, flown at the planned speed, place the arming instant
-    between two position reports.
+    The mock holds the aircraft at the start until armed; the first position away from
+    it and its distance from the start, flown at the planned speed, place the arming
+    instant between two position reports.
     """
-    if not positions:
-        return None
-    p0 = positions[0]
-    for p in positions[1:]:
-        _, _, d = GEOD.inv(p0["lon"], p0["lat"], p["lon"], p["lat"])
+    lat0, lon0 = plan.pursuer["lat"], plan.pursuer["lon"]
+    for p in positions:
+        _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
             return p["time_boot_ms"] - 1000.0 * d / plan.pursuer["speed_mps"]
     return None
@@ -235,19 +233,12 @@ def _vehicle_config(plan: Plan, speedup: float) -> dict:
 
 def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     """Everything `gcs demo` does; returns what the summary needs. Always stops the vehicle."""
-    try:
-        from sitl_mock import MockVehicle  # the mock is only needed here
-    except ImportError as err:
-        # An editable install made before sitl_mock/__init__.py existed maps it as a
-        # namespace package; reinstalling fixes the mapping.
-        raise DemoError(f"the mock vehicle (sitl_mock) cannot be imported ({err}); "
-                        "reinstall with `pip install -e .`") from None
-
-    from .link import Vehicle, upload_plan
-    from .planner import plan_scenario
-
     if not (math.isfinite(opts.speedup) and 1.0 <= opts.speedup <= 1000.0):
         raise DemoError(f"speedup must be between 1 and 1000, not {opts.speedup:g}")
+    MockVehicle = _mock_class()
+    from .link import upload_plan  # pymavlink; only the demo and uploads need it
+    from .planner import plan_scenario
+
     bar = bar or ProgressBar()
     scenario = load_demo_scenario(opts.scenario)
     bar.update("plan", 0.0)
@@ -266,26 +257,13 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     files["mission.plan"].write_text(to_qgc(plan, mission, fence))
     files["mission.waypoints"].write_text(to_waypoints(mission))
 
-    planned_end = plan.intercept.time_s
-    # Generous (a loaded host slows the simulation down) but bounded.
-    flight_timeout = min(MAX_FLIGHT_WALL_S, max(20.0, FLIGHT_MARGIN * planned_end / opts.speedup + 5.0))
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
                           **_vehicle_config(plan, opts.speedup))
     with SessionWriter(files["session.mcap"]) as log:
-        log.write("/scenario", plan.scenario or {})
-        log.write("/plan", plan.model_dump(mode="json"))
-        log.write("/plan/geojson", {"geojson": json.dumps(plan.geojson)})
-        log.write("/mission", mission.to_dict())
-        log.write("/fence", {"items": [i.to_dict() for i in fence]})
-        t_fly = [None]
-
-        def flying(pos: dict) -> None:
-            if t_fly[0] is None:
-                t_fly[0] = pos["time_boot_ms"]
-            else:
-                dt = (pos["time_boot_ms"] - t_fly[0]) / 1000.0
-                bar.update("fly", dt / planned_end, f"t = {dt:6.0f} s of {planned_end:.0f} s")
-
+        for topic, obj in (("/scenario", plan.scenario or {}), ("/plan", plan.model_dump(mode="json")),
+                           ("/plan/geojson", {"geojson": json.dumps(plan.geojson)}),
+                           ("/mission", mission.to_dict()), ("/fence", {"items": [i.to_dict() for i in fence]})):
+            log.write(topic, obj)
         rec = FlightRecorder(log)
         try:
             vehicle.start()
@@ -298,35 +276,72 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
                                  profile=opts.profile, on_message=rec,
                                  progress=lambda stage, done, total: bar.update(stage, done / max(1, total)))
             bar.finish()
-            rec.positions.clear()  # held at the start until armed: keep the flight only
-            t = time.monotonic()
-            with Vehicle.connect(url, on_message=rec, profile=opts.profile) as v:
-                start_from_rest(v)
-                rec.on_position = flying
-                v.track(until_seq=mission.intercept_seq, timeout_s=flight_timeout)
-                reached = any(seq >= mission.intercept_seq for seq in v.reached)
-                v.track(until_seq=len(mission.items) + 1, timeout_s=max(0.2, AFTER_INTERCEPT_SIM_S / opts.speedup))
-            flight_wall_s = time.monotonic() - t
-            bar.finish()
+            reached, flight_wall_s = _fly(plan, mission, url, rec, bar, opts)
         except GcsError as err:
-            log.write("/upload/status", {"state": "failed", "connect": url,
-                                         "code": err.code, "error": err.reason, "messages": dict(rec.counts)})
+            log.write("/upload/status", {"state": "failed", "connect": url, "code": err.code,
+                                         "error": err.reason, "messages": dict(rec.counts)})
             raise
         finally:
             vehicle.stop()
-        miss = miss_distance(plan, rec.positions)
         log.write("/upload/status", {"state": "done", "connect": url, "result": upload.to_dict(),
                                      "messages": dict(rec.counts), "reached_intercept": reached})
 
-    flown = [(p["lat"], p["lon"]) for p in rec.positions]
-    bar.update("plot", 0.0)
+    _write_figures(plan, rec.positions, files, bar)
+    return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions), reached,
+                      plan_s, flight_wall_s, opts.speedup, list(upload.report))
+
+
+def _mock_class():
+    try:
+        from sitl_mock import MockVehicle  # the mock is only needed here
+    except ImportError as err:
+        # An editable install made before sitl_mock/__init__.py existed maps it as a
+        # namespace package; reinstalling fixes the mapping.
+        raise DemoError(f"the mock vehicle (sitl_mock) cannot be imported ({err}); "
+                        "reinstall with `pip install -e .`") from None
+    return MockVehicle
+
+
+def _fly(plan: Plan, mission, url: str, rec: FlightRecorder, bar: ProgressBar,
+         opts: DemoOptions) -> tuple[bool, float]:
+    """Start the uploaded mission and record it until the intercept waypoint (and a little past).
+
+    Returns whether the intercept waypoint was reached, and the wall time the flight took.
+    """
+    from .link import Vehicle
+
+    planned = plan.intercept.time_s
+    # Generous (a loaded host slows the simulation down) but bounded.
+    timeout = min(MAX_FLIGHT_WALL_S, max(20.0, FLIGHT_MARGIN * planned / opts.speedup + 5.0))
+    first_ms: list[float] = []
+
+    def show(pos: dict) -> None:
+        first_ms[:] = first_ms or [pos["time_boot_ms"]]
+        t = (pos["time_boot_ms"] - first_ms[0]) / 1000.0
+        bar.update("fly", t / planned, f"t = {t:6.0f} s of {planned:.0f} s")
+
+    rec.positions.clear()  # the upload's reports are of the aircraft held at the start
+    t0 = time.monotonic()
+    with Vehicle.connect(url, on_message=rec, profile=opts.profile) as v:
+        start_from_rest(v)
+        rec.on_position = show
+        v.track(until_seq=mission.intercept_seq, timeout_s=timeout)
+        reached = any(seq >= mission.intercept_seq for seq in v.reached)
+        v.track(until_seq=len(mission.items) + 1, timeout_s=max(0.2, AFTER_INTERCEPT_SIM_S / opts.speedup))
+    rec.on_position = None
+    bar.finish()
+    return reached, time.monotonic() - t0
+
+
+def _write_figures(plan: Plan, positions: list[dict], files: dict[str, Path], bar: ProgressBar) -> None:
     from .plot import render_plan
+
+    flown = [(p["lat"], p["lon"]) for p in positions]
+    bar.update("plot", 0.0)
     files["plot.png"].write_bytes(render_plan(plan, "png", flown=flown))
     files["plot.svg"].write_bytes(render_plan(plan, "svg", flown=flown))
     bar.update("plot", 1.0)
     bar.finish()
-    return DemoResult(plan, files, upload, list(rec.positions), miss, reached, plan_s, flight_wall_s,
-                      opts.speedup, list(upload.report))
 
 
 # --- summary --------------------------------------------------------------------------

@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from matplotlib import rc_context
@@ -434,18 +434,3 @@ def _title(plan: Plan) -> str:
     if plan.intercept:
         parts.append(f"intercept t = {plan.intercept.time_s:.1f} s")
     return "   ".join(parts)
-
-
-def flown_from_positions(rows: Iterable[dict]) -> list[tuple[float, float]]:
-    """(lat, lon) pairs from GLOBAL_POSITION_INT-like dicts or LocationFix-like dicts."""
-    out = []
-    for r in rows:
-        if "latitude" in r:
-            out.append((float(r["latitude"]), float(r["longitude"])))
-        else:
-            lat, lon = r["lat"], r["lon"]
-            # GLOBAL_POSITION_INT carries degE7 integers.
-            if isinstance(lat, int) and abs(lat) > 1000:
-                lat, lon = lat / 1e7, lon / 1e7
-            out.append((float(lat), float(lon)))
-    return out

@@ -4,7 +4,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
