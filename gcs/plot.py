@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -41,6 +42,9 @@ C_AIRSPACE = "#ef9a9a"
 C_CLEAR = "#b71c1c"
 C_TURN = "#78909c"
 C_FLOWN = "#ff8f00"
+
+
+_RC_LOCK = threading.Lock()
 
 
 class PlotError(GcsError):
@@ -162,7 +166,9 @@ def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float
     buf = io.BytesIO()
     # SVG keeps text as text (searchable, small); no date, so equal plans give equal files.
     meta = {"Date": None} if fmt == "svg" else {}
-    with rc_context({"svg.fonttype": "none", "svg.hashsalt": "gcs"}):
+    # rcParams are process-wide: the lock keeps concurrent renders (API worker threads)
+    # from restoring each other's settings mid-save.
+    with _RC_LOCK, rc_context({"svg.fonttype": "none", "svg.hashsalt": "gcs"}):
         fig.savefig(buf, format=fmt, metadata=meta)
     return buf.getvalue()
 

@@ -142,3 +142,13 @@ def test_plot_command_draws_a_session_log_with_its_flown_track(tmp_path):
     plan_file.write_text(plan.model_dump_json())
     assert _run_plot([str(plan_file), "--out", str(tmp_path / "fig.png"), "--axes", "local"]) == 0
     assert mpimg.imread(str(tmp_path / "fig.png")).shape[0] >= 600
+
+
+def test_concurrent_renders_give_identical_svg_with_text():
+    from concurrent.futures import ThreadPoolExecutor
+
+    plan = hand_plan(geo=True)
+    with ThreadPoolExecutor(4) as pool:
+        out = list(pool.map(lambda fmt: render_plan(plan, fmt), ["svg", "png", "svg", "png", "svg"]))
+    svgs = out[::2]
+    assert len(set(svgs)) == 1 and "ℓ3 = 11.33" in svgs[0].decode()
