@@ -127,6 +127,7 @@ COMMAND_RESULTS: dict[int, tuple[str, Result]] = {
 }
 COMMAND_IN_PROGRESS = 5
 FINAL_ACK_TRIES = 3  # offers of the last item before an upload is left to a download
+UPLOAD_RESTARTS = 2  # fresh starts after the vehicle cancels a transfer it timed out
 MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
 
 
@@ -216,7 +217,10 @@ class Upload(Operation):
         self.items = list(items)
         self._state = "idle"
         self._requested: set[int] = set()
-        self._stalls = 0  # consecutive retries without progress
+        self._stalls = 0  # MISSION_COUNT resends without an answer
+        self._repeats = 0  # requests in a row for items already sent
+        self._silences = 0  # timeouts in a row without any request
+        self._restarts = 0
         self._backoff = self.timing.backoff_s
         self._retry_at = 0.0
         self._busy_until = 0.0
@@ -237,10 +241,12 @@ class Upload(Operation):
         self._last = self.clock()
         return [Count(len(self.items), self.mission_type)]
 
-    def _stall(self, what: str) -> list[Message]:
+    def _stall(self, counter: str, what: str) -> list[Message]:
+        """Count a retry; too many in a row of one kind (repeats, silences) ends the upload."""
         self.retries += 1
-        self._stalls += 1
-        if self._stalls > self.timing.item_retries:
+        n = getattr(self, counter) + 1
+        setattr(self, counter, n)
+        if n > self.timing.item_retries:
             return self._finish(Result.TIMEOUT, what)
         return []
 
@@ -260,14 +266,14 @@ class Upload(Operation):
                                 f"vehicle requested item {seq} of a {n}-item upload")
         self._state = "items"
         self._last = self.clock()
-        self._quiet = 0
+        self._quiet = self._silences = 0
         if seq in self._requested:
-            self._stall(f"vehicle kept re-requesting item {seq}")
+            self._stall("_repeats", f"vehicle kept re-requesting item {seq}")
             if self.done:
                 return []
         else:
             self._requested.add(seq)
-            self._stalls = 0
+            self._repeats = 0
         return [Item(self.items[seq])]
 
     def _on_ack(self, code: int) -> list[Message]:
@@ -287,18 +293,22 @@ class Upload(Operation):
                 return []
             return self._finish(result, f"{name}: the vehicle refused the upload for "
                                         f"{self.timing.busy_window_s:.0f} s (no room, or still initialising)")
-        if result is Result.INVALID_SEQUENCE and self._state == "items":
-            # ArduPilot NACKs a duplicated or reordered item this way but keeps the
-            # transfer open and asks for the item it wants again.
-            self._stall(f"vehicle kept answering {name}")
+        if result is Result.CANCELLED and self._restarts < UPLOAD_RESTARTS and (
+                self._state == "items" or (self._state == "count" and self._restarts)):
+            # The vehicle gave up waiting (ArduPilot: 8 s without an item, e.g. under
+            # heavy loss): start again from MISSION_COUNT, a bounded number of times.
+            # In the count state this is a late copy of the NACK that caused a restart.
+            if self._state == "items":
+                self._restarts += 1
+                self.retries += 1
+                self._requested.clear()
+                self._repeats = self._silences = 0
+                return self._send_count()
             return []
-        if self._resent_last and len(self._requested) == len(self.items):
-            # A refusal of the repeated last item: the vehicle had finished; its copy decides.
-            return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")
         if result is Result.INVALID_SEQUENCE and self._state == "items":
             # ArduPilot NACKs a duplicated or reordered item this way but keeps the
             # transfer open and asks for the item it wants again.
-            self._stall(f"vehicle kept answering {name}")
+            self.retries += 1  # the overall bound limits how often
             return []
         if self._resent_last and len(self._requested) == len(self.items):
             # A refusal of the repeated last item: the vehicle had finished; its copy decides.
@@ -333,7 +343,7 @@ class Upload(Operation):
                 return self._finish(Result.UNCONFIRMED, "every item was sent but no MISSION_ACK came")
             self._resent_last = True
             return [Item(self.items[-1])]
-        return self._stall(f"the vehicle stopped requesting items after "
+        return self._stall("_silences", f"the vehicle stopped requesting items after "
                            f"{len(self._requested)} of {len(self.items)} (restarted, or link lost)")
 
 

@@ -85,7 +85,7 @@ def test_upload_completes_and_verifies_under_loss_duplicates_and_reordering(plan
                      seed=11) as mock:
         # Shorter client timeouts than the protocol's 1.5 s only to keep the test quick.
         res = upload_plan(plans["ex2b"], url(mock), timeout_s=10,
-                          timing=tr.Timing(timeout_s=0.5, count_retries=10, item_retries=12))
+                          timing=tr.Timing(timeout_s=0.5))
         assert res.verified is True and res.retries > 0
         assert_read_back_equal(res.mission.items, mock.mission())
 

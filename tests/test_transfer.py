@@ -277,3 +277,25 @@ def test_command_denied_carries_mav_result_name():
 def test_every_mission_result_code_is_in_the_table():
     assert sorted(tr.MISSION_RESULTS) == list(range(16))
     assert tr.mission_result_name(4) == "MAV_MISSION_NO_SPACE"
+
+
+def test_upload_starts_again_when_the_vehicle_cancels_a_stalled_transfer():
+    clock = FakeClock()
+    op = tr.Upload(items(2), clock)
+    op.start()
+    op.on_message(tr.Request(0))
+    assert op.on_message(tr.Ack(15)) == [tr.Count(2)]
+    assert op.on_message(tr.Ack(15)) == []  # a late copy of the same NACK
+    op.on_message(tr.Request(0))
+    op.on_message(tr.Request(1))
+    op.on_message(tr.Ack(0))
+    assert op.result is tr.Result.SUCCESS and op.retries == 1
+
+
+def test_upload_gives_up_after_bounded_cancellations():
+    op = tr.Upload(items(2), FakeClock())
+    op.start()
+    for _ in range(tr.UPLOAD_RESTARTS + 1):
+        op.on_message(tr.Request(0))
+        op.on_message(tr.Ack(15))
+    assert op.result is tr.Result.CANCELLED and "MAV_MISSION_OPERATION_CANCELLED" in op.detail
