@@ -15,9 +15,9 @@ built per number of wrapped airspaces and reused with parameters.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -47,8 +47,19 @@ class NlpResult:
     constraint_violation: float = 0.0  # max |g| at the returned point, normalised units
 
 
-@lru_cache(maxsize=None)
+_LOCAL = threading.local()
+
+
 def _solver(k: int, hold: bool):
+    """The solver for a shape, built once per thread: CasADi/IPOPT function objects must
+    not be called from two threads at once."""
+    cache = _LOCAL.__dict__.setdefault("solvers", {})
+    if (k, hold) not in cache:
+        cache[(k, hold)] = _build(k, hold)
+    return cache[(k, hold)]
+
+
+def _build(k: int, hold: bool):
     """Solver for a route wrapping k airspaces; `hold` adds a second start-circle arc.
 
     With a hold (a delayed intercept, see delay.py) the first CS pair is C C S: the

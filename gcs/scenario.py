@@ -48,8 +48,9 @@ class GeoPursuer(_Model):
     lon: float = Field(ge=-180, le=180, description="degrees east")
     alt_m: float = Field(100.0, ge=0, le=20000, description="mission altitude above home, metres")
     heading_deg: float = Field(description="compass heading, degrees clockwise from true north")
-    speed_mps: float = Field(gt=0, le=1000)
-    min_turn_radius_m: float = Field(gt=0, le=100000)
+    # a fixed-wing aircraft: at least 0.1 m/s and a 1 m turn (keeps the numbers meaningful)
+    speed_mps: float = Field(ge=0.1, le=1000)
+    min_turn_radius_m: float = Field(ge=1.0, le=100000)
 
     @field_validator("heading_deg")
     @classmethod
@@ -77,26 +78,31 @@ class GeoAirspace(_Model):
     radius_m: float = Field(gt=0, le=500000)
 
 
+# Local units are free, but not unbounded: beyond these the planner's floating point
+# (squares of coordinates, ratios of radii) loses meaning.
+_BIG = 1e9
+
+
 class LocalPursuer(_Model):
-    x: float
-    y: float
-    theta: float = Field(description="radians counter-clockwise from +x")
-    speed: float = Field(gt=0)
-    min_turn_radius: float = Field(gt=0)
+    x: float = Field(ge=-_BIG, le=_BIG)
+    y: float = Field(ge=-_BIG, le=_BIG)
+    theta: float = Field(ge=-1e3, le=1e3, description="radians counter-clockwise from +x")
+    speed: float = Field(ge=1 / _BIG, le=_BIG)
+    min_turn_radius: float = Field(ge=1 / _BIG, le=_BIG)
 
 
 class LocalTarget(_Model):
-    x: float
-    y: float
-    theta: float
-    speed: float = Field(ge=0)
+    x: float = Field(ge=-_BIG, le=_BIG)
+    y: float = Field(ge=-_BIG, le=_BIG)
+    theta: float = Field(ge=-1e3, le=1e3)
+    speed: float = Field(ge=0, le=_BIG)
 
 
 class LocalAirspace(_Model):
     name: str | None = None
-    x: float
-    y: float
-    radius: float = Field(gt=0)
+    x: float = Field(ge=-_BIG, le=_BIG)
+    y: float = Field(ge=-_BIG, le=_BIG)
+    radius: float = Field(gt=0, le=_BIG)
 
 
 class GeoOrigin(_Model):

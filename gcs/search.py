@@ -395,6 +395,9 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
     graph = graph or Graph(prob)
     horizon = prob.horizon or default_horizon(prob)
     step = min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
+    if not (math.isfinite(horizon) and math.isfinite(horizon / step)):
+        raise InfeasibleError("the scenario's lengths and speeds are too far apart in magnitude to plan "
+                              f"(horizon {horizon:.3g} s with a {step:.3g} s resolution)")
     m = int(min(GRID_MAX, max(GRID_MIN, math.ceil(horizon / step))))
     evals = 0
 
