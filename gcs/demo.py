@@ -203,22 +203,6 @@ def miss_distance(plan: Plan, positions: list[dict]) -> Miss | None:
 
 # --- the demo -------------------------------------------------------------------------
 
-def start_from_rest(vehicle) -> None:
-    """AUTO, MISSION_START, then arm: the flight begins at the start state on item 1.
-
-    `Vehicle.start()` arms before MISSION_START; the aircraft then flies in AUTO for the
-    command round trip (seconds of simulated time at a high speedup), and MISSION_START
-    sends it back to item 1 - a waypoint already behind it, so it turns around. Arming
-    last keeps the flown mission time equal to the planned one.
-    """
-    from pymavlink.dialects.v20 import ardupilotmega as mav
-
-    vehicle.command(mav.MAV_CMD_DO_SET_MODE,
-                    (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, vehicle.profile.auto_mode), "set mode AUTO")
-    vehicle.command(mav.MAV_CMD_MISSION_START, (0, 0), "mission start")
-    vehicle.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
-
-
 def load_demo_scenario(path: Path | None):
     from .scenario import default_scenario, load_scenario
     return default_scenario() if path is None else load_scenario(path)
@@ -323,7 +307,7 @@ def _fly(plan: Plan, mission, url: str, rec: FlightRecorder, bar: ProgressBar,
     rec.positions.clear()  # the upload's reports are of the aircraft held at the start
     t0 = time.monotonic()
     with Vehicle.connect(url, on_message=rec, profile=opts.profile) as v:
-        start_from_rest(v)
+        v.start()  # AUTO, arm, MISSION_START
         rec.on_position = show
         v.track(until_seq=mission.intercept_seq, timeout_s=timeout)
         reached = any(seq >= mission.intercept_seq for seq in v.reached)
