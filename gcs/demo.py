@@ -296,7 +296,7 @@ def _fly(plan: Plan, mission, url: str, rec: FlightRecorder, bar: ProgressBar,
 
     planned = plan.intercept.time_s
     # Generous (a loaded host slows the simulation down) but bounded.
-    timeout = min(MAX_FLIGHT_WALL_S, max(20.0, FLIGHT_MARGIN * planned / opts.speedup + 5.0))
+    timeout = min(MAX_FLIGHT_WALL_S, max(30.0, FLIGHT_MARGIN * planned / opts.speedup + 5.0))
     first_ms: list[float] = []
 
     def show(pos: dict) -> None:
