@@ -276,13 +276,12 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
 
 def _mock_class():
+    # From the submodule: an editable install made before sitl_mock/__init__.py existed
+    # maps the package as a namespace, whose top level exports nothing.
     try:
-        from sitl_mock import MockVehicle  # the mock is only needed here
+        from sitl_mock.vehicle import MockVehicle  # the mock is only needed here
     except ImportError as err:
-        # An editable install made before sitl_mock/__init__.py existed maps it as a
-        # namespace package; reinstalling fixes the mapping.
-        raise DemoError(f"the mock vehicle (sitl_mock) cannot be imported ({err}); "
-                        "reinstall with `pip install -e .`") from None
+        raise DemoError(f"the mock vehicle (sitl_mock) cannot be imported: {err}") from None
     return MockVehicle
 
 
