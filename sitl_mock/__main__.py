@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--turn-radius", type=float, default=50.0, metavar="M", help="tightest turn the aircraft flies")
     p.add_argument("--lim-bank", type=float, default=0.0, metavar="DEG",
                    help="NAVL1_LIM_BANK: 0 (default) enlarges loiter radii with altitude as ArduPlane does")
+    p.add_argument("--l1-period", type=float, default=17.0, metavar="S", help="NAVL1_PERIOD")
     p.add_argument("--wp-radius", type=float, default=50.0, metavar="M", help="WP_RADIUS")
     p.add_argument("--loss", type=float, default=0.0, metavar="P", help="drop each datagram, each way, with probability P")
     p.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send datagrams twice with probability P")
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         vehicle = MockVehicle(listen=args.listen, home=args.home, heading_deg=args.heading,
                               start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
                               boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
-                              turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank,
+                              turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,
                               wp_radius_m=args.wp_radius, loss=args.loss, duplicate=args.duplicate,
                               reorder=args.reorder, delay_ms=args.delay_ms, seed=args.seed)
         vehicle.bind()

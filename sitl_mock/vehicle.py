@@ -45,6 +45,7 @@ class VehicleConfig:
     airspeed_mps: float = 22.0
     turn_radius_m: float = 50.0
     lim_bank_deg: float = 0.0
+    l1_period_s: float = 17.0  # NAVL1_PERIOD
     wp_radius_m: float = 50.0
     loiter_radius_m: float = 60.0
     loss: float = 0.0
@@ -62,7 +63,7 @@ class VehicleConfig:
         if self.profile not in PROFILES:
             raise ValueError(f"profile: {self.profile!r} is not one of {', '.join(PROFILES)}")
         for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz",
-                     "max_wall_rate_hz", "request_resend_s", "upload_timeout_s"):
+                     "max_wall_rate_hz", "request_resend_s", "upload_timeout_s", "l1_period_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
         for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms"):
@@ -100,7 +101,7 @@ class MockVehicle:
         self._plane = LocalPlane(lat, lon)
         self.nav = NavSettings(profile=cfg.profile, airspeed=cfg.airspeed_mps, wp_radius=cfg.wp_radius_m,
                                loiter_radius=cfg.loiter_radius_m, min_turn_radius=cfg.turn_radius_m,
-                               l1=L1Params(lim_bank_deg=cfg.lim_bank_deg))
+                               l1=L1Params(period_s=cfg.l1_period_s, lim_bank_deg=cfg.lim_bank_deg))
         start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
                                        cfg.airspeed_mps)
         self.autopilot = Autopilot(self._plane, cfg.home, start, self.nav)
@@ -114,7 +115,6 @@ class MockVehicle:
         self._boot_wall = time.monotonic()
         self._next_hb = 0.0
         self._next_pos_sim = 0.0
-        self._next_pos_wall = 0.0
         self._reported_seq: int | None = None
         self._sim_debt = 0.0
 
@@ -234,14 +234,16 @@ class MockVehicle:
         # Never owe more than 0.25 s of wall time: a slow host slows the simulation
         # instead of making it jump.
         self._sim_debt = min(self._sim_debt + sim_seconds, 0.25 * cfg.speedup + cfg.sim_step_s)
+        # Position reports: evenly spaced in simulated time, at position_rate_hz or as
+        # often as max_wall_rate_hz of wall time allows, whichever is sparser.
+        interval = max(1.0 / cfg.position_rate_hz, cfg.speedup / cfg.max_wall_rate_hz)
         deadline = now + 0.02
         while self._sim_debt >= cfg.sim_step_s:
             self._sim_debt -= cfg.sim_step_s
             self.autopilot.step(cfg.sim_step_s)
             self._sim_events()
-            if self.autopilot.t >= self._next_pos_sim and now >= self._next_pos_wall:
-                self._next_pos_sim = self.autopilot.t + 1.0 / cfg.position_rate_hz
-                self._next_pos_wall = now + 1.0 / cfg.max_wall_rate_hz
+            if self.autopilot.t >= self._next_pos_sim:
+                self._next_pos_sim = self.autopilot.t + interval
                 self._broadcast(self._position_msg())
             if time.monotonic() > deadline:
                 break  # keep answering the socket
@@ -373,6 +375,9 @@ class MockVehicle:
         events, ap.events = ap.events, []
         for ev in events:
             if ev[0] == "reached":
+                # A position report first, so a client stopping at this message has
+                # the position where the item was reached.
+                self._broadcast(self._position_msg())
                 self._broadcast(C.MAVLink_mission_item_reached_message(ev[1]))
             elif ev[0] == "text":
                 self._broadcast(C.MAVLink_statustext_message(ev[1], ev[2].encode()[:50], 0, 0))

@@ -1,0 +1,138 @@
+"""End to end: plan -> mission -> upload -> the mock flies it -> the target is intercepted.
+
+The mock vehicle flies each planned mission from the planned start state; its
+GLOBAL_POSITION_INT track is compared with the target propagated along its geodesic
+(pyproj Geod, from the scenario): it must pass within 100 m of the target at the
+same mission time, reach the intercept point within 2 % of the planned time, and
+never enter an airspace (geodesic distance to the centre >= radius).
+
+Paper cases are in abstract units (speed 6-7, turn radius 0.5-1, so V/R = 6-12 rad/s).
+They are flown scaled to an aircraft: lengths x 100 (metres) and speeds x 5 (m/s),
+which keeps the geometry and multiplies every time by 20 (30 m/s at a 100 m turn
+radius). The paper's paths hug the airspaces with no margin; a flown path cannot,
+so the scaled cases add a 15 m safety margin. The mock is tuned as such an agile
+airframe would be: NAVL1_PERIOD 8 s (the default 17 s gives an L1 distance of 122 m,
+more than the turn radius, and the start turn swings about 47 m wide), and a turn
+radius limit of 0.8 x the planned one, so the controller has authority left over.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pyproj import Geod, Transformer
+
+from gcs.link import Vehicle, differences
+from gcs.mission import MISSION, build_mission
+from gcs.planner import plan_scenario
+from gcs.scenario import parse_scenario
+from sitl_mock import MockVehicle
+
+GEOD = Geod(ellps="WGS84")
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+PAPER_CASES = ("ex1a", "ex1a-fit", "ex1b", "ex1c", "ex2a", "ex2b", "ex2c", "ex2d")
+LENGTH_SCALE, SPEED_SCALE, PAPER_MARGIN_M, PAPER_L1_PERIOD_S = 100.0, 5.0, 15.0, 8.0
+MISS_LIMIT_M, TIME_TOLERANCE = 100.0, 0.02
+RESULTS: dict[str, dict] = {}
+
+
+def scaled_paper_case(name: str) -> dict:
+    d = json.loads((EXAMPLES / f"{name}.json").read_text())
+    for body in (d["pursuer"], d["target"]):
+        body["x"] *= LENGTH_SCALE
+        body["y"] *= LENGTH_SCALE
+        body["speed"] *= SPEED_SCALE
+    d["pursuer"]["min_turn_radius"] *= LENGTH_SCALE
+    for a in d["airspaces"]:
+        for k in ("x", "y", "radius"):
+            a[k] *= LENGTH_SCALE
+    d.update(unit_m=1.0, safety_margin=PAPER_MARGIN_M, origin={"lat": 47.0, "lon": 8.0, "alt_m": 100.0})
+    return d
+
+
+@pytest.fixture(scope="module")
+def summary():
+    yield RESULTS
+    print("\nflight acceptance (miss = closest distance to the target at the same time):")
+    for key, r in RESULTS.items():
+        print(f"  {key:24s} miss {r['miss_m']:6.1f} m  at planned time {r['at_planned_m']:6.1f} m  "
+              f"intercept {r['arrival_s'] - r['planned_s']:+5.2f} s of {r['planned_s']:.1f} s  "
+              f"clearance {r['clearance_m']:7.1f} m")
+
+
+def _fly(scenario: dict, arc_mode: str, speedup: float, **mock) -> dict:
+    plan = plan_scenario(parse_scenario(scenario))
+    mission = build_mission(plan, arc_mode=arc_mode)
+    p = plan.pursuer
+    alt = next(it.z for it in mission.items[1:] if it.command == 16)
+    home = (p["lat"], p["lon"], 0.0)  # the builder's default: home at sea level
+    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p["heading_deg"], start_alt_m=alt,
+                     airspeed_mps=p["speed_mps"], turn_radius_m=0.8 * p["min_turn_radius_m"],
+                     speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
+        with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
+            link.upload(mission.items)
+            assert differences(mission.items, link.download(), link.profile, MISSION) == []
+            link.start()
+            wall = 3.0 * plan.intercept.time_s / speedup + 10.0
+            track = link.track(until_seq=mission.intercept_seq, timeout_s=wall)
+            track += link.track(until_seq=10 ** 6, timeout_s=10.0 / speedup + 0.2)  # a little past it
+    assert mission.intercept_seq in link.reached
+    return _score(plan, track)
+
+
+def _score(plan, track: list[dict]) -> dict:
+    p, tg, ic = plan.pursuer, plan.target, plan.intercept
+    t = np.array([s["time_boot_ms"] for s in track]) * 1e-3
+    lat = np.array([s["lat"] for s in track])
+    lon = np.array([s["lon"] for s in track])
+    # Mission time: the vehicle waits at its start state until armed; date the start
+    # back from the first sample that has moved, at the planned speed.
+    moved = np.hypot(lat - p["lat"], lon - p["lon"]) > 1e-9
+    first = int(np.argmax(moved))
+    assert moved[first], "the vehicle never moved"
+    d_first = GEOD.inv(p["lon"], p["lat"], lon[first], lat[first])[2]
+    tm = t - (t[first] - d_first / p["speed_mps"])
+    n = len(tm)
+    tlon, tlat, _ = GEOD.fwd(np.full(n, tg["lon"]), np.full(n, tg["lat"]), np.full(n, tg["heading_deg"]),
+                             tg["speed_mps"] * np.maximum(tm, 0.0))
+    # Dense comparison around the intercept in a plane centred on it.
+    tf = Transformer.from_crs("EPSG:4326", f"+proj=aeqd +lat_0={ic.lat} +lon_0={ic.lon} +ellps=WGS84",
+                              always_xy=True)
+    px, py = tf.transform(lon, lat)
+    qx, qy = tf.transform(np.asarray(tlon), np.asarray(tlat))
+    fine = np.arange(max(tm[0], 0.0), tm[-1], 0.005)
+    fx, fy = np.interp(fine, tm, px), np.interp(fine, tm, py)
+    gap = np.hypot(fx - np.interp(fine, tm, qx), fy - np.interp(fine, tm, qy))
+    arrival = fine[int(np.argmin(np.hypot(fx, fy)))]
+    at_planned = gap[int(np.argmin(np.abs(fine - ic.time_s)))]
+    clearance = math.inf
+    for a in plan.airspaces:
+        d = np.asarray(GEOD.inv(lon, lat, np.full(n, a["lon"]), np.full(n, a["lat"]))[2])
+        clearance = min(clearance, float((d - a["radius_m"]).min()))
+    return {"miss_m": float(gap.min()), "at_planned_m": float(at_planned), "arrival_s": float(arrival),
+            "planned_s": ic.time_s, "clearance_m": clearance}
+
+
+def _check(r: dict) -> None:
+    assert r["miss_m"] <= MISS_LIMIT_M, r
+    assert abs(r["arrival_s"] - r["planned_s"]) <= TIME_TOLERANCE * r["planned_s"], r
+    assert r["clearance_m"] >= 0.0, r
+
+
+@pytest.mark.parametrize("arc_mode", ["loiter", "waypoints"])
+def test_bangladesh_mission_intercepts_the_target(arc_mode, summary):
+    scenario = json.loads((EXAMPLES / "bangladesh.json").read_text())
+    r = _fly(scenario, arc_mode, speedup=200.0)
+    summary[f"bangladesh/{arc_mode}"] = r
+    _check(r)
+
+
+@pytest.mark.parametrize("arc_mode", ["loiter", "waypoints"])
+@pytest.mark.parametrize("case", PAPER_CASES)
+def test_scaled_paper_case_intercepts_the_target(case, arc_mode, summary):
+    r = _fly(scaled_paper_case(case), arc_mode, speedup=100.0, l1_period_s=PAPER_L1_PERIOD_S)
+    summary[f"{case}/{arc_mode}"] = r
+    _check(r)
