@@ -37,6 +37,7 @@ FLIGHT_MARGIN = 3.0  # wall-time allowance for the flight, as a multiple of the 
 MAX_FLIGHT_WALL_S = 45.0  # keeps the whole demo under a minute whatever the speedup
 AFTER_INTERCEPT_SIM_S = 5.0  # keep recording a little past the intercept to interpolate there
 TRACKING_FLOOR_M = 50.0  # misses below this are guidance noise at any scale
+REDRAW_S = 0.1  # progress bar redraw interval on a terminal
 
 FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot.png", "plot.svg",
          "session.mcap")
@@ -92,16 +93,21 @@ class ProgressBar:
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self._label = ""
         self._tenth = -1
+        self._drawn = 0.0
 
     def update(self, label: str, frac: float, detail: str = "") -> None:
         frac = min(1.0, max(0.0, frac))
         if label != self._label:
             self.finish()
             self._label, self._tenth = label, -1
-        tenth = int(frac * 10)
-        if not self.tty and tenth == self._tenth:
+        tenth, now = int(frac * 10), time.monotonic()
+        if self.tty:
+            # Redraw at most ten times a second (callbacks come per message), always at 100 %.
+            if frac < 1.0 and now - self._drawn < REDRAW_S and self._tenth >= 0:
+                return
+        elif tenth == self._tenth:
             return
-        self._tenth = tenth
+        self._tenth, self._drawn = tenth, now
         n = int(round(frac * self.width))
         line = f"{label:<16} [{'#' * n}{'.' * (self.width - n)}] {frac * 100:3.0f}% {detail}"
         self.stream.write(("\r" + line + "\x1b[K") if self.tty else line + "\n")

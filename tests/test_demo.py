@@ -157,3 +157,29 @@ def test_miss_distance_of_the_planned_path_itself_is_near_zero():
     # A track 3 s late misses by the target's and pursuer's relative motion over 3 s.
     late = [dict(p, time_boot_ms=p["time_boot_ms"] + 3000) if i > 1 else p for i, p in enumerate(track)]
     assert miss_distance(plan, late).at_intercept_m > 300
+
+
+def test_progress_bar_prints_tenths_to_a_file_and_redraws_on_a_terminal():
+    import io
+
+    log = io.StringIO()
+    bar = ProgressBar(log)
+    for i in range(101):
+        bar.update("fly", i / 100)
+    bar.finish()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 11 and lines[0].startswith("fly") and lines[-1].endswith("100% ")
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    bar = ProgressBar(term)
+    for i in range(101):
+        bar.update("upload mission", i / 100)
+    bar.update("verify", 1.0)
+    bar.finish()
+    text = term.getvalue()
+    assert text.count("\n") == 2 and text.startswith("\rupload mission")  # one line per stage
+    assert "upload mission   [##############################] 100%" in text
