@@ -7,14 +7,14 @@ import threading
 from pathlib import Path
 
 import pytest
-from test_mission_plans import HOME, notes_plan
+from test_mission_plans import HOME, hand_plan, notes_plan
 
 from gcs import transfer as tr
 from gcs.errors import LinkError, TransferError
 from gcs.link import Vehicle, differences, parse_url, upload_plan
 from gcs.mission import FENCE, MISSION, build_fence, build_mission
 from gcs.planner import plan_scenario
-from gcs.profiles import get_profile, same_frame
+from gcs.profiles import f32, get_profile, same_frame
 from gcs.scenario import load_scenario
 from sitl_mock import MockVehicle
 
@@ -73,11 +73,12 @@ def test_bangladesh_uploads_with_a_clear_fallback_report(vehicle, plans):
 
 
 def test_generic_profile_round_trips_unquantised_values():
+    plan = hand_plan([("L", 254.5, 33.3), ("S", 500.0)])
     with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, profile="generic") as mock:
-        plan = notes_plan()
         res = upload_plan(plan, url(mock), profile="generic")
         assert res.verified is True
-        assert any(i.param3 not in (-150.0, 250.0) and i.command == 18 for i in res.mission.items) is False
+        (loiter,) = [i for i in mock.mission() if i.command == 18]
+        assert loiter.param3 == -254.5 and loiter.param1 == f32(33.3 / 360.0)
 
 
 def test_upload_completes_and_verifies_under_loss_duplicates_and_reordering(plans):

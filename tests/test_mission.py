@@ -5,6 +5,8 @@ import glob
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_mission_plans import hand_plan, notes_plan
 
 from gcs.errors import ScenarioError
@@ -251,3 +253,23 @@ def test_every_planned_example_ends_with_its_exit_loiter():
         loiter = plan.exit["loiter"] if plan.exit and plan.exit.get("available") else None
         if loiter:
             assert ground(latlon(m.items[-1]), loiter["center_latlon"]) < 0.05
+
+
+@given(radius=st.floats(1.0, 3000.0), sweep=st.floats(2.0, 700.0), alt=st.floats(50.0, 3000.0),
+       lim_bank=st.sampled_from([0.0, 45.0]))
+@settings(max_examples=60)
+def test_property_loiters_are_stored_unchanged_and_fly_the_planned_circle(radius, sweep, alt, lim_bank):
+    plan = hand_plan([("R", radius, sweep), ("S", 300.0)], alt_m=round(alt, 2), r_min=min(radius, 150.0))
+    m = build_mission(plan, lim_bank_deg=lim_bank)
+    prof = get_profile("ardupilot-plane", lim_bank_deg=lim_bank)
+    loiters = [i for i in m.items if i.command == LOITER]
+    if not loiters:
+        assert m.fallbacks == 1 and any("encoded as waypoints" in line for line in m.report)
+        return
+    turns = sum(i.param1 for i in loiters)
+    assert sweep / 360.0 - 1 / 256 <= turns <= sweep / 360.0 + 1e-9
+    for item in loiters:
+        assert prof.stored(item) == item
+        assert item.param3 > 0  # clockwise
+        flown = prof.flown_radius(item.param3, plan.pursuer["alt_m"], 22.0)
+        assert abs(flown - radius) <= min(0.6, 0.01 * radius) + 1e-9
