@@ -36,8 +36,11 @@ def format_table(plan: Plan) -> str:
     ]
     ver = plan.verification or {}
     if ver:
+        clearance = ver.get("min_clearance") or 0.0
+        if abs(clearance) <= ver.get("tolerance", 0.0):
+            clearance = 0.0  # rounding of a path that hugs the boundary
         lines.append(f"verified: {'yes' if ver.get('ok') else 'NO'}; min clearance "
-                     f"{(ver.get('min_clearance') or 0) / div:.3g} {unit}; intercept miss {ver.get('intercept_miss', 0):.2g}")
+                     f"{clearance / div:.3g} {unit}; intercept miss {ver.get('intercept_miss', 0):.2g}")
     geo_v = ver.get("geodesic")
     if geo_v:
         lines.append(f"on the ellipsoid: end point {geo_v['endpoint_miss_m']:.3g} m from the target, timing residual "

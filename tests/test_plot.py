@@ -134,7 +134,10 @@ def test_plot_command_draws_a_session_log_with_its_flown_track(tmp_path):
         for i, (lat, lon) in enumerate(fixes):
             w.write("/vehicle/fix", location_fix(i * 10**9, lat, lon, 1000.0))
     src = load_input(log)
-    assert src.source == "session" and src.flown == pytest.approx(fixes)
+    assert src.source == "session"
+    assert len(src.flown) == len(fixes)
+    for got, want in zip(src.flown, fixes):
+        assert got == pytest.approx(want)
     out = tmp_path / "fig.svg"
     assert _run_plot([str(log), "--out", str(out)]) == 0
     assert "flown track" in out.read_text()
