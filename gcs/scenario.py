@@ -208,14 +208,18 @@ def parse_scenario(data: Any) -> GeoScenario | LocalScenario:
         raise ScenarioError(issues_from(err)) from None
 
 
-def load_scenario(path: str | Path) -> GeoScenario | LocalScenario:
+def read_json(path: str | Path) -> Any:
+    """A JSON file's content; unreadable or malformed files are a ScenarioError."""
     try:
-        data = json.loads(Path(path).read_text())
+        return json.loads(Path(path).read_text())
     except OSError as err:
         raise ScenarioError([("", f"cannot read {path}: {err.strerror}")]) from None
     except json.JSONDecodeError as err:
         raise ScenarioError([("", f"{path} is not JSON: {err.msg} at line {err.lineno}")]) from None
-    return parse_scenario(data)
+
+
+def load_scenario(path: str | Path) -> GeoScenario | LocalScenario:
+    return parse_scenario(read_json(path))
 
 
 def default_scenario() -> GeoScenario:

@@ -188,10 +188,6 @@ class Graph:
             self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
                                   np.array([self.edges[e].length for e in es])))
 
-    def line_clear(self, p, q) -> bool:
-        return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - self.eps
-                   for o in self.prob.obstacles)
-
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
         n_nodes = 2 + len(self.edges)

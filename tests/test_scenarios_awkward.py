@@ -1,6 +1,4 @@
 """Bad and awkward scenarios: each has a specific outcome, a plan or a reason, never a traceback."""
-import math
-
 import pytest
 
 from gcs.errors import InfeasibleError, ScenarioError

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from pydantic import ValidationError
 
@@ -17,7 +16,7 @@ from ..link import GCS_COMPONENT, upload_plan
 from ..mission import ARC_MODES
 from ..plan import Plan
 from ..profiles import PROFILE_NAMES
-from ..scenario import issues_from, parse_scenario
+from ..scenario import issues_from, parse_scenario, read_json
 
 
 def register(sub):
@@ -45,12 +44,7 @@ def register(sub):
 
 
 def load_plan(path: str) -> Plan:
-    try:
-        data = json.loads(Path(path).read_text())
-    except OSError as err:
-        raise ScenarioError([("", f"cannot read {path}: {err.strerror}")]) from None
-    except json.JSONDecodeError as err:
-        raise ScenarioError([("", f"{path} is not JSON: {err.msg} at line {err.lineno}")]) from None
+    data = read_json(path)
     if isinstance(data, dict) and "segments" in data:
         try:
             return Plan.model_validate(data)
