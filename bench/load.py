@@ -17,7 +17,6 @@ import argparse
 import asyncio
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -32,24 +31,20 @@ import httpx
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextmanager
 def serve(workers: int, executor: str, plan_workers: int | None):
-    port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "GCS_PLAN_EXECUTOR": executor}
     if plan_workers:
         env["GCS_PLAN_WORKERS"] = str(plan_workers)
     with tempfile.TemporaryDirectory() as data:
-        proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--port", str(port), "--data-dir", data,
+        proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--port", "0", "--data-dir", data,
                                  "--workers", str(workers)], cwd=ROOT, env=env,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        url = f"http://127.0.0.1:{port}"
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         try:
+            line = proc.stdout.readline()  # "listening on http://127.0.0.1:PORT", or "" if it died
+            if not line.startswith("listening on "):
+                raise SystemExit("server did not start")
+            url = line.split()[-1]
             deadline = time.monotonic() + 60
             while True:
                 try:

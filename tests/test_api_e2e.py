@@ -19,7 +19,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
-import pytest
 from mcap.reader import make_reader
 
 from gcs.log import TOPICS, read_session
@@ -31,12 +30,6 @@ BANGLADESH_HOME = "22.7376833,89.057125,10"
 
 def scenario(name: str) -> dict:
     return json.loads((EXAMPLES / f"{name}.json").read_text())
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _stop(proc: subprocess.Popen, sig=signal.SIGTERM) -> None:
@@ -57,21 +50,25 @@ class Server:
         self.url = ""
 
     def start(self) -> "Server":
-        for _ in range(3):  # the free port can be taken between the probe and the bind
-            port = free_port()
-            self.url = f"http://127.0.0.1:{port}"
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "gcs.cli", "serve", "--port", str(port), "--data-dir", str(self.data_dir)],
-                cwd=ROOT, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and self.proc.poll() is None:
-                try:
-                    if httpx.get(f"{self.url}/healthz", timeout=1).status_code == 200:
-                        return self
-                except httpx.HTTPError:
-                    time.sleep(0.1)
+        # Port 0: the server binds a free port and prints it on its first line.
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "gcs.cli", "serve", "--port", "0", "--data-dir", str(self.data_dir)],
+            cwd=ROOT, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        ready, _, _ = select.select([self.proc.stdout], [], [], 60)
+        line = self.proc.stdout.readline() if ready else ""
+        if not line.startswith("listening on http://"):
             _stop(self.proc, signal.SIGKILL)
-        raise RuntimeError(f"server did not start: {self.proc.stderr.read().decode()[-2000:]}")
+            raise RuntimeError(f"server did not start: {line!r} {self.proc.stderr.read()[-2000:]}")
+        self.url = line.split()[-1]
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            try:
+                if httpx.get(f"{self.url}/healthz", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        _stop(self.proc, signal.SIGKILL)
+        raise RuntimeError(f"server did not answer: {self.proc.stderr.read()[-2000:]}")
 
     def kill(self) -> None:
         if self.proc is not None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..errors import GcsError
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("serve", help="run the HTTP service",
@@ -22,6 +24,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import os
+    import socket
 
     import uvicorn
 
@@ -30,6 +33,23 @@ def run(args: argparse.Namespace) -> int:
         os.environ["GCS_DATA_DIR"] = str(args.data_dir)
     if args.plan_executor is not None:
         os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
-    uvicorn.run("api.main:create_app", factory=True, host=args.host, port=args.port,
-                workers=args.workers, log_level=args.log_level)
+    # Bind here, so that with --port 0 the first line printed names the port actually used
+    # (scripts and tests read it instead of guessing a free port).
+    family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((args.host, args.port))
+    except OSError as err:
+        sock.close()
+        raise GcsError(f"cannot listen on {args.host}:{args.port}: {err.strerror}") from None
+    sock.set_inheritable(True)
+    host, port = sock.getsockname()[:2]
+    print(f"listening on http://{host}:{port}", flush=True)
+    config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level)
+    if args.workers > 1:
+        from uvicorn.supervisors import Multiprocess
+        Multiprocess(config, sockets=[sock]).run()
+    else:
+        uvicorn.Server(config).run(sockets=[sock])
     return 0
