@@ -16,6 +16,8 @@ class GroundClient:
     def __init__(self, port: int, sysid: int = 255, compid: int = 190, host: str = "127.0.0.1"):
         self.addr = (host, port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # Room for bursts of telemetry at high speed-up, so loopback does not drop them.
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind((host, 0))
         self.sock.settimeout(0.05)
         self.mav = mavlink.MAVLink(_Out(self), srcSystem=sysid, srcComponent=compid)

@@ -108,6 +108,8 @@ def test_items_are_reached_in_order(square_flight):
 
 def test_turn_rate_never_exceeds_speed_over_min_radius(square_flight):
     t, _, _, hdg = square_flight[0].T
+    keep = np.concatenate(([True], np.diff(t) > 0))  # a report repeats with each item reached
+    t, hdg = t[keep], hdg[keep]
     rates = np.abs((np.diff(hdg) + 180.0) % 360.0 - 180.0) / np.diff(t)
     limit = math.degrees(SPEED / R_MIN)
     assert rates.max() <= limit * 1.01
@@ -171,7 +173,10 @@ def test_default_acceptance_is_wp_radius_for_a_full_turn():
     at = dict(reached)[1]
     to_go = np.hypot(en[:, 1], 1000.0 - en[:, 2])
     accept = 50.0 * eas2tas(HOME[2] + ALT) ** 2
-    assert to_go[at - 1] > accept >= to_go[at]
+    # The vehicle reports its position with each MISSION_ITEM_REACHED (the sample just
+    # before the message), one simulation step after the check that found it in range.
+    step_m = SPEED * 0.02
+    assert to_go[at - 1] <= accept < to_go[at - 2] + step_m
 
 
 def test_mission_end_switches_to_rtl():
