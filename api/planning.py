@@ -14,6 +14,9 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import os
+import signal
+import sys
 import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -48,6 +51,18 @@ def plan_job(data: dict[str, Any]) -> tuple[str, Any]:
     return "ok", plan.model_dump(mode="json")
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Pool initializer: a worker ends when the server does, even one killed with SIGKILL,
+    instead of lingering as an orphan (Linux PR_SET_PDEATHSIG; elsewhere shutdown only)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent_pid:  # the server died before the signal was armed
+        os._exit(0)
+
+
 def _warm() -> None:
     import gcs.planner  # noqa: F401  (first import of casadi/pyproj costs about a second)
 
@@ -69,7 +84,8 @@ class PlanRunner:
     def _make_pool(self) -> Executor:
         if self.kind == "process":
             # spawn, not fork: the server has threads, and a forked child inherits their locks.
-            pool: Executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+            pool: Executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                                 initializer=_die_with_parent, initargs=(os.getpid(),))
         else:
             pool = ThreadPoolExecutor(self.workers, thread_name_prefix="plan")
         for _ in range(self.workers):

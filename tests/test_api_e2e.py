@@ -85,7 +85,7 @@ def server(data_dir: Path, **env: str):
     try:
         yield s.start()
     finally:
-        s.kill()
+        s.stop()  # SIGTERM: a clean shutdown also ends its planning processes
 
 
 @contextmanager
@@ -156,8 +156,14 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
                 time.sleep(0.05)
             assert part.exists(), "the upload never started writing its session"
             time.sleep(0.5)  # well into the transfer
+            workers = _children(srv.proc.pid)
+            assert workers, "the server should plan in worker processes"
             srv.kill()
             upload.join(timeout=30)
+            deadline = time.monotonic() + 10
+            while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert not any(_alive(p) for p in workers), "planning processes outlived the killed server"
         with server(data) as srv:
             for pid in ids:
                 got = httpx.get(f"{srv.url}/v1/plans/{pid}", timeout=10)
@@ -169,6 +175,21 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
                 assert log.counts()["/plan"] == 1
             # The interrupted upload left the session as it was before the upload began.
             assert read_session(data / "sessions" / f"{ids[2]}.mcap").counts()["/upload/status"] == 0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"  # a zombie has exited; only its parent's wait is missing
 
 
 def _quiet_post(url: str, body: dict) -> None:
