@@ -160,3 +160,36 @@ def test_openapi_document_lists_every_route(client):
               "/v1/plans/{plan_id}/log.mcap", "/v1/plans/{plan_id}/uploads", "/healthz"):
         assert p in paths
     assert client.get("/docs").status_code == 200
+
+
+def test_chunked_body_over_the_limit_is_413_too(client):
+    def chunks():
+        yield b'{"frame": "local", "pad": "'
+        for _ in range(80):
+            yield b"x" * 1024
+        yield b'"}'
+
+    r = client.post("/v1/plans", content=chunks(), headers={"content-type": "application/json"})
+    assert r.status_code == 413 and "exceeds" in r.json()["detail"]
+
+
+def test_one_upload_per_plan_at_a_time(data_dir):
+    from api.errors import UploadBusyError
+    from api.store import Store
+    store = Store(data_dir)
+    store.claim_upload("a" * 32)
+    with pytest.raises(UploadBusyError, match="already has an upload"):
+        store.claim_upload("a" * 32)
+    store.claim_upload("b" * 32)  # other plans are not blocked
+    store.release_upload("a" * 32)
+    store.claim_upload("a" * 32)
+    store.close()
+
+
+def test_leftover_part_files_are_removed_on_start(data_dir):
+    sessions = data_dir / "sessions"
+    sessions.mkdir(parents=True)
+    (sessions / ("c" * 32 + ".mcap.part")).write_bytes(b"\x89MCAP0\r\n half a session")
+    with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:
+        assert c.get("/healthz").status_code == 200
+    assert list(sessions.iterdir()) == []
