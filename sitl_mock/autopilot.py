@@ -109,7 +109,7 @@ class Autopilot:
         self._jumps.clear()
         if self.running and self.mode == MODES["AUTO"]:
             if 1 <= self.current_seq <= len(self.items):
-                self._advance(self.current_seq, restart_leg=False)
+                self._advance(self.current_seq)
             else:
                 self.running = False
 
@@ -165,7 +165,7 @@ class Autopilot:
             return False
         self.current_seq = seq
         if self.mode == MODES["AUTO"]:
-            self._advance(seq, restart_leg=False)
+            self._advance(seq)
         else:
             self.events.append(("current", seq))
         return True
@@ -203,7 +203,7 @@ class Autopilot:
 
     # -- AUTO ---------------------------------------------------------------------------
 
-    def _advance(self, seq: int, restart_leg: bool = True) -> None:
+    def _advance(self, seq: int) -> None:
         """Run DO items from `seq` on and load the next navigation item (advance_current_nav_cmd)."""
         hops = 0
         while 1 <= seq <= len(self.items):

@@ -13,18 +13,17 @@ as a ground station's do.
 """
 from __future__ import annotations
 
-import math
 import random
 import select
 import socket
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from . import aircraft
-from .autopilot import MODE_NAMES, MODES, Autopilot, NavSettings
+from . import aircraft, params, telemetry
+from .autopilot import MODE_NAMES, Autopilot, NavSettings
 from .faults import Faults, FaultyPipe
-from .geo import LocalPlane, compass_deg, maths_rad
+from .geo import LocalPlane, maths_rad
 from .guidance import L1Params
 from .protocol import MissionServer, Peer
 from .storage import FENCE, MISSION, PROFILES
@@ -76,12 +75,6 @@ class VehicleConfig:
         Faults(self.loss, self.duplicate, self.reorder, self.delay_ms / 1000.0)
 
 
-SENSORS = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_GPS
-           | C.MAV_SYS_STATUS_AHRS)
-
-# PARAMs the vehicle exposes: name -> (NavSettings attribute path, default from config)
-PARAMS = ("WP_RADIUS", "WP_LOITER_RAD", "AIRSPEED_CRUISE", "NAVL1_LIM_BANK", "NAVL1_PERIOD",
-          "NAVL1_DAMPING", "SIM_TURN_RAD")
 
 
 class MockVehicle:
@@ -115,7 +108,6 @@ class MockVehicle:
         self._boot_wall = time.monotonic()
         self._next_hb = 0.0
         self._next_pos_sim = 0.0
-        self._reported_seq: int | None = None
         self._sim_debt = 0.0
 
     # -- lifecycle ----------------------------------------------------------------------
@@ -166,7 +158,6 @@ class MockVehicle:
             self.autopilot.reset()
             self._sim_debt = 0.0
             self._next_pos_sim = 0.0
-            self._reported_seq = None
 
     # -- in-process inspection (tests) --------------------------------------------------
 
@@ -316,47 +307,24 @@ class MockVehicle:
     def _param(self, msg, peer: Peer) -> None:
         kind = msg.get_type()
         if kind == "PARAM_REQUEST_LIST":
-            for i, name in enumerate(PARAMS):
-                self._reply(self._param_msg(name, i), peer)
+            for name in params.NAMES:
+                self._reply(self._param_msg(name), peer)
             return
-        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
         if kind == "PARAM_REQUEST_READ":
-            if msg.param_index >= 0:
-                name = PARAMS[msg.param_index] if msg.param_index < len(PARAMS) else ""
-            if name in PARAMS:
-                self._reply(self._param_msg(name, PARAMS.index(name)), peer)
-        elif kind == "PARAM_SET" and name in PARAMS:
-            self._set_param(name, msg.param_value)
-            self._broadcast(self._param_msg(name, PARAMS.index(name)))
+            if 0 <= msg.param_index < len(params.NAMES):
+                name = params.NAMES[msg.param_index]
+            if name in params.TABLE:
+                self._reply(self._param_msg(name), peer)
+        elif kind == "PARAM_SET" and name in params.TABLE:
+            if params.set_value(self.nav, name, msg.param_value) and name == "AIRSPEED_CRUISE":
+                self.autopilot.airspeed = self.nav.airspeed
+            self._broadcast(self._param_msg(name))
 
-    def _param_value(self, name: str) -> float:
-        nav = self.nav
-        return {"WP_RADIUS": nav.wp_radius, "WP_LOITER_RAD": nav.loiter_radius,
-                "AIRSPEED_CRUISE": nav.airspeed, "NAVL1_LIM_BANK": nav.l1.lim_bank_deg,
-                "NAVL1_PERIOD": nav.l1.period_s, "NAVL1_DAMPING": nav.l1.damping,
-                "SIM_TURN_RAD": nav.min_turn_radius}[name]
-
-    def _set_param(self, name: str, value: float) -> None:
-        nav = self.nav
-        if name == "WP_RADIUS":
-            nav.wp_radius = max(0.0, value)
-        elif name == "WP_LOITER_RAD":
-            nav.loiter_radius = value
-        elif name == "AIRSPEED_CRUISE" and value > 0:
-            nav.airspeed = value
-            self.autopilot.airspeed = value
-        elif name == "SIM_TURN_RAD" and value > 0:
-            nav.min_turn_radius = value
-        elif name in ("NAVL1_LIM_BANK", "NAVL1_PERIOD", "NAVL1_DAMPING"):
-            l1 = nav.l1
-            fields = {"NAVL1_LIM_BANK": "lim_bank_deg", "NAVL1_PERIOD": "period_s", "NAVL1_DAMPING": "damping"}
-            if name != "NAVL1_LIM_BANK" and value <= 0:
-                return
-            nav.l1 = L1Params(**{**l1.__dict__, fields[name]: value})
-
-    def _param_msg(self, name: str, index: int):
-        return C.MAVLink_param_value_message(name.encode(), self._param_value(name),
-                                             C.MAV_PARAM_TYPE_REAL32, len(PARAMS), index)
+    def _param_msg(self, name: str):
+        return C.MAVLink_param_value_message(name.encode(), params.get(self.nav, name),
+                                             C.MAV_PARAM_TYPE_REAL32, len(params.NAMES),
+                                             params.NAMES.index(name))
 
     def _on_commit(self, mission_type: int, items: list) -> None:
         if mission_type == MISSION:
@@ -382,66 +350,24 @@ class MockVehicle:
             elif ev[0] == "text":
                 self._broadcast(C.MAVLink_statustext_message(ev[1], ev[2].encode()[:50], 0, 0))
             elif ev[0] == "current":
-                self._reported_seq = ev[1]
                 self._broadcast(self._mission_current_msg())
 
     def _telemetry(self, now: float) -> None:
         if now < self._next_hb:
             return
         self._next_hb = now + 1.0  # 1 Hz of wall time, whatever the speed-up
-        self._broadcast(self._heartbeat_msg())
-        self._broadcast(self._sys_status_msg())
+        ap = self.autopilot
+        self._broadcast(telemetry.heartbeat(ap, self._initialising))
+        self._broadcast(telemetry.sys_status(ap))
         self._broadcast(self._mission_current_msg())
-        if self.autopilot.fence:
-            ap = self.autopilot
-            self._broadcast(C.MAVLink_fence_status_message(int(ap.breached), ap.breach_count,
-                                                           C.FENCE_BREACH_BOUNDARY if ap.breached else 0,
-                                                           int(ap.t * 1000) & 0xFFFFFFFF, 0))
-
-    def _sys_status_msg(self):
-        ap = self.autopilot
-        present = SENSORS | C.MAV_SYS_STATUS_GEOFENCE
-        enabled = SENSORS | (C.MAV_SYS_STATUS_GEOFENCE if ap.fence else 0)
-        health = present & ~(C.MAV_SYS_STATUS_GEOFENCE if ap.breached else 0)
-        return C.MAVLink_sys_status_message(present, enabled, health, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
-
-    def _heartbeat_msg(self):
-        ap = self.autopilot
-        if self._initialising:
-            custom, status = MODES["INITIALISING"], C.MAV_STATE_BOOT
-        else:
-            custom, status = ap.mode, C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY
-        base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if ap.armed:
-            base |= C.MAV_MODE_FLAG_SAFETY_ARMED
-        if custom in (MODES["AUTO"], MODES["RTL"], MODES["LOITER"], MODES["GUIDED"]):
-            base |= C.MAV_MODE_FLAG_AUTO_ENABLED | C.MAV_MODE_FLAG_GUIDED_ENABLED | C.MAV_MODE_FLAG_STABILIZE_ENABLED
-        return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                           base, custom, status, 3)
+        if ap.fence:
+            self._broadcast(telemetry.fence_status(ap))
 
     def _mission_current_msg(self):
-        ap = self.autopilot
-        total = self.server.count(MISSION)
-        if not ap.items:
-            state = C.MISSION_STATE_NO_MISSION
-        elif ap.running and ap.mode == MODES["AUTO"]:
-            state = C.MISSION_STATE_ACTIVE
-        elif ap.mode == MODES["RTL"] and ap.current_seq >= len(ap.items):
-            state = C.MISSION_STATE_COMPLETE
-        else:
-            state = C.MISSION_STATE_NOT_STARTED
-        return C.MAVLink_mission_current_message(ap.current_seq, total, state, 0)
+        return telemetry.mission_current(self.autopilot, self.server.count(MISSION))
 
     def _position_msg(self):
-        ap = self.autopilot
-        s = ap.state
-        lat, lon = self._plane.to_latlon(s.e, s.n)
-        ve, vn = s.vel
-        return C.MAVLink_global_position_int_message(
-            int(ap.t * 1000) & 0xFFFFFFFF, int(round(lat * 1e7)), int(round(lon * 1e7)),
-            int(round(s.alt * 1000)), int(round((s.alt - self.config.home[2]) * 1000)),
-            int(round(vn * 100)), int(round(ve * 100)), int(round(-s.climb * 100)),
-            int(round(compass_deg(s.psi) * 100)) % 36000)
+        return telemetry.position(self.autopilot, self._plane, self.config.home[2])
 
     def _broadcast(self, msg) -> None:
         if self._last_addr is not None:

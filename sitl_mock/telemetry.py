@@ -1,0 +1,63 @@
+"""The vehicle's periodic and event messages, built from the autopilot state."""
+from __future__ import annotations
+
+from .autopilot import MODES, Autopilot
+from .geo import LocalPlane, compass_deg
+from .wire import mavlink as C
+
+SENSORS = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_GPS
+           | C.MAV_SYS_STATUS_AHRS)
+GUIDED_MODES = (MODES["AUTO"], MODES["RTL"], MODES["LOITER"], MODES["GUIDED"])
+
+
+def heartbeat(ap: Autopilot, initialising: bool):
+    if initialising:
+        custom, status = MODES["INITIALISING"], C.MAV_STATE_BOOT
+    else:
+        custom, status = ap.mode, C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY
+    base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if ap.armed:
+        base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+    if custom in GUIDED_MODES:
+        base |= C.MAV_MODE_FLAG_AUTO_ENABLED | C.MAV_MODE_FLAG_GUIDED_ENABLED | C.MAV_MODE_FLAG_STABILIZE_ENABLED
+    return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom, status, 3)
+
+
+def sys_status(ap: Autopilot):
+    # MAVProxy and QGC read fence presence/breach from the GEOFENCE bits.
+    present = SENSORS | C.MAV_SYS_STATUS_GEOFENCE
+    enabled = SENSORS | (C.MAV_SYS_STATUS_GEOFENCE if ap.fence else 0)
+    health = present & ~(C.MAV_SYS_STATUS_GEOFENCE if ap.breached else 0)
+    return C.MAVLink_sys_status_message(present, enabled, health, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
+
+
+def fence_status(ap: Autopilot):
+    return C.MAVLink_fence_status_message(int(ap.breached), ap.breach_count,
+                                          C.FENCE_BREACH_BOUNDARY if ap.breached else 0,
+                                          _ms(ap.t), 0)
+
+
+def mission_current(ap: Autopilot, total: int):
+    if not ap.items:
+        state = C.MISSION_STATE_NO_MISSION
+    elif ap.running and ap.mode == MODES["AUTO"]:
+        state = C.MISSION_STATE_ACTIVE
+    elif ap.completed:
+        state = C.MISSION_STATE_COMPLETE
+    else:
+        state = C.MISSION_STATE_NOT_STARTED
+    return C.MAVLink_mission_current_message(ap.current_seq, total, state, 0)
+
+
+def position(ap: Autopilot, plane: LocalPlane, home_alt: float):
+    s = ap.state
+    lat, lon = plane.to_latlon(s.e, s.n)
+    ve, vn = s.vel
+    return C.MAVLink_global_position_int_message(
+        _ms(ap.t), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(s.alt * 1000)),
+        int(round((s.alt - home_alt) * 1000)), int(round(vn * 100)), int(round(ve * 100)),
+        int(round(-s.climb * 100)), int(round(compass_deg(s.psi) * 100)) % 36000)
+
+
+def _ms(t: float) -> int:
+    return int(t * 1000) & 0xFFFFFFFF
