@@ -9,7 +9,7 @@ Every error body has the same shape: {"error": code, "detail": reason, "issues":
 | PlanningTimeout (the scenario's own time_budget_s ran out) | 422 (raise the budget) |
 | OverloadedError (no worker finished the job in budget + grace) | 503 with Retry-After |
 | NotFoundError                      | 404 |
-| UploadBusyError                    | 409 |
+| UploadBusyError, SessionBusyError  | 409 (an upload of this plan is running) |
 | TransferError NACK                 | 502 (the MAV_MISSION_RESULT name in detail) |
 | TransferError timeout, LinkError   | 504 |
 | body larger than the limit         | 413 |
@@ -27,6 +27,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
                         SolverError, TransferError, VerificationError)
+from gcs.log import SessionBusyError
 
 log = logging.getLogger("gcs.api")
 
@@ -54,6 +55,7 @@ STATUS = (  # most specific first
     (OverloadedError, 503),
     (NotFoundError, 404),
     (UploadBusyError, 409),
+    (SessionBusyError, 409),
     (LinkError, 504),
 )
 

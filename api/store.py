@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gcs.log import remove_stale_parts
 from gcs.plan import Plan
 
 from .errors import NotFoundError, UploadBusyError
@@ -51,14 +52,14 @@ class PlanRow:
 
 
 class Store:
-    def __init__(self, data_dir: Path):
+    def __init__(self, data_dir: Path, stale_part_age_s: float = 1.0):
         self.data_dir = Path(data_dir)
         self.sessions = self.data_dir / "sessions"
         self.sessions.mkdir(parents=True, exist_ok=True)
-        # A part file is a session that was being rewritten when the process died; the
-        # finished file next to it is the last good version, so the part is dropped.
-        for part in self.sessions.glob("*.mcap.part"):
-            part.unlink(missing_ok=True)
+        # A part file nobody holds is a session that was being rewritten when its process
+        # died; the finished file next to it is the last good version, so it is dropped.
+        # (Live part files of other server processes are locked and kept.)
+        remove_stale_parts(self.sessions, min_age_s=stale_part_age_s)
         self._db = sqlite3.connect(self.data_dir / "index.sqlite3", check_same_thread=False,
                                    isolation_level=None, timeout=30)
         self._db.execute("PRAGMA journal_mode=WAL")

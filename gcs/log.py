@@ -16,6 +16,7 @@ atomic. See docs/logs.md.
 from __future__ import annotations
 
 import base64
+import fcntl
 import json
 import math
 import os
@@ -45,6 +46,12 @@ class LogError(GcsError):
     """A session log cannot be read or written."""
 
     code = "log_error"
+
+
+class SessionBusyError(LogError):
+    """Another writer (another process) holds the session's part file."""
+
+    code = "busy"
 
 
 def _obj(**props: Any) -> dict:
@@ -168,7 +175,16 @@ class SessionWriter:
         self._last_ns = 0
         self._closed = False
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.part, "wb")
+        # The part file is locked while it is written: a second writer of the same session
+        # (another server process) is refused, and clean-up can tell live files from
+        # leftovers of a dead process (whose lock the kernel has released).
+        self._file = os.fdopen(os.open(self.part, os.O_RDWR | os.O_CREAT, 0o644), "r+b")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._file.close()
+            raise SessionBusyError(f"{self.path.name} is being written by another process") from None
+        self._file.truncate(0)  # only now: a refused writer must not clobber the live file
         self._writer = Writer(self._file)
         self._writer.start(profile=PROFILE, library=f"gcs/{__version__}")
         schema_ids: dict[str, int] = {}
@@ -221,6 +237,26 @@ class SessionWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def remove_stale_parts(directory: str | Path, min_age_s: float = 1.0) -> list[Path]:
+    """Delete part files no live writer holds (left by a crash); returns what was removed.
+
+    A writer locks its part file right after opening it, so an unlocked part file older
+    than `min_age_s` cannot belong to one.
+    """
+    removed = []
+    for part in Path(directory).glob("*.mcap.part"):
+        try:
+            if time.time() - part.stat().st_mtime < min_age_s:
+                continue
+            with open(part, "ab") as f:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                part.unlink()
+                removed.append(part)
+        except OSError:
+            continue  # locked by a live writer, or already gone
+    return removed
 
 
 def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import time
 from pathlib import Path
 
 import pytest
@@ -189,7 +191,9 @@ def test_one_upload_per_plan_at_a_time(data_dir):
 def test_leftover_part_files_are_removed_on_start(data_dir):
     sessions = data_dir / "sessions"
     sessions.mkdir(parents=True)
-    (sessions / ("c" * 32 + ".mcap.part")).write_bytes(b"\x89MCAP0\r\n half a session")
+    stale = sessions / ("c" * 32 + ".mcap.part")
+    stale.write_bytes(b"\x89MCAP0\r\n half a session")
+    os.utime(stale, (time.time() - 60, time.time() - 60))
     with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:
         assert c.get("/healthz").status_code == 200
     assert list(sessions.iterdir()) == []

@@ -7,8 +7,8 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.log import (TOPICS, LogError, SessionWriter, location_fix, mavlink_record,
-                     read_session)
+from gcs.log import (TOPICS, LogError, SessionBusyError, SessionWriter, location_fix, mavlink_record,
+                     read_session, remove_stale_parts)
 
 
 def test_written_session_reads_back_with_the_mcap_reader(tmp_path):
@@ -83,3 +83,18 @@ def test_unknown_topic_is_refused(tmp_path):
     with SessionWriter(tmp_path / "s.mcap") as log:
         with pytest.raises(LogError, match="unknown topic"):
             log.write("/nope", {})
+
+
+def test_a_session_has_one_writer_and_only_dead_writers_parts_are_removed(tmp_path):
+    path = tmp_path / "s.mcap"
+    live = SessionWriter(path)
+    live.write("/plan", {"status": "ok"})
+    with pytest.raises(SessionBusyError, match="another process"):
+        SessionWriter(path)
+    assert remove_stale_parts(tmp_path, min_age_s=0) == []  # locked: a live writer's
+    live.write("/plan", {"status": "ok"})  # the refused writer did not truncate it
+    live.close()
+    assert read_session(path).counts()["/plan"] == 2
+    dead = tmp_path / "t.mcap.part"
+    dead.write_bytes(b"partial")  # no lock: its writer is gone
+    assert remove_stale_parts(tmp_path, min_age_s=0) == [dead] and not dead.exists()

@@ -33,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
         os.environ["GCS_DATA_DIR"] = str(args.data_dir)
     if args.plan_executor is not None:
         os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
+    _check_settings()
     # Bind here, so that with --port 0 the first line printed names the port actually used
     # (scripts and tests read it instead of guessing a free port).
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -53,3 +54,15 @@ def run(args: argparse.Namespace) -> int:
     else:
         uvicorn.Server(config).run(sockets=[sock])
     return 0
+
+
+def _check_settings() -> None:
+    """Validate the GCS_* environment here, so a bad value is one line, not a worker traceback."""
+    from pydantic import ValidationError
+
+    from api.config import Settings
+    try:
+        Settings()
+    except ValidationError as err:
+        raise GcsError("; ".join(f"GCS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
+                                 for e in err.errors())) from None
