@@ -106,7 +106,9 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
                                          "error": err.reason, "messages": dict(rec.counts)})
             raise
         done = RecordedUpload(result, track, dict(rec.counts))
-        log.write("/upload/status", {"state": "done", "connect": opts.connect, **done.to_dict()})
+        # The items are on /mission and /fence already; the status keeps the outcome.
+        outcome = {k: v for k, v in done.to_dict().items() if k not in ("mission", "fence_items")}
+        log.write("/upload/status", {"state": "done", "connect": opts.connect, **outcome})
     return done
 
 
