@@ -122,6 +122,9 @@ class Autopilot:
     def set_mode(self, mode: int) -> bool:
         if mode not in MODE_NAMES or mode == MODES["INITIALISING"]:
             return False
+        if mode == MODES["AUTO"] and not self.items:
+            self.events.append(("text", C.MAV_SEVERITY_WARNING, "AUTO needs a mission"))
+            return False
         entering_auto = mode == MODES["AUTO"] and self.mode != MODES["AUTO"]
         self.mode = mode
         self._mode_center = self.state.pos

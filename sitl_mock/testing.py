@@ -69,7 +69,7 @@ class GroundClient:
         self.inbox = keep
         return out
 
-    def hello(self, timeout: float = 3.0):
+    def hello(self, timeout: float = 10.0):
         """Announce ourselves (udpin vehicles answer the last sender) and wait for a HEARTBEAT."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

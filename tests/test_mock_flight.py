@@ -96,7 +96,7 @@ def square_flight():
     with _vehicle() as v, GroundClient(v.port) as g:
         assert g.hello() is not None
         assert g.upload(SQUARE) == C.MAV_MISSION_ACCEPTED
-        track, reached, texts = _fly(v, g, until_seq=6)
+        track, reached, texts = _fly(v, g, until_seq=6, linger=1.2)  # and ~2 min circling item 7
     return _en(track), reached, texts
 
 
@@ -137,15 +137,26 @@ def test_loiter_flies_the_altitude_scaled_radius_then_leaves_toward_the_next_way
     assert abs((hdg - bearing + 180) % 360 - 180) < 13.0
 
 
-def test_positive_lim_bank_keeps_the_commanded_radius():
-    mission = [_home(), _loiter(1, 400, 0, 2.0, 150.0), _wp(2, 1500, 0)]
+def test_mission_ends_circling_the_last_loiter_unlimited(square_flight):
+    en, reached, _ = square_flight
+    tail = en[en[:, 0] > en[-1, 0] - 30.0]
+    d = np.hypot(tail[:, 1] + 900.0, tail[:, 2] - 900.0)
+    assert np.abs(d - 80.0 * eas2tas(HOME[2] + ALT) ** 2).max() < 2.0
+    assert 7 not in dict(reached)
+
+
+def test_positive_lim_bank_keeps_the_commanded_radius_counter_clockwise():
+    mission = [_home(), _loiter(1, 400, 0, 2.0, -150.0), _wp(2, 1500, 0)]
     with _vehicle(lim_bank_deg=45.0, speedup=100.0) as v, GroundClient(v.port) as g:
         assert g.hello() is not None
         assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
         track, reached, _ = _fly(v, g, until_seq=1)
     en = _en(track)
-    d = np.hypot(en[:, 1], en[:, 2] - 400.0)[len(en) // 2:]
+    half = en[len(en) // 2:]
+    d = np.hypot(half[:, 1], half[:, 2] - 400.0)
     assert np.median(d) == pytest.approx(150.0, abs=3.0)
+    bearing = np.unwrap(np.arctan2(half[:, 2] - 400.0, half[:, 1]))  # maths angle about the centre
+    assert bearing[-1] - bearing[0] > math.pi  # counter-clockwise
 
 
 @pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0), (1, 15.0, SPEED), (1, 27.0, 27.0)])
@@ -204,6 +215,17 @@ def test_fence_breach_is_reported_with_the_circle():
     breaches = [t for t in texts if t.startswith("fence breach:")]
     assert breaches == ["fence breach: circle 1"]
     assert "fence breach cleared: circle 1" in texts
+
+
+def test_set_mode_message_selects_auto_and_heartbeat_reports_it():
+    with _vehicle() as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.command(C.MAV_CMD_DO_SET_MODE, 1, 10) == C.MAV_RESULT_FAILED  # no mission yet
+        assert g.upload(SQUARE) == C.MAV_MISSION_ACCEPTED
+        g.send(C.MAVLink_set_mode_message(1, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10))
+        hb = g.recv("HEARTBEAT", timeout=3, where=lambda m: m.custom_mode == 10)
+        assert hb is not None and not hb.base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED
+        assert g.command(C.MAV_CMD_DO_SET_MODE, 1, 99) == C.MAV_RESULT_FAILED
 
 
 def test_vehicle_is_held_at_its_start_state_until_armed():
