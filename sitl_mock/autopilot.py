@@ -122,9 +122,6 @@ class Autopilot:
     def set_mode(self, mode: int) -> bool:
         if mode not in MODE_NAMES or mode == MODES["INITIALISING"]:
             return False
-        if mode == MODES["AUTO"] and not self.items:
-            self.events.append(("text", C.MAV_SEVERITY_WARNING, "AUTO needs a mission"))
-            return False
         entering_auto = mode == MODES["AUTO"] and self.mode != MODES["AUTO"]
         self.mode = mode
         self._mode_center = self.state.pos
@@ -138,8 +135,12 @@ class Autopilot:
         return True
 
     def _enter_auto(self) -> None:
-        # start_or_resume(): carry on from the current item, or from the start once
-        # the mission has completed.
+        # ModeAuto: start_or_resume() carries on from the current item, or from the
+        # start once the mission has completed; with no mission ArduPlane goes to RTL.
+        if not self.items:
+            self.events.append(("text", C.MAV_SEVERITY_INFO, "Aircraft in auto without a running mission"))
+            self.set_mode(MODES["RTL"])
+            return
         if self.completed:
             self.current_seq, self.completed = 1, False
             self._jumps.clear()

@@ -220,7 +220,9 @@ def test_fence_breach_is_reported_with_the_circle():
 def test_set_mode_message_selects_auto_and_heartbeat_reports_it():
     with _vehicle() as v, GroundClient(v.port) as g:
         assert g.hello() is not None
-        assert g.command(C.MAV_CMD_DO_SET_MODE, 1, 10) == C.MAV_RESULT_FAILED  # no mission yet
+        # Without a mission ArduPlane accepts AUTO and falls back to RTL.
+        assert g.command(C.MAV_CMD_DO_SET_MODE, 1, 10) == C.MAV_RESULT_ACCEPTED
+        assert g.recv("HEARTBEAT", timeout=3, where=lambda m: m.custom_mode == 11) is not None
         assert g.upload(SQUARE) == C.MAV_MISSION_ACCEPTED
         g.send(C.MAVLink_set_mode_message(1, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10))
         hb = g.recv("HEARTBEAT", timeout=3, where=lambda m: m.custom_mode == 10)
