@@ -21,7 +21,8 @@ import numpy as np
 
 from .errors import InfeasibleError
 from .geometry import TWO_PI, Arc
-from .search import Graph, Problem, Route, Solution, arc_clear, build_path
+from .graph import Graph, Problem, Route, arc_clear, build_path
+from .search import Solution
 
 GRID = 64
 BISECTIONS = 80

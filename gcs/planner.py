@@ -31,7 +31,8 @@ from .frame import GEOD, Frame, wrap_lon
 from .geometry import Arc
 from .plan import Plan
 from .scenario import GeoScenario, LocalScenario, parse_scenario
-from .search import Graph, Obstacle, Problem, Solution, earliest_intercept
+from .graph import Graph, Obstacle, Problem
+from .search import Solution, earliest_intercept
 from .delay import absorb
 from .exit_leg import plan_exit
 from .verify import verify, verify_geodesic

@@ -1,0 +1,355 @@
+"""The tangent graph of an intercept problem.
+
+A path is: an arc on one of the two start turning circles, tangent lines between
+directed airspace circles with arcs along them, and a final tangent line to the
+meeting point. All such paths form a graph whose nodes are the points where a path
+joins a directed circle (one per tangent line) and whose edges are the tangent lines
+clear of every airspace; moving along a circle between a node and a line's exit is
+allowed where that arc is clear. The graph does not depend on the meeting point, so
+Dijkstra from the start pose runs once, and the shortest admissible length to any
+number of meeting points is then evaluated at once with numpy (`Graph.lengths_to`).
+
+`avoid` mode uses every tangent between any circles (wrapping only what is in the
+way, in any order); `tour` mode only the layered tangents start -> airspace 1 -> ...
+-> airspace n, with the final line from the last airspace, so Dijkstra finds the best
+of all 2^(n+1) turn combinations. Every line and arc is checked against every
+airspace in both modes.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import (TWO_PI, Arc, Circle, Line, Piece, point_segment_distance, tangent_circles,
+                       tangent_to_point, turning_circle, wrap)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    cx: float
+    cy: float
+    rho: float  # radius the path follows around it: max(clearance, R_min)
+    rc: float  # clearance radius: airspace radius + margin
+    name: str
+    r: float = 0.0  # the airspace's own radius (without margin)
+
+
+@dataclass
+class Problem:
+    """A planar intercept problem in consistent units (plane units, seconds)."""
+
+    x0: float
+    y0: float
+    theta0: float
+    vp: float
+    rmin: float
+    tx: float
+    ty: float
+    tvx: float
+    tvy: float
+    obstacles: list[Obstacle]
+    mode: str = "avoid"
+    horizon: float | None = None
+
+    @property
+    def vt(self) -> float:
+        return math.hypot(self.tvx, self.tvy)
+
+    def target_at(self, t):
+        return self.tx + self.tvx * t, self.ty + self.tvy * t
+
+    @property
+    def scale(self) -> float:
+        return max([self.rmin] + [o.rho for o in self.obstacles])
+
+
+@dataclass(frozen=True)
+class Edge:
+    a: int
+    b: int
+    phi_exit: float  # angular position where the line leaves circle a
+    phi_entry: float  # where it joins circle b
+    length: float
+
+
+@dataclass
+class Route:
+    """Directed circles visited, in order: the start circle, then obstacle circles."""
+
+    circles: tuple[int, ...]
+
+
+def snap_sweep(sw: float) -> float:
+    # A zero-length arc must not turn into a full loop through rounding.
+    return 0.0 if sw > TWO_PI - 1e-9 else sw
+
+
+def blocked_intervals(c: Circle, obstacles: list[Obstacle], skip: int | None, eps: float):
+    """CCW angular intervals (lo, length) of circle c inside some obstacle's clearance circle."""
+    out = []
+    for j, o in enumerate(obstacles):
+        if j == skip:
+            continue
+        dist = math.hypot(o.cx - c.cx, o.cy - c.cy)
+        if dist >= c.r + o.rc - eps or dist + o.rc <= c.r + eps:
+            continue  # apart, or the obstacle lies inside the circle
+        if dist + c.r <= o.rc + eps:
+            out.append((0.0, TWO_PI))  # the whole circle is inside
+            continue
+        cos_a = (c.r * c.r + dist * dist - o.rc * o.rc) / (2 * c.r * dist)
+        half = math.acos(max(-1.0, min(1.0, cos_a)))
+        shrink = eps / c.r  # touching is allowed
+        if half > shrink:
+            psi = math.atan2(o.cy - c.cy, o.cx - c.cx)
+            out.append((wrap(psi - half + shrink), 2 * (half - shrink)))
+    return out
+
+
+def arc_clear(blocked, phi_from: float, sweep: float, d: int) -> bool:
+    lo = phi_from if d > 0 else wrap(phi_from - sweep)
+    for b_lo, b_len in blocked:
+        if b_len >= TWO_PI or wrap(b_lo - lo) < sweep or wrap(lo - b_lo) < b_len:
+            return False
+    return True
+
+
+class Graph:
+    """Tangent graph of a problem, with Dijkstra distances from the start pose."""
+
+    def __init__(self, prob: Problem):
+        self.prob = prob
+        self.eps = 1e-9 * prob.scale
+        obs = prob.obstacles
+        n = len(obs)
+        self.circles: list[Circle] = [
+            turning_circle(prob.x0, prob.y0, prob.theta0, prob.rmin, d) for d in (1, -1)]
+        self.obstacle_of: list[int | None] = [None, None]
+        for i, o in enumerate(obs):
+            for d in (1, -1):
+                self.circles.append(Circle(o.cx, o.cy, o.rho, d))
+                self.obstacle_of.append(i)
+        self.blocked = [blocked_intervals(c, obs, self.obstacle_of[k], self.eps)
+                        for k, c in enumerate(self.circles)]
+        tour = prob.mode == "tour"
+        self._vectorise()
+        self._build_edges(tour)
+        # Circles the final line may leave from.
+        if tour and n:
+            self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
+        else:
+            self.goal_circles = list(range(len(self.circles)))
+        self._dijkstra()
+
+    def line_clear(self, p, q) -> bool:
+        return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - self.eps
+                   for o in self.prob.obstacles)
+
+    def _build_edges(self, tour: bool):
+        """All tangent lines between directed circles that are clear of every airspace."""
+        n_c = len(self.circles)
+        obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
+        a, b = (v.ravel() for v in np.meshgrid(np.arange(n_c), np.arange(n_c), indexing="ij"))
+        keep = (obs_of[b] >= 0) & (obs_of[b] != obs_of[a])
+        if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
+            keep &= obs_of[b] == obs_of[a] + 1
+        a, b = a[keep], b[keep]
+        cx, cy, r, d = self.cx, self.cy, self.cr, self.cd
+        dx, dy = cx[b] - cx[a], cy[b] - cy[a]
+        dist = np.hypot(dx, dy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(dist > 0, (d[a] * r[a] - d[b] * r[b]) / dist, 2.0)
+        ok = np.abs(s) <= 1.0
+        s = np.clip(s, -1.0, 1.0)
+        theta = np.arctan2(dy, dx) + np.arcsin(s)
+        sin, cos = np.sin(theta), np.cos(theta)
+        px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
+        qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
+        length = dist * np.sqrt(1.0 - s * s)
+        if len(self.ox):
+            ok &= self._segments_clear(px, py, qx, qy)
+        idx = np.flatnonzero(ok)
+        phi_exit = np.arctan2(py - cy[a], px - cx[a])
+        phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
+        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
+                      for i in idx]
+        self.out = [[] for _ in self.circles]
+        for e, edge in enumerate(self.edges):
+            self.out[edge.a].append(e)
+        # per circle, its out-edges as arrays for vectorised relaxation
+        self._out_arr = []
+        for k in range(n_c):
+            es = np.array(self.out[k], dtype=int)
+            self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
+                                  np.array([self.edges[e].length for e in es])))
+
+    def _dijkstra(self):
+        phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
+        n_nodes = 2 + len(self.edges)
+        self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
+        self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
+        dist = np.full(n_nodes, np.inf)
+        pred = np.full(n_nodes, -1, dtype=int)
+        dist[0] = dist[1] = 0.0
+        done = np.zeros(n_nodes, dtype=bool)
+        heap = [(0.0, 0), (0.0, 1)]
+        while heap:
+            du, u = heapq.heappop(heap)
+            if done[u]:
+                continue
+            done[u] = True
+            a = self.node_circle[u]
+            es, pe, ln = self._out_arr[a]
+            if es.size == 0:
+                continue
+            dirn, phi_u = self.cd[a], self.node_phi[u]
+            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            clear = self._arcs_clear(a, phi_u, sw)
+            nd = du + self.cr[a] * sw + ln
+            v = es + 2
+            better = clear & (nd < dist[v])
+            for vi, di in zip(v[better], nd[better]):
+                dist[vi], pred[vi] = di, u
+                heapq.heappush(heap, (float(di), int(vi)))
+        self.dist = dist
+        self.pred = pred.tolist()
+        goal = np.zeros(len(self.circles), dtype=bool)
+        goal[self.goal_circles] = True
+        self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+
+    def _arcs_clear(self, k: int, phi_from: float, sweeps: np.ndarray) -> np.ndarray:
+        """Arcs on circle k from phi_from with the given sweeps: clear of airspaces?"""
+        bl = self.blocked[k]
+        if not bl:
+            return np.ones(sweeps.shape, dtype=bool)
+        lo = phi_from if self.cd[k] > 0 else np.mod(phi_from - sweeps, TWO_PI)
+        ok = np.ones(sweeps.shape, dtype=bool)
+        for b_lo, b_len in bl:
+            if b_len >= TWO_PI:
+                return np.zeros(sweeps.shape, dtype=bool)
+            ok &= ~((np.mod(b_lo - lo, TWO_PI) < sweeps) | (np.mod(lo - b_lo, TWO_PI) < b_len))
+        return ok
+
+    def _vectorise(self):
+        c = self.circles
+        self.cx = np.array([k.cx for k in c])
+        self.cy = np.array([k.cy for k in c])
+        self.cr = np.array([k.r for k in c])
+        self.cd = np.array([k.d for k in c], dtype=float)
+        nb = max([1] + [len(b) for b in self.blocked])
+        self.b_lo = np.zeros((len(c), nb))
+        self.b_len = np.zeros((len(c), nb))
+        for k, bl in enumerate(self.blocked):
+            for j, (lo, ln) in enumerate(bl):
+                self.b_lo[k, j], self.b_len[k, j] = lo, ln
+        o = self.prob.obstacles
+        self.ox = np.array([k.cx for k in o])
+        self.oy = np.array([k.cy for k in o])
+        self.orc = np.array([k.rc for k in o])
+
+    # --- lengths to many meeting points at once --------------------------------
+
+    def lengths_to(self, gx: np.ndarray, gy: np.ndarray):
+        """Shortest admissible length to each point, with the node it is reached from.
+
+        Returns (length, node, circle); length is inf where no admissible path exists
+        or the point itself lies inside an airspace's clearance circle.
+        """
+        gx, gy = np.atleast_1d(gx), np.atleast_1d(gy)
+        cx, cy, r, d = (v[:, None] for v in (self.cx, self.cy, self.cr, self.cd))
+        dx, dy = gx[None, :] - cx, gy[None, :] - cy
+        dist = np.hypot(dx, dy)
+        ok = dist >= r * (1 - 1e-12)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.clip(np.where(dist > 0, d * r / dist, 0.0), -1.0, 1.0)
+        theta = np.arctan2(dy, dx) + np.arcsin(s)
+        px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
+        line = np.sqrt(np.maximum(dist * dist - r * r, 0.0))
+        if len(self.ox):
+            ok &= self._segments_clear(px, py, gx[None, :], gy[None, :])
+        phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
+
+        nodes = self.gnodes
+        nc = self.node_circle[nodes]
+        nphi = self.node_phi[nodes][:, None]
+        ndir = self.cd[nc][:, None]
+        pe = phi_exit[nc]
+        sw = np.mod(ndir * (pe - nphi), TWO_PI)
+        sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+        lo = np.where(ndir > 0, nphi, np.mod(pe, TWO_PI))
+        blo, bln = self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :]
+        hit = (np.mod(blo - lo[..., None], TWO_PI) < sw[..., None]) | \
+              (np.mod(lo[..., None] - blo, TWO_PI) < bln) | (bln >= TWO_PI)
+        hit &= bln > 0
+        valid = ok[nc] & ~hit.any(axis=2)
+        total = np.where(valid, self.dist[nodes][:, None] + self.cr[nc][:, None] * sw + line[nc], np.inf)
+        if total.shape[0] == 0:
+            inf = np.full(gx.shape, np.inf)
+            return inf, np.full(gx.shape, -1), np.full(gx.shape, -1)
+        best = np.argmin(total, axis=0)
+        length = total[best, np.arange(gx.size)]
+        if len(self.ox):
+            inside = (np.hypot(gx[:, None] - self.ox, gy[:, None] - self.oy) < self.orc - self.eps).any(axis=1)
+            length = np.where(inside, np.inf, length)
+        return length, nodes[best], nc[best]
+
+    def _segments_clear(self, px, py, qx, qy):
+        """Segments p->q (arrays of any shape) clear of every obstacle's clearance circle?"""
+        vx, vy = qx - px, qy - py
+        vv = vx * vx + vy * vy
+        shape = (1,) * np.ndim(px) + (-1,)
+        ox, oy, rc = (a.reshape(shape) for a in (self.ox, self.oy, self.orc))
+        wx, wy = ox - px[..., None], oy - py[..., None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(np.where(vv[..., None] > 0, (wx * vx[..., None] + wy * vy[..., None]) / vv[..., None], 0.0), 0, 1)
+        dist = np.hypot(wx - t * vx[..., None], wy - t * vy[..., None])
+        return (dist >= rc - self.eps).all(axis=-1)
+
+    def route_to(self, node: int, circle: int) -> Route:
+        chain = []
+        u = node
+        while u >= 0:
+            chain.append(int(self.node_circle[u]))
+            u = self.pred[u]
+        chain.reverse()
+        return Route(tuple(chain))
+
+
+# --- one fixed structure ---------------------------------------------------------
+
+def build_path(prob: Problem, graph: Graph, route: Route, gx: float, gy: float) -> list[Piece] | None:
+    """The path along a fixed sequence of directed circles to the point (gx, gy)."""
+    pieces: list[Piece] = []
+    cur_k = route.circles[0]
+    cur = graph.circles[cur_k]
+    phi = cur.angle_of(prob.x0, prob.y0)
+    for nxt_k in route.circles[1:] + (None,):
+        if nxt_k is None:  # the final line, to the meeting point
+            t = tangent_to_point(cur, gx, gy)
+        else:
+            t = tangent_circles(cur, graph.circles[nxt_k])
+        if t is None:
+            return None
+        role = "start-turn" if graph.obstacle_of[cur_k] is None else "airspace"
+        sweep = snap_sweep(cur.sweep(phi, cur.angle_of(*t.start)))
+        pieces.append(Arc(cur, phi, sweep, role, graph.obstacle_of[cur_k]))
+        pieces.append(Line(t.start, t.end))
+        if nxt_k is not None:
+            cur_k, cur = nxt_k, graph.circles[nxt_k]
+            phi = cur.angle_of(*t.end)
+    return pieces
+
+
+def path_clear(graph: Graph, pieces: list[Piece]) -> bool:
+    for p in pieces:
+        if isinstance(p, Line):
+            if not graph.line_clear(p.start, p.end):
+                return False
+        else:
+            k = graph.circles.index(p.circle)
+            if not arc_clear(graph.blocked[k], p.phi0, p.sweep, p.circle.d):
+                return False
+    return True
