@@ -246,3 +246,38 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
         assert states == ["started", "failed"]
     finally:
         silent.close()
+
+
+def _crowded(seed: int) -> dict:
+    """ex2d with 64 small airspaces: the slowest planning the scenario model allows here."""
+    rng = random.Random(seed)
+    sc = scenario("ex2d")
+    air: list[dict] = []
+    while len(air) < 64:
+        x, y = rng.uniform(-30, 60), rng.uniform(-30, 60)
+        if x * x + y * y > 36 and all((x - a["x"]) ** 2 + (y - a["y"]) ** 2 > 16 for a in air):
+            air.append({"x": x, "y": y, "radius": 1.0})
+    return {**sc, "airspaces": air, "mode": "avoid"}
+
+
+def test_planning_does_not_block_other_requests(tmp_path):
+    done: list[str] = []
+
+    async def go(url: str) -> None:
+        async with httpx.AsyncClient(base_url=url, timeout=120) as client:
+            async def plan(i: int):
+                r = await client.post("/v1/plans", json=_crowded(i))
+                done.append(f"plan {r.status_code}")
+
+            async def health():
+                await asyncio.sleep(0.05)  # the plans are in the workers by now
+                r = await client.get("/healthz")
+                done.append(f"healthz {r.status_code}")
+
+            await asyncio.gather(*(plan(i) for i in range(6)), health())
+
+    with server(tmp_path / "data") as srv:
+        asyncio.run(go(srv.url))
+    # Six plans of 64 airspaces queue on two planning processes; the event loop is free,
+    # so the health check is answered before them.
+    assert done[0] == "healthz 200" and done[1:] == ["plan 201"] * 6
