@@ -88,6 +88,10 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
             log.copy_from(path)
         rec = _Recorder(log)
         log.write("/upload/status", {"state": "started", "connect": opts.connect, "options": asdict(opts)})
+        if plan.geojson is not None:
+            # Again at the upload: a map panel shows the latest GeoJSON before the playhead,
+            # and the plan may be hours older than the flight that follows.
+            log.write("/plan/geojson", {"geojson": json.dumps(plan.geojson)})
         try:
             # Built here as well as inside upload_plan so the log holds the mission even when
             # the transfer fails; building is deterministic, so both are the same items.
