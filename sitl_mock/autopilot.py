@@ -102,16 +102,21 @@ class Autopilot:
         self.min_groundspeed = 0.0
         self._breached: set[int] = set()
         self.breach_count = 0
-        self._mode_center = self.state.pos
 
     def set_mission(self, items: list[Item]) -> None:
+        """A new mission was stored: flying AUTO carries on at the current item if it
+        still exists; otherwise the mission (re)starts from its first item."""
         self.items = list(items)
         self._jumps.clear()
-        if self.running and self.mode == MODES["AUTO"]:
-            if 1 <= self.current_seq <= len(self.items):
-                self._advance(self.current_seq)
-            else:
-                self.running = False
+        if self.running and self.mode == MODES["AUTO"] and 1 <= self.current_seq <= len(self.items):
+            self._advance(self.current_seq)
+            return
+        was_flying = self.running and self.mode == MODES["AUTO"]
+        self.running = False
+        self.completed = False
+        self.current_seq = 1
+        if was_flying:
+            self._enter_auto()  # the current item is gone: start the new mission
 
     def set_fence(self, items: list[Item]) -> None:
         self.fence = list(items)
@@ -124,7 +129,6 @@ class Autopilot:
             return False
         entering_auto = mode == MODES["AUTO"] and self.mode != MODES["AUTO"]
         self.mode = mode
-        self._mode_center = self.state.pos
         if mode == MODES["RTL"]:
             self._begin_loiter_at(self._home_en(), self.nav.loiter_radius, 1)
             self.target_alt = self.home[2] + RTL_ALT_REL_M
@@ -190,17 +194,17 @@ class Autopilot:
             return  # held at the start state
         s = self.state
         s.speed = max(self.airspeed, self.min_groundspeed)
-        accel = self._guidance(dt)
+        accel = self._guidance()
         lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s)
         aircraft.step(s, lim, dt, accel, self.target_alt)
         self._check_fence()
 
-    def _guidance(self, dt: float) -> float:
+    def _guidance(self) -> float:
         mode = self.mode
         if mode == MODES["AUTO"]:
             if not self.running:
                 return 0.0
-            return self._auto(dt)
+            return self._auto()
         if mode == MODES["RTL"] or mode in LOITERING_MODES:
             return self._loiter_nav(self._loiter, self.next_wp)
         return 0.0  # manual and stabilised modes: wings level
@@ -263,7 +267,7 @@ class Autopilot:
         elif cmd == C.MAV_CMD_NAV_LOITER_TO_ALT:
             self._loiter = _Loiter(-1 if item.param2 < 0 else 1, abs(item.param2), xtrack=item.param4 > 0)
 
-    def _auto(self, dt: float) -> float:
+    def _auto(self) -> float:
         cmd = self._kind
         if cmd == C.MAV_CMD_NAV_WAYPOINT or cmd == C.MAV_CMD_NAV_LAND:
             accel, done = self._waypoint()
