@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -92,7 +93,8 @@ def test_pymavlink_mavwp_upload_and_download_loop(vehicle, tmp_path):
 def _mavproxy(port: int, cwd) -> tuple[subprocess.Popen, list[str]]:
     """MAVProxy reading commands from a pipe instead of a terminal; --cmd would run them
     before the vehicle is detected, when the wp module still ignores the replies."""
-    exe = shutil.which("mavproxy.py")
+    beside = Path(sys.executable).with_name("mavproxy.py")  # the running venv's copy first
+    exe = str(beside) if beside.exists() else shutil.which("mavproxy.py")
     if exe is None:
         pytest.skip("MAVProxy (mavproxy.py) is not installed")
     proc = subprocess.Popen([sys.executable, exe, f"--master=udpout:127.0.0.1:{port}", "--no-state"],
