@@ -206,6 +206,7 @@ def test_vehicle_restart_mid_upload_keeps_the_last_complete_mission():
             req = g.recv("MISSION_REQUEST", where=lambda m: m.seq == seq)
             assert req is not None
             g.send(_wp(seq, dlat=2).to_item_int(1, 1))
+        assert g.recv("MISSION_REQUEST", where=lambda m: m.seq == 3) is not None  # item 2 is in
         v.restart()
         g.drain()
         g.send(_wp(3, dlat=2).to_item_int(1, 1))
