@@ -116,7 +116,7 @@ def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
     path = tmp_path / "session.mcap"
     path.write_bytes(log_bytes)
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         topics = {c.topic for c in summary.channels.values()}
         by_topic: dict[str, list] = {t: [] for t in topics}
