@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Literal
 
-from .errors import GcsError
+from .errors import GcsError, LinkError
 from .log import SessionWriter, location_fix, mavlink_record
 from .plan import Plan
 
@@ -119,8 +119,14 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
 def _track(vehicle_cls, opts: UploadOptions, last_seq: int, rec: _Recorder) -> dict:
     """Record the flight after MISSION_START until the last item is reached or track_s passes."""
     t0 = time.monotonic()
-    with vehicle_cls.connect(opts.connect, timeout_s=opts.timeout_s, on_message=rec,
-                            profile=opts.profile) as vehicle:
-        points = vehicle.track(until_seq=last_seq, timeout_s=opts.track_s)
+    try:
+        with vehicle_cls.connect(opts.connect, timeout_s=opts.timeout_s, on_message=rec,
+                                profile=opts.profile) as vehicle:
+            points = vehicle.track(until_seq=last_seq, timeout_s=opts.track_s)
+    except LinkError as err:
+        # The mission is on the vehicle and started: losing the telemetry afterwards does
+        # not undo that, so it is reported with the outcome rather than failing the upload.
+        return {"positions": 0, "duration_s": round(time.monotonic() - t0, 3), "until_seq": last_seq,
+                "error": err.reason}
     return {"positions": len(points), "duration_s": round(time.monotonic() - t0, 3),
             "until_seq": last_seq}
