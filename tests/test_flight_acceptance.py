@@ -136,3 +136,45 @@ def test_scaled_paper_case_intercepts_the_target(case, arc_mode, summary):
     r = _fly(scaled_paper_case(case), arc_mode, speedup=100.0, l1_period_s=PAPER_L1_PERIOD_S)
     summary[f"{case}/{arc_mode}"] = r
     _check(r)
+
+
+def _fly_exit(scenario: dict, speedup: float, **mock) -> tuple[float, int, list[int]]:
+    """Fly a whole mission, exit leg and a full circle of the final loiter included.
+
+    Returns the smallest geodesic distance from any airspace edge (m), the number of
+    positions after the intercept, and the item sequence numbers reached.
+    """
+    plan = plan_scenario(parse_scenario(scenario))
+    mission = build_mission(plan, arc_mode="loiter")
+    p = plan.pursuer
+    alt = next(it.z for it in mission.items[1:] if it.command == 16)
+    loiter = plan.exit["loiter"]
+    circle_s = 2 * math.pi * loiter["radius_m"] / p["speed_mps"]
+    with MockVehicle("udpin:127.0.0.1:0", home=(p["lat"], p["lon"], 0.0), heading_deg=p["heading_deg"],
+                     start_alt_m=alt, airspeed_mps=p["speed_mps"], turn_radius_m=0.8 * p["min_turn_radius_m"],
+                     speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
+        with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
+            link.upload(mission.items)
+            link.start()
+            # NAV_LOITER_UNLIM never completes (ArduPlane sends no MISSION_ITEM_REACHED for it):
+            # fly to the end of the exit leg, then a circle and a half of the loiter.
+            exit_end = mission.items[-2].seq
+            wall = 3.0 * (plan.intercept.time_s + plan.exit["length"] / p["speed_mps"]) / speedup + 10.0
+            track = link.track(until_seq=exit_end, timeout_s=wall)
+            track += link.track(until_seq=10 ** 6, timeout_s=1.5 * circle_s / speedup + 0.5)
+    assert exit_end in link.reached, "the end of the exit leg was never reached"
+    lat = np.array([s["lat"] for s in track])
+    lon = np.array([s["lon"] for s in track])
+    n = len(track)
+    clearance = min(float((np.asarray(GEOD.inv(lon, lat, np.full(n, a["lon"]), np.full(n, a["lat"]))[2])
+                           - a["radius_m"]).min()) for a in plan.airspaces)
+    after = sum(1 for s in track if s["time_boot_ms"] >= track[0]["time_boot_ms"] + 1e3 * plan.intercept.time_s)
+    return clearance, after, link.reached
+
+
+@pytest.mark.parametrize("case", ["ex1a", "ex2a", "ex2c"])
+def test_flown_exit_leg_and_final_loiter_stay_clear_of_airspaces(case):
+    # ex1a and ex2a meet the target flying towards an airspace; ex2c turns near one.
+    clearance, after, reached = _fly_exit(scaled_paper_case(case), speedup=100.0, l1_period_s=PAPER_L1_PERIOD_S)
+    assert after > 20  # the aircraft really flew on past the intercept
+    assert clearance >= 0.0, f"{case}: the flown track entered an airspace by {-clearance:.1f} m"
