@@ -229,13 +229,41 @@ def _alt_mode(frame: int) -> int:
     return QGC_ALT_ABSOLUTE if frame in (0, 5) else QGC_ALT_RELATIVE  # GLOBAL, GLOBAL_INT
 
 
+# QGroundControl stores positions as degrees and writes the plain frames in a .plan
+# (GLOBAL 0, GLOBAL_RELATIVE_ALT 3, GLOBAL_TERRAIN_ALT 10); it switches to the _INT
+# twins itself when it sends MISSION_ITEM_INT. Same meaning, so map ours on export.
+QGC_FRAME = {5: 0, 6: 3, 11: 10}
+
+
+def qgc_frame(frame: int) -> int:
+    return QGC_FRAME.get(int(frame), int(frame))
+
+
+def qgc_mission_items(doc: dict) -> list:
+    """The mission items a .plan holds, as they go over MAVLink (item 0, home, excluded).
+
+    Position items get their _INT frame back, as QGroundControl sends MISSION_ITEM_INT;
+    seq is the doJumpId; NaN params come back from null.
+    """
+    from .mission import MissionItem
+
+    back = {v: k for k, v in QGC_FRAME.items()}
+    out = []
+    for it in doc["mission"]["items"]:
+        p = [math.nan if v is None else v for v in it["params"]]
+        frame = back.get(it["frame"], it["frame"]) if it["command"] in POSITION_COMMANDS else it["frame"]
+        out.append(MissionItem(it["doJumpId"], it["command"], frame, p[0], p[1], p[2], p[3],
+                               round(p[4] * 1e7), round(p[5] * 1e7), p[6], 0, int(it["autoContinue"])))
+    return out
+
+
 def qgc_item(item, jump_id: int) -> dict:
     """One mission item as a QGroundControl SimpleItem (MissionItem::save)."""
     out: dict[str, Any] = {
         "autoContinue": bool(item.autocontinue),
         "command": int(item.command),
         "doJumpId": jump_id,
-        "frame": int(item.frame),
+        "frame": qgc_frame(item.frame),
         "params": [_param(item.param1), _param(item.param2), _param(item.param3), _param(item.param4),
                    item.x / 1e7, item.y / 1e7, item.z],
         "type": "SimpleItem",

@@ -17,22 +17,14 @@ from pymavlink import mavwp
 
 from gcs.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
 from gcs.frame import Frame
-from gcs.mission import MissionItem, build_mission
+from gcs.export import qgc_mission_items
+from gcs.mission import build_mission
 from gcs.plan import Plan
 from gcs.planner import plan_scenario
 from gcs.scenario import default_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEEDUP = "250"  # the 1081 s Bangladesh flight in about 5 s
-
-
-def qgc_items(doc: dict) -> list[MissionItem]:
-    out = []
-    for it in doc["mission"]["items"]:
-        p = [math.nan if v is None else v for v in it["params"]]
-        out.append(MissionItem(it["doJumpId"], it["command"], it["frame"], p[0], p[1], p[2], p[3],
-                               round(p[4] * 1e7), round(p[5] * 1e7), p[6], 0, int(it["autoContinue"])))
-    return out
 
 
 def processes_mentioning(text: str) -> list[int]:
@@ -80,7 +72,7 @@ def test_demo_plan_verifies_and_exports_match_the_mission(demo_dir):
     assert json.loads((out / "plan.geojson").read_text()) == plan.geojson
     mission = build_mission(plan, arc_mode="loiter")
     doc = json.loads((out / "mission.plan").read_text())
-    assert doc["fileType"] == "Plan" and qgc_items(doc) == mission.items[1:]
+    assert doc["fileType"] == "Plan" and qgc_mission_items(doc) == mission.items[1:]
     assert len(doc["geoFence"]["circles"]) == len(plan.airspaces)
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(out / "mission.waypoints")) == len(mission.items)

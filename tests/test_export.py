@@ -10,9 +10,9 @@ import pytest
 
 from gcs.errors import ScenarioError
 from gcs.export import (CSV_COLUMNS, ExportError, InputError, ell_indices, export_plan, load_input,
-                        segment_table)
+                        qgc_mission_items, segment_table)
 from gcs.frame import Frame
-from gcs.mission import MissionItem, build_fence, build_mission
+from gcs.mission import build_fence, build_mission
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 
 
@@ -114,16 +114,6 @@ def test_load_input_reads_plans_and_reports_bad_files(tmp_path):
         load_input(tmp_path / "missing.json")
 
 
-def qgc_to_items(doc: dict) -> list[MissionItem]:
-    """Read a .plan's SimpleItems back as mission items (seq = doJumpId, home prepended)."""
-    out = []
-    for it in doc["mission"]["items"]:
-        p = [math.nan if v is None else v for v in it["params"]]
-        out.append(MissionItem(it["doJumpId"], it["command"], it["frame"], p[0], p[1], p[2], p[3],
-                               round(p[4] * 1e7), round(p[5] * 1e7), p[6], 0, int(it["autoContinue"])))
-    return out
-
-
 @pytest.mark.parametrize("arc_mode", ["loiter", "waypoints"])
 def test_qgc_plan_holds_the_missions_items_home_and_fence(arc_mode):
     plan = small_plan()
@@ -135,7 +125,9 @@ def test_qgc_plan_holds_the_missions_items_home_and_fence(arc_mode):
     assert m["cruiseSpeed"] == 50.0 and m["hoverSpeed"] > 0
     home = mission.items[0]
     assert m["plannedHomePosition"] == [home.x / 1e7, home.y / 1e7, home.z]
-    assert qgc_to_items(doc) == mission.items[1:]
+    # QGC writes the plain twin of an _INT frame (6 -> 3) and sends the _INT one again
+    assert qgc_mission_items(doc) == mission.items[1:]
+    assert {it["frame"] for it in m["items"] if it["command"] in (16, 17, 18)} == {3}
     for it in m["items"]:
         assert it["type"] == "SimpleItem" and len(it["params"]) == 7
         if it["command"] == 16:  # NAV_WAYPOINT carries the altitude keys
