@@ -73,6 +73,21 @@ class _Recorder:
             self.counts["fix"] += 1
 
 
+class _Progress:
+    """The link's progress hook: a /upload/status "progress" record whenever the stage or
+    the count changes (the link reports every poll, which would flood the log)."""
+
+    def __init__(self, log: SessionWriter, forward: Callable[[str, int, int], None] | None):
+        self.log, self.forward, self.last = log, forward, None
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if (stage, done) != self.last:
+            self.last = (stage, done)
+            self.log.write("/upload/status", {"state": "progress", "stage": stage, "done": done, "total": total})
+        if self.forward:
+            self.forward(stage, done, total)
+
+
 def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
                   progress: Callable[[str, int, int], None] | None = None):
     """Upload `plan` to the vehicle at `opts.connect`, appending everything to the session file.
@@ -101,7 +116,7 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
                 log.write("/fence", {"items": [i.to_dict() for i in build_fence(plan)]})
             result = upload_plan(plan, opts.connect, arc_mode=opts.arc_mode, fence=opts.fence,
                                  start=opts.start, verify=opts.verify, profile=opts.profile,
-                                 on_message=rec, progress=progress, timeout_s=opts.timeout_s)
+                                 on_message=rec, progress=_Progress(log, progress), timeout_s=opts.timeout_s)
             track = None
             if opts.start and opts.track_s > 0:
                 track = _track(Vehicle, opts, len(mission.items) - 1, rec)

@@ -137,7 +137,9 @@ def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
     assert stamps == sorted(stamps) and [t for t, _ in fixes] == sorted(t for t, _ in fixes)
     assert len(fixes) == rx.count("GLOBAL_POSITION_INT")
     states = [m["state"] for _, m in by_topic["/upload/status"]]
-    assert states == ["started", "done"]
+    assert states[0] == "started" and states[-1] == "done" and set(states[1:-1]) == {"progress"}
+    stages = {m["stage"] for _, m in by_topic["/upload/status"] if m["state"] == "progress"}
+    assert {"connect", "upload mission", "upload fence", "verify mission"} <= stages
 
 
 def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
@@ -243,7 +245,7 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
         path = tmp_path / "s.mcap"
         path.write_bytes(log)
         states = [s["state"] for s in read_session(path).all("/upload/status")]
-        assert states == ["started", "failed"]
+        assert states == ["started", "progress", "failed"]  # failed while connecting
     finally:
         silent.close()
 

@@ -37,7 +37,7 @@ def test_failed_upload_is_recorded_then_raised(tmp_path, silent_url):
     with pytest.raises(LinkError):
         record_upload(path, _plan(), UploadOptions(connect=silent_url, timeout_s=0.3))
     log = read_session(path)
-    assert [s["state"] for s in log.all("/upload/status")] == ["started", "failed"]
+    assert [s["state"] for s in log.all("/upload/status")] == ["started", "progress", "failed"]
     assert log.last("/upload/status")["code"] == "link_error"
     assert log.counts()["/plan"] == 1 and log.counts()["/mission"] == 1  # built before the link failed
     assert log.counts()["/mavlink/tx"] >= 1  # the heartbeats sent while waiting are logged too
