@@ -2,8 +2,8 @@
 
 Numbers are compared field path by field path with a relative tolerance of 1e-9 (plus
 an absolute floor of 1e-12 so that values which are zero up to rounding compare equal);
-timing fields of the solver and verifier (wall-clock, iteration counts) are skipped
-because they change from run to run without the plan changing.
+wall-clock fields of the solver and verifier (`IGNORED`) are skipped because they
+change from run to run without the plan changing.
 
 `python -m gcs.replay regenerate DIR` re-records the reference sessions kept in
 tests/data (one per examples/*.json scenario, plus one with an upload to the mock vehicle).
