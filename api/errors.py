@@ -89,7 +89,7 @@ def _loc(loc: tuple) -> str:
     where = parts[0] if parts and parts[0] in ("body", "query", "path", "header") else ""
     out = ""
     for p in parts[1 if where else 0:]:
-        if p in ("wgs84", "local", "function-after[_names(), GeoScenario]"):
+        if p in ("wgs84", "local"):
             continue
         out += f"[{p}]" if p.isdigit() else (("." if out else "") + p)
     return out if where in ("", "body") else f"{where}.{out}"
