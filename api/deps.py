@@ -8,6 +8,7 @@ from fastapi import Depends, Path, Request
 from .config import Settings
 from .planning import PlanRunner
 from .store import PlanRow, Store
+from .uploading import UploadRunner
 
 
 def settings_dep(request: Request) -> Settings:
@@ -22,9 +23,14 @@ def runner_dep(request: Request) -> PlanRunner:
     return request.app.state.runner
 
 
+def uploads_dep(request: Request) -> UploadRunner:
+    return request.app.state.uploads
+
+
 SettingsDep = Annotated[Settings, Depends(settings_dep)]
 StoreDep = Annotated[Store, Depends(store_dep)]
 RunnerDep = Annotated[PlanRunner, Depends(runner_dep)]
+UploadsDep = Annotated[UploadRunner, Depends(uploads_dep)]
 PlanId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="plan id (32 hex digits)")]
 
 

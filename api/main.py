@@ -14,6 +14,7 @@ from .config import Settings, get_settings
 from .limits import BodyLimit
 from .planning import PlanRunner
 from .store import Store
+from .uploading import UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
 ROUTERS = ("health", "plans", "uploads", "outputs")
@@ -26,9 +27,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         app.state.store = Store(settings.data_dir)
         app.state.runner = PlanRunner(settings.plan_executor, settings.plan_workers)
+        app.state.uploads = UploadRunner(settings.max_uploads)
         try:
             yield
         finally:
+            app.state.uploads.close()
             app.state.runner.close()
             app.state.store.close()
 

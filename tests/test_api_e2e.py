@@ -283,3 +283,24 @@ def test_planning_does_not_block_other_requests(tmp_path):
     # Six plans of 64 airspaces queue on two planning processes; the event loop is free,
     # so the health check is answered before them.
     assert done[0] == "healthz 200" and done[1:] == ["plan 201"] * 6
+
+
+def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
+    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    silent.bind(("127.0.0.1", 0))
+    url = f"udpout:127.0.0.1:{silent.getsockname()[1]}"
+
+    async def go(base: str) -> list[int]:
+        async with httpx.AsyncClient(base_url=base, timeout=60) as client:
+            ids = [(await client.post("/v1/plans", json=scenario(n))).json()["id"] for n in ("ex1a", "ex1b")]
+            first = asyncio.create_task(client.post(f"/v1/plans/{ids[0]}/uploads", json={"connect": url}))
+            await asyncio.sleep(0.5)  # the first one is waiting for a heartbeat now
+            second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"connect": url})
+            health = await client.get("/healthz")  # other routes are not starved meanwhile
+            return [(await first).status_code, second.status_code, health.status_code]
+
+    try:
+        with server(tmp_path / "data", GCS_MAX_UPLOADS="1", GCS_LINK_TIMEOUT_S="3") as srv:
+            assert asyncio.run(go(srv.url)) == [504, 503, 200]
+    finally:
+        silent.close()

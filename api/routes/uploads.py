@@ -8,7 +8,7 @@ from gcs.errors import GcsError
 from gcs.plan import Plan
 from gcs.session import UploadOptions, record_upload
 
-from ..deps import PlanRowDep, SettingsDep, StoreDep
+from ..deps import PlanRowDep, SettingsDep, StoreDep, UploadsDep
 from ..errors import status_of
 from ..schemas import UploadCreate, UploadPublic
 
@@ -16,15 +16,15 @@ router = APIRouter(prefix="/v1/plans/{plan_id}/uploads", tags=["uploads"])
 
 
 @router.post("", status_code=201, response_model=UploadPublic)
-async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep,
+async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep, uploads: UploadsDep,
                         settings: SettingsDep) -> UploadPublic:
     opts = UploadOptions(connect=body.connect, arc_mode=body.arc_mode, fence=body.fence, start=body.start,
                          verify=body.verify, profile=body.profile, track_s=min(body.track_s, settings.max_track_s),
                          timeout_s=settings.link_timeout_s)
     store.claim_upload(row.id)
     try:
-        # The link blocks on sockets with bounded timeouts: run it on a worker thread.
-        done = await run_in_threadpool(record_upload, store.session_path(row.id), Plan.model_validate(row.plan), opts)
+        # The link blocks on sockets with bounded timeouts: run it on an upload thread.
+        done = await uploads.run(record_upload, store.session_path(row.id), Plan.model_validate(row.plan), opts)
     except GcsError as err:
         await run_in_threadpool(store.add_upload, row.id, False,
                                 {"error": err.code, "detail": err.reason, "status": status_of(err)})
