@@ -37,7 +37,7 @@ def test_created_plan_is_returned_listed_and_logged(client, data_dir):
     assert r.status_code == 201, r.text
     plan = r.json()
     assert plan["status"] == "ok" and plan["verification"]["ok"] is True
-    assert len(plan["id"]) == 32
+    assert len(plan["id"]) == 32 and r.headers["location"] == f"/v1/plans/{plan['id']}"
     got = client.get(f"/v1/plans/{plan['id']}").json()
     assert got["route"] == plan["route"] and got["f"] == plan["f"]
     listing = client.get("/v1/plans").json()

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Body, Query, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
@@ -26,7 +26,7 @@ def _public(row: PlanRow) -> PlanPublic:
 @router.post("", status_code=201, response_model=PlanPublic)
 async def create_plan(
     scenario: Annotated[PlanCreate, Body(description="a scenario, as `gcs plan` reads it")],
-    store: StoreDep, runner: RunnerDep, settings: SettingsDep,
+    store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response,
     mode: Annotated[Literal["avoid", "tour"] | None, Query(description="override the scenario's mode")] = None,
     time_budget_s: Annotated[float | None, Query(gt=0, le=60, description="override the time budget")] = None,
 ) -> PlanPublic:
@@ -45,6 +45,7 @@ async def create_plan(
     # and both are on disk before the 201 goes out.
     await run_in_threadpool(record_plan, store.session_path(plan_id), plan)
     row = await run_in_threadpool(store.add_plan, plan_id, plan)
+    response.headers["Location"] = f"/v1/plans/{plan_id}"
     return _public(row)
 
 
