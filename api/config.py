@@ -15,8 +15,8 @@ class Settings(BaseSettings):
 
     data_dir: Path = Field(Path("gcs-data"), description="SQLite index and MCAP session files")
     max_body_bytes: int = Field(1 << 20, gt=0, description="larger request bodies get 413")
-    # Planning is CPU-bound and the planner is not thread-safe: processes plan in parallel
-    # on every core, threads one at a time (see api/planning.py and docs/api.md).
+    # Planning is CPU-bound: processes plan in parallel on every core, threads share the
+    # interpreter lock (see api/planning.py and docs/api.md).
     plan_executor: Literal["thread", "process"] = "process"
     plan_workers: int = Field(default_factory=lambda: os.cpu_count() or 2, ge=1, le=64)
     max_time_budget_s: float = Field(10.0, gt=0, le=60, description="cap on a scenario's time_budget_s")

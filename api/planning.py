@@ -1,9 +1,9 @@
 """Planning off the event loop: a process pool (default) or a thread pool.
 
-The planner is not thread-safe (concurrent casadi solves crash the process), so the
-thread pool runs one plan at a time behind a lock: it keeps the event loop free but
-plans serially. The process pool runs one single-threaded planner per process, in
-parallel on every core, and is rebuilt if a worker dies.
+Planning is CPU-bound Python and numpy: threads keep the event loop free but share one
+interpreter lock, while the process pool runs one planner per process in parallel on
+every core (see docs/api.md for the measurements). A process pool is rebuilt if a
+worker dies.
 
 Jobs return plain data so they cross a process boundary: gcs errors do not pickle with
 their fields (ScenarioError's issues), so a job returns (error class name, payload) and
@@ -17,7 +17,6 @@ import multiprocessing
 import os
 import signal
 import sys
-import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -67,14 +66,6 @@ def _warm() -> None:
     import gcs.planner  # noqa: F401  (first import of casadi/pyproj costs about a second)
 
 
-_THREAD_LOCK = threading.Lock()
-
-
-def locked_plan_job(data: dict[str, Any]) -> tuple[str, Any]:
-    with _THREAD_LOCK:
-        return plan_job(data)
-
-
 class PlanRunner:
     def __init__(self, kind: str = "process", workers: int = 2):
         self.kind = kind
@@ -94,8 +85,7 @@ class PlanRunner:
 
     async def plan(self, data: dict[str, Any], timeout_s: float) -> Plan:
         loop = asyncio.get_running_loop()
-        job = plan_job if self.kind == "process" else locked_plan_job
-        fut = loop.run_in_executor(self.pool, job, data)
+        fut = loop.run_in_executor(self.pool, plan_job, data)
         try:
             kind, payload = await asyncio.wait_for(fut, timeout_s)
         except BrokenProcessPool:

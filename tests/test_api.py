@@ -197,3 +197,31 @@ def test_leftover_part_files_are_removed_on_start(data_dir):
     with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:
         assert c.get("/healthz").status_code == 200
     assert list(sessions.iterdir()) == []
+
+
+def test_concurrent_plans_on_threads_match_sequential_ones(data_dir):
+    import asyncio
+    import random
+
+    import httpx
+
+    rng = random.Random(11)
+    names = ["ex1a", "ex1b", "ex2b", "ex2d"]
+    bodies = []
+    for i in range(24):
+        sc = scenario(names[i % 4])
+        sc["target"]["x"] += rng.uniform(-0.2, 0.2)
+        bodies.append(sc)
+    app = create_app(Settings(data_dir=data_dir, plan_executor="thread", plan_workers=4))
+
+    async def go():
+        async with app.router.lifespan_context(app):
+            transport = httpx.ASGITransport(app=app)
+            async with httpx.AsyncClient(transport=transport, base_url="http://gcs") as c:
+                together = await asyncio.gather(*(c.post("/v1/plans", json=b) for b in bodies))
+                one_by_one = [await c.post("/v1/plans", json=b) for b in bodies]
+        return together, one_by_one
+
+    together, one_by_one = asyncio.run(go())
+    assert [r.status_code for r in together] == [201] * 24
+    assert [r.json()["lengths"] for r in together] == [r.json()["lengths"] for r in one_by_one]
