@@ -134,3 +134,17 @@ def test_a_scenario_too_large_for_the_projection_is_refused():
                airspaces=[])
     with pytest.raises(InfeasibleError, match="too large an area"):
         plan_scenario(parse_scenario(data))
+
+
+def test_planning_past_its_time_budget_is_a_clear_timeout():
+    from gcs.errors import PlanningTimeout
+    data = geo()
+    data["time_budget_s"] = 1e-6
+    with pytest.raises(PlanningTimeout, match="budget"):
+        plan_scenario(parse_scenario(data))
+
+
+def test_a_budget_can_also_be_given_per_call():
+    from gcs.errors import PlanningTimeout
+    with pytest.raises(PlanningTimeout):
+        plan_scenario(parse_scenario(geo()), time_budget_s=1e-6)
