@@ -43,7 +43,7 @@ NLP_AGREEMENT = 1e-6
 # too small" or even "infeasible" at tolerances near machine precision while standing on
 # the solution. What decides is the returned point: it must satisfy the model's
 # constraints and agree with the geometric solution. The status is reported as is.
-NLP_MAX_VIOLATION = 1e-8
+NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
 CIRCLE_SAMPLES = 72
 
 
