@@ -19,15 +19,16 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
 from .errors import GcsError, LinkError
 from .export import build_for_export, to_qgc, to_waypoints
 from .frame import GEOD
-from .log import SessionWriter, location_fix, mavlink_record
+from .log import SessionWriter
 from .plan import Plan
+from .session import Recorder
 
 DEFAULT_SPEEDUP = 100.0
 # The simulated airframe turns a little tighter than the planning limit, as a real one
@@ -121,35 +122,6 @@ class ProgressBar:
 
 
 # --- the session recorder -------------------------------------------------------------
-
-class FlightRecorder:
-    """The link's on_message hook: every message to /mavlink/*, positions to /vehicle/fix.
-
-    Positions are also kept (time_boot_ms, lat, lon) for the miss-distance measurement.
-    """
-
-    def __init__(self, log: SessionWriter, on_position: Callable[[dict], None] | None = None):
-        self.log = log
-        self.on_position = on_position
-        self.positions: list[dict] = []
-        self.counts = {"tx": 0, "rx": 0, "fix": 0}
-
-    def __call__(self, direction: str, msg: Any) -> None:
-        if direction not in ("tx", "rx") or msg.get_type() == "BAD_DATA":
-            return
-        t = self.log.write(f"/mavlink/{direction}", mavlink_record(msg))
-        self.counts[direction] += 1
-        if direction == "rx" and msg.get_type() == "GLOBAL_POSITION_INT":
-            pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
-                   "alt_m": msg.alt / 1000.0}
-            self.log.write("/vehicle/fix", location_fix(t, pos["lat"], pos["lon"], pos["alt_m"]), t)
-            self.counts["fix"] += 1
-            self.positions.append(pos)
-            if self.on_position:
-                self.on_position(pos)
-
-
-# --- miss distance --------------------------------------------------------------------
 
 def target_at(plan: Plan, t_s):
     """The target's (lat, lon) at mission time(s) t: geodesic from its start along its course."""
@@ -254,7 +226,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
                            ("/plan/geojson", {"geojson": json.dumps(plan.geojson)}),
                            ("/mission", mission.to_dict()), ("/fence", {"items": [i.to_dict() for i in fence]})):
             log.write(topic, obj)
-        rec = FlightRecorder(log)
+        rec = Recorder(log)
         try:
             vehicle.start()
         except OSError as err:
@@ -291,7 +263,7 @@ def _mock_class():
     return MockVehicle
 
 
-def _fly(plan: Plan, mission, url: str, rec: FlightRecorder, bar: ProgressBar,
+def _fly(plan: Plan, mission, url: str, rec: Recorder, bar: ProgressBar,
          opts: DemoOptions) -> tuple[bool, float]:
     """Start the uploaded mission and record it until the intercept waypoint (and a little past).
 

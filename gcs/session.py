@@ -56,11 +56,17 @@ def record_plan(path: str | Path, plan: Plan) -> Path:
     return Path(path)
 
 
-class _Recorder:
-    """The link's on_message hook: every message to /mavlink/*, positions to /vehicle/fix."""
+class Recorder:
+    """The link's on_message hook: every message to /mavlink/*, positions to /vehicle/fix.
 
-    def __init__(self, log: SessionWriter):
+    Positions are also kept (time_boot_ms, lat, lon, alt_m) for whoever measures the
+    flight, and passed to `on_position` as they arrive.
+    """
+
+    def __init__(self, log: SessionWriter, on_position: Callable[[dict], None] | None = None):
         self.log = log
+        self.on_position = on_position
+        self.positions: list[dict] = []
         self.counts = {"tx": 0, "rx": 0, "fix": 0}
 
     def __call__(self, direction: str, msg: Any) -> None:
@@ -69,8 +75,13 @@ class _Recorder:
         t = self.log.write(f"/mavlink/{direction}", mavlink_record(msg))
         self.counts[direction] += 1
         if direction == "rx" and msg.get_type() == "GLOBAL_POSITION_INT":
-            self.log.write("/vehicle/fix", location_fix(t, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0), t)
+            pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
+                   "alt_m": msg.alt / 1000.0}
+            self.log.write("/vehicle/fix", location_fix(t, pos["lat"], pos["lon"], pos["alt_m"]), t)
             self.counts["fix"] += 1
+            self.positions.append(pos)
+            if self.on_position:
+                self.on_position(pos)
 
 
 class _Progress:
@@ -101,7 +112,7 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
     with SessionWriter(path) as log:
         if path.exists():
             log.copy_from(path)
-        rec = _Recorder(log)
+        rec = Recorder(log)
         log.write("/upload/status", {"state": "started", "connect": opts.connect, "options": asdict(opts)})
         if plan.geojson is not None:
             # Again at the upload: a map panel shows the latest GeoJSON before the playhead,
@@ -131,7 +142,7 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
     return done
 
 
-def _track(vehicle_cls, opts: UploadOptions, last_seq: int, rec: _Recorder) -> dict:
+def _track(vehicle_cls, opts: UploadOptions, last_seq: int, rec: Recorder) -> dict:
     """Record the flight after MISSION_START until the last item is reached or track_s passes."""
     t0 = time.monotonic()
     try:

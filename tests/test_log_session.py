@@ -12,7 +12,7 @@ from gcs.errors import LinkError
 from gcs.link import Vehicle
 from gcs.log import SessionWriter, read_session
 from gcs.plan import Plan
-from gcs.session import UploadOptions, _Recorder, _track, record_upload
+from gcs.session import UploadOptions, Recorder, _track, record_upload
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -45,7 +45,7 @@ def test_failed_upload_is_recorded_then_raised(tmp_path, silent_url):
 
 def test_lost_telemetry_after_start_is_reported_not_raised(tmp_path, silent_url):
     with SessionWriter(tmp_path / "t.mcap") as log:
-        track = _track(Vehicle, UploadOptions(connect=silent_url, timeout_s=0.3, track_s=1), 5, _Recorder(log))
+        track = _track(Vehicle, UploadOptions(connect=silent_url, timeout_s=0.3, track_s=1), 5, Recorder(log))
     assert track["positions"] == 0 and "HEARTBEAT" in track["error"]
 
 
