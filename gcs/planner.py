@@ -26,7 +26,7 @@ import numpy as np
 
 from . import nlp
 from .document import build_document
-from .errors import InfeasibleError, PlanningTimeout, SolverError, VerificationError
+from .errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
 from .frame import GEOD, Frame, wrap_lon
 from .geometry import Arc
 from .plan import Plan
@@ -80,6 +80,8 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     """Plan a scenario (a validated model or a dict). Raises GcsError subclasses."""
     scn = scenario if isinstance(scenario, (GeoScenario, LocalScenario)) else parse_scenario(scenario)
     mode = mode or scn.mode
+    if mode not in ("avoid", "tour"):
+        raise ScenarioError([("mode", f"must be 'avoid' or 'tour', not {mode!r}")])
     clock = _Clock(time_budget_s or scn.time_budget_s)
     if isinstance(scn, LocalScenario):
         planned = _plan_local(scn, mode, clock)
@@ -109,7 +111,7 @@ def _exit(pl: Planned):
         heading = piece.end_heading if isinstance(piece, Arc) else (
             piece.heading if piece.length > 1e-9 * pl.prob.scale else heading)
     end = sol.pieces[-1].end if sol.pieces else (pl.prob.x0, pl.prob.y0)
-    distance = pl.scenario.exit_distance() / pl.frame.unit_m
+    distance = pl.scenario.exit_distance()  # plane units: metres (wgs84) or local units
     return plan_exit(pl.prob, pl.graph, end, heading, distance)
 
 

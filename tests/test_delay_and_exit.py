@@ -138,3 +138,11 @@ def test_exit_leg_turns_away_when_straight_on_is_blocked():
     assert plan.exit["available"]
     assert plan.exit["turned_deg"] != 0 or plan.exit["length"] < 4 - 1e-9
     assert plan.verification["ok"]
+
+
+def test_exit_leg_length_is_in_the_scenarios_own_units():
+    case = json.loads((EXAMPLES / "ex2c.json").read_text())
+    case.update(unit_m=100.0, exit_leg=3.0)
+    plan = plan_scenario(parse_scenario(case))
+    assert plan.exit["turned_deg"] == 0 and plan.exit["length"] == pytest.approx(3.0, rel=1e-9)
+    assert plan.exit["loiter"]["radius_m"] == pytest.approx(plan.pursuer["min_turn_radius_m"])
