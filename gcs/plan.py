@@ -86,8 +86,13 @@ class Plan(_Doc):
     solver: dict[str, Any] | None = None
     verification: dict[str, Any] | None = None
     # Context a consumer needs without re-reading the scenario.
-    pursuer: dict[str, Any] | None = Field(None, description="start pose and limits, plane units")
-    target: dict[str, Any] | None = Field(None, description="target start, heading and speed")
+    pursuer: dict[str, Any] | None = Field(
+        None, description="start pose and limits in plane units (x, y, theta, speed, min_turn_radius; for wgs84 "
+        "plans speed is the ground speed times the path's mean scale factor) and as given (lat, lon, alt_m, "
+        "heading_deg, speed_mps, min_turn_radius_m)")
+    target: dict[str, Any] | None = Field(
+        None, description="the target's planar straight-line model (x, y, theta, speed; for wgs84 plans the secant "
+        "through its geodesic position at the intercept) and its input (lat, lon, heading_deg, speed_mps)")
     airspaces: list[dict[str, Any]] | None = Field(None, description="as planned: centre, radius, inflated radius")
     delay: dict[str, Any] | None = Field(None, description="present when the intercept needed a delay")
     exit: dict[str, Any] | None = Field(
