@@ -51,12 +51,21 @@ def delay_doc(pl) -> dict | None:
             "turn": "L" if h.direction > 0 else "R"}
 
 
+def ell_indices(pieces) -> list[int]:
+    """The paper's l-index (1-based) of each piece of the path, pair by pair."""
+    out = []
+    for j, (arcs, _) in enumerate(pairs(pieces), start=1):
+        out += [3 * j - 2 if a.circle.d > 0 else 3 * j - 1 for a in arcs] + [3 * j]
+    return out
+
+
 def _segments(pl) -> list:
     frame, prob = pl.frame, pl.prob
     segs, s = [], 0.0
     heading = prob.theta0
     exit_pieces = pl.exit.pieces if pl.exit else []
-    for piece in list(pl.sol.pieces) + exit_pieces:
+    ells = ell_indices(pl.sol.pieces) + [None] * len(exit_pieces)
+    for piece, ell in zip(list(pl.sol.pieces) + exit_pieces, ells):
         t0, t1 = s / prob.vp, (s + piece.length) / prob.vp
         s += piece.length
         start_ll, end_ll = frame.latlon(piece.start), frame.latlon(piece.end)
@@ -71,14 +80,14 @@ def _segments(pl) -> list:
                 t_start=t0, t_end=t1, role=piece.role,
                 airspace=None if piece.airspace is None else pl.names[piece.airspace],
                 start_latlon=start_ll, end_latlon=end_ll, center_latlon=centre_ll,
-                radius_m=c.r * frame.unit_m / k))
+                radius_m=c.r * frame.unit_m / k, ell=ell))
             heading = piece.end_heading
         else:
             # A zero-length tangent keeps the heading it was built with.
             h = piece.heading if piece.length > 1e-9 * prob.scale else heading
             segs.append(LineSegment(start=piece.start, end=piece.end, length=piece.length, heading=h,
                                     t_start=t0, t_end=t1, role=piece.role,
-                                    start_latlon=start_ll, end_latlon=end_ll))
+                                    start_latlon=start_ll, end_latlon=end_ll, ell=ell))
             heading = h
     return segs
 

@@ -26,8 +26,9 @@ SUFFIX = {"qgc": ".plan", "waypoints": ".waypoints", "geojson": ".geojson", "csv
 MEDIA_TYPE = {"qgc": "application/json", "waypoints": "text/plain",
               "geojson": "application/geo+json", "csv": "text/csv"}
 
-# Roles of segments flown after the intercept; they are not part of the paper's l-vector.
-AFTER_INTERCEPT = ("exit", "hold")
+# Role of segments flown after the intercept; they are not part of the paper's l-vector.
+# ("hold" is the delay turn at the start of the path and belongs to the first pair.)
+AFTER_INTERCEPT = ("exit",)
 
 
 class ExportError(GcsError):
@@ -98,6 +99,9 @@ def ell_indices(plan: Plan) -> list[int | None]:
     that cannot follow the previous one in the same curve (R then L, a repeated turn, or
     an arc about a different circle).
     """
+    if all(seg.ell is not None or seg.role in AFTER_INTERCEPT for seg in plan.segments):
+        # the planner writes each segment's index; the rules below are for documents without it
+        return [None if seg.role in AFTER_INTERCEPT else seg.ell for seg in plan.segments]
     out: list[int | None] = []
     j = 1
     last: ArcSegment | None = None  # previous arc of the current pair

@@ -31,12 +31,13 @@ class ArcSegment(_Doc):
     end_heading: float
     t_start: float = Field(description="planned time at the segment start, s")
     t_end: float
-    role: str = Field("path", description="'start-turn', 'airspace', 'path' or 'hold'")
+    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'hold' (a delay, at the start) or 'exit'")
     airspace: str | None = Field(None, description="name of the airspace this arc wraps")
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
     center_latlon: LatLon | None = None
     radius_m: float | None = Field(None, description="radius on the ground, metres")
+    ell: int | None = Field(None, description="the paper's l-index of this arc; None after the intercept")
 
 
 class LineSegment(_Doc):
@@ -50,6 +51,7 @@ class LineSegment(_Doc):
     role: str = "path"
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
+    ell: int | None = Field(None, description="the paper's l-index of this straight; None after the intercept")
 
 
 Segment = ArcSegment | LineSegment

@@ -212,7 +212,7 @@ def _path(ax, plan: Plan, view: View, plot: Callable) -> None:
 
     for seg in plan.segments:
         pts = segment_points(seg)
-        if seg.role in ("exit", "hold"):
+        if seg.role == "exit":
             plot(pts, color=C_EXIT, lw=2.0, ls=(0, (3, 2)), zorder=4, label=once(f"{seg.role} leg (after intercept)"))
         elif seg.type == "arc":
             plot(pts, color=C_ARC, lw=3.0, zorder=5, solid_capstyle="butt", label=once("pursuer arc (C)"))

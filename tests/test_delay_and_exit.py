@@ -146,3 +146,25 @@ def test_exit_leg_length_is_in_the_scenarios_own_units():
     plan = plan_scenario(parse_scenario(case))
     assert plan.exit["turned_deg"] == 0 and plan.exit["length"] == pytest.approx(3.0, rel=1e-9)
     assert plan.exit["loiter"]["radius_m"] == pytest.approx(plan.pursuer["min_turn_radius_m"])
+
+
+def test_the_hold_turn_is_part_of_the_first_pair_in_the_l_vector():
+    from gcs.export import ell_indices
+    scn = local({"x": 0, "y": 0, "theta": 0, "speed": 10, "min_turn_radius": 1},
+                {"x": 6, "y": 0, "theta": math.pi / 2, "speed": 1},
+                [{"x": 6, "y": 0, "radius": 4}])
+    plan = plan_scenario(scn)
+    assert plan.segments[0].role == "hold" and plan.segments[0].ell in (1, 2)
+    sums = [0.0] * len(plan.lengths)
+    for seg, ell in zip(plan.segments, ell_indices(plan)):
+        if ell is not None:
+            sums[ell - 1] += seg.length
+    assert sums[:-1] == pytest.approx(plan.lengths[:-1], abs=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in EXAMPLES.glob("*.json")))
+def test_l_indices_written_by_the_planner_match_the_rules_for_plain_documents(name):
+    from gcs.export import ell_indices
+    plan = plan_scenario(parse_scenario(json.loads((EXAMPLES / f"{name}.json").read_text())))
+    plain = plan.model_copy(update={"segments": [s.model_copy(update={"ell": None}) for s in plan.segments]})
+    assert ell_indices(plan) == ell_indices(plain)
