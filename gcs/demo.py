@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import GcsError, LinkError
 from .export import build_for_export, to_qgc, to_waypoints
-from .frame import GEOD
+from .frame import GEOD, target_position
 from .log import SessionWriter
 from .plan import Plan
 from .session import Recorder
@@ -126,10 +126,7 @@ class ProgressBar:
 def target_at(plan: Plan, t_s):
     """The target's (lat, lon) at mission time(s) t: geodesic from its start along its course."""
     tg = plan.target
-    t = np.asarray(t_s, dtype=float)
-    lon, lat, _ = GEOD.fwd(np.full_like(t, tg["lon"]), np.full_like(t, tg["lat"]),
-                           np.full_like(t, tg["heading_deg"]), tg["speed_mps"] * t)
-    return np.asarray(lat), np.asarray(lon)
+    return target_position(tg["lat"], tg["lon"], tg["heading_deg"], tg["speed_mps"], t_s)
 
 
 def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:

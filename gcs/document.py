@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .frame import GEOD, compass_from_angle
+from .frame import GEOD, compass_from_angle, target_position
 from .geometry import Arc, Line
 from .plan import ArcSegment, Intercept, LineSegment, Plan
 
@@ -137,8 +137,7 @@ def target_track(pl, n: int = 64) -> np.ndarray:
         lat, lon = pl.frame.inverse(x, y)
         return np.column_stack([lat, lon])
     t = scn.target
-    d = np.linspace(0, t.speed_mps * T, n)
-    lon, lat, _ = GEOD.fwd(np.full(n, t.lon), np.full(n, t.lat), np.full(n, t.heading_deg), d)
+    lat, lon = target_position(t.lat, t.lon, t.heading_deg, t.speed_mps, np.linspace(0, T, n))
     return np.column_stack([lat, lon])
 
 

@@ -123,6 +123,14 @@ class Frame:
         return math.atan2(float(y2 - y1), float(x2 - x1)) % (2 * math.pi)
 
 
+def target_position(lat: float, lon: float, heading_deg: float, speed_mps: float, t_s):
+    """(lat, lon) of a target t_s seconds along the geodesic from its start and course."""
+    t = np.asarray(t_s, dtype=float)
+    lon2, lat2, _ = GEOD.fwd(np.full_like(t, lon), np.full_like(t, lat), np.full_like(t, heading_deg),
+                             speed_mps * t)
+    return np.asarray(lat2), np.asarray(lon2)
+
+
 def compass_from_angle(theta: float) -> float:
     """Plane angle (CCW from +x = east) -> compass degrees, ignoring convergence."""
     return (90.0 - math.degrees(theta)) % 360.0

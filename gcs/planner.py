@@ -27,7 +27,7 @@ import numpy as np
 from . import nlp
 from .document import build_document
 from .errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
-from .frame import GEOD, Frame, wrap_lon
+from .frame import GEOD, Frame, target_position, wrap_lon
 from .geometry import Arc
 from .plan import Plan
 from .scenario import GeoScenario, LocalScenario, parse_scenario
@@ -202,7 +202,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         clock.check("the ellipsoid correction")
         T = sol.time
         # (1) the target's true position at T, and the secant line through it
-        glon, glat, _ = GEOD.fwd(t.lon, t.lat, t.heading_deg, t.speed_mps * T)
+        glat, glon = (float(v) for v in target_position(t.lat, t.lon, t.heading_deg, t.speed_mps, T))
         gx, gy = (float(v) for v in frame.forward(glat, glon))
         # (2) the pursuer's planar speed from the path's mean scale factor
         kbar, true_len = _mean_scale(frame, sol)
