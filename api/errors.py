@@ -27,7 +27,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
                         SolverError, TransferError, VerificationError)
-from gcs.log import SessionBusyError
+from gcs.session.log import SessionBusyError
 
 log = logging.getLogger("gcs.api")
 

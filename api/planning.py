@@ -33,7 +33,7 @@ _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.Planning
 
 def plan_job(data: dict[str, Any]) -> tuple[str, Any]:
     """Validate and plan one scenario; never raises a gcs error (returns it instead)."""
-    from gcs.planner import plan_scenario
+    from gcs.planning.planner import plan_scenario
     from gcs.scenario import parse_scenario
     try:
         plan = plan_scenario(parse_scenario(data))
@@ -63,7 +63,7 @@ def _die_with_parent(parent_pid: int) -> None:
 
 
 def _warm() -> None:
-    import gcs.planner  # noqa: F401  (first import of casadi/pyproj costs about a second)
+    import gcs.planning.planner  # noqa: F401  (first import of casadi/pyproj costs about a second)
 
 
 class PlanRunner:

@@ -58,7 +58,7 @@ class UploadCreate(BaseModel):
     @classmethod
     def _connect(cls, v: str) -> str:
         # The link's own parser decides, so the API and `gcs upload` accept the same strings.
-        from gcs.link import parse_url
+        from gcs.mavlink.link import parse_url
         try:
             parse_url(v)
         except LinkError as err:

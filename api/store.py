@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gcs.log import remove_stale_parts
+from gcs.session.log import remove_stale_parts
 from gcs.plan import Plan
 
 from .errors import NotFoundError, UploadBusyError

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from gcs.errors import GcsError
-from gcs.planner import plan_scenario
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario, parse_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-from .errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
+from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
                      SolverError, VerificationError)
 
 # Add a command by adding its module name here.
@@ -35,7 +35,7 @@ def exit_code(err: GcsError) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from gcs import __version__
     parser = argparse.ArgumentParser(prog="gcs", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"gcs {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pyproj import Geod, Transformer
 
-from .plan import FrameDoc
+from gcs.plan import FrameDoc
 
 GEOD = Geod(ellps="WGS84")
 

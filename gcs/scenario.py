@@ -24,7 +24,7 @@ from pydantic import (
     model_validator,
 )
 
-from .errors import ScenarioError
+from gcs.errors import ScenarioError
 
 MAX_AIRSPACES = 64
 Mode = Literal["avoid", "tour"]

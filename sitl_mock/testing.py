@@ -1,6 +1,6 @@
 """A tiny ground-station end for tests: a real UDP socket speaking to the mock.
 
-Deliberately independent of gcs.link, so the vehicle is tested on its own.
+Deliberately independent of gcs.mavlink.link, so the vehicle is tested on its own.
 Every wait has a timeout.
 """
 from __future__ import annotations

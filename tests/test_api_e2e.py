@@ -21,7 +21,7 @@ from pathlib import Path
 import httpx
 from mcap.reader import make_reader
 
-from gcs.log import TOPICS, read_session
+from gcs.session.log import TOPICS, read_session
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"

@@ -1,6 +1,6 @@
 """The one error handler: every gcs error reaches the client as a status and a JSON body.
 
-Transfer errors are made by driving the real upload state machine (gcs.transfer) with
+Transfer errors are made by driving the real upload state machine (gcs.mavlink.transfer) with
 a stepped clock, so the messages are the ones the link raises.
 """
 from __future__ import annotations
@@ -15,10 +15,10 @@ from api.config import Settings
 from api.deps import runner_dep
 from api.errors import OverloadedError, status_of
 from api.main import create_app
-from gcs import transfer as tr
+from gcs.mavlink import transfer as tr
 from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError, SolverError,
                         TransferError, VerificationError)
-from gcs.mission import MissionItem
+from gcs.mavlink.mission import MissionItem
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.errors import InfeasibleError
-from gcs.planner import plan_scenario
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
-from gcs.verify import verify
+from gcs.planning.verify import verify
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -149,7 +149,7 @@ def test_exit_leg_length_is_in_the_scenarios_own_units():
 
 
 def test_the_hold_turn_is_part_of_the_first_pair_in_the_l_vector():
-    from gcs.export import ell_indices
+    from gcs.outputs.export import ell_indices
     scn = local({"x": 0, "y": 0, "theta": 0, "speed": 10, "min_turn_radius": 1},
                 {"x": 6, "y": 0, "theta": math.pi / 2, "speed": 1},
                 [{"x": 6, "y": 0, "radius": 4}])
@@ -164,7 +164,7 @@ def test_the_hold_turn_is_part_of_the_first_pair_in_the_l_vector():
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in EXAMPLES.glob("*.json")))
 def test_l_indices_written_by_the_planner_match_the_rules_for_plain_documents(name):
-    from gcs.export import ell_indices
+    from gcs.outputs.export import ell_indices
     plan = plan_scenario(parse_scenario(json.loads((EXAMPLES / f"{name}.json").read_text())))
     plain = plan.model_copy(update={"segments": [s.model_copy(update={"ell": None}) for s in plan.segments]})
     assert ell_indices(plan) == ell_indices(plain)

@@ -15,12 +15,12 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink import mavwp
 
-from gcs.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
+from gcs.commands.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
 from gcs.frame import Frame
-from gcs.export import qgc_mission_items
-from gcs.mission import build_mission
+from gcs.outputs.export import qgc_mission_items
+from gcs.mavlink.mission import build_mission
 from gcs.plan import Plan
-from gcs.planner import plan_scenario
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_scenario
 
 ROOT = Path(__file__).resolve().parent.parent

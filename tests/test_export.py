@@ -9,10 +9,10 @@ import math
 import pytest
 
 from gcs.errors import ScenarioError
-from gcs.export import (CSV_COLUMNS, ExportError, InputError, ell_indices, export_plan, load_input,
-                        qgc_mission_items, segment_table)
+from gcs.outputs.export import CSV_COLUMNS, ExportError, ell_indices, export_plan, qgc_mission_items, segment_table
+from gcs.session.inputs import InputError, load_input
 from gcs.frame import Frame
-from gcs.mission import build_fence, build_mission
+from gcs.mavlink.mission import build_fence, build_mission
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 
 

@@ -12,8 +12,8 @@ from fastapi.testclient import TestClient
 
 from api.config import Settings
 from api.main import create_app
-from gcs.log import SessionWriter, location_fix
-from gcs.mission import build_mission
+from gcs.session.log import SessionWriter, location_fix
+from gcs.mavlink.mission import build_mission
 from gcs.plan import Plan
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

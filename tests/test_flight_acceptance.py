@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 from pyproj import Geod, Transformer
 
-from gcs.link import Vehicle, differences
-from gcs.mission import MISSION, build_mission
-from gcs.planner import plan_scenario
+from gcs.mavlink.link import Vehicle, differences
+from gcs.mavlink.mission import MISSION, build_mission
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from sitl_mock import MockVehicle
 

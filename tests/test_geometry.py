@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.geometry import (LEFT, RIGHT, Arc, Circle, Line, point_arc_distance, tangent_circles,
+from gcs.planning.geometry import (LEFT, RIGHT, Arc, Circle, Line, point_arc_distance, tangent_circles,
                           tangent_to_point, turning_circle, wrap, wrap_pi)
 
 TOL = 1e-9

@@ -9,12 +9,12 @@ from pathlib import Path
 import pytest
 from test_mission_plans import HOME, hand_plan, notes_plan
 
-from gcs import transfer as tr
+from gcs.mavlink import transfer as tr
 from gcs.errors import LinkError, TransferError
-from gcs.link import Vehicle, differences, parse_url, upload_plan
-from gcs.mission import FENCE, MISSION, build_fence, build_mission
-from gcs.planner import plan_scenario
-from gcs.profiles import f32, get_profile, same_frame
+from gcs.mavlink.link import Vehicle, differences, parse_url, upload_plan
+from gcs.mavlink.mission import FENCE, MISSION, build_fence, build_mission
+from gcs.planning.planner import plan_scenario
+from gcs.mavlink.profiles import f32, get_profile, same_frame
 from gcs.scenario import load_scenario
 from sitl_mock import MockVehicle
 

@@ -1,4 +1,4 @@
-"""Session log files: written with gcs.log, read back with the plain mcap reader."""
+"""Session log files: written with gcs.session.log, read back with the plain mcap reader."""
 from __future__ import annotations
 
 import json
@@ -7,7 +7,7 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.log import (TOPICS, LogError, SessionBusyError, SessionWriter, location_fix, mavlink_record,
+from gcs.session.log import (TOPICS, LogError, SessionBusyError, SessionWriter, location_fix, mavlink_record,
                      read_session, remove_stale_parts)
 
 

@@ -1,4 +1,4 @@
-"""gcs.session against the in-process mock vehicle and a silent socket."""
+"""gcs.session.recorder against the in-process mock vehicle and a silent socket."""
 from __future__ import annotations
 
 import json
@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from gcs.errors import LinkError
-from gcs.link import Vehicle
-from gcs.log import SessionWriter, read_session
+from gcs.mavlink.link import Vehicle
+from gcs.session.log import SessionWriter, read_session
 from gcs.plan import Plan
-from gcs.session import UploadOptions, Recorder, _track, record_upload
+from gcs.session.recorder import UploadOptions, Recorder, _track, record_upload
 
 DATA = Path(__file__).resolve().parent / "data"
 

@@ -11,9 +11,9 @@ from test_mission_plans import hand_plan, notes_plan
 
 from gcs.errors import ScenarioError
 from gcs.frame import GEOD
-from gcs.mission import FENCE, MissionItem, build_fence, build_mission
+from gcs.mavlink.mission import FENCE, MissionItem, build_fence, build_mission
 from gcs.plan import Plan
-from gcs.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
+from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
                           eas2tas_sq, get_profile, same_frame)
 
 LOITER, WAYPOINT = NAV_LOITER_TURNS, NAV_WAYPOINT
@@ -79,7 +79,7 @@ def test_ardupilot_storage_alters_nothing_the_builder_emits():
     prof = get_profile("ardupilot-plane")
     plans = [notes_plan(), notes_plan(alt_m=350.0)]
     for path in sorted(glob.glob("examples/*.json")):
-        from gcs.planner import plan_scenario
+        from gcs.planning.planner import plan_scenario
         from gcs.scenario import load_scenario
         plans.append(plan_scenario(load_scenario(path)))
     for plan in plans:
@@ -244,7 +244,7 @@ def test_mission_ends_on_the_planners_clear_exit_loiter():
 
 
 def test_every_planned_example_ends_with_its_exit_loiter():
-    from gcs.planner import plan_scenario
+    from gcs.planning.planner import plan_scenario
     from gcs.scenario import load_scenario
     for path in sorted(glob.glob("examples/*.json")):
         plan = plan_scenario(load_scenario(path))

@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 
 from gcs.errors import InfeasibleError
-from gcs.paper import check_lengths
-from gcs.planner import plan_scenario
+from gcs.planning.paper import check_lengths
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario, parse_scenario
-from gcs.verify import verify
+from gcs.planning.verify import verify
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 CASES = sorted(p.stem for p in EXAMPLES.glob("*.json"))

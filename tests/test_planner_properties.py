@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.errors import InfeasibleError, PlanningTimeout
-from gcs.planner import plan_scenario
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
-from gcs.verify import verify
+from gcs.planning.verify import verify
 
 coord = st.floats(-40, 40, allow_nan=False)
 airspace = st.fixed_dictionaries({"x": coord, "y": coord, "radius": st.floats(0.3, 6)})

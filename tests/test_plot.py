@@ -10,11 +10,11 @@ import matplotlib.image as mpimg
 import pytest
 
 from gcs.commands import plot as plot_cmd
-from gcs.export import load_input
+from gcs.session.inputs import load_input
 from gcs.frame import Frame
-from gcs.log import SessionWriter, location_fix
+from gcs.session.log import SessionWriter, location_fix
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
-from gcs.plot import PlotError, figure, render_plan
+from gcs.outputs.plot import PlotError, figure, render_plan
 
 
 def hand_plan(geo: bool = False) -> Plan:

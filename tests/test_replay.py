@@ -1,6 +1,6 @@
 """Replay of recorded sessions: the planner must reproduce every plan kept in tests/data.
 
-Re-record them with `python -m gcs.replay regenerate tests/data` after an intended
+Re-record them with `python tests/regenerate_data.py tests/data` after an intended
 change of the planner's output (see docs/logs.md).
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import main as cli_main
-from gcs.log import SessionWriter, read_session
-from gcs.replay import compare, replay, resend
+from gcs.session.log import SessionWriter, read_session
+from gcs.session.replay import compare, replay, resend
 
 DATA = Path(__file__).resolve().parent / "data"
 SESSIONS = sorted(DATA.glob("*.mcap"))

@@ -2,7 +2,7 @@
 import pytest
 
 from gcs.errors import InfeasibleError, ScenarioError
-from gcs.planner import plan_scenario
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import MAX_AIRSPACES, parse_scenario
 
 

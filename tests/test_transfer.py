@@ -5,9 +5,9 @@ import random
 
 import pytest
 
-from gcs import transfer as tr
+from gcs.mavlink import transfer as tr
 from gcs.errors import TransferError
-from gcs.mission import MissionItem
+from gcs.mavlink.mission import MissionItem
 
 
 class FakeClock:

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.mission import build_fence, build_mission
-from gcs.planner import plan_scenario
+from gcs.mavlink.mission import build_fence, build_mission
+from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent

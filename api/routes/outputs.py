@@ -7,9 +7,10 @@ from fastapi import APIRouter, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from gcs.export import FORMATS, MEDIA_TYPE, SUFFIX, export_plan, load_input
+from gcs.outputs.export import FORMATS, MEDIA_TYPE, SUFFIX, export_plan
+from gcs.session.inputs import load_input
 from gcs.plan import Plan
-from gcs.plot import render_plan
+from gcs.outputs.plot import render_plan
 
 from ..deps import PlanRowDep, StoreDep
 from ..store import PlanRow, Store

@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from gcs.errors import ScenarioError
 from gcs.plan import Plan
-from gcs.session import record_plan
+from gcs.session.recorder import record_plan
 
 from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep
 from ..errors import NotFoundError
@@ -76,7 +76,7 @@ def get_mission(row: PlanRowDep,
                 arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                 profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                 ) -> MissionPublic:
-    from gcs.mission import build_mission
+    from gcs.mavlink.mission import build_mission
     mission = build_mission(Plan.model_validate(row.plan), arc_mode=arc_mode, profile=profile)
     return MissionPublic.model_validate(mission.to_dict())
 

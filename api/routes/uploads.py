@@ -6,7 +6,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from gcs.errors import GcsError
 from gcs.plan import Plan
-from gcs.session import UploadOptions, record_upload
+from gcs.session.recorder import UploadOptions, record_upload
 
 from ..deps import PlanRowDep, SettingsDep, StoreDep, UploadsDep
 from ..errors import status_of

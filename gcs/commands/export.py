@@ -5,7 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..export import FORMATS, SUFFIX, export_plan, load_input
+from gcs.outputs.export import FORMATS, SUFFIX, export_plan
+from gcs.session.inputs import load_input
 
 
 def register(subparsers) -> None:

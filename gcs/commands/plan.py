@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 import sys
 
-from ..planner import plan_scenario
-from ..scenario import default_scenario, load_scenario
-from ..table import format_table
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import default_scenario, load_scenario
+from gcs.outputs.table import format_table
 
 
 def register(sub):

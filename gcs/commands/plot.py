@@ -5,8 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..export import InputError, load_input
-from ..plot import AXES, render_plan
+from gcs.session.inputs import InputError, load_input
+from gcs.outputs.plot import AXES, render_plan
 
 
 def register(subparsers) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..errors import LinkError
+from gcs.errors import LinkError
 
 DRIFT_EXIT = 7  # the current planner's output differs from the logged plan
 
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..replay import replay, resend
+    from gcs.session.replay import replay, resend
 
     if args.resend and not args.connect:
         raise LinkError("--resend needs --connect URL")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import GcsError
+from gcs.errors import GcsError
 
 
 def register(subparsers) -> None:

@@ -11,12 +11,12 @@ import sys
 
 from pydantic import ValidationError
 
-from ..errors import ScenarioError
-from ..link import GCS_COMPONENT, upload_plan
-from ..mission import ARC_MODES
-from ..plan import Plan
-from ..profiles import PROFILE_NAMES
-from ..scenario import issues_from, parse_scenario, read_json
+from gcs.errors import ScenarioError
+from gcs.mavlink.link import GCS_COMPONENT, upload_plan
+from gcs.mavlink.mission import ARC_MODES
+from gcs.plan import Plan
+from gcs.mavlink.profiles import PROFILE_NAMES
+from gcs.scenario import issues_from, parse_scenario, read_json
 
 
 def register(sub):
@@ -50,7 +50,7 @@ def load_plan(path: str) -> Plan:
             return Plan.model_validate(data)
         except ValidationError as err:
             raise ScenarioError(issues_from(err)) from None
-    from ..planner import plan_scenario
+    from gcs.planning.planner import plan_scenario
     return plan_scenario(parse_scenario(data))
 
 

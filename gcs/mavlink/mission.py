@@ -4,7 +4,7 @@ Layout of a mission: item 0 = home (the pursuer's start), item 1 = DO_CHANGE_SPE
 the planned airspeed, then the path, the exit leg (segments with role "exit") and a
 final NAV_LOITER_UNLIM. Arcs are encoded either as LOITER_TURNS with tangent exit
 (`arc_mode="loiter"`) or densified into waypoints (`arc_mode="waypoints"`); the profile
-(gcs/profiles.py) decides what the vehicle can store, and every arc it cannot store
+(gcs/mavlink/profiles.py) decides what the vehicle can store, and every arc it cannot store
 exactly falls back to waypoints with a line in `Mission.report`. The rules and the
 ArduPilot sources behind them are in docs/mavlink.md.
 """
@@ -14,10 +14,10 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from .errors import ScenarioError
-from .frame import Frame
-from .plan import ArcSegment, LineSegment, Plan
-from .profiles import (DO_CHANGE_SPEED, NAV_FENCE_CIRCLE_EXCLUSION, NAV_LOITER_TURNS,
+from gcs.errors import ScenarioError
+from gcs.frame import Frame
+from gcs.plan import ArcSegment, LineSegment, Plan
+from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_FENCE_CIRCLE_EXCLUSION, NAV_LOITER_TURNS,
                        NAV_LOITER_UNLIM, NAV_WAYPOINT, Profile, f32, get_profile)
 
 MISSION = 0  # MAV_MISSION_TYPE_MISSION

@@ -14,9 +14,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Literal
 
-from .errors import GcsError, LinkError
-from .log import SessionWriter, location_fix, mavlink_record
-from .plan import Plan
+from gcs.errors import GcsError, LinkError
+from gcs.session.log import SessionWriter, location_fix, mavlink_record
+from gcs.plan import Plan
 
 ArcMode = Literal["loiter", "waypoints"]
 Profile = Literal["ardupilot-plane", "generic"]
@@ -38,7 +38,7 @@ class UploadOptions:
 class RecordedUpload:
     """What `record_upload` returns: the link's UploadResult plus what the log saw."""
 
-    result: Any  # gcs.link.UploadResult
+    result: Any  # gcs.mavlink.link.UploadResult
     track: dict | None
     messages: dict[str, int]
 
@@ -105,8 +105,8 @@ def record_upload(path: str | Path, plan: Plan, opts: UploadOptions,
 
     Returns a RecordedUpload; raises LinkError/TransferError (after recording the failure).
     """
-    from .link import Vehicle, upload_plan  # the link pulls in pymavlink; keep log readers light
-    from .mission import build_fence, build_mission
+    from gcs.mavlink.link import Vehicle, upload_plan  # the link pulls in pymavlink; keep log readers light
+    from gcs.mavlink.mission import build_fence, build_mission
 
     path = Path(path)
     with SessionWriter(path) as log:

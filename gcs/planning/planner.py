@@ -24,18 +24,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import nlp
-from .document import build_document
-from .errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
-from .frame import GEOD, Frame, target_position, wrap_lon
-from .geometry import Arc
-from .plan import Plan
-from .scenario import GeoScenario, LocalScenario, parse_scenario
-from .graph import Graph, Obstacle, Problem
-from .search import Solution, earliest_intercept
-from .delay import absorb
-from .exit_leg import plan_exit
-from .verify import verify, verify_geodesic
+from gcs.planning import nlp
+from gcs.planning.document import build_document
+from gcs.errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
+from gcs.frame import GEOD, Frame, target_position, wrap_lon
+from gcs.planning.geometry import Arc
+from gcs.plan import Plan
+from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
+from gcs.planning.graph import Graph, Obstacle, Problem
+from gcs.planning.search import Solution, earliest_intercept
+from gcs.planning.delay import absorb
+from gcs.planning.exit_leg import plan_exit
+from gcs.planning.verify import verify, verify_geodesic
 
 MAX_GEO_ITERATIONS = 8
 NLP_AGREEMENT = 1e-6

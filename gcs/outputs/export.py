@@ -2,7 +2,7 @@
 
 The segment table labels each segment with the paper's l-index (see `ell_indices`), so
 a CSV row, a plot label and the plan's `lengths` vector all name a segment the same way.
-The mission formats are written from `gcs.mission.build_mission`, so a file loaded into
+The mission formats are written from `gcs.mavlink.mission.build_mission`, so a file loaded into
 QGroundControl or Mission Planner holds exactly the items `gcs upload` would send.
 """
 from __future__ import annotations
@@ -14,12 +14,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from pathlib import Path
 
-from pydantic import ValidationError
 
-from .errors import GcsError, ScenarioError
-from .plan import ArcSegment, Plan
+from gcs.errors import GcsError
+from gcs.plan import ArcSegment, Plan
 
 FORMATS = ("qgc", "waypoints", "geojson", "csv")
 SUFFIX = {"qgc": ".plan", "waypoints": ".waypoints", "geojson": ".geojson", "csv": ".csv"}
@@ -35,57 +33,6 @@ class ExportError(GcsError):
     """A plan cannot be exported in the requested form."""
 
     code = "export_failed"
-
-
-class InputError(ScenarioError):
-    """A plan, scenario or session file given to plot/export cannot be read."""
-
-    code = "invalid_input"
-
-
-@dataclass(frozen=True)
-class PlanInput:
-    """What a plot or export reads from one file: a plan, and a flown track if logged."""
-
-    plan: Plan
-    flown: list[tuple[float, float]] | None = None  # (lat, lon) degrees
-    source: str = "plan"  # "plan", "scenario" or "session"
-
-
-def load_input(path: str | Path) -> PlanInput:
-    """A plan document, a scenario (planned here) or an MCAP session log (plan + flown track)."""
-    path = Path(path)
-    if path.suffix == ".mcap":
-        return _from_session(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as err:
-        raise InputError([(str(path), f"cannot read: {err.strerror}")]) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise InputError([(str(path), f"not JSON: {err}")]) from None
-    if isinstance(data, dict) and ("segments" in data or "status" in data):
-        return PlanInput(parse_plan(data, str(path)))
-    from .planner import plan_scenario  # the planner pulls in casadi; only load it when needed
-    from .scenario import parse_scenario
-    return PlanInput(plan_scenario(parse_scenario(data)), source="scenario")
-
-
-def parse_plan(data: dict, where: str = "plan") -> Plan:
-    try:
-        return Plan.model_validate(data)
-    except ValidationError as err:
-        issues = [(where + ":" + ".".join(str(p) for p in e["loc"]), e["msg"]) for e in err.errors()]
-        raise InputError(issues) from None
-
-
-def _from_session(path: Path) -> PlanInput:
-    from .log import read_session
-    log = read_session(path)
-    plan = log.last("/plan")
-    if plan is None:
-        raise InputError([(str(path), "session log holds no /plan message")])
-    fixes = [(m["latitude"], m["longitude"]) for m in log.all("/vehicle/fix")]
-    return PlanInput(parse_plan(plan, f"{path}:/plan"), fixes or None, "session")
 
 
 # --- the paper's l-indexing -------------------------------------------------------------
@@ -249,7 +196,7 @@ def qgc_mission_items(doc: dict) -> list:
     Position items get their _INT frame back, as QGroundControl sends MISSION_ITEM_INT;
     seq is the doJumpId; NaN params come back from null.
     """
-    from .mission import MissionItem
+    from gcs.mavlink.mission import MissionItem
 
     back = {v: k for k, v in QGC_FRAME.items()}
     out = []
@@ -339,14 +286,14 @@ def to_waypoints(mission) -> str:
 def build_for_export(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
                      **options: Any):
     """The mission and fence `gcs upload` would send for this plan."""
-    from .mission import build_fence, build_mission
+    from gcs.mavlink.mission import build_fence, build_mission
     _require_ok(plan)
     return build_mission(plan, arc_mode=arc_mode, profile=profile, **options), build_fence(plan)
 
 
 def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
                 **mission_options: Any) -> str:
-    """The plan in one of FORMATS, as text. Mission options go to gcs.mission.build_mission."""
+    """The plan in one of FORMATS, as text. Mission options go to gcs.mavlink.mission.build_mission."""
     if fmt == "geojson":
         return to_geojson(plan)
     if fmt == "csv":

@@ -22,10 +22,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-from .errors import GcsError
-from .export import ell_indices, ell_label, target_index
-from .frame import GEOD, Frame
-from .plan import ArcSegment, Plan
+from gcs.errors import GcsError
+from gcs.outputs.export import ell_indices, ell_label, target_index
+from gcs.frame import GEOD, Frame
+from gcs.plan import ArcSegment, Plan
 
 AXES = ("auto", "lonlat", "local")
 FORMATS = ("png", "svg")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from .scenario import LocalScenario
+from gcs.scenario import LocalScenario
 
 SAMPLES_PER_SEGMENT = 200
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import (TWO_PI, Arc, Circle, Line, Piece, point_segment_distance, tangent_circles,
+from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, point_segment_distance, tangent_circles,
                        tangent_to_point, turning_circle, wrap)
 
 

@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 
-from .frame import GEOD, compass_from_angle, target_position
-from .geometry import Arc, Line
-from .plan import ArcSegment, Intercept, LineSegment, Plan
+from gcs.frame import GEOD, compass_from_angle, target_position
+from gcs.planning.geometry import Arc, Line
+from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 
 TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
 LINE_PIECES = 16  # and lines into 16 pieces, so the track shows how a straight maps to the ground

@@ -3,7 +3,7 @@
 Each operation is fed the vehicle's messages (`on_message`) and the passing of time
 (`tick`) and answers with the messages to send; it never touches a socket or sleeps.
 Time comes from an injected clock, so tests step it. The messages are small
-wire-neutral dataclasses; gcs/link.py converts them to and from pymavlink at the wire.
+wire-neutral dataclasses; gcs/mavlink/link.py converts them to and from pymavlink at the wire.
 
 Timeouts and retries follow https://mavlink.io/en/services/mission.html: MISSION_COUNT
 is re-sent when no request follows it; during the items the vehicle drives the
@@ -19,8 +19,8 @@ import enum
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
-from .errors import TransferError
-from .mission import MissionItem
+from gcs.errors import TransferError
+from gcs.mavlink.mission import MissionItem
 
 Clock = Callable[[], float]
 

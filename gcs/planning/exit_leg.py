@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .geometry import Arc, Line, Piece, point_segment_distance, turning_circle
-from .graph import Graph, Problem, arc_clear, blocked_intervals
+from gcs.planning.geometry import Arc, Line, Piece, point_segment_distance, turning_circle
+from gcs.planning.graph import Graph, Problem, arc_clear, blocked_intervals
 
 TURN_STEP_DEG = 15
 SHORTEN = (1.0, 0.5, 0.25)

@@ -5,21 +5,18 @@ an absolute floor of 1e-12 so that values which are zero up to rounding compare 
 wall-clock fields of the solver and verifier (`IGNORED`) are skipped because they
 change from run to run without the plan changing.
 
-`python -m gcs.replay regenerate DIR` re-records the reference sessions kept in
-tests/data (one per examples/*.json scenario, plus one with an upload to the mock vehicle).
+`python tests/regenerate_data.py` re-records the reference sessions kept in tests/data.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import GcsError
-from .log import LogError, SessionLog, read_session
+from gcs.errors import GcsError
+from gcs.session.log import LogError, SessionLog, read_session
 
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
@@ -114,8 +111,8 @@ def summarise(log: SessionLog) -> dict[str, Any]:
 
 def replan(scenario: dict) -> dict:
     """The plan document the current planner makes for `scenario`, or its error as a document."""
-    from .planner import plan_scenario
-    from .scenario import parse_scenario
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import parse_scenario
     try:
         return plan_scenario(parse_scenario(scenario)).model_dump(mode="json")
     except GcsError as err:
@@ -138,8 +135,8 @@ def replay(path: str | Path) -> ReplayReport:
 
 def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
     """Upload the logged mission (and fence, if one was logged) again, item for item."""
-    from .link import Vehicle
-    from .mission import MissionItem
+    from gcs.mavlink.link import Vehicle
+    from gcs.mavlink.mission import MissionItem
 
     log = read_session(path)
     mission = log.last("/mission")
@@ -153,47 +150,3 @@ def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any
         if fence:
             out["fence"] = vehicle.upload(fence, mission_type=1).to_dict()
     return out
-
-
-def record(scenario_path: str | Path, out: str | Path, upload_url: str | None = None, **upload) -> Path:
-    """Plan a scenario file and write its session (optionally with an upload) to `out`."""
-    from .planner import plan_scenario
-    from .scenario import load_scenario
-    from .session import UploadOptions, record_plan, record_upload
-
-    plan = plan_scenario(load_scenario(scenario_path))
-    record_plan(out, plan)
-    if upload_url:
-        record_upload(out, plan, UploadOptions(connect=upload_url, **upload))
-    return Path(out)
-
-
-def regenerate(out_dir: Path, examples: Path) -> list[Path]:
-    """Re-record tests/data: every example scenario, and one upload flown on the mock vehicle."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = [record(p, out_dir / f"{p.stem}.mcap") for p in sorted(examples.glob("*.json"))]
-    from sitl_mock import MockVehicle
-    from .scenario import load_scenario
-    pursuer = load_scenario(examples / "bangladesh.json").pursuer
-    # The mock starts at the scenario's start point so the recorded flight follows the plan.
-    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(pursuer.lat, pursuer.lon, 10.0),
-                     heading_deg=pursuer.heading_deg) as vehicle:
-        written.append(record(examples / "bangladesh.json", out_dir / "bangladesh-upload.mcap",
-                              upload_url=f"udpout:127.0.0.1:{vehicle.port}", start=True, track_s=5.0))
-    return written
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs.replay")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    g = sub.add_parser("regenerate", help="re-record the reference sessions")
-    g.add_argument("out_dir", type=Path)
-    g.add_argument("--examples", type=Path, default=Path("examples"))
-    args = p.parse_args(argv)
-    for path in regenerate(args.out_dir, args.examples):
-        print(path)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -32,8 +32,8 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from . import __version__
-from .errors import GcsError
+from gcs import __version__
+from gcs.errors import GcsError
 
 PROFILE = "gcs-session"
 SCHEMA_ENCODING = "jsonschema"

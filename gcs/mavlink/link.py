@@ -1,4 +1,4 @@
-"""Talking to a vehicle: a thin socket loop that drives the gcs.transfer state machines.
+"""Talking to a vehicle: a thin socket loop that drives the gcs.mavlink.transfer state machines.
 
 The MAVLink dialect (ardupilotmega) and the wire version (MAVLink 2) are chosen here
 and only here: every connection gets its own v2 encoder, so pymavlink's process-wide
@@ -14,11 +14,11 @@ from typing import Any, Callable
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from . import transfer as tr
-from .errors import LinkError, TransferError
-from .mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
-from .plan import Plan
-from .profiles import Profile, get_profile, same_frame
+from gcs.mavlink import transfer as tr
+from gcs.errors import LinkError, TransferError
+from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
+from gcs.plan import Plan
+from gcs.mavlink.profiles import Profile, get_profile, same_frame
 
 OnMessage = Callable[[str, Any], None]
 Progress = Callable[[str, int, int], None]

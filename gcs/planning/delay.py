@@ -19,10 +19,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import InfeasibleError
-from .geometry import TWO_PI, Arc
-from .graph import Graph, Problem, Route, arc_clear, build_path
-from .search import Solution
+from gcs.errors import InfeasibleError
+from gcs.planning.geometry import TWO_PI, Arc
+from gcs.planning.graph import Graph, Problem, Route, arc_clear, build_path
+from gcs.planning.search import Solution
 
 GRID = 64
 BISECTIONS = 80

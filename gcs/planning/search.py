@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InfeasibleError
-from .geometry import Arc, Line, Piece
-from .graph import Graph, Problem, Route, build_path, path_clear
+from gcs.errors import InfeasibleError
+from gcs.planning.geometry import Arc, Line, Piece
+from gcs.planning.graph import Graph, Problem, Route, build_path, path_clear
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128

@@ -1,7 +1,7 @@
 """Paper-style tables of a plan: l per segment in left/right/straight columns, times, totals."""
 from __future__ import annotations
 
-from .plan import Plan
+from gcs.plan import Plan
 
 
 def _columns(plan: Plan) -> list[tuple[str, str]]:

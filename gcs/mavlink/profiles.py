@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .mission import MissionItem
+    from gcs.mavlink.mission import MissionItem
 
 # MAV_CMD ids used by the builder (common.xml).
 NAV_WAYPOINT = 16
@@ -143,7 +143,7 @@ def _u8(v: float) -> int:
 
 def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
                 home_amsl_m: float = 0.0) -> Profile:
-    from .errors import ScenarioError
+    from gcs.errors import ScenarioError
     if name not in PROFILE_NAMES:
         raise ScenarioError([("profile", f"unknown vehicle profile {name!r}; "
                                          f"choose one of {', '.join(PROFILE_NAMES)}")])
