@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Discriminator,
@@ -24,9 +25,18 @@ from pydantic import (
     model_validator,
 )
 
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
 from gcs.errors import ScenarioError
 
 MAX_AIRSPACES = 64
+MAX_NAME = 200  # characters in a name or note
+# Bounds that keep every derived number meaningful (docs/api.md "Bounds"): a scenario is
+# Earth-sized, turns are at least a millimetre, and speeds are an aircraft's.
+MAX_EXTENT_M = 5.0e6
+MIN_TURN_RADIUS_M = 1e-3
+MIN_SPEED_MPS = 1e-3
+MAX_SPEED_MPS = 1000.0
 Mode = Literal["avoid", "tour"]
 
 
@@ -36,6 +46,43 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
 
 
+def _encodable(v: str) -> str:
+    if any("\ud800" <= c <= "\udfff" for c in v):
+        raise PydanticCustomError("surrogate", "contains a lone UTF-16 surrogate (not valid Unicode text)")
+    return v
+
+
+Name = Annotated[str, Field(max_length=MAX_NAME), AfterValidator(_encodable)]
+
+
+def _error(loc: tuple, kind: str, msg: str, value: Any) -> InitErrorDetails:
+    return InitErrorDetails(type=PydanticCustomError(kind, msg), loc=loc, input=value)
+
+
+def _raise(title: str, errors: list[InitErrorDetails]) -> None:
+    # A ValidationError raised inside a validator joins the outer one at these field paths.
+    if errors:
+        raise ValidationError.from_exception_data(title, errors)
+
+
+def _text_issues(value: Any, loc: tuple = ()) -> list[InitErrorDetails]:
+    """Lone surrogates anywhere in the input, also under keys the model ignores: they cannot be
+    written as UTF-8 (session logs, the index), so they are refused at their path."""
+    out: list[InitErrorDetails] = []
+    if isinstance(value, str):
+        try:
+            _encodable(value)
+        except PydanticCustomError as err:
+            out.append(_error(loc, "surrogate", err.message(), value))
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            out += _text_issues(k, loc) + _text_issues(v, loc + (str(k),))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            out += _text_issues(v, loc + (i,))
+    return out
+
+
 def _compass(v: float) -> float:
     """Normalise a compass heading into [0, 360)."""
     v = math.fmod(v, 360.0)
@@ -43,7 +90,7 @@ def _compass(v: float) -> float:
 
 
 class GeoPursuer(_Model):
-    name: str | None = None
+    name: Name | None = None
     lat: float = Field(ge=-90, le=90, description="degrees north")
     lon: float = Field(ge=-180, le=180, description="degrees east")
     alt_m: float = Field(100.0, ge=0, le=20000, description="mission altitude above home, metres")
@@ -59,7 +106,7 @@ class GeoPursuer(_Model):
 
 
 class GeoTarget(_Model):
-    name: str | None = None
+    name: Name | None = None
     lat: float = Field(ge=-90, le=90)
     lon: float = Field(ge=-180, le=180)
     heading_deg: float
@@ -72,7 +119,7 @@ class GeoTarget(_Model):
 
 
 class GeoAirspace(_Model):
-    name: str | None = None
+    name: Name | None = None
     lat: float = Field(ge=-90, le=90)
     lon: float = Field(ge=-180, le=180)
     radius_m: float = Field(gt=0, le=500000)
@@ -99,7 +146,7 @@ class LocalTarget(_Model):
 
 
 class LocalAirspace(_Model):
-    name: str | None = None
+    name: Name | None = None
     x: float = Field(ge=-_BIG, le=_BIG)
     y: float = Field(ge=-_BIG, le=_BIG)
     radius: float = Field(gt=0, le=_BIG)
@@ -114,10 +161,22 @@ class GeoOrigin(_Model):
 
 
 class _Common(_Model):
-    name: str | None = None
+    name: Name | None = None
     mode: Mode = "avoid"
     time_budget_s: float = Field(2.0, gt=0, le=60, description="planning time budget")
-    horizon_s: float | None = Field(None, gt=0, description="latest intercept time considered")
+    horizon_s: float | None = Field(None, gt=0, le=1e7, description="latest intercept time considered")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _text(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            errors = _text_issues(data)
+            note = data.get("note")  # free text, not kept, but bounded like names
+            if isinstance(note, str) and len(note) > MAX_NAME:
+                errors.append(_error(("note",), "string_too_long",
+                                     f"String should have at most {MAX_NAME} characters", note))
+            _raise("Scenario", errors)
+        return data
 
     @model_validator(mode="after")
     def _names(self):
@@ -164,6 +223,39 @@ class LocalScenario(_Common):
 
     def margin(self) -> float:
         return self.safety_margin
+
+    @model_validator(mode="after")
+    def _earth_sized(self):
+        """Local units times unit_m must stay an aircraft's numbers: without this, unit_m 1e300
+        overflows in the mission builder and a 1e9 m turn radius densifies into millions of
+        waypoints. Compared as value <= bound / unit_m, so nothing here overflows either."""
+        u, errors = self.unit_m, []
+        p, t = self.pursuer, self.target
+
+        def at_most(loc: tuple, v: float, bound: float, what: str, unit: str = "m") -> None:
+            if abs(v) > bound / u:
+                errors.append(_error(loc, "extent", f"{abs(v):g} x unit_m {u:g} = {abs(v) * u:.3g} {unit}: {what}", v))
+
+        far = f"the scenario must fit within {MAX_EXTENT_M / 1e3:,.0f} km of the origin"
+        lengths = {("pursuer", "x"): p.x, ("pursuer", "y"): p.y, ("target", "x"): t.x, ("target", "y"): t.y,
+                   ("pursuer", "min_turn_radius"): p.min_turn_radius, ("safety_margin",): self.safety_margin}
+        if self.exit_leg is not None:
+            lengths[("exit_leg",)] = self.exit_leg
+        for i, a in enumerate(self.airspaces):
+            lengths.update({("airspaces", i, "x"): a.x, ("airspaces", i, "y"): a.y,
+                            ("airspaces", i, "radius"): a.radius})
+        for loc, v in lengths.items():
+            at_most(loc, v, MAX_EXTENT_M, far)
+        at_most(("pursuer", "speed"), p.speed, MAX_SPEED_MPS, f"faster than {MAX_SPEED_MPS:g} m/s", "m/s")
+        at_most(("target", "speed"), t.speed, MAX_SPEED_MPS, f"faster than {MAX_SPEED_MPS:g} m/s", "m/s")
+        if p.min_turn_radius * u < MIN_TURN_RADIUS_M:
+            errors.append(_error(("pursuer", "min_turn_radius"), "extent", f"{p.min_turn_radius:g} x unit_m {u:g} = "
+                                 f"{p.min_turn_radius * u:.3g} m: a turn radius is at least 1 mm", p.min_turn_radius))
+        if p.speed * u < MIN_SPEED_MPS:
+            errors.append(_error(("pursuer", "speed"), "extent", f"{p.speed:g} x unit_m {u:g} = "
+                                 f"{p.speed * u:.3g} m/s: the pursuer flies at least {MIN_SPEED_MPS:g} m/s", p.speed))
+        _raise("LocalScenario", errors)
+        return self
 
 
 def default_margin(min_turn_radius_m: float) -> float:

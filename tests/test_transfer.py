@@ -299,3 +299,15 @@ def test_upload_gives_up_after_bounded_cancellations():
         op.on_message(tr.Request(0))
         op.on_message(tr.Ack(15))
     assert op.result is tr.Result.CANCELLED and "MAV_MISSION_OPERATION_CANCELLED" in op.detail
+
+
+@pytest.mark.parametrize("field", ["x", "y", "z"])
+def test_download_refuses_an_item_with_a_non_finite_position(field):
+    from dataclasses import replace
+    clock = FakeClock()
+    op = tr.Download(clock)
+    op.start()
+    op.on_message(tr.Count(2))
+    assert op.on_message(tr.Item(replace(items(2)[0], **{field: float("nan")}))) == []
+    assert op.done and op.result is tr.Result.PROTOCOL_ERROR
+    assert op.detail == f"item 0 has a non-finite {field} (nan)" and op.items == []

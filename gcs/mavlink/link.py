@@ -7,6 +7,8 @@ only at the wire; the rest of gcs sees MissionItem and the transfer messages.
 """
 from __future__ import annotations
 
+import math
+
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -226,7 +228,8 @@ class Vehicle:
         if kind == "COMMAND_ACK":
             return tr.CommandAck(msg.command, msg.result)
         if kind == "MISSION_ITEM":
-            x, y = round(msg.x * 1e7), round(msg.y * 1e7)
+            # A non-finite degree value stays as it is, for the transfer to refuse with its seq.
+            x, y = (round(v * 1e7) if math.isfinite(v) else v for v in (msg.x, msg.y))
         else:
             x, y = msg.x, msg.y
         return tr.Item(MissionItem(msg.seq, msg.command, msg.frame, msg.param1, msg.param2, msg.param3,

@@ -92,6 +92,7 @@ class BuildOptions:
     radius_tolerance_m: float = 0.6  # flown loiter radius vs plan, when the vehicle scales radii
     lim_bank_deg: float = 0.0  # the vehicle's NAVL1_LIM_BANK
     home_amsl_m: float = 0.0  # home elevation above sea level (for the radius scaling)
+    max_items: int | None = None  # at most this many items (and never more than the profile stores)
 
 
 def _options(options: dict[str, Any]) -> BuildOptions:
@@ -104,6 +105,8 @@ def _options(options: dict[str, Any]) -> BuildOptions:
         v = getattr(opts, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ScenarioError([(name, "must be a positive number")])
+    if opts.max_items is not None and not (isinstance(opts.max_items, int) and opts.max_items > 0):
+        raise ScenarioError([("max_items", "must be a positive integer")])
     return opts
 
 
@@ -127,6 +130,20 @@ class _Context:
         self.r_min = float(r_min)
         self.profile = profile
         self.opts = opts
+        self.capacity = min(profile.item_capacity, opts.max_items or profile.item_capacity)
+        self.count = 3  # home, DO_CHANGE_SPEED and the final loiter
+
+    def reserve(self, n: int, what: str) -> None:
+        """Count items before they are made: a densified arc can ask for millions."""
+        self.count += n
+        if self.count > self.capacity:
+            raise ScenarioError([("mission", f"{what} would take the mission past {self.capacity} items, "
+                                             f"the most {self._whom()} (docs/mavlink.md)")])
+
+    def _whom(self) -> str:
+        if self.capacity < self.profile.item_capacity:
+            return "this service returns"
+        return f"the {self.profile.name} profile stores"
 
     def latlon_ints(self, p, latlon=None) -> tuple[int, int]:
         lat, lon = latlon if latlon is not None else self.frame.latlon(p)
@@ -160,7 +177,8 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
     if ratio < 2.0:
         step = min(step, 2.0 * math.acos(1.0 - ratio))
     sweep = _sweep(arc)
-    n = max(1, math.ceil(sweep / step - 1e-9))
+    n = max(1, math.ceil(sweep / step - 1e-9)) if math.isfinite(sweep / step) else 2**62
+    ctx.reserve(n, f"an arc of {r_m:.0f} m radius as {n} waypoints")
     cx, cy = arc.center
     a0 = math.atan2(arc.start[1] - cy, arc.start[0] - cx)
     sign = 1.0 if arc.turn == "L" else -1.0
@@ -224,6 +242,7 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
                            f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
     if not prof.quantised:
+        ctx.reserve(1, f"{label} as a loiter")
         return [item(turns, 1.0, arc.t_end)]
     whole = math.floor(turns + 1e-9)
     # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
@@ -235,6 +254,7 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
         report.append(f"{label}: less than 1/256 turn; encoded as waypoints")
         return None
     out = []
+    ctx.reserve(bool(whole) + bool(frac), f"{label} as a loiter")
     if whole:
         out.append(item(whole, 0.0 if frac else 1.0,
                         arc.t_start + duration * min(1.0, whole / turns)))
@@ -248,6 +268,7 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
     out: list[MissionItem] = []
     for i, seg in enumerate(segments):
         if isinstance(seg, LineSegment):
+            ctx.reserve(1, "a straight segment")
             out.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end, seg.length * ctx.unit))
             continue
         items = None

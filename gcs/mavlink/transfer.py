@@ -16,6 +16,7 @@ within an overall bound.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
@@ -379,6 +380,10 @@ class Download(Operation):
         if isinstance(msg, Item) and self._count is not None:
             if msg.item.mission_type != self.mission_type or msg.item.seq != len(self.items):
                 return []  # duplicate or out of order: the request for the right one stands
+            bad = [k for k in ("x", "y", "z") if not math.isfinite(getattr(msg.item, k))]
+            if bad:  # params may be NaN in MAVLink ("use the default"); a position may not
+                return self._finish(Result.PROTOCOL_ERROR, f"item {msg.item.seq} has a non-finite "
+                                    f"{', '.join(bad)} ({', '.join(repr(getattr(msg.item, k)) for k in bad)})")
             self.items.append(msg.item)
             self._stalls = 0
             if len(self.items) == self._count:
