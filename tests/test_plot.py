@@ -155,3 +155,37 @@ def test_concurrent_renders_give_identical_svg_with_text():
         out = list(pool.map(lambda fmt: render_plan(plan, fmt), ["svg", "png", "svg", "png", "svg"]))
     svgs = out[::2]
     assert len(set(svgs)) == 1 and "ℓ3 = 11.33" in svgs[0].decode()
+
+
+def _planned(**changes) -> Plan:
+    import json
+    from pathlib import Path
+
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import parse_scenario
+    data = json.loads((Path(__file__).parents[1] / "examples" / "ex1a.json").read_text())
+    return plan_scenario(parse_scenario({**data, **changes}))
+
+
+def test_lonlat_axes_at_the_antimeridian_get_a_scale_bar_inside_the_axes():
+    # origin lon 180: the bar's end came back from the geodesic at -180, a 360-degree bar on
+    # a 0.001-degree axis, and FreeType overflowed drawing its label.
+    plan = _planned(origin={"lat": 80.0, "lon": 180.0})
+    fig = figure(plan, axes="lonlat")
+    ax = fig.axes[0]
+    (bar,) = [a for a in ax.artists if hasattr(a, "size_bar")]
+    width = bar.size_bar.get_children()[0].get_width()
+    x0, x1 = ax.get_xlim()
+    assert 0 < width < (x1 - x0)
+    image = mpimg.imread(io.BytesIO(render_plan(plan, fmt="png", axes="lonlat")), format="png")
+    assert image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_a_renderer_failure_is_a_plot_error_with_its_reason(monkeypatch):
+    from matplotlib.figure import Figure
+
+    def overflow(*_a, **_k):
+        raise RuntimeError("FT_Render_Glyph failed with error 0x62: raster overflow")
+    monkeypatch.setattr(Figure, "savefig", overflow)
+    with pytest.raises(PlotError, match=r"could not be drawn \(RuntimeError: FT_Render_Glyph"):
+        render_plan(_planned(), fmt="png")

@@ -162,14 +162,19 @@ def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float
     """The plan figure as PNG or SVG bytes."""
     if fmt not in FORMATS:
         raise PlotError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
-    fig = figure(plan, flown=flown, axes=axes)
     buf = io.BytesIO()
     # SVG keeps text as text (searchable, small); no date, so equal plans give equal files.
     meta = {"Date": None} if fmt == "svg" else {}
     # rcParams are process-wide: the lock keeps concurrent renders (API worker threads)
     # from restoring each other's settings mid-save.
-    with _RC_LOCK, rc_context({"svg.fonttype": "none", "svg.hashsalt": "gcs"}):
-        fig.savefig(buf, format=fmt, metadata=meta)
+    try:
+        fig = figure(plan, flown=flown, axes=axes)
+        with _RC_LOCK, rc_context({"svg.fonttype": "none", "svg.hashsalt": "gcs"}):
+            fig.savefig(buf, format=fmt, metadata=meta)
+    except (ArithmeticError, RuntimeError, ValueError) as err:
+        # matplotlib and FreeType fail this way on degenerate geometry (a glyph or a path
+        # beyond the rasteriser's range): a plot error with the reason, never a traceback.
+        raise PlotError(f"the figure could not be drawn ({type(err).__name__}: {err})") from None
     return buf.getvalue()
 
 
@@ -402,7 +407,9 @@ def _scale_bar(ax, view: View) -> None:
         unit_m = view.frame.unit_m if view.unit == "km" else 1.0
         length = _nice(width_m / 5 / (1000.0 if view.unit == "km" else unit_m))
         lon2, _, _ = GEOD.fwd((x0 + x1) / 2, lat, 90.0, length * (1000.0 if view.unit == "km" else 1.0))
-        size = lon2 - (x0 + x1) / 2
+        # GEOD.fwd answers in [-180, 180]: near the antimeridian the difference wraps by 360
+        # degrees, and a 360-degree bar on a 0.001-degree axis overflowed the rasteriser.
+        size = (lon2 - (x0 + x1) / 2 + 180.0) % 360.0 - 180.0
     label = f"{length:g} {view.unit}"
     # Beside the axes, under the legend, where it can never hide part of the path.
     bar = AnchoredSizeBar(ax.transData, size, label, loc="lower left", pad=0.4, borderpad=0.0,
