@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -24,6 +24,22 @@ class Settings(BaseSettings):
     max_uploads: int = Field(8, ge=1, le=256, description="uploads in progress at once; more get 503")
     max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")
     link_timeout_s: float = Field(10.0, gt=0, le=120, description="heartbeat wait when connecting")
+    # Bounds on what one request or one client can cost (docs/api.md "Bounds").
+    client_plans: int = Field(1, ge=1, le=64, description="plans in flight per client; more get 429")
+    max_plans_queued: int = Field(default_factory=lambda: 4 * (os.cpu_count() or 2), ge=1, le=1024,
+                                  description="plans in flight in all; more get 503")
+    render_workers: int = Field(2, ge=1, le=16, description="threads that draw plots")
+    max_renders: int = Field(4, ge=1, le=256, description="plots being drawn or waiting; more get 503")
+    max_mission_items: int = Field(2000, ge=10, le=65535, description="largest mission /mission and /export return")
+    body_timeout_s: float = Field(30.0, gt=0, le=600, description="time to receive a request body; then 408")
+    limit_concurrency: int = Field(256, ge=8, le=100000, description="uvicorn: connections at once; then 503")
+    keep_alive_s: float = Field(5.0, gt=0, le=300, description="uvicorn: idle keep-alive connection timeout")
+
+    @model_validator(mode="after")
+    def _fair(self):
+        if self.client_plans >= self.max_plans_queued:
+            raise ValueError("client_plans must be below max_plans_queued (one client never fills the queue)")
+        return self
 
 
 @lru_cache

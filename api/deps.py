@@ -27,10 +27,22 @@ def uploads_dep(request: Request) -> UploadRunner:
     return request.app.state.uploads
 
 
+def renders_dep(request: Request) -> UploadRunner:
+    return request.app.state.renders
+
+
+def client_dep(request: Request) -> str:
+    """Who a request counts against for fairness: the authenticated token's id when an auth
+    layer has set `request.state.client_id`, else the peer address."""
+    return getattr(request.state, "client_id", None) or (request.client.host if request.client else "")
+
+
 SettingsDep = Annotated[Settings, Depends(settings_dep)]
 StoreDep = Annotated[Store, Depends(store_dep)]
 RunnerDep = Annotated[PlanRunner, Depends(runner_dep)]
 UploadsDep = Annotated[UploadRunner, Depends(uploads_dep)]
+RendersDep = Annotated[UploadRunner, Depends(renders_dep)]
+ClientDep = Annotated[str, Depends(client_dep)]
 PlanId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="plan id (32 hex digits)")]
 
 

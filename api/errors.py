@@ -7,18 +7,25 @@ Every error body has the same shape: {"error": code, "detail": reason, "issues":
 | ScenarioError, request validation  | 422 (issues per field) |
 | InfeasibleError, SolverError, VerificationError | 422 (the planner's reason) |
 | PlanningTimeout (the scenario's own time_budget_s ran out) | 422 (raise the budget) |
-| OverloadedError (no worker finished the job in budget + grace) | 503 with Retry-After |
+| OverloadedError (no worker finished the job in budget + grace, queue or render slots full) | 503 with Retry-After |
+| TooManyRequestsError (this client already has its plans in flight) | 429 with Retry-After |
+| PlotError (the figure cannot be drawn)  | 422 |
+| StorageError, sqlite3.DatabaseError (the index cannot be read) | 503 (no Retry-After) |
 | NotFoundError                      | 404 |
 | UploadBusyError, SessionBusyError  | 409 (an upload of this plan is running) |
 | TransferError NACK                 | 502 (the MAV_MISSION_RESULT name in detail) |
 | TransferError timeout, LinkError   | 504 |
 | body larger than the limit         | 413 |
+| body not received within the limit | 408 |
 | anything unexpected                | 500, without a traceback |
+
+Every answer, 500s included, leaves the keep-alive connection usable (`CatchAll`).
 """
 from __future__ import annotations
 
 import logging
 import re
+import sqlite3
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -27,6 +34,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
                         SolverError, TransferError, VerificationError)
+from gcs.outputs.plot import PlotError
 from gcs.session.log import SessionBusyError
 
 log = logging.getLogger("gcs.api")
@@ -46,6 +54,18 @@ class OverloadedError(GcsError):
     code = "overloaded"
 
 
+class TooManyRequestsError(GcsError):
+    """This client already has as many jobs in flight as it may; others are served meanwhile."""
+
+    code = "too_many_requests"
+
+
+class StorageError(GcsError):
+    """The data dir or its index cannot be used (corrupt, empty, unreadable)."""
+
+    code = "storage_error"
+
+
 STATUS = (  # most specific first
     (ScenarioError, 422),
     (InfeasibleError, 422),
@@ -53,6 +73,9 @@ STATUS = (  # most specific first
     (VerificationError, 422),
     (PlanningTimeout, 422),
     (OverloadedError, 503),
+    (TooManyRequestsError, 429),
+    (PlotError, 422),
+    (StorageError, 503),
     (NotFoundError, 404),
     (UploadBusyError, 409),
     (SessionBusyError, 409),
@@ -104,7 +127,7 @@ def _issue(e: dict) -> dict:
 def _gcs_error(_: Request, err: GcsError) -> JSONResponse:
     issues = [{"loc": loc, "msg": msg} for loc, msg in getattr(err, "issues", [])]
     status = status_of(err)
-    headers = {"Retry-After": "1"} if status == 503 else None
+    headers = {"Retry-After": "1"} if isinstance(err, (OverloadedError, TooManyRequestsError)) else None
     return JSONResponse(body(err.code, err.reason, issues), status_code=status, headers=headers)
 
 
@@ -119,13 +142,46 @@ def _http(_: Request, err: StarletteHTTPException) -> JSONResponse:
     return JSONResponse(body(code, str(err.detail)), status_code=err.status_code, headers=err.headers)
 
 
-def _unexpected(_: Request, err: Exception) -> JSONResponse:
-    log.exception("unexpected error")  # the traceback goes to the server log, never to the client
+def _database(_: Request, err: sqlite3.DatabaseError) -> JSONResponse:
+    log.error("plan index failed: %s", err)
+    return JSONResponse(body(StorageError.code, f"the plan index cannot be used ({err}); the operator "
+                                                "must check the data dir"), status_code=503)
+
+
+def _unexpected(err: Exception) -> JSONResponse:
+    log.error("unexpected error", exc_info=err)  # the traceback goes to the server log, never to the client
     return JSONResponse(body("internal", f"internal error ({type(err).__name__})"), status_code=500)
+
+
+class CatchAll:
+    """500 for anything no handler maps, answered here rather than by Starlette's
+    ServerErrorMiddleware, which re-raises after answering and so makes uvicorn drop the
+    keep-alive connection."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        started = False
+
+        async def tracked(message):
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracked)
+        except Exception as err:  # noqa: BLE001 - the one place that answers what nothing else did
+            if started:
+                raise
+            await _unexpected(err)(scope, receive, send)
 
 
 def install(app: FastAPI) -> None:
     app.add_exception_handler(GcsError, _gcs_error)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)
-    app.add_exception_handler(Exception, _unexpected)
+    app.add_exception_handler(sqlite3.DatabaseError, _database)
+    app.add_middleware(CatchAll)

@@ -26,11 +26,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         app.state.store = Store(settings.data_dir)
-        app.state.runner = PlanRunner(settings.plan_executor, settings.plan_workers)
+        app.state.runner = PlanRunner(settings.plan_executor, settings.plan_workers,
+                                      per_client=settings.client_plans, max_queued=settings.max_plans_queued)
         app.state.uploads = UploadRunner(settings.max_uploads)
+        app.state.renders = UploadRunner(settings.max_renders, "renders", settings.render_workers)
         try:
             yield
         finally:
+            app.state.renders.close()
             app.state.uploads.close()
             app.state.runner.close()
             app.state.store.close()
@@ -41,5 +44,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     for name in ROUTERS:
         app.include_router(importlib.import_module(f"api.routes.{name}").router)
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, timeout_s=settings.body_timeout_s)
     return app

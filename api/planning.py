@@ -5,6 +5,11 @@ interpreter lock, while the process pool runs one planner per process in paralle
 every core (see docs/api.md for the measurements). A process pool is rebuilt if a
 worker dies.
 
+Fairness: a client (its token's id when auth is on, else its address) has at most
+`per_client` plans in flight, and the runner at most `max_queued`; past the first the
+client gets 429, past the second everyone gets 503. So one client posting 64-airspace
+scenarios with long budgets holds `per_client` workers and the others keep being served.
+
 Jobs return plain data so they cross a process boundary: gcs errors do not pickle with
 their fields (ScenarioError's issues), so a job returns (error class name, payload) and
 the parent raises the error again.
@@ -19,12 +24,13 @@ import signal
 import sys
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from collections import Counter
+from typing import Any, Callable
 
 from gcs import errors
 from gcs.plan import Plan
 
-from .errors import OverloadedError
+from .errors import OverloadedError, TooManyRequestsError
 
 log = logging.getLogger("gcs.api")
 _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.PlanningTimeout,
@@ -67,9 +73,14 @@ def _warm() -> None:
 
 
 class PlanRunner:
-    def __init__(self, kind: str = "process", workers: int = 2):
+    def __init__(self, kind: str = "process", workers: int = 2, per_client: int = 1, max_queued: int = 8,
+                 job: Callable[[dict[str, Any]], tuple[str, Any]] = plan_job):
         self.kind = kind
         self.workers = workers
+        self.per_client = per_client
+        self.max_queued = max_queued
+        self.job = job  # tests inject one that blocks until released
+        self.in_flight: Counter[str] = Counter()
         self.pool = self._make_pool()
 
     def _make_pool(self) -> Executor:
@@ -83,11 +94,28 @@ class PlanRunner:
             pool.submit(_warm)
         return pool
 
-    async def plan(self, data: dict[str, Any], timeout_s: float) -> Plan:
+    def _admit(self, client: str) -> None:
+        # Counted on the event loop only, so no lock; released when the job really ends (a
+        # worker keeps running a job whose request timed out).
+        if self.in_flight[client] >= self.per_client:
+            raise TooManyRequestsError(f"this client already has {self.per_client} plan(s) in flight; "
+                                       "retry when one is answered")
+        if sum(self.in_flight.values()) >= self.max_queued:
+            raise OverloadedError(f"{self.max_queued} plans are already in flight")
+        self.in_flight[client] += 1
+
+    def _release(self, client: str) -> None:
+        self.in_flight[client] -= 1
+        if self.in_flight[client] <= 0:
+            del self.in_flight[client]
+
+    async def plan(self, data: dict[str, Any], timeout_s: float, client: str = "") -> Plan:
         loop = asyncio.get_running_loop()
-        fut = loop.run_in_executor(self.pool, plan_job, data)
+        self._admit(client)
+        fut = loop.run_in_executor(self.pool, self.job, data)
+        fut.add_done_callback(lambda _: self._release(client))
         try:
-            kind, payload = await asyncio.wait_for(fut, timeout_s)
+            kind, payload = await asyncio.wait_for(asyncio.shield(fut), timeout_s)
         except BrokenProcessPool:
             log.error("a planning worker died; restarting the pool")
             self.pool = self._make_pool()

@@ -3,6 +3,11 @@
 Every write commits before the request is answered, with synchronous=FULL, so a plan
 that got its 201 survives the process being killed. One connection is shared behind a
 lock: SQLite serialises writers anyway and the statements are short.
+
+The index is checked when the store opens (`PRAGMA quick_check`; an existing zero-length
+index is refused too, as it means lost data rather than a new one), and listings read the
+summary columns only, never the plan documents. Schema versions are `PRAGMA user_version`:
+1 added `intercept_time_s` (filled from the stored plans when an older data dir opens).
 """
 from __future__ import annotations
 
@@ -18,7 +23,7 @@ from typing import Any
 from gcs.session.log import remove_stale_parts
 from gcs.plan import Plan
 
-from .errors import NotFoundError, UploadBusyError
+from .errors import NotFoundError, StorageError, UploadBusyError
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS plans (
@@ -28,7 +33,8 @@ CREATE TABLE IF NOT EXISTS plans (
     status TEXT NOT NULL,
     route TEXT,
     scenario TEXT NOT NULL,
-    plan TEXT NOT NULL
+    plan TEXT NOT NULL,
+    intercept_time_s REAL
 );
 CREATE INDEX IF NOT EXISTS plans_created ON plans (created);
 CREATE TABLE IF NOT EXISTS uploads (
@@ -39,6 +45,56 @@ CREATE TABLE IF NOT EXISTS uploads (
     result TEXT NOT NULL
 );
 """
+
+
+SCHEMA_VERSION = 1
+
+
+def _migrate(db: sqlite3.Connection) -> None:
+    version = db.execute("PRAGMA user_version").fetchone()[0]
+    if version < 1:
+        columns = {r[1] for r in db.execute("PRAGMA table_info(plans)")}
+        with db:  # one transaction: a data dir is migrated whole or not at all
+            db.execute("BEGIN")
+            if "intercept_time_s" not in columns:
+                db.execute("ALTER TABLE plans ADD COLUMN intercept_time_s REAL")
+            db.execute("UPDATE plans SET intercept_time_s = CASE WHEN json_valid(plan) "
+                       "THEN json_extract(plan, '$.intercept.time_s') END")
+            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+
+
+def open_index(data_dir: Path) -> sqlite3.Connection:
+    """The data dir's index, checked and migrated; StorageError (one line) if it cannot be used."""
+    path = Path(data_dir) / "index.sqlite3"
+    if path.exists() and path.stat().st_size == 0:
+        raise StorageError(f"{path.name} in the data dir is empty (0 bytes): restore it from a backup, "
+                           "or move it away to start a new index")
+    try:
+        db = sqlite3.connect(path, check_same_thread=False, isolation_level=None, timeout=30)
+        check = db.execute("PRAGMA quick_check").fetchall()
+        if check != [("ok",)]:
+            db.close()
+            found = [ln for r in check for ln in str(r[0]).splitlines() if ln and not ln.startswith("***")]
+            more = f", and {len(found) - 1} more problems" if len(found) > 1 else ""
+            raise StorageError(f"{path.name} in the data dir is corrupt ({found[0] if found else check[0][0]}"
+                               f"{more}): restore it from a backup")
+        db.execute("PRAGMA journal_mode=WAL")
+        db.execute("PRAGMA synchronous=FULL")
+        db.executescript(_SCHEMA)
+        _migrate(db)
+    except sqlite3.DatabaseError as err:
+        raise StorageError(f"{path.name} in the data dir cannot be used ({err})") from None
+    return db
+
+
+@dataclass(frozen=True)
+class Summary:
+    id: str
+    created: float
+    name: str | None
+    status: str
+    route: str | None
+    intercept_time_s: float | None
 
 
 @dataclass(frozen=True)
@@ -55,16 +111,15 @@ class Store:
     def __init__(self, data_dir: Path, stale_part_age_s: float = 1.0):
         self.data_dir = Path(data_dir)
         self.sessions = self.data_dir / "sessions"
-        self.sessions.mkdir(parents=True, exist_ok=True)
+        try:
+            self.sessions.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise StorageError(f"data dir {self.data_dir} cannot be used: {err.strerror}") from None
         # A part file nobody holds is a session that was being rewritten when its process
         # died; the finished file next to it is the last good version, so it is dropped.
         # (Live part files of other server processes are locked and kept.)
         remove_stale_parts(self.sessions, min_age_s=stale_part_age_s)
-        self._db = sqlite3.connect(self.data_dir / "index.sqlite3", check_same_thread=False,
-                                   isolation_level=None, timeout=30)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(_SCHEMA)
+        self._db = open_index(self.data_dir)
         self._lock = threading.Lock()
         self._uploading: set[str] = set()
 
@@ -84,9 +139,10 @@ class Store:
         row = PlanRow(plan_id, time.time(), (plan.scenario or {}).get("name"), plan.status, plan.route, doc)
         with self._lock:
             self._db.execute(
-                "INSERT INTO plans (id, created, name, status, route, scenario, plan) VALUES (?,?,?,?,?,?,?)",
+                "INSERT INTO plans (id, created, name, status, route, scenario, plan, intercept_time_s) "
+                "VALUES (?,?,?,?,?,?,?,?)",
                 (row.id, row.created, row.name, row.status, row.route,
-                 json.dumps(plan.scenario or {}), json.dumps(doc)))
+                 json.dumps(plan.scenario or {}), json.dumps(doc), (doc.get("intercept") or {}).get("time_s")))
         return row
 
     def get_plan(self, plan_id: str) -> PlanRow:
@@ -97,13 +153,13 @@ class Store:
             raise NotFoundError(f"no plan with id {plan_id!r}")
         return PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5]))
 
-    def list_plans(self, offset: int, limit: int) -> tuple[int, list[PlanRow]]:
+    def list_plans(self, offset: int, limit: int) -> tuple[int, list[Summary]]:
         with self._lock:
             total = self._db.execute("SELECT COUNT(*) FROM plans").fetchone()[0]
             rows = self._db.execute(
-                "SELECT id, created, name, status, route, plan FROM plans "
+                "SELECT id, created, name, status, route, intercept_time_s FROM plans "
                 "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
-        return total, [PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5])) for r in rows]
+        return total, [Summary(*r) for r in rows]
 
     def add_upload(self, plan_id: str, ok: bool, result: dict[str, Any]) -> tuple[int, float]:
         created = time.time()

@@ -1,9 +1,10 @@
-"""Uploads on their own bounded thread pool.
+"""Uploads (and plot renders) on their own bounded thread pools.
 
 An upload holds its thread for the whole transfer and, with start and track_s, the
 flight that follows (minutes). On the shared pool that runs every sync route, a few of
 them would starve the rest of the API, so they get their own slots; when all are taken
-a new upload is refused with 503 at once rather than queued behind flights.
+a new upload is refused with 503 at once rather than queued behind flights. Plot renders
+use the same class: `workers` threads draw, at most `slots` renders are running or waiting.
 """
 from __future__ import annotations
 
@@ -16,16 +17,17 @@ from .errors import OverloadedError
 
 
 class UploadRunner:
-    def __init__(self, slots: int):
+    def __init__(self, slots: int, what: str = "uploads", workers: int | None = None):
         self.slots = slots
-        self.pool = ThreadPoolExecutor(slots, thread_name_prefix="upload")
+        self.what = what
+        self.pool = ThreadPoolExecutor(workers or slots, thread_name_prefix=what)
         # Released by the worker thread when the upload really ends, not when the request
         # does (a client that disconnects does not stop the link).
         self._free = threading.BoundedSemaphore(slots)
 
     async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
         if not self._free.acquire(blocking=False):
-            raise OverloadedError(f"{self.slots} uploads are already in progress")
+            raise OverloadedError(f"{self.slots} {self.what} are already in progress")
 
         def job():
             try:

@@ -33,7 +33,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @contextmanager
 def serve(workers: int, executor: str, plan_workers: int | None):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "GCS_PLAN_EXECUTOR": executor}
+    # All the load comes from one address: lift the per-client in-flight cap (docs/api.md "Bounds").
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "GCS_PLAN_EXECUTOR": executor,
+           "GCS_CLIENT_PLANS": "1000", "GCS_MAX_PLANS_QUEUED": "1024"}
     if plan_workers:
         env["GCS_PLAN_WORKERS"] = str(plan_workers)
     with tempfile.TemporaryDirectory() as data:

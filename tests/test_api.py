@@ -212,7 +212,9 @@ def test_concurrent_plans_on_threads_match_sequential_ones(data_dir):
         sc = scenario(names[i % 4])
         sc["target"]["x"] += rng.uniform(-0.2, 0.2)
         bodies.append(sc)
-    app = create_app(Settings(data_dir=data_dir, plan_executor="thread", plan_workers=4))
+    # One client sending all 24 at once: raise its in-flight cap (fairness is tested elsewhere).
+    app = create_app(Settings(data_dir=data_dir, plan_executor="thread", plan_workers=4,
+                              client_plans=24, max_plans_queued=32))
 
     async def go():
         async with app.router.lifespan_context(app):

@@ -218,7 +218,8 @@ def test_fifty_concurrent_posts_all_plan_and_verify(tmp_path):
         async with httpx.AsyncClient(base_url=url, timeout=120) as client:
             return await asyncio.gather(*(client.post("/v1/plans", json=b) for b in bodies))
 
-    with server(tmp_path / "data") as srv:
+    # All 50 come from one address: lift its in-flight cap (fairness is tested in test_api_bounds.py).
+    with server(tmp_path / "data", GCS_CLIENT_PLANS="50", GCS_MAX_PLANS_QUEUED="64") as srv:
         responses = asyncio.run(post_all(srv.url))
         assert [r.status_code for r in responses] == [201] * 50, [r.text for r in responses if r.status_code != 201][:2]
         plans = [r.json() for r in responses]

@@ -57,7 +57,7 @@ class _Failing:
     def __init__(self, err: Exception):
         self.err = err
 
-    async def plan(self, data, timeout_s):
+    async def plan(self, data, timeout_s, client=""):
         raise self.err
 
 

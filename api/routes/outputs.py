@@ -12,7 +12,7 @@ from gcs.session.inputs import load_input
 from gcs.plan import Plan
 from gcs.outputs.plot import render_plan
 
-from ..deps import PlanRowDep, StoreDep
+from ..deps import PlanRowDep, RendersDep, SettingsDep, StoreDep
 from ..store import PlanRow, Store
 
 router = APIRouter(prefix="/v1/plans", tags=["outputs"])
@@ -40,31 +40,33 @@ def _figure(row: PlanRow, store: Store, fmt: str, axes: str, flown: bool) -> byt
 
 @router.get("/{plan_id}/plot.svg", response_class=Response,
             responses={200: {"content": {"image/svg+xml": {}}}})
-async def get_plot_svg(row: PlanRowDep, store: StoreDep,
+async def get_plot_svg(row: PlanRowDep, store: StoreDep, renders: RendersDep,
                        axes: Annotated[Axes, Query(description="lonlat, local (km), or auto")] = "auto",
                        flown: Annotated[bool, Query(description="overlay the flown track from the log")] = True,
                        ) -> Response:
-    # Rendering is CPU-bound matplotlib work: keep it off the event loop.
-    svg = await run_in_threadpool(_figure, row, store, "svg", axes, flown)
+    # Rendering is CPU-bound matplotlib work: off the event loop, and on its own bounded pool,
+    # so a burst of renders waits for render threads (or gets 503), not for every sync route.
+    svg = await renders.run(_figure, row, store, "svg", axes, flown)
     return Response(svg, media_type="image/svg+xml")
 
 
 @router.get("/{plan_id}/plot.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
-async def get_plot_png(row: PlanRowDep, store: StoreDep, axes: Annotated[Axes, Query()] = "auto",
+async def get_plot_png(row: PlanRowDep, store: StoreDep, renders: RendersDep,
+                       axes: Annotated[Axes, Query()] = "auto",
                        flown: Annotated[bool, Query()] = True) -> Response:
-    png = await run_in_threadpool(_figure, row, store, "png", axes, flown)
+    png = await renders.run(_figure, row, store, "png", axes, flown)
     return Response(png, media_type="image/png")
 
 
 @router.get("/{plan_id}/export", response_class=Response,
             responses={200: {"content": {t: {} for t in MEDIA_TYPE.values()}}})
-async def get_export(row: PlanRowDep,
+async def get_export(row: PlanRowDep, settings: SettingsDep,
                      format: Annotated[Format, Query(description="qgc, waypoints, geojson or csv")],
                      arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                      profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                      ) -> Response:
     text = await run_in_threadpool(export_plan, Plan.model_validate(row.plan), format,
-                                   arc_mode=arc_mode, profile=profile)
+                                   arc_mode=arc_mode, profile=profile, max_items=settings.max_mission_items)
     name = f"{_safe(row.plan.get('scenario', {}).get('name'))}-{row.id[:8]}{SUFFIX[format]}"
     return Response(text, media_type=MEDIA_TYPE[format],
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})

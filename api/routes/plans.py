@@ -11,7 +11,7 @@ from gcs.errors import ScenarioError
 from gcs.plan import Plan
 from gcs.session.recorder import record_plan
 
-from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep
+from ..deps import ClientDep, PlanRowDep, RunnerDep, SettingsDep, StoreDep
 from ..errors import NotFoundError
 from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic, PlanSummary
 from ..store import PlanRow
@@ -26,7 +26,7 @@ def _public(row: PlanRow) -> PlanPublic:
 @router.post("", status_code=201, response_model=PlanPublic)
 async def create_plan(
     scenario: Annotated[PlanCreate, Body(description="a scenario, as `gcs plan` reads it")],
-    store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response,
+    store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response, client: ClientDep,
     mode: Annotated[Literal["avoid", "tour"] | None, Query(description="override the scenario's mode")] = None,
     time_budget_s: Annotated[float | None, Query(gt=0, le=60, description="override the time budget")] = None,
 ) -> PlanPublic:
@@ -39,7 +39,7 @@ async def create_plan(
         data["time_budget_s"] = min(data["time_budget_s"], settings.max_time_budget_s)  # the default
     if data["time_budget_s"] > settings.max_time_budget_s:
         raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
-    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s)
+    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client)
     plan_id = store.new_id()
     # Session file first, then the index row: a plan is listed only once its log exists,
     # and both are on disk before the 201 goes out.
@@ -54,7 +54,7 @@ def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 
                limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
     total, rows = store.list_plans(offset, limit)
     items = [PlanSummary(id=r.id, created=r.created, name=r.name, status=r.status, route=r.route,
-                         intercept_time_s=(r.plan.get("intercept") or {}).get("time_s")) for r in rows]
+                         intercept_time_s=r.intercept_time_s) for r in rows]
     return PlanList(items=items, total=total, offset=offset, limit=limit)
 
 
@@ -72,12 +72,13 @@ def get_geojson(row: PlanRowDep) -> JSONResponse:
 
 
 @router.get("/{plan_id}/mission", response_model=MissionPublic)
-def get_mission(row: PlanRowDep,
+def get_mission(row: PlanRowDep, settings: SettingsDep,
                 arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                 profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                 ) -> MissionPublic:
     from gcs.mavlink.mission import build_mission
-    mission = build_mission(Plan.model_validate(row.plan), arc_mode=arc_mode, profile=profile)
+    mission = build_mission(Plan.model_validate(row.plan), arc_mode=arc_mode, profile=profile,
+                            max_items=settings.max_mission_items)
     return MissionPublic.model_validate(mission.to_dict())
 
 

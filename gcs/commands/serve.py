@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from gcs.errors import GcsError
@@ -19,6 +20,12 @@ def register(subparsers) -> None:
     p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
                    help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or process)")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)")
+    p.add_argument("--limit-concurrency", type=int, default=None,
+                   help="connections and requests at once before 503 (default $GCS_LIMIT_CONCURRENCY or 256)")
+    p.add_argument("--keep-alive", type=float, default=None, metavar="SECONDS",
+                   help="close idle keep-alive connections after this long (default $GCS_KEEP_ALIVE_S or 5)")
+    p.add_argument("--body-timeout", type=float, default=None, metavar="SECONDS",
+                   help="408 when a request body takes longer (default $GCS_BODY_TIMEOUT_S or 30)")
     p.set_defaults(func=run)
 
 
@@ -33,7 +40,15 @@ def run(args: argparse.Namespace) -> int:
         os.environ["GCS_DATA_DIR"] = str(args.data_dir)
     if args.plan_executor is not None:
         os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
-    _check_settings()
+    for flag, env in (("limit_concurrency", "GCS_LIMIT_CONCURRENCY"), ("keep_alive", "GCS_KEEP_ALIVE_S"),
+                      ("body_timeout", "GCS_BODY_TIMEOUT_S")):
+        if getattr(args, flag, None) is not None:
+            os.environ[env] = str(getattr(args, flag))
+    settings = _check_settings()
+    problem = _check_data_dir(settings.data_dir)
+    if problem:
+        print(f"gcs serve: storage_error: {problem}", file=sys.stderr)
+        return 2
     # Bind here, so that with --port 0 the first line printed names the port actually used
     # (scripts and tests read it instead of guessing a free port).
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -49,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     sock.set_inheritable(True)
     host, port = sock.getsockname()[:2]
     print(f"listening on http://{host}:{port}", flush=True)
-    config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level)
+    config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level,
+                            limit_concurrency=settings.limit_concurrency, timeout_keep_alive=settings.keep_alive_s)
     if args.workers > 1:
         from uvicorn.supervisors import Multiprocess
         Multiprocess(config, sockets=[sock]).run()
@@ -58,13 +74,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_settings() -> None:
+def _check_data_dir(data_dir: Path) -> str | None:
+    """Open and check the index once before serving (the reason, or None): a bad data dir or a
+    corrupt index is one line and exit 2, not a server that starts and answers 503."""
+    from api.errors import StorageError
+    from api.store import Store
+    try:
+        Store(data_dir).close()
+    except StorageError as err:
+        return err.reason
+    return None
+
+
+def _check_settings():
     """Validate the GCS_* environment here, so a bad value is one line, not a worker traceback."""
     from pydantic import ValidationError
 
     from api.config import Settings
     try:
-        Settings()
+        return Settings()
     except ValidationError as err:
         raise GcsError("; ".join(f"GCS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
                                  for e in err.errors())) from None
