@@ -32,10 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @contextmanager
-def serve(workers: int, executor: str, plan_workers: int | None):
-    # All the load comes from one address: lift the per-client in-flight cap (docs/api.md "Bounds").
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "GCS_PLAN_EXECUTOR": executor,
-           "GCS_CLIENT_PLANS": "1000", "GCS_MAX_PLANS_QUEUED": "1024"}
+def serve(workers: int, executor: str, plan_workers: int | None, **extra_env: str):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "GCS_PLAN_EXECUTOR": executor, **extra_env}
     if plan_workers:
         env["GCS_PLAN_WORKERS"] = str(plan_workers)
     with tempfile.TemporaryDirectory() as data:
@@ -157,7 +155,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.url:
         go(args.url)
     else:
-        with serve(args.workers, args.executor, args.plan_workers) as url:
+        # All the load comes from one address: lift the per-client in-flight cap (docs/api.md "Bounds").
+        with serve(args.workers, args.executor, args.plan_workers,
+                   GCS_CLIENT_PLANS="1000", GCS_MAX_PLANS_QUEUED="1024") as url:
             go(url)
     return 0
 
