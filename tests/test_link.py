@@ -228,3 +228,45 @@ def test_unreachable_endpoints_are_link_errors():
         Vehicle.connect("tcp:127.0.0.1:9", timeout_s=1)
     with pytest.raises(LinkError, match="could not open port"):
         Vehicle.connect("serial:/dev/nonexistent-gcs-test", timeout_s=1)
+
+
+def test_a_download_answered_with_a_nan_position_is_a_clear_transfer_error():
+    # A vehicle answering the legacy MISSION_ITEM (float degrees) with x = NaN: round(NaN * 1e7)
+    # used to raise ValueError inside the link; the item is refused with its seq instead.
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.1)
+    stop = threading.Event()
+
+    def nan_vehicle():
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        parser = mavlink.MAVLink(None)
+        hb = mav.heartbeat_encode(mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4)
+        while not stop.is_set():
+            try:
+                data, addr = sock.recvfrom(4096)
+            except OSError:
+                continue
+            sock.sendto(hb.pack(mav), addr)
+            for msg in parser.parse_buffer(data) or []:
+                kind = msg.get_type()
+                if kind == "MISSION_REQUEST_LIST":
+                    reply = mav.mission_count_encode(255, 0, 2, 0)
+                elif kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+                    reply = mav.mission_item_encode(255, 0, msg.seq, 6, 16, 0, 1, 0, 5, 0, 0,
+                                                    float("nan"), 8.0, 100.0, 0)
+                else:
+                    continue
+                sock.sendto(reply.pack(mav), addr)
+
+    t = threading.Thread(target=nan_vehicle, daemon=True)
+    t.start()
+    try:
+        with Vehicle.connect(f"udpout:127.0.0.1:{sock.getsockname()[1]}", timeout_s=5, timing=FAST) as v:
+            with pytest.raises(TransferError, match=r"item 0 has a non-finite x \(nan\)"):
+                v.download()
+    finally:
+        stop.set()
+        t.join(timeout=2)
+        sock.close()
