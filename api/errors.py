@@ -1,81 +1,81 @@
-"""Errors to HTTP, in one place.
+"""Errors to HTTP, in one place: `STATUS` and `TRANSFER_STATUS` below.
 
-Every error body has the same shape: {"error": code, "detail": reason, "issues": [{loc, msg}]}.
-
-| error                              | status |
-|------------------------------------|--------|
-| ScenarioError, request validation  | 422 (issues per field) |
-| InfeasibleError, SolverError, VerificationError | 422 (the planner's reason) |
-| PlanningTimeout (the scenario's own time_budget_s ran out) | 422 (raise the budget) |
-| OverloadedError (no worker finished the job in budget + grace) | 503 with Retry-After |
-| NotFoundError                      | 404 |
-| UploadBusyError, SessionBusyError  | 409 (an upload of this plan is running) |
-| TransferError NACK                 | 502 (the MAV_MISSION_RESULT name in detail) |
-| TransferError timeout, LinkError   | 504 |
-| body larger than the limit         | 413 |
-| anything unexpected                | 500, without a traceback |
+Every error body has the same shape: {"error": code, "detail": reason, "issues": [{loc, msg}]};
+a TransferError adds "failure" (gcs.errors.TransferFailure) and, for a NACK, "mission_result".
+A detail never names a file on the server: errors about the service's own files
+(`SERVER_SIDE`) reach the client as a fixed sentence, their reason goes to the server log.
+Anything that is not a GcsError is a 500 without a traceback.
 """
 from __future__ import annotations
 
 import logging
-import re
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
-                        SolverError, TransferError, VerificationError)
-from gcs.session.log import SessionBusyError
+from gcs.errors import (DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError, LogError,
+                        NotFoundError, OverloadedError, PlanningTimeout, PlotError, ScenarioError,
+                        SessionBusyError, SolverError, TransferError, TransferFailure, UploadBusyError,
+                        VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
-
-class NotFoundError(GcsError):
-    code = "not_found"
-
-
-class UploadBusyError(GcsError):
-    code = "busy"
-
-
-class OverloadedError(GcsError):
-    """The job waited for a planning worker past its budget: the service, not the input, is at fault."""
-
-    code = "overloaded"
-
-
-STATUS = (  # most specific first
-    (ScenarioError, 422),
-    (InfeasibleError, 422),
-    (SolverError, 422),
-    (VerificationError, 422),
-    (PlanningTimeout, 422),
-    (OverloadedError, 503),
-    (NotFoundError, 404),
-    (UploadBusyError, 409),
-    (SessionBusyError, 409),
-    (LinkError, 504),
-)
-
-
-def is_nack(err: TransferError) -> bool:
-    """The vehicle answered and refused (a MISSION_ACK error, a differing read-back),
-    as opposed to going silent (timeout, unconfirmed), which is a gateway timeout."""
-    m = re.search(r"failed \((\w+)\)", err.reason)
-    if m:
-        return m.group(1) not in ("timeout", "unconfirmed", "unfinished")
-    return "timeout" not in err.reason.lower() and "timed out" not in err.reason.lower()
+STATUS: dict[type[GcsError], int] = {  # the most specific class along the error's MRO wins
+    GcsError: 500,
+    ScenarioError: 422,  # issues per field
+    InputError: 422,
+    InfeasibleError: 422,  # the planner's reason
+    SolverError: 422,
+    VerificationError: 422,
+    PlanningTimeout: 422,  # the scenario's own time_budget_s ran out: raise the budget
+    ExportError: 422,  # e.g. exporting a plan that is not ok
+    PlotError: 422,
+    NotFoundError: 404,
+    UploadBusyError: 409,  # an upload of this plan is running
+    SessionBusyError: 409,  # another process is writing the plan's session
+    OverloadedError: 503,  # no worker or upload slot free in time: with Retry-After
+    LinkError: 504,  # no heartbeat, socket error
+    LogError: 500,  # the plan's session log on the server is damaged: not the client's doing
+    DemoError: 500,  # the demo runs in the CLI only
+}
+# A TransferError's status comes from how it failed: silence is a gateway timeout,
+# a refusal (the MAV_MISSION_RESULT name in detail) a bad gateway.
+TRANSFER_STATUS: dict[TransferFailure, int] = {
+    TransferFailure.TIMEOUT: 504,
+    TransferFailure.NO_HEARTBEAT: 504,
+    TransferFailure.NACK: 502,
+    TransferFailure.SEQUENCE: 502,
+    TransferFailure.CANCELLED: 502,
+}
+# Errors about the service's own files: their reason names paths under the data dir.
+SERVER_SIDE: dict[type[GcsError], str] = {
+    SessionBusyError: "another process is writing this plan's session log; try again",
+    LogError: "this plan's session log on the server cannot be read or written",
+}
 
 
 def status_of(err: GcsError) -> int:
-    if isinstance(err, TransferError) and is_nack(err):
-        return 502
-    for cls, status in STATUS:
-        if isinstance(err, cls):
-            return status
-    return 500
+    if isinstance(err, TransferError):
+        return TRANSFER_STATUS[err.failure]
+    return lookup(STATUS, err, 500)
+
+
+def detail_of(err: GcsError) -> str:
+    """What the client is told: the reason, unless it is about the server's own files."""
+    return lookup(SERVER_SIDE, err, err.reason)
+
+
+def error_body(err: GcsError) -> dict:
+    """The JSON body of `err` (also what the store records for a failed upload)."""
+    issues = [{"loc": loc, "msg": msg} for loc, msg in getattr(err, "issues", [])]
+    doc = body(err.code, detail_of(err), issues)
+    if isinstance(err, TransferError):
+        doc["failure"] = err.failure.value
+        if err.mission_result:
+            doc["mission_result"] = err.mission_result
+    return doc
 
 
 def body(code: str, detail: str, issues: list[dict] | None = None) -> dict:
@@ -101,11 +101,12 @@ def _issue(e: dict) -> dict:
     return {"loc": _loc(tuple(e.get("loc", ()))), "msg": e.get("msg", "invalid")}
 
 
-def _gcs_error(_: Request, err: GcsError) -> JSONResponse:
-    issues = [{"loc": loc, "msg": msg} for loc, msg in getattr(err, "issues", [])]
+def _gcs_error(request: Request, err: GcsError) -> JSONResponse:
     status = status_of(err)
+    if status == 500 or detail_of(err) != err.reason:
+        log.warning("%s %s: %s: %s", request.method, request.url.path, err.code, err.reason)
     headers = {"Retry-After": "1"} if status == 503 else None
-    return JSONResponse(body(err.code, err.reason, issues), status_code=status, headers=headers)
+    return JSONResponse(error_body(err), status_code=status, headers=headers)
 
 
 def _validation(_: Request, err: RequestValidationError) -> JSONResponse:

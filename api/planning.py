@@ -24,8 +24,6 @@ from typing import Any
 from gcs import errors
 from gcs.plan import Plan
 
-from .errors import OverloadedError
-
 log = logging.getLogger("gcs.api")
 _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.PlanningTimeout,
                                          errors.SolverError, errors.VerificationError, errors.GcsError)}
@@ -93,7 +91,7 @@ class PlanRunner:
             self.pool = self._make_pool()
             raise errors.SolverError("the planner process crashed on this scenario") from None
         except asyncio.TimeoutError:
-            raise OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
+            raise errors.OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
         if kind == "ok":
             return Plan.model_validate(payload)
         if kind == "ScenarioError":

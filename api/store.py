@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gcs.errors import NotFoundError, UploadBusyError
 from gcs.session.log import remove_stale_parts
 from gcs.plan import Plan
-
-from .errors import NotFoundError, UploadBusyError
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS plans (

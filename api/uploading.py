@@ -12,7 +12,7 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable
 
-from .errors import OverloadedError
+from gcs.errors import OverloadedError
 
 
 class UploadRunner:

@@ -1,9 +1,13 @@
-"""One error hierarchy for the whole tool.
+"""Every error class of gcs, and the table of CLI exit codes.
 
-The CLI maps these to exit codes and the API to HTTP statuses, each in one place
-(`gcs.cli.EXIT_CODES`, `api.errors`).
+The CLI maps errors to exit codes with `EXIT_CODES` below; the service maps them to HTTP
+statuses with `api.errors.STATUS`. Both are keyed by class and looked up along the error's
+MRO, and a test checks that every class here has an entry in both. sitl_mock, an
+independent model of the vehicle, keeps its own errors.
 """
 from __future__ import annotations
+
+import enum
 
 
 class GcsError(Exception):
@@ -16,6 +20,8 @@ class GcsError(Exception):
         self.reason = reason
 
 
+# --- the scenario and the plan ----------------------------------------------------------
+
 class ScenarioError(GcsError):
     """The scenario is malformed; `issues` lists (field path, reason) pairs."""
 
@@ -24,6 +30,12 @@ class ScenarioError(GcsError):
     def __init__(self, issues: list[tuple[str, str]]):
         self.issues = list(issues)
         super().__init__("; ".join(f"{loc}: {msg}" if loc else msg for loc, msg in self.issues))
+
+
+class InputError(ScenarioError):
+    """A plan, scenario or session file given to plot/export cannot be read."""
+
+    code = "invalid_input"
 
 
 class InfeasibleError(GcsError):
@@ -50,13 +62,123 @@ class VerificationError(GcsError):
     code = "verification_failed"
 
 
+# --- the vehicle ------------------------------------------------------------------------
+
 class LinkError(GcsError):
     """Talking to the vehicle failed (no heartbeat, socket error, bad connection string)."""
 
     code = "link_error"
 
 
+class TransferFailure(str, enum.Enum):
+    """How a transfer failed: the vehicle went silent (TIMEOUT, NO_HEARTBEAT) or answered
+    and refused (NACK, with its MAV_MISSION_RESULT), asked out of order (SEQUENCE), or
+    cancelled the operation (CANCELLED)."""
+
+    TIMEOUT = "timeout"
+    NACK = "nack"
+    NO_HEARTBEAT = "no_heartbeat"
+    SEQUENCE = "sequence"
+    CANCELLED = "cancelled"
+
+
 class TransferError(LinkError):
-    """A mission transfer failed (NACK, timeout, wrong sequence)."""
+    """A mission transfer or command failed; `failure` says how, `mission_result` is the
+    MAV_MISSION_RESULT name of a NACK (e.g. "MAV_MISSION_NO_SPACE")."""
 
     code = "transfer_failed"
+
+    # The default of `failure` only serves raise sites not yet typed; every raise site
+    # passes its failure explicitly once gcs.mavlink.transfer and .link do.
+    def __init__(self, reason: str, failure: TransferFailure = TransferFailure.NACK,
+                 mission_result: str | None = None):
+        super().__init__(reason)
+        self.failure = TransferFailure(failure)
+        self.mission_result = mission_result
+
+
+# --- files, outputs and the service -----------------------------------------------------
+
+class LogError(GcsError):
+    """A session log cannot be read or written."""
+
+    code = "log_error"
+
+
+class SessionBusyError(LogError):
+    """Another writer (another process) holds the session's part file."""
+
+    code = "busy"
+
+
+class ExportError(GcsError):
+    """A plan cannot be exported in the requested form."""
+
+    code = "export_failed"
+
+
+class PlotError(GcsError):
+    """The input cannot be drawn (not an ok plan, unknown axes or format)."""
+
+    code = "plot_failed"
+
+
+class DemoError(GcsError):
+    """The demo could not complete (a bad speedup, or the flight never reached the intercept)."""
+
+    code = "demo_failed"
+
+
+class NotFoundError(GcsError):
+    """The service has no such plan (or no such part of one)."""
+
+    code = "not_found"
+
+
+class UploadBusyError(GcsError):
+    """An upload of this plan is already running."""
+
+    code = "busy"
+
+
+class OverloadedError(GcsError):
+    """The job waited for a planning worker past its budget: the service, not the input, is at fault."""
+
+    code = "overloaded"
+
+
+# --- CLI exit codes ---------------------------------------------------------------------
+
+EXIT_CODES: dict[type[GcsError], int] = {
+    GcsError: 1,
+    ScenarioError: 2,
+    InputError: 2,
+    InfeasibleError: 3,
+    PlanningTimeout: 4,
+    SolverError: 5,
+    VerificationError: 5,
+    LinkError: 6,
+    TransferError: 6,
+    LogError: 1,
+    SessionBusyError: 1,
+    ExportError: 1,
+    PlotError: 1,
+    DemoError: 1,
+    # Raised by the service only; listed so that every class has a code.
+    NotFoundError: 1,
+    UploadBusyError: 1,
+    OverloadedError: 1,
+}
+EXIT_INTERNAL = 1  # an exception that is not a GcsError: a bug
+
+
+def lookup(table: dict, err: BaseException, default):
+    """The entry of `err`'s most specific class in `table`."""
+    for cls in type(err).__mro__:
+        if cls in table:
+            return table[cls]
+    return default
+
+
+def exit_code(err: BaseException) -> int:
+    return lookup(EXIT_CODES, err, EXIT_INTERNAL)

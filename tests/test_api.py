@@ -176,7 +176,7 @@ def test_chunked_body_over_the_limit_is_413_too(client):
 
 
 def test_one_upload_per_plan_at_a_time(data_dir):
-    from api.errors import UploadBusyError
+    from gcs.errors import UploadBusyError
     from api.store import Store
     store = Store(data_dir)
     store.claim_upload("a" * 32)

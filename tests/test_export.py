@@ -8,9 +8,9 @@ import math
 
 import pytest
 
-from gcs.errors import ScenarioError
-from gcs.outputs.export import CSV_COLUMNS, ExportError, ell_indices, export_plan, qgc_mission_items, segment_table
-from gcs.session.inputs import InputError, load_input
+from gcs.errors import ExportError, InputError, ScenarioError
+from gcs.outputs.export import CSV_COLUMNS, ell_indices, export_plan, qgc_mission_items, segment_table
+from gcs.session.inputs import load_input
 from gcs.frame import Frame
 from gcs.mavlink.mission import build_fence, build_mission
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan

@@ -7,8 +7,9 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.session.log import (TOPICS, LogError, SessionBusyError, SessionWriter, location_fix, mavlink_record,
-                     read_session, remove_stale_parts)
+from gcs.errors import LogError, SessionBusyError
+from gcs.session.log import (TOPICS, SessionWriter, location_fix, mavlink_record, read_session,
+                             remove_stale_parts)
 
 
 def test_written_session_reads_back_with_the_mcap_reader(tmp_path):

@@ -14,7 +14,8 @@ from gcs.session.inputs import load_input
 from gcs.frame import Frame
 from gcs.session.log import SessionWriter, location_fix
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
-from gcs.outputs.plot import PlotError, figure, render_plan
+from gcs.errors import PlotError
+from gcs.outputs.plot import figure, render_plan
 
 
 def hand_plan(geo: bool = False) -> Plan:

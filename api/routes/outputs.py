@@ -8,7 +8,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from gcs.outputs.export import FORMATS, MEDIA_TYPE, SUFFIX, export_plan
-from gcs.session.inputs import load_input
+from gcs.session.log import read_session
 from gcs.plan import Plan
 from gcs.outputs.plot import render_plan
 
@@ -29,8 +29,10 @@ def _safe(name: str | None) -> str:
 
 def _flown(store: Store, row: PlanRow) -> list[tuple[float, float]] | None:
     """The track flown in this plan's uploads, if its session log holds any positions."""
+    # Only the fixes: the plan is the stored row's (the CLI's load_input would re-read it).
     path = store.session_path(row.id)
-    return load_input(path).flown if path.exists() else None
+    fixes = [(m["latitude"], m["longitude"]) for m in read_session(path).all("/vehicle/fix")] if path.exists() else []
+    return fixes or None
 
 
 def _figure(row: PlanRow, store: Store, fmt: str, axes: str, flown: bool) -> bytes:

@@ -7,12 +7,11 @@ from fastapi import APIRouter, Body, Query, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
-from gcs.errors import ScenarioError
+from gcs.errors import NotFoundError, ScenarioError
 from gcs.plan import Plan
 from gcs.session.recorder import record_plan
 
 from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep
-from ..errors import NotFoundError
 from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic, PlanSummary
 from ..store import PlanRow
 

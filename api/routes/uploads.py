@@ -9,7 +9,7 @@ from gcs.plan import Plan
 from gcs.session.recorder import UploadOptions, record_upload
 
 from ..deps import PlanRowDep, SettingsDep, StoreDep, UploadsDep
-from ..errors import status_of
+from ..errors import error_body, status_of
 from ..schemas import UploadCreate, UploadPublic
 
 router = APIRouter(prefix="/v1/plans/{plan_id}/uploads", tags=["uploads"])
@@ -27,7 +27,7 @@ async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep, up
         done = await uploads.run(record_upload, store.session_path(row.id), Plan.model_validate(row.plan), opts)
     except GcsError as err:
         await run_in_threadpool(store.add_upload, row.id, False,
-                                {"error": err.code, "detail": err.reason, "status": status_of(err)})
+                                {**error_body(err), "status": status_of(err)})
         raise
     finally:
         store.release_upload(row.id)

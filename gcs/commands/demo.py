@@ -24,7 +24,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from gcs.errors import GcsError, LinkError
+from gcs.errors import DemoError, GcsError, LinkError
 from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
 from gcs.frame import GEOD, target_position
 from gcs.session.log import SessionWriter
@@ -43,12 +43,6 @@ REDRAW_S = 0.1  # progress bar redraw interval on a terminal
 
 FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot.png", "plot.svg",
          "session.mcap")
-
-
-class DemoError(GcsError):
-    """The demo could not complete (a bad speedup, or the flight never reached the intercept)."""
-
-    code = "demo_failed"
 
 
 @dataclass(frozen=True)

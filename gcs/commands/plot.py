@@ -5,7 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from gcs.session.inputs import InputError, load_input
+from gcs.errors import InputError
+from gcs.session.inputs import load_input
 from gcs.outputs.plot import AXES, render_plan
 
 

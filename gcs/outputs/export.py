@@ -16,7 +16,7 @@ from typing import Any
 
 
 
-from gcs.errors import GcsError
+from gcs.errors import ExportError
 from gcs.plan import ArcSegment, Plan
 
 FORMATS = ("qgc", "waypoints", "geojson", "csv")
@@ -27,12 +27,6 @@ MEDIA_TYPE = {"qgc": "application/json", "waypoints": "text/plain",
 # Role of segments flown after the intercept; they are not part of the paper's l-vector.
 # ("hold" is the delay turn at the start of the path and belongs to the first pair.)
 AFTER_INTERCEPT = ("exit",)
-
-
-class ExportError(GcsError):
-    """A plan cannot be exported in the requested form."""
-
-    code = "export_failed"
 
 
 # --- the paper's l-indexing -------------------------------------------------------------

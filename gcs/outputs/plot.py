@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-from gcs.errors import GcsError
+from gcs.errors import PlotError
 from gcs.outputs.export import ell_indices, ell_label, target_index
 from gcs.frame import GEOD, Frame
 from gcs.plan import ArcSegment, Plan
@@ -45,12 +45,6 @@ C_FLOWN = "#ff8f00"
 
 
 _RC_LOCK = threading.Lock()
-
-
-class PlotError(GcsError):
-    """The input cannot be drawn (not an ok plan, unknown axes or format)."""
-
-    code = "plot_failed"
 
 
 @dataclass(frozen=True)

@@ -8,14 +8,8 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from gcs.errors import ScenarioError
+from gcs.errors import InputError
 from gcs.plan import Plan
-
-
-class InputError(ScenarioError):
-    """A plan, scenario or session file given to plot/export cannot be read."""
-
-    code = "invalid_input"
 
 
 @dataclass(frozen=True)

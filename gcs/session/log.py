@@ -33,25 +33,13 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from gcs import __version__
-from gcs.errors import GcsError
+from gcs.errors import LogError, SessionBusyError
 
 PROFILE = "gcs-session"
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
 # What the mcap reader raises on a truncated or foreign file.
 _READ_ERRORS = (McapError, ValueError, EOFError, struct.error, KeyError)
-
-
-class LogError(GcsError):
-    """A session log cannot be read or written."""
-
-    code = "log_error"
-
-
-class SessionBusyError(LogError):
-    """Another writer (another process) holds the session's part file."""
-
-    code = "busy"
 
 
 def _obj(**props: Any) -> dict:

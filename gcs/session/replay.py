@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gcs.errors import GcsError
-from gcs.session.log import LogError, SessionLog, read_session
+from gcs.errors import GcsError, LogError
+from gcs.session.log import SessionLog, read_session
 
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
