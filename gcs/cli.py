@@ -2,42 +2,29 @@
 
 Each command module exposes `register(subparsers)`, which adds its parser and sets
 `func` to a callable taking the parsed args and returning an exit code. Errors from
-the library are mapped to exit codes here, in one place.
+the library are mapped to exit codes by `gcs.errors.EXIT_CODES`; anything else is a
+bug and is reported in one line (the traceback with `--debug` or GCS_DEBUG=1).
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import traceback
 
-from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError,
-                     SolverError, VerificationError)
+from gcs.errors import GcsError, exit_code
 
 # Add a command by adding its module name here.
 COMMANDS = ("plan", "plot", "export", "serve", "replay", "upload", "demo")
-
-EXIT_CODES = (  # most specific first
-    (ScenarioError, 2),
-    (InfeasibleError, 3),
-    (PlanningTimeout, 4),
-    (SolverError, 5),
-    (VerificationError, 5),
-    (LinkError, 6),
-    (GcsError, 1),
-)
-
-
-def exit_code(err: GcsError) -> int:
-    for cls, code in EXIT_CODES:
-        if isinstance(err, cls):
-            return code
-    return 1
 
 
 def build_parser() -> argparse.ArgumentParser:
     from gcs import __version__
     parser = argparse.ArgumentParser(prog="gcs", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"gcs {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="print the traceback of an error (also with GCS_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"gcs.commands.{name}").register(sub)
@@ -46,14 +33,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    debug = args.debug or os.environ.get("GCS_DEBUG", "") not in ("", "0")
     try:
         return int(args.func(args) or 0)
     except GcsError as err:
+        if debug:
+            traceback.print_exc()
         print(f"gcs {args.command}: {err.code}: {err.reason}", file=sys.stderr)
         return exit_code(err)
     except KeyboardInterrupt:
         print(f"gcs {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:  # a bug: one line, not a traceback, unless asked for
+        if debug:
+            traceback.print_exc()
+        message = " ".join(str(err).split())
+        print(f"gcs {args.command}: internal error ({type(err).__name__})" + (f": {message}" if message else ""),
+              file=sys.stderr)
+        return exit_code(err)
 
 
 if __name__ == "__main__":
