@@ -31,8 +31,9 @@ def _flown(store: Store, row: PlanRow) -> list[tuple[float, float]] | None:
     """The track flown in this plan's uploads, if its session log holds any positions."""
     # Only the fixes: the plan is the stored row's (the CLI's load_input would re-read it).
     path = store.session_path(row.id)
-    fixes = [(m["latitude"], m["longitude"]) for m in read_session(path).all("/vehicle/fix")] if path.exists() else []
-    return fixes or None
+    if not path.exists():
+        return None
+    return [(m["latitude"], m["longitude"]) for m in read_session(path).all("/vehicle/fix")] or None
 
 
 def _figure(row: PlanRow, store: Store, fmt: str, axes: str, flown: bool) -> bytes:
