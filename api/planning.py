@@ -22,15 +22,13 @@ import multiprocessing
 import os
 import signal
 import sys
+from collections import Counter
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from collections import Counter
 from typing import Any, Callable
 
 from gcs import errors
 from gcs.plan import Plan
-
-from .errors import OverloadedError, TooManyRequestsError
 
 log = logging.getLogger("gcs.api")
 _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.PlanningTimeout,
@@ -98,10 +96,10 @@ class PlanRunner:
         # Counted on the event loop only, so no lock; released when the job really ends (a
         # worker keeps running a job whose request timed out).
         if self.in_flight[client] >= self.per_client:
-            raise TooManyRequestsError(f"this client already has {self.per_client} plan(s) in flight; "
+            raise errors.TooManyRequestsError(f"this client already has {self.per_client} plan(s) in flight; "
                                        "retry when one is answered")
         if sum(self.in_flight.values()) >= self.max_queued:
-            raise OverloadedError(f"{self.max_queued} plans are already in flight")
+            raise errors.OverloadedError(f"{self.max_queued} plans are already in flight")
         self.in_flight[client] += 1
 
     def _release(self, client: str) -> None:
@@ -121,7 +119,7 @@ class PlanRunner:
             self.pool = self._make_pool()
             raise errors.SolverError("the planner process crashed on this scenario") from None
         except asyncio.TimeoutError:
-            raise OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
+            raise errors.OverloadedError(f"no planning result within {timeout_s:.1f} s: the service is overloaded") from None
         if kind == "ok":
             return Plan.model_validate(payload)
         if kind == "ScenarioError":

@@ -20,10 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gcs.errors import NotFoundError, StorageError, UploadBusyError
 from gcs.session.log import remove_stale_parts
 from gcs.plan import Plan
-
-from .errors import NotFoundError, StorageError, UploadBusyError
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS plans (

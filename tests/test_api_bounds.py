@@ -20,11 +20,11 @@ import uvicorn
 from fastapi.testclient import TestClient
 
 from api.config import Settings
-from api.errors import OverloadedError, StorageError, TooManyRequestsError
 from api.main import create_app
 from api.planning import PlanRunner, plan_job
 from api.store import Store
 from gcs.cli import main as cli_main
+from gcs.errors import OverloadedError, StorageError, TooManyRequestsError
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from gcs.errors import GcsError
@@ -45,10 +44,10 @@ def run(args: argparse.Namespace) -> int:
         if getattr(args, flag, None) is not None:
             os.environ[env] = str(getattr(args, flag))
     settings = _check_settings()
-    problem = _check_data_dir(settings.data_dir)
-    if problem:
-        print(f"gcs serve: storage_error: {problem}", file=sys.stderr)
-        return 2
+    # Open and check the index once before serving: a bad data dir or a corrupt index is one
+    # line and exit 2 (StorageError), not a server that starts and answers 503.
+    from api.store import Store
+    Store(settings.data_dir).close()
     # Bind here, so that with --port 0 the first line printed names the port actually used
     # (scripts and tests read it instead of guessing a free port).
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -72,18 +71,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         uvicorn.Server(config).run(sockets=[sock])
     return 0
-
-
-def _check_data_dir(data_dir: Path) -> str | None:
-    """Open and check the index once before serving (the reason, or None): a bad data dir or a
-    corrupt index is one line and exit 2, not a server that starts and answers 503."""
-    from api.errors import StorageError
-    from api.store import Store
-    try:
-        Store(data_dir).close()
-    except StorageError as err:
-        return err.reason
-    return None
 
 
 def _check_settings():
