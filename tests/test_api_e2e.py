@@ -279,7 +279,8 @@ def test_planning_does_not_block_other_requests(tmp_path):
 
             await asyncio.gather(*(plan(i) for i in range(6)), health())
 
-    with server(tmp_path / "data") as srv:
+    # One client sends all six: lift its in-flight cap (fairness is tested in test_api_bounds.py).
+    with server(tmp_path / "data", GCS_CLIENT_PLANS="6", GCS_MAX_PLANS_QUEUED="8") as srv:
         asyncio.run(go(srv.url))
     # Six plans of 64 airspaces queue on two planning processes; the event loop is free,
     # so the health check is answered before them.
