@@ -104,6 +104,7 @@ class MockVehicle:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._last_addr: tuple | None = None
+        self._peer_addrs: set[tuple] = set()
         self._outbox: list[tuple[bytes, tuple]] = []
         self._boot_wall = time.monotonic()
         self._next_hb = 0.0
@@ -168,6 +169,12 @@ class MockVehicle:
     def mission(self, mission_type: int = MISSION) -> list:
         with self._lock:
             return [self.server.item(mission_type, i) for i in range(self.server.count(mission_type))]
+
+    @property
+    def peers(self) -> frozenset[tuple]:
+        """Every (host, port) a datagram has come from since the vehicle started."""
+        with self._lock:
+            return frozenset(self._peer_addrs)
 
     @property
     def dropped(self) -> int:
@@ -248,6 +255,7 @@ class MockVehicle:
 
     def _receive(self, data: bytes, addr: tuple, now: float) -> None:
         self._last_addr = addr
+        self._peer_addrs.add(addr)
         for msg in self._codec.decode(data):
             peer = Peer(msg.get_srcSystem(), msg.get_srcComponent(), addr)
             kind = msg.get_type()

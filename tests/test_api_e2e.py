@@ -238,14 +238,15 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
             pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
             r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30,
                            json={"connect": f"udpout:127.0.0.1:{silent.getsockname()[1]}"})
-            assert r.status_code == 504 and r.json()["error"] == "link_error"
+            assert r.status_code == 504 and r.json()["error"] == "transfer_failed"
             failed = httpx.get(f"{srv.url}/v1/plans/{pid}/uploads").json()
             assert failed[0]["ok"] is False and failed[0]["status"] == 504
             log = httpx.get(f"{srv.url}/v1/plans/{pid}/log.mcap").content
         path = tmp_path / "s.mcap"
         path.write_bytes(log)
-        states = [s["state"] for s in read_session(path).all("/upload/status")]
-        assert states == ["started", "progress", "failed"]  # failed while connecting
+        statuses = read_session(path).all("/upload/status")
+        assert [s["state"] for s in statuses] == ["started", "progress", "failed"]  # failed while connecting
+        assert statuses[-1]["failure"] == "no_heartbeat"
     finally:
         silent.close()
 

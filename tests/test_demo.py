@@ -15,13 +15,14 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink import mavwp
 
-from gcs.commands.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
+from gcs.commands.demo import FILES, DemoOptions, ProgressBar, latlon_text, miss_distance, run_demo, target_at
 from gcs.frame import Frame
 from gcs.outputs.export import qgc_mission_items
 from gcs.mavlink.mission import build_mission
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_scenario
+from gcs.session.replay import replay
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEEDUP = "250"  # the 1081 s Bangladesh flight in about 5 s
@@ -99,9 +100,27 @@ def test_demo_figures_and_session_log_read_back(demo_dir):
     assert counts["/vehicle/fix"] > 100 and counts["/mavlink/tx"] > 50 and counts["/mavlink/rx"] > 100
 
 
-def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path):
+def test_replay_of_the_demo_session_reports_the_upload(demo_dir):
+    out, _, _ = demo_dir
+    plan = Plan.model_validate_json((out / "plan.json").read_text())
+    n = len(build_mission(plan).items) + len(plan.airspaces)  # mission and one fence circle per airspace
+    report = replay(out / "session.mcap")
+    assert report.ok, report.drift[:5]
+    (up,) = report.summary["uploads"]
+    assert (up["state"], up["items_acked"], up["verified"], up["started"]) == ("done", n, True, True)
+    assert up["retries"] >= 0
+    r = subprocess.run([sys.executable, "-m", "gcs.cli", "replay", str(out / "session.mcap")], cwd=out,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and f"items_acked={n}" in r.stdout and "verified=True" in r.stdout, r.stdout
+
+
+def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path, monkeypatch):
+    from gcs.mavlink import link
+    opened, connect = [], link.Vehicle.connect.__func__
+    monkeypatch.setattr(link.Vehicle, "connect", classmethod(lambda cls, *a, **k: opened.append(a) or connect(cls, *a, **k)))
     before = set(threading.enumerate())
     res = run_demo(DemoOptions(out_dir=tmp_path, speedup=float(SPEEDUP)), ProgressBar(open(os.devnull, "w")))
+    assert len(opened) == 1  # upload, verify, start and the flight on one connection
     assert set(threading.enumerate()) <= before
     assert res.reached and res.miss is not None
     # The flight ends within a few hundred metres of the target at the planned time
@@ -109,6 +128,16 @@ def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path):
     assert res.miss.at_intercept_m is not None and res.miss.at_intercept_m < 500
     assert res.miss.closest_m <= res.miss.at_intercept_m + 1e-6
     assert abs(res.miss.closest_t_s - res.plan.intercept.time_s) < 10
+    # One vehicle connection for upload, verify, start and the flight.
+    assert res.upload.started and res.upload.verified
+    done = replay(res.files["session.mcap"]).summary["uploads"]
+    assert [u["items_acked"] for u in done] == [res.upload.items_acked]
+
+
+def test_latitude_and_longitude_are_printed_with_their_hemispheres():
+    assert latlon_text(23.5, 90.25) == "23.500000 N, 90.250000 E"
+    assert latlon_text(-33.8688, -70.5) == "33.868800 S, 70.500000 W"
+    assert latlon_text(0.0, -0.000001) == "0.000000 N, 0.000001 W"
 
 
 def planned_position(plan: Plan, t: float) -> tuple[float, float]:

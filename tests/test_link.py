@@ -10,8 +10,9 @@ import pytest
 from test_mission_plans import HOME, hand_plan, notes_plan
 
 from gcs.mavlink import transfer as tr
-from gcs.errors import LinkError, TransferError
-from gcs.mavlink.link import Vehicle, differences, parse_url, upload_plan
+from gcs.errors import LinkError, TransferError, TransferFailure
+from gcs.mavlink.link import Vehicle, differences, parse_url
+from gcs.mavlink.session import VehicleSession
 from gcs.mavlink.mission import FENCE, MISSION, build_fence, build_mission
 from gcs.planning.planner import plan_scenario
 from gcs.mavlink.profiles import f32, get_profile, same_frame
@@ -39,6 +40,14 @@ def vehicle():
 
 def url(v: MockVehicle) -> str:
     return f"udpout:127.0.0.1:{v.port}"
+
+
+def upload_plan(plan, to: str, *, fence=False, start=False, profile="ardupilot-plane", timeout_s=10.0,
+                timing=None, on_message=None):
+    """Build, connect once, upload, verify (and start)."""
+    with VehicleSession.for_plan(plan, fence=fence, profile=profile, on_message=on_message) \
+            .connect(to, timeout_s=timeout_s, timing=timing) as session:
+        return session.run(start=start)
 
 
 def assert_read_back_equal(sent, got, mission_type=MISSION):
@@ -96,8 +105,9 @@ def test_silent_vehicle_fails_with_a_clear_error():
     silent.bind(("127.0.0.1", 0))
     try:
         port = silent.getsockname()[1]
-        with pytest.raises(LinkError, match="no HEARTBEAT from a vehicle .* within 2 s"):
+        with pytest.raises(TransferError, match="no HEARTBEAT from a vehicle .* within 2 s") as err:
             upload_plan(notes_plan(), f"udpout:127.0.0.1:{port}", timeout_s=2)
+        assert err.value.failure is TransferFailure.NO_HEARTBEAT
     finally:
         silent.close()
 
@@ -124,8 +134,9 @@ def test_vehicle_that_ignores_the_mission_protocol_times_out_with_the_reason():
     t.start()
     try:
         with Vehicle.connect(f"udpout:127.0.0.1:{sock.getsockname()[1]}", timeout_s=5, timing=FAST) as v:
-            with pytest.raises(TransferError, match="no MISSION_REQUEST after 5 MISSION_COUNT"):
+            with pytest.raises(TransferError, match="no MISSION_REQUEST after 5 MISSION_COUNT") as err:
                 v.upload(build_mission(notes_plan()).items)
+            assert err.value.failure is TransferFailure.TIMEOUT
     finally:
         stop.set()
         t.join(timeout=2)
@@ -184,16 +195,17 @@ def test_two_clients_at_once_never_leave_a_mixed_mission(plans):
         assert not differences(a, held, prof) or not differences(b, held, prof)
 
 
-def test_start_flies_the_mission_to_the_intercept_waypoint():
+def test_start_flies_the_mission_to_the_intercept_waypoint_on_the_same_connection():
     plan = notes_plan()
     with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(HOME[0], HOME[1], 584.0),
                      heading_deg=90.0) as mock:
-        res = upload_plan(plan, url(mock), start=True)
-        assert res.started
-        with Vehicle.connect(url(mock), timeout_s=5) as v:
-            track = v.track(res.mission.intercept_seq, timeout_s=30.0)
-            assert track and res.mission.intercept_seq in v.reached
+        with VehicleSession.for_plan(plan).connect(url(mock), timeout_s=5) as session:
+            res = session.run(start=True)
+            assert res.started and res.verified
+            track = session.track(res.mission.intercept_seq, timeout_s=30.0)
+            assert track and res.mission.intercept_seq in session.reached
         assert mock.mode_name == "AUTO"
+        assert len(mock.peers) == 1  # upload, verify, start and telemetry: one source port
 
 
 @pytest.mark.parametrize("bad", ["", "bogus:1", "udpout:127.0.0.1", "udpout:host:99999", "tcp:h:0",
@@ -226,5 +238,17 @@ def test_on_message_sees_every_message_both_ways(vehicle):
 def test_unreachable_endpoints_are_link_errors():
     with pytest.raises(LinkError, match="cannot open tcp:127.0.0.1:9"):
         Vehicle.connect("tcp:127.0.0.1:9", timeout_s=1)
+    with pytest.raises(LinkError, match="not connected"):
+        VehicleSession.for_plan(notes_plan()).upload()
     with pytest.raises(LinkError, match="could not open port"):
         Vehicle.connect("serial:/dev/nonexistent-gcs-test", timeout_s=1)
+
+
+def test_a_vehicle_storing_other_items_fails_verification_as_a_nack():
+    # Built for the generic profile (values kept exactly), sent to an ArduPlane that
+    # quantises them: the upload is accepted, the read-back is not what was sent.
+    plan = hand_plan([("L", 254.5, 33.3), ("S", 500.0)])
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50) as mock:
+        with pytest.raises(TransferError, match=r"mission read-back differs from the upload: item \d+: param") as err:
+            upload_plan(plan, url(mock), profile="generic")
+    assert err.value.failure is TransferFailure.NACK and err.value.mission_result is None

@@ -40,7 +40,7 @@ def test_nan_fields_are_written_as_null_so_the_file_is_valid_json():
     msg = mavlink2.MAVLink_mission_item_int_message(1, 1, 3, 16, 3, 0, 1, 0, 0, 0, float("nan"),
                                                     237000000, 904000000, 100.0, 0)
     msg.pack(mavlink2.MAVLink(None, srcSystem=255, srcComponent=190))
-    rec = mavlink_record(msg)
+    rec = mavlink_record(msg).model_dump()
     assert rec["name"] == "MISSION_ITEM_INT" and rec["sysid"] == 255
     assert rec["raw"]  # the frame bytes as base64
     assert rec["fields"]["param4"] is None and rec["fields"]["x"] == 237000000

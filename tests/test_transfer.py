@@ -6,7 +6,7 @@ import random
 import pytest
 
 from gcs.mavlink import transfer as tr
-from gcs.errors import TransferError
+from gcs.errors import TransferError, TransferFailure
 from gcs.mavlink.mission import MissionItem
 
 
@@ -299,3 +299,38 @@ def test_upload_gives_up_after_bounded_cancellations():
         op.on_message(tr.Request(0))
         op.on_message(tr.Ack(15))
     assert op.result is tr.Result.CANCELLED and "MAV_MISSION_OPERATION_CANCELLED" in op.detail
+
+
+def test_each_way_a_transfer_fails_has_its_typed_failure():
+    clock = FakeClock()
+    busy = drive(tr.Upload(items(2), clock), FakeVehicle(refuse_until=clock.t + 1e6), clock).error()
+    assert (busy.failure, busy.mission_result) == (TransferFailure.NACK, "MAV_MISSION_NO_SPACE")
+    silent = drive(tr.Upload(items(2), clock), FakeVehicle(silent=True), clock).error()
+    assert (silent.failure, silent.mission_result) == (TransferFailure.TIMEOUT, None)
+
+    op = tr.Upload(items(3), clock)
+    op.start()
+    op.on_message(tr.Request(7))  # beyond the upload
+    assert (op.error().failure, op.error().mission_result) == (TransferFailure.SEQUENCE, None)
+    with pytest.raises(TransferError) as bad:
+        tr.Upload([items(1)[0], items(6)[5]], clock)
+    assert bad.value.failure is TransferFailure.SEQUENCE
+
+    op = tr.Upload(items(3), clock)
+    op.start()
+    op.on_message(tr.Ack(15))  # MAV_MISSION_OPERATION_CANCELLED before any item
+    assert (op.error().failure, op.error().mission_result) == (TransferFailure.CANCELLED,
+                                                               "MAV_MISSION_OPERATION_CANCELLED")
+    op = tr.Download(clock)
+    op.start()
+    op.on_message(tr.Ack(14))
+    assert (op.error().failure, op.error().mission_result) == (TransferFailure.NACK, "MAV_MISSION_DENIED")
+    op = tr.Clear(clock)
+    op.start()
+    op.on_message(tr.Ack(1))
+    assert (op.error().failure, op.error().mission_result) == (TransferFailure.NACK, "MAV_MISSION_ERROR")
+    op = tr.CommandOp(400, (1,), clock, label="arm")
+    op.start()
+    op.on_message(tr.CommandAck(400, 2))  # MAV_RESULT_DENIED: a refusal, but no MAV_MISSION_RESULT
+    assert (op.error().failure, op.error().mission_result) == (TransferFailure.NACK, None)
+    assert "MAV_RESULT_DENIED" in op.error().reason

@@ -16,9 +16,10 @@ ROOT = Path(__file__).resolve().parent.parent
 EX2A = str(ROOT / "examples" / "ex2a.json")
 
 
-def gcs(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "gcs.cli", "upload", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT)
+def gcs(*args, cwd: Path, timeout=60, command="upload"):
+    """`gcs upload ...` run in `cwd` (where its session log goes by default)."""
+    return subprocess.run([sys.executable, "-m", "gcs.cli", command, *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -35,54 +36,91 @@ def mock_url():
         proc.wait(timeout=10)
 
 
-def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url):
+def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_path):
     plan = plan_scenario(load_scenario(EX2A))
     n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
-    r = gcs(EX2A, "--connect", mock_url, "--fence")
+    r = gcs(EX2A, "--connect", mock_url, "--fence", "--no-log", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert f"uploaded {n} mission items + {n_fence} fence items" in r.stdout
     assert "verified yes" in r.stdout and "retries 0" in r.stdout
     assert "upload mission" in r.stderr and f"{n}/{n}" in r.stderr
+    assert "session log" not in r.stdout and list(tmp_path.iterdir()) == []  # --no-log
+
+
+def test_upload_writes_a_session_log_named_after_the_input_never_over_another(mock_url, tmp_path):
+    plan = plan_scenario(load_scenario(EX2A))
+    n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
+    first = gcs(EX2A, "--connect", mock_url, "--fence", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert "session log: ex2a-upload.mcap\n" in first.stdout
+    second = gcs(EX2A, "--connect", mock_url, cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    assert "session log: ex2a-upload-2.mcap (ex2a-upload.mcap exists)" in second.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ex2a-upload-2.mcap", "ex2a-upload.mcap"]
+    # The log is a whole session: the plan replays, and the upload's outcome is summarised.
+    r = gcs("ex2a-upload.mcap", "--json", cwd=tmp_path, command="replay")
+    assert r.returncode == 0, r.stdout + r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["ok"] is True
+    (up,) = doc["summary"]["uploads"]
+    assert (up["state"], up["items_acked"], up["verified"], up["retries"]) == ("done", n + n_fence, True, 0)
+
+
+def test_explicit_log_file_is_appended_to(mock_url, tmp_path):
+    log = tmp_path / "mine.mcap"
+    for _ in range(2):
+        r = gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    from gcs.session.log import read_session
+    session = read_session(log)
+    assert session.counts()["/plan"] == 1
+    assert [s["state"] for s in session.all("/upload/status") if s["state"] != "progress"] == \
+        ["started", "done", "started", "done"]
 
 
 def test_upload_plan_document_as_waypoints_with_json_result(mock_url, tmp_path):
     plan = plan_scenario(load_scenario(EX2A))
     path = tmp_path / "plan.json"
     path.write_text(json.dumps(plan.model_dump(mode="json")))
-    r = gcs(str(path), "--connect", mock_url, "--arc-mode", "waypoints", "--json", "--no-verify")
+    r = gcs(str(path), "--connect", mock_url, "--arc-mode", "waypoints", "--json", "--no-verify", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
+    assert doc["log"] == "plan-upload.mcap" and (tmp_path / "plan-upload.mcap").exists()
     assert doc["verified"] is None and doc["mission"]["arc_mode"] == "waypoints"
     assert not any(i["command"] == 18 for i in doc["mission"]["items"])
     assert all("eta_s" in i for i in doc["mission"]["items"])
 
 
-def test_bangladesh_upload_reports_its_fallbacks(mock_url):
-    r = gcs(str(ROOT / "examples" / "bangladesh.json"), "--connect", mock_url)
+def test_bangladesh_upload_reports_its_fallbacks(mock_url, tmp_path):
+    r = gcs(str(ROOT / "examples" / "bangladesh.json"), "--connect", mock_url, "--no-log", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "arcs as waypoints instead of loiters: 3" in r.stdout
     assert r.stdout.count("cannot be stored") == 3
 
 
-def test_no_vehicle_is_a_link_error_exit():
-    r = gcs(EX2A, "--connect", "udpout:127.0.0.1:9", "--timeout", "1")
+def test_no_vehicle_is_a_link_error_exit_recorded_in_the_log(tmp_path):
+    r = gcs(EX2A, "--connect", "udpout:127.0.0.1:9", "--timeout", "1", cwd=tmp_path)
     assert r.returncode == 6
-    assert "link_error: no HEARTBEAT" in r.stderr and "Traceback" not in r.stderr
+    assert "transfer_failed: no HEARTBEAT" in r.stderr and "Traceback" not in r.stderr
+    assert "session log: ex2a-upload.mcap" in r.stderr
+    from gcs.session.log import read_session
+    failed = read_session(tmp_path / "ex2a-upload.mcap").last("/upload/status")
+    assert (failed["state"], failed["failure"]) == ("failed", "no_heartbeat")
 
 
-def test_bad_connection_string_is_a_link_error_exit():
-    r = gcs(EX2A, "--connect", "udpout:nowhere")
+def test_bad_connection_string_is_a_link_error_exit(tmp_path):
+    r = gcs(EX2A, "--connect", "udpout:nowhere", cwd=tmp_path)
     assert r.returncode == 6 and "expected udpout:HOST:PORT" in r.stderr
 
 
 def test_bad_plan_document_names_the_field(tmp_path):
     path = tmp_path / "plan.json"
     path.write_text(json.dumps({"status": "ok", "segments": [{"type": "line", "start": [0, 0]}]}))
-    r = gcs(str(path), "--connect", "udpout:127.0.0.1:9")
+    r = gcs(str(path), "--connect", "udpout:127.0.0.1:9", cwd=tmp_path)
     assert r.returncode == 2
     assert "segments[0]" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_missing_file_is_a_scenario_error(tmp_path):
-    r = gcs(str(tmp_path / "nope.json"))
+    r = gcs(str(tmp_path / "nope.json"), cwd=tmp_path)
     assert r.returncode == 2 and "cannot read" in r.stderr

@@ -1,11 +1,12 @@
 """The end-to-end demo: plan, upload to the mock vehicle, fly it fast, write every output.
 
 One session, in order: plan the scenario; start `sitl_mock.MockVehicle` in this process
-on a loopback port chosen by the OS; upload mission and fence with
-`gcs.mavlink.link.upload_plan` (read back and compared); start the mission and record the
-flight until the intercept waypoint; then write the plan, its exports, the figure
-with the flown track and the MCAP session log, and measure how far the aircraft was
-from the target when the plan said it would intercept it.
+on a loopback port chosen by the OS; on one vehicle session (gcs.mavlink.session), recorded
+by the one session recorder (gcs.session.recorder), upload mission and fence, read them
+back and compare, start the mission and record the flight until the intercept waypoint;
+then write the plan, its exports, the figure with the flown track and the MCAP session
+log, and measure how far the aircraft was from the target when the plan said it would
+intercept it.
 
 The mock flies the plan's own start state (position, course, height, speed), so
 "mission time" is time since it was armed; the target moves on the WGS84 geodesic
@@ -29,7 +30,8 @@ from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
 from gcs.frame import GEOD, target_position
 from gcs.session.log import SessionWriter
 from gcs.plan import Plan
-from gcs.session.recorder import Recorder
+from gcs.session.recorder import SessionRecorder, UploadOptions
+from gcs.session.records import TrackRecord
 
 DEFAULT_SPEEDUP = 100.0
 # The simulated airframe turns a little tighter than the planning limit, as a real one
@@ -68,7 +70,7 @@ class Miss:
 class DemoResult:
     plan: Plan
     files: dict[str, Path]
-    upload: Any  # gcs.mavlink.link.UploadResult
+    upload: Any  # gcs.mavlink.session.UploadResult
     positions: list[dict]
     miss: Miss | None
     reached: bool
@@ -190,7 +192,6 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     if not (math.isfinite(opts.speedup) and 1.0 <= opts.speedup <= 1000.0):
         raise DemoError(f"speedup must be between 1 and 1000, not {opts.speedup:g}")
     MockVehicle = _mock_class()
-    from gcs.mavlink.link import upload_plan  # pymavlink; only the demo and uploads need it
     from gcs.planning.planner import plan_scenario
 
     bar = bar or ProgressBar()
@@ -214,35 +215,28 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
                           **_vehicle_config(plan, opts.speedup))
     with SessionWriter(files["session.mcap"]) as log:
-        for topic, obj in (("/scenario", plan.scenario or {}), ("/plan", plan.model_dump(mode="json")),
-                           ("/plan/geojson", {"geojson": json.dumps(plan.geojson)}),
-                           ("/mission", mission.to_dict()), ("/fence", {"items": [i.to_dict() for i in fence]})):
-            log.write(topic, obj)
-        rec = Recorder(log)
+        rec = SessionRecorder(log)
+        rec.plan(plan)
         try:
             vehicle.start()
         except OSError as err:
             raise LinkError(f"cannot start the mock vehicle on 127.0.0.1: {err}") from None
-        url = f"udpout:127.0.0.1:{vehicle.port}"
+        upload_opts = UploadOptions(connect=f"udpout:127.0.0.1:{vehicle.port}", arc_mode=opts.arc_mode,
+                                    fence=True, start=True, verify=True, profile=opts.profile)
         try:
-            log.write("/upload/status", {"state": "started", "connect": url})
-            upload = upload_plan(plan, url, arc_mode=opts.arc_mode, fence=True, start=False, verify=True,
-                                 profile=opts.profile, on_message=rec,
-                                 progress=lambda stage, done, total: bar.update(stage, done / max(1, total)))
-            bar.finish()
-            reached, flight_wall_s = _fly(plan, mission, url, rec, bar, opts)
-        except GcsError as err:
-            log.write("/upload/status", {"state": "failed", "connect": url, "code": err.code,
-                                         "error": err.reason, "messages": dict(rec.counts)})
-            raise
+            with rec.upload(plan, upload_opts, lambda stage, done, total: bar.update(stage, done / max(1, total)),
+                            built=(mission, fence)) as session:
+                upload = session.run(verify=True, start=False)
+                bar.finish()
+                track, flight_wall_s = _fly(plan, session, rec, bar, opts)
+                upload.started = session.started  # the duration stays the upload's own
         finally:
             vehicle.stop()
-        log.write("/upload/status", {"state": "done", "connect": url, "result": upload.to_dict(),
-                                     "messages": dict(rec.counts), "reached_intercept": reached})
+        rec.done(upload, track)
 
     _write_figures(plan, rec.positions, files, bar)
-    return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions), reached,
-                      plan_s, flight_wall_s, opts.speedup, list(upload.report))
+    return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions),
+                      bool(track.reached), plan_s, flight_wall_s, opts.speedup, list(upload.report))
 
 
 def _mock_class():
@@ -255,14 +249,13 @@ def _mock_class():
     return MockVehicle
 
 
-def _fly(plan: Plan, mission, url: str, rec: Recorder, bar: ProgressBar,
-         opts: DemoOptions) -> tuple[bool, float]:
+def _fly(plan: Plan, session, rec: SessionRecorder, bar: ProgressBar,
+         opts: DemoOptions) -> tuple[TrackRecord, float]:
     """Start the uploaded mission and record it until the intercept waypoint (and a little past).
 
-    Returns whether the intercept waypoint was reached, and the wall time the flight took.
+    Returns the track (reached: the intercept waypoint was) and the wall time the flight took.
     """
-    from gcs.mavlink.link import Vehicle
-
+    mission = session.mission
     planned = plan.intercept.time_s
     # Generous (a loaded host slows the simulation down) but bounded.
     timeout = min(MAX_FLIGHT_WALL_S, max(30.0, FLIGHT_MARGIN * planned / opts.speedup + 5.0))
@@ -275,15 +268,16 @@ def _fly(plan: Plan, mission, url: str, rec: Recorder, bar: ProgressBar,
 
     rec.positions.clear()  # the upload's reports are of the aircraft held at the start
     t0 = time.monotonic()
-    with Vehicle.connect(url, on_message=rec, profile=opts.profile) as v:
-        v.start()  # AUTO, arm, MISSION_START
-        rec.on_position = show
-        v.track(until_seq=mission.intercept_seq, timeout_s=timeout)
-        reached = any(seq >= mission.intercept_seq for seq in v.reached)
-        v.track(until_seq=len(mission.items) + 1, timeout_s=max(0.2, AFTER_INTERCEPT_SIM_S / opts.speedup))
+    session.start()  # AUTO, arm, MISSION_START
+    rec.on_position = show
+    session.track(until_seq=mission.intercept_seq, timeout_s=timeout)
+    reached = any(seq >= mission.intercept_seq for seq in session.reached)
+    session.track(until_seq=len(mission.items) + 1, timeout_s=max(0.2, AFTER_INTERCEPT_SIM_S / opts.speedup))
     rec.on_position = None
     bar.finish()
-    return reached, time.monotonic() - t0
+    wall = time.monotonic() - t0
+    return TrackRecord(positions=len(rec.positions), duration_s=round(wall, 3), until_seq=mission.intercept_seq,
+                       reached=reached), wall
 
 
 def _write_figures(plan: Plan, positions: list[dict], files: dict[str, Path], bar: ProgressBar) -> None:
@@ -299,6 +293,11 @@ def _write_figures(plan: Plan, positions: list[dict], files: dict[str, Path], ba
 
 # --- summary --------------------------------------------------------------------------
 
+def latlon_text(lat: float, lon: float) -> str:
+    """'23.100000 N, 90.200000 E'; S and W for negative latitude and longitude."""
+    return f"{abs(lat):.6f} {'S' if lat < 0 else 'N'}, {abs(lon):.6f} {'W' if lon < 0 else 'E'}"
+
+
 def summary(res: DemoResult) -> str:
     from gcs.outputs.table import format_table
 
@@ -312,7 +311,7 @@ def summary(res: DemoResult) -> str:
         "",
         format_table(plan),
         "",
-        f"intercept: {ic.lat:.6f} N, {ic.lon:.6f} E at t = {ic.time_s:.1f} s",
+        f"intercept: {latlon_text(ic.lat, ic.lon)} at t = {ic.time_s:.1f} s",
         f"mission: {len(m.items)} items ({m.arc_mode} arcs, {m.fallbacks} as waypoints), "
         f"fence: {len(res.upload.fence_items)} exclusion circles; {res.upload.items_acked} items acked, "
         f"{res.upload.retries} retries, read back {'equal' if res.upload.verified else 'not checked'}",

@@ -1,22 +1,26 @@
 """`gcs upload SCENARIO_OR_PLAN.json --connect URL`: build the mission, upload, verify, start.
 
 A file with a "segments" key is a plan document; anything else is a scenario and is
-planned first. Progress goes to stderr, the summary to stdout.
+planned first. Progress goes to stderr, the summary to stdout. The upload is recorded
+in a session log (gcs/session/recorder.py): `--log FILE`, by default NAME-upload.mcap
+in the current directory after the input file, never over an existing file.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from pydantic import ValidationError
 
 from gcs.errors import ScenarioError
-from gcs.mavlink.link import GCS_COMPONENT, upload_plan
+from gcs.mavlink.link import GCS_COMPONENT
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
 from gcs.mavlink.profiles import PROFILE_NAMES
 from gcs.scenario import issues_from, parse_scenario, read_json
+from gcs.session.recorder import UploadOptions, record_upload
 
 
 def register(sub):
@@ -39,6 +43,13 @@ def register(sub):
                    help="home elevation above sea level, for the loiter radius scaling")
     p.add_argument("--source-component", type=int, default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
+    p.add_argument("--track", type=float, default=0.0, metavar="S",
+                   help="with --start: record the flight this long (or until the last item)")
+    log = p.add_mutually_exclusive_group()
+    log.add_argument("--log", type=Path, metavar="FILE",
+                     help="session log to write (appended to if it exists; default: NAME-upload.mcap "
+                          "in the current directory, NAME-upload-2.mcap etc. if taken)")
+    log.add_argument("--no-log", action="store_true", help="write no session log")
     p.add_argument("--json", action="store_true", help="print the full result (mission items included) as JSON")
     p.set_defaults(func=run)
 
@@ -76,18 +87,41 @@ class ProgressLine:
             self.stream.flush()
 
 
+def default_log(input_path: str, directory: Path = Path(".")) -> Path:
+    """NAME-upload.mcap after the input file, or the first free NAME-upload-N.mcap."""
+    stem = Path(input_path).stem or "session"
+    path, n = directory / f"{stem}-upload.mcap", 1
+    while path.exists() or path.with_name(path.name + ".part").exists():
+        n += 1
+        path = directory / f"{stem}-upload-{n}.mcap"
+    return path
+
+
 def run(args) -> int:
+    from gcs.mavlink.link import parse_url
+    parse_url(args.connect)  # a bad connection string fails before planning
     plan = load_plan(args.input)
+    log = None if args.no_log else (args.log or default_log(args.input))
+    note = ""
+    if log is not None and args.log is None and log.name != f"{Path(args.input).stem}-upload.mcap":
+        note = f" ({Path(args.input).stem}-upload.mcap exists)"
+    opts = UploadOptions(connect=args.connect, arc_mode=args.arc_mode, fence=args.fence, start=args.start,
+                         verify=args.verify, profile=args.profile, track_s=args.track, timeout_s=args.timeout,
+                         lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl,
+                         source_component=args.source_component)
     progress = ProgressLine()
     try:
-        res = upload_plan(plan, args.connect, arc_mode=args.arc_mode, fence=args.fence, start=args.start,
-                          verify=args.verify, profile=args.profile, progress=progress,
-                          timeout_s=args.timeout, source_component=args.source_component,
-                          lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl)
-    finally:
+        done = record_upload(log, plan, opts, progress)
+    except BaseException:
         progress.close()
+        if log is not None and log.exists():  # the failure is recorded there
+            print(f"session log: {log}{note}", file=sys.stderr)
+        raise
+    progress.close()
+    res = done.result
     if args.json:
-        sys.stdout.write(json.dumps(res.to_dict(), indent=1) + "\n")
+        doc = {**done.to_dict(), "log": None if log is None else str(log)}
+        sys.stdout.write(json.dumps(doc, indent=1) + "\n")
         return 0
     m = res.mission
     verified = {True: "yes", False: "NO", None: "not checked"}[res.verified]
@@ -99,4 +133,10 @@ def run(args) -> int:
     print(f"intercept waypoint: item {m.intercept_seq}; arcs as waypoints instead of loiters: {m.fallbacks}")
     for line in res.report:
         print(f"  - {line}")
+    if done.track is not None:
+        t = done.track
+        print(f"track: {t.positions} positions in {t.duration_s:.1f} s"
+              + (f", item {t.until_seq} reached" if t.reached else "") + (f" ({t.error})" if t.error else ""))
+    if log is not None:
+        print(f"session log: {log}{note}")
     return 0

@@ -8,16 +8,15 @@ only at the wire; the rest of gcs sees MissionItem and the transfer messages.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
-from gcs.errors import LinkError, TransferError
-from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
-from gcs.plan import Plan
+from gcs.errors import LinkError, TransferError, TransferFailure
+from gcs.mavlink.mission import MISSION, MissionItem
 from gcs.mavlink.profiles import Profile, get_profile, same_frame
 
 OnMessage = Callable[[str, Any], None]
@@ -173,8 +172,8 @@ class Vehicle:
             self.heartbeat = {"type": msg.type, "autopilot": msg.autopilot, "base_mode": msg.base_mode,
                               "custom_mode": msg.custom_mode, "system_status": msg.system_status}
             return
-        raise LinkError(f"no HEARTBEAT from a vehicle on {self.endpoint.pymavlink()} "
-                        f"within {timeout_s:g} s")
+        raise TransferError(f"no HEARTBEAT from a vehicle on {self.endpoint.pymavlink()} "
+                            f"within {timeout_s:g} s (timed out)", TransferFailure.NO_HEARTBEAT)
 
     # --- wire ---------------------------------------------------------------------------
     def _send(self, msg) -> None:
@@ -280,8 +279,10 @@ class Vehicle:
             # The final ACK was lost: the vehicle's copy decides.
             diffs = differences(items, self.download(mission_type), self.profile, mission_type)
             if diffs:
+                # The last item or the ACK went missing and the vehicle's copy is not ours:
+                # the transfer did not complete in time.
                 raise TransferError(f"{kind} upload unconfirmed (no MISSION_ACK) and the read-back "
-                                    f"differs: {'; '.join(diffs[:3])}")
+                                    f"differs: {'; '.join(diffs[:3])}", TransferFailure.TIMEOUT)
             confirmed = True
         elif op.result is not tr.Result.SUCCESS:
             raise op.error()
@@ -292,6 +293,15 @@ class Vehicle:
         if op.result is not tr.Result.SUCCESS:
             raise op.error()
         return op.items
+
+    def verify(self, items: list[MissionItem], mission_type: int = MISSION) -> None:
+        """Download and compare with what was uploaded; TransferError if the vehicle holds other items."""
+        diffs = differences(items, self.download(mission_type), self.profile, mission_type)
+        if diffs:
+            # The vehicle accepted the upload but stores something else: it refused our items
+            # in effect, though no MISSION_ACK said so (hence no mission_result).
+            raise TransferError(f"{tr.MISSION_TYPE_NAMES.get(mission_type, mission_type)} read-back differs "
+                                f"from the upload: {'; '.join(diffs[:5])}", TransferFailure.NACK)
 
     def clear(self, mission_type: int = MISSION) -> None:
         op = self._run(tr.Clear(self.clock, self.timing, mission_type))
@@ -334,65 +344,3 @@ class Vehicle:
                 if msg.seq >= until_seq:
                     break
         return out
-
-
-@dataclass
-class UploadResult:
-    items_acked: int
-    retries: int
-    duration_s: float
-    verified: bool | None
-    mission: Mission
-    fence_items: list[MissionItem] = field(default_factory=list)
-    started: bool = False
-    report: list[str] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"items_acked": self.items_acked, "retries": self.retries,
-                "duration_s": round(self.duration_s, 3), "verified": self.verified,
-                "mission": self.mission.to_dict(), "fence_items": [i.to_dict() for i in self.fence_items],
-                "started": self.started, "report": list(self.report)}
-
-
-def upload_plan(plan: Plan | dict, url: str, *, arc_mode: str = "loiter", fence: bool = False,
-                start: bool = False, verify: bool = True, profile: str = "ardupilot-plane",
-                on_message: OnMessage | None = None, progress: Progress | None = None,
-                timeout_s: float = 10.0, timing: tr.Timing | None = None,
-                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
-                **mission_options: Any) -> UploadResult:
-    """Build the mission (and fence) for a plan, upload, optionally verify and start."""
-    parse_url(url)  # a bad connection string fails before anything else happens
-    if isinstance(plan, dict):
-        plan = Plan.model_validate(plan)
-    mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **mission_options)
-    fence_items = build_fence(plan) if fence else []
-    report = list(mission.report)
-    t0 = time.monotonic()
-    if progress:
-        progress("connect", 0, 1)
-    with Vehicle.connect(url, timeout_s=timeout_s, on_message=on_message, timing=timing,
-                         profile=profile, source_system=source_system,
-                         source_component=source_component) as v:
-        results = [v.upload(mission.items, MISSION, progress)]
-        if fence:
-            results.append(v.upload(fence_items, FENCE, progress))
-        for r, kind in zip(results, ("mission", "fence")):
-            if r.confirmed_by_download:
-                report.append(f"{kind}: the final MISSION_ACK was lost; the read-back confirms the upload")
-        verified = None
-        if verify:
-            checks = [(mission.items, MISSION)] + ([(fence_items, FENCE)] if fence else [])
-            for items, mt in checks:
-                if progress:
-                    progress(f"verify {tr.MISSION_TYPE_NAMES[mt]}", 0, len(items))
-                diffs = differences(items, v.download(mt), v.profile, mt)
-                if diffs:
-                    raise TransferError(f"{tr.MISSION_TYPE_NAMES[mt]} read-back differs from the "
-                                        f"upload: {'; '.join(diffs[:5])}")
-            verified = True
-        if start:
-            v.start()
-    return UploadResult(items_acked=sum(r.items_acked for r in results),
-                        retries=sum(r.retries for r in results), duration_s=time.monotonic() - t0,
-                        verified=verified, mission=mission, fence_items=fence_items, started=start,
-                        report=report)

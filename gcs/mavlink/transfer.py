@@ -19,7 +19,7 @@ import enum
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
-from gcs.errors import TransferError
+from gcs.errors import TransferError, TransferFailure
 from gcs.mavlink.mission import MissionItem
 
 Clock = Callable[[], float]
@@ -135,6 +135,17 @@ def mission_result_name(code: int) -> str:
     return MISSION_RESULTS.get(code, (f"MAV_MISSION_RESULT {code}", Result.ERROR))[0]
 
 
+def failure_of(result: Result | None) -> TransferFailure:
+    """The typed failure of an operation that ended with `result` (anything refused is a NACK)."""
+    if result in (None, Result.TIMEOUT, Result.UNCONFIRMED):
+        return TransferFailure.TIMEOUT
+    if result is Result.PROTOCOL_ERROR:
+        return TransferFailure.SEQUENCE
+    if result is Result.CANCELLED:
+        return TransferFailure.CANCELLED
+    return TransferFailure.NACK
+
+
 @dataclass(frozen=True)
 class Timing:
     timeout_s: float = 1.5  # per step (the mission protocol's default)
@@ -157,6 +168,7 @@ class Operation:
     def __post_init__(self):
         self.result: Result | None = None
         self.detail = ""
+        self.mission_result: str | None = None  # the MAV_MISSION_RESULT name of a MISSION_ACK that ended it
         self.retries = 0
         self._deadline = 0.0
         self._last = 0.0  # time of the last send or useful receive
@@ -173,9 +185,9 @@ class Operation:
         self._deadline = now + overall
         self._last = now
 
-    def _finish(self, result: Result, detail: str = "") -> list[Message]:
+    def _finish(self, result: Result, detail: str = "", mission_result: str | None = None) -> list[Message]:
         if self.result is None:
-            self.result, self.detail = result, detail
+            self.result, self.detail, self.mission_result = result, detail, mission_result
         return []
 
     def _overdue(self) -> bool:
@@ -190,7 +202,8 @@ class Operation:
     def error(self) -> TransferError:
         kind = MISSION_TYPE_NAMES.get(self.mission_type, str(self.mission_type))
         res = self.result.value if self.result else "unfinished"
-        return TransferError(f"{kind} {self.name} failed ({res}): {self.detail}")
+        return TransferError(f"{kind} {self.name} failed ({res}): {self.detail}", failure_of(self.result),
+                             self.mission_result)
 
     def start(self) -> list[Message]:
         raise NotImplementedError
@@ -210,10 +223,11 @@ class Upload(Operation):
         super().__init__(clock, timing or Timing(), mission_type)
         for i, it in enumerate(items):
             if it.seq != i:
-                raise TransferError(f"upload: item {i} has seq {it.seq}; items must be numbered 0..n-1")
+                raise TransferError(f"upload: item {i} has seq {it.seq}; items must be numbered 0..n-1",
+                                    TransferFailure.SEQUENCE)
             if it.mission_type != mission_type:
                 raise TransferError(f"upload: item {i} is mission type {it.mission_type}, "
-                                    f"not {mission_type}")
+                                    f"not {mission_type}", TransferFailure.SEQUENCE)
         self.items = list(items)
         self._state = "idle"
         self._requested: set[int] = set()
@@ -292,7 +306,8 @@ class Upload(Operation):
                 self._backoff = min(4.0, self._backoff * 2.0)
                 return []
             return self._finish(result, f"{name}: the vehicle refused the upload for "
-                                        f"{self.timing.busy_window_s:.0f} s (no room, or still initialising)")
+                                        f"{self.timing.busy_window_s:.0f} s (no room, or still initialising)",
+                                name)
         if result is Result.CANCELLED and self._restarts < UPLOAD_RESTARTS and (
                 self._state == "items" or (self._state == "count" and self._restarts)):
             # The vehicle gave up waiting (ArduPilot: 8 s without an item, e.g. under
@@ -314,7 +329,7 @@ class Upload(Operation):
             # A refusal of the repeated last item: the vehicle had finished; its copy decides.
             return self._finish(Result.UNCONFIRMED, f"vehicle answered {name} to the repeated last item")
         return self._finish(result, f"vehicle answered {name}"
-                                    + (f" after item {max(self._requested)}" if self._requested else ""))
+                                    + (f" after item {max(self._requested)}" if self._requested else ""), name)
 
     def tick(self) -> list[Message]:
         if self.done or self._overdue():
@@ -386,8 +401,8 @@ class Download(Operation):
                 return [Ack(MISSION_ACCEPTED, self.mission_type)]
             return self._request_next()
         if isinstance(msg, Ack) and msg.result != MISSION_ACCEPTED:
-            name, result = MISSION_RESULTS.get(msg.result, (str(msg.result), Result.ERROR))
-            return self._finish(result, f"vehicle answered {name}")
+            name, result = MISSION_RESULTS.get(msg.result, (mission_result_name(msg.result), Result.ERROR))
+            return self._finish(result, f"vehicle answered {name}", name)
         return []
 
     def tick(self) -> list[Message]:
@@ -420,8 +435,10 @@ class Clear(Operation):
     def on_message(self, msg: Message) -> list[Message]:
         if self.done or not isinstance(msg, Ack) or msg.mission_type != self.mission_type:
             return []
-        name, result = MISSION_RESULTS.get(msg.result, (str(msg.result), Result.ERROR))
-        return self._finish(result, "" if result is Result.SUCCESS else f"vehicle answered {name}")
+        name, result = MISSION_RESULTS.get(msg.result, (mission_result_name(msg.result), Result.ERROR))
+        if result is Result.SUCCESS:
+            return self._finish(result)
+        return self._finish(result, f"vehicle answered {name}", name)
 
     def tick(self) -> list[Message]:
         if self.done or self._overdue() or self._silent_for() <= self.timing.timeout_s:
@@ -488,5 +505,6 @@ class CommandOp(Operation):
         return self._send()
 
     def error(self) -> TransferError:
+        # A COMMAND_ACK refusal carries a MAV_RESULT, named in the reason; there is no MAV_MISSION_RESULT.
         return TransferError(f"{self.label} failed ({self.result.value if self.result else '?'}): "
-                             f"{self.detail}")
+                             f"{self.detail}", failure_of(self.result))

@@ -1,9 +1,10 @@
 """MCAP session logs: one file per session (a plan and everything done with it).
 
 Messages are JSON with JSON Schemas (schema encoding "jsonschema", message encoding
-"json"), so Foxglove and the `mcap` CLI read them without our code. Two topics use
-Foxglove's own schemas so its map panel draws them: `/vehicle/fix`
-(foxglove.LocationFix) and `/plan/geojson` (foxglove.GeoJSON); both follow
+"json"), so Foxglove and the `mcap` CLI read them without our code. Each channel's
+schema is the JSON Schema of its record model (gcs/session/records.py). Two topics use
+Foxglove's schema names so its map panel draws them: `/vehicle/fix`
+(foxglove.LocationFix) and `/plan/geojson` (foxglove.GeoJSON), with the fields of
 foxglove/schemas `schemas/jsonschema/LocationFix.json` and `GeoJSON.json`.
 
 A file is written as `NAME.mcap.part` and renamed over `NAME.mcap` only after the
@@ -31,76 +32,17 @@ from typing import Any, Iterator
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from pydantic import BaseModel
 
 from gcs import __version__
 from gcs.errors import LogError, SessionBusyError
+from gcs.session.records import TOPICS, LocationFix, MavlinkRecord, Record, Time
 
 PROFILE = "gcs-session"
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"
 # What the mcap reader raises on a truncated or foreign file.
 _READ_ERRORS = (McapError, ValueError, EOFError, struct.error, KeyError)
-
-
-def _obj(**props: Any) -> dict:
-    return {"type": "object", "properties": props}
-
-
-_NUM = {"type": "number"}
-_STR = {"type": "string"}
-_INT = {"type": "integer"}
-_ANY_OBJ = {"type": "object"}
-_ITEMS = {"type": "array", "items": _ANY_OBJ}
-
-# foxglove.LocationFix, as published in foxglove/schemas (jsonschema/LocationFix.json).
-LOCATION_FIX = {
-    "title": "foxglove.LocationFix",
-    "description": "A navigation satellite fix for any Global Navigation Satellite System",
-    "type": "object",
-    "properties": {
-        "timestamp": {"type": "object", "title": "time", "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-        "frame_id": _STR,
-        "latitude": _NUM,
-        "longitude": _NUM,
-        "altitude": _NUM,
-        "position_covariance": {"type": "array", "items": _NUM, "minItems": 9, "maxItems": 9},
-        "position_covariance_type": {"title": "foxglove.PositionCovarianceType", "oneOf": [
-            {"title": "UNKNOWN", "const": 0}, {"title": "APPROXIMATED", "const": 1},
-            {"title": "DIAGONAL_KNOWN", "const": 2}, {"title": "KNOWN", "const": 3}]},
-    },
-}
-
-# foxglove.GeoJSON (jsonschema/GeoJSON.json): the GeoJSON travels as a string.
-GEOJSON = {
-    "title": "foxglove.GeoJSON",
-    "description": "GeoJSON data for annotating maps",
-    "type": "object",
-    "properties": {"geojson": {"type": "string", "description": "GeoJSON data encoded as a UTF-8 string"}},
-}
-
-MAVLINK = {
-    "title": "gcs.MavlinkMessage",
-    "description": "One MAVLink message as sent or received; raw is the wire frame, base64",
-    **_obj(name=_STR, msg_id=_INT, sysid=_INT, compid=_INT, seq=_INT, fields=_ANY_OBJ, raw=_STR),
-}
-
-# topic -> (schema name, JSON schema). Every session file registers all of them, so the
-# channel list is the same for every session whether or not it was uploaded.
-TOPICS: dict[str, tuple[str, dict]] = {
-    "/scenario": ("gcs.Scenario", {"title": "gcs.Scenario", **_ANY_OBJ}),
-    "/plan": ("gcs.Plan", {"title": "gcs.Plan", **_obj(status=_STR, route=_STR, segments=_ITEMS)}),
-    "/plan/geojson": ("foxglove.GeoJSON", GEOJSON),
-    "/mission": ("gcs.Mission", {"title": "gcs.Mission", **_obj(
-        arc_mode=_STR, profile=_STR, items=_ITEMS, report={"type": "array", "items": _STR})}),
-    "/fence": ("gcs.Fence", {"title": "gcs.Fence", **_obj(items=_ITEMS)}),
-    "/mavlink/tx": ("gcs.MavlinkMessage", MAVLINK),
-    "/mavlink/rx": ("gcs.MavlinkMessage", MAVLINK),
-    "/upload/status": ("gcs.UploadStatus", {"title": "gcs.UploadStatus", **_obj(
-        state=_STR, connect=_STR, error=_STR, code=_STR, result=_ANY_OBJ)}),
-    "/vehicle/fix": ("foxglove.LocationFix", LOCATION_FIX),
-}
 
 
 def jsonable(value: Any) -> Any:
@@ -118,33 +60,20 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def mavlink_record(msg: Any) -> dict:
+def mavlink_record(msg: Any) -> MavlinkRecord:
     """A pymavlink message as a /mavlink/* record: name, ids, fields and raw frame."""
     fields = msg.to_dict()
     fields.pop("mavpackettype", None)
     raw = msg.get_msgbuf()
-    return {
-        "name": msg.get_type(),
-        "msg_id": int(msg.get_msgId()),
-        "sysid": int(msg.get_srcSystem()),
-        "compid": int(msg.get_srcComponent()),
-        "seq": int(msg.get_seq()),
-        "fields": jsonable(fields),
-        "raw": base64.b64encode(bytes(raw or b"")).decode("ascii"),
-    }
+    return MavlinkRecord(name=msg.get_type(), msg_id=int(msg.get_msgId()), sysid=int(msg.get_srcSystem()),
+                         compid=int(msg.get_srcComponent()), seq=int(msg.get_seq()), fields=jsonable(fields),
+                         raw=base64.b64encode(bytes(raw or b"")).decode("ascii"))
 
 
-def location_fix(t_ns: int, lat: float, lon: float, alt_m: float, frame_id: str = "vehicle") -> dict:
+def location_fix(t_ns: int, lat: float, lon: float, alt_m: float, frame_id: str = "vehicle") -> LocationFix:
     """foxglove.LocationFix with unknown covariance (MAVLink position has none)."""
-    return {
-        "timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
-        "frame_id": frame_id,
-        "latitude": float(lat),
-        "longitude": float(lon),
-        "altitude": float(alt_m),
-        "position_covariance": [0.0] * 9,
-        "position_covariance_type": 0,
-    }
+    return LocationFix(timestamp=Time(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000),
+                       frame_id=frame_id, latitude=float(lat), longitude=float(lon), altitude=float(alt_m))
 
 
 class SessionWriter:
@@ -183,10 +112,16 @@ class SessionWriter:
             self._channels[topic] = self._writer.register_channel(
                 topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_ids[name])
 
-    def write(self, topic: str, obj: Any, t_ns: int | None = None) -> int:
-        """Add one message; returns the log time used (ns since the Unix epoch)."""
+    def write(self, topic: str, obj: Record | BaseModel | dict, t_ns: int | None = None) -> int:
+        """Add one message; returns the log time used (ns since the Unix epoch).
+
+        A Record is written without its unset optional fields; another model (the plan)
+        as it dumps itself; a dict (a message copied from another file) as it is.
+        """
         if topic not in self._channels:
             raise LogError(f"unknown topic {topic!r}; known: {', '.join(TOPICS)}")
+        if isinstance(obj, BaseModel):
+            obj = obj.model_dump(mode="json", exclude_none=isinstance(obj, Record))
         data = json.dumps(jsonable(obj), allow_nan=False, separators=(",", ":")).encode()
         with self._lock:
             if self._closed:

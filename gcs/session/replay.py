@@ -17,7 +17,11 @@ from typing import Any
 
 from gcs.errors import GcsError, LogError
 from gcs.session.log import SessionLog, read_session
+from gcs.session.records import UploadDone, UploadFailed, upload_status
 
+# What the summary shows of each upload's outcome.
+UPLOAD_SUMMARY = {"state", "connect", "items_acked", "retries", "verified", "started", "code", "error",
+                  "failure", "mission_result"}
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
 # Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan.
@@ -96,10 +100,8 @@ def summarise(log: SessionLog) -> dict[str, Any]:
         "f": plan.get("f"),
         "messages": {t: counts[t] for t in log.channels},
     }
-    finals = [s for s in log.all("/upload/status") if s.get("state") in ("done", "failed")]
-    out["uploads"] = [{k: s.get(k) for k in ("state", "connect", "items_acked", "retries", "verified",
-                                             "started", "code", "error") if s.get(k) is not None}
-                      for s in finals]
+    finals = [s for s in map(upload_status, log.all("/upload/status")) if isinstance(s, (UploadDone, UploadFailed))]
+    out["uploads"] = [s.model_dump(mode="json", include=UPLOAD_SUMMARY, exclude_none=True) for s in finals]
     fixes = log.messages.get("/vehicle/fix", [])
     if fixes:
         lats = [m["latitude"] for _, m in fixes]
@@ -134,9 +136,13 @@ def replay(path: str | Path) -> ReplayReport:
 
 
 def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
-    """Upload the logged mission (and fence, if one was logged) again, item for item."""
-    from gcs.mavlink.link import Vehicle
-    from gcs.mavlink.mission import MissionItem
+    """Upload the logged mission (and fence, if one was logged) again, item for item.
+
+    Returns the transfer result of each ("mission", "fence"). The read-back is not
+    compared: the logged items are what the vehicle was sent, not what it stores.
+    """
+    from gcs.mavlink.mission import Mission, MissionItem
+    from gcs.mavlink.session import VehicleSession
 
     log = read_session(path)
     mission = log.last("/mission")
@@ -144,9 +150,7 @@ def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any
         raise LogError(f"{path} has no /mission message: nothing to resend")
     items = [MissionItem.from_dict(d) for d in mission["items"]]
     fence = [MissionItem.from_dict(d) for d in (log.last("/fence") or {}).get("items", [])]
-    out: dict[str, Any] = {}
-    with Vehicle.connect(url, timeout_s=timeout_s) as vehicle:
-        out["mission"] = vehicle.upload(items).to_dict()
-        if fence:
-            out["fence"] = vehicle.upload(fence, mission_type=1).to_dict()
-    return out
+    logged = Mission(items, [], mission.get("arc_mode", "loiter"), mission.get("profile", "ardupilot-plane"))
+    with VehicleSession(logged, fence).connect(url, timeout_s=timeout_s) as session:
+        session.upload()
+    return dict(zip(("mission", "fence"), (r.to_dict() for r in session.results)))

@@ -1,0 +1,159 @@
+"""One vehicle session: a mission (and fence) built once, one connection, and everything done on it.
+
+    session = VehicleSession.for_plan(plan, fence=True)      # builds; no connection yet
+    with session.connect("udpout:127.0.0.1:14550"):          # the one Vehicle
+        result = session.run(verify=True, start=True)         # upload, verify, start
+        session.track(session.mission.intercept_seq, 60.0)    # telemetry, same socket
+
+The `gcs upload` command, the HTTP upload route (through gcs/session/recorder.py), the
+demo and `gcs replay --resend` all upload this way: a second connection would be a
+second MAVLink peer (its own source port) that the vehicle answers separately.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from gcs.errors import LinkError
+from gcs.mavlink import transfer as tr
+from gcs.mavlink.link import GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
+from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
+from gcs.plan import Plan
+
+
+@dataclass
+class UploadResult:
+    items_acked: int
+    retries: int
+    duration_s: float
+    verified: bool | None
+    mission: Mission
+    fence_items: list[MissionItem] = field(default_factory=list)
+    started: bool = False
+    report: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"items_acked": self.items_acked, "retries": self.retries,
+                "duration_s": round(self.duration_s, 3), "verified": self.verified,
+                "mission": self.mission.to_dict(), "fence_items": [i.to_dict() for i in self.fence_items],
+                "started": self.started, "report": list(self.report)}
+
+
+class VehicleSession:
+    """A built mission and fence, and (once `connect`ed) the one Vehicle they go to.
+
+    `on_message` (direction, pymavlink message) sees every message both ways and
+    `progress` (stage, done, total) every step; both may be changed between steps.
+    """
+
+    def __init__(self, mission: Mission, fence: list[MissionItem] | None = None, *,
+                 on_message: OnMessage | None = None, progress: Progress | None = None):
+        self.mission = mission
+        self.fence = list(fence or [])
+        self.on_message = on_message
+        self.progress = progress
+        self.vehicle: Vehicle | None = None
+        self.report = list(mission.report)
+        self.results: list[TransferResult] = []
+        self.verified: bool | None = None
+        self.started = False
+        self._t0 = 0.0
+
+    @classmethod
+    def for_plan(cls, plan: Plan | dict, *, arc_mode: str = "loiter", fence: bool = False,
+                 profile: str = "ardupilot-plane", on_message: OnMessage | None = None,
+                 progress: Progress | None = None, **mission_options: Any) -> "VehicleSession":
+        """Build the mission (and, with `fence`, the fence) for a plan."""
+        if isinstance(plan, dict):
+            plan = Plan.model_validate(plan)
+        mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **mission_options)
+        return cls(mission, build_fence(plan) if fence else [], on_message=on_message, progress=progress)
+
+    # --- the connection -----------------------------------------------------------------
+    def connect(self, url: str, *, timeout_s: float = 10.0, timing: tr.Timing | None = None,
+                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT) -> "VehicleSession":
+        if self.vehicle is not None:
+            raise LinkError("this session is already connected")
+        self._t0 = time.monotonic()
+        self._progress("connect", 0, 1)
+        self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, timing=timing,
+                                       profile=self.mission.profile, source_system=source_system,
+                                       source_component=source_component)
+        return self
+
+    def close(self) -> None:
+        if self.vehicle is not None:
+            self.vehicle.close()
+
+    def __enter__(self) -> "VehicleSession":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _message(self, direction: str, msg: Any) -> None:
+        if self.on_message:
+            self.on_message(direction, msg)
+
+    def _progress(self, stage: str, done: int, total: int) -> None:
+        if self.progress:
+            self.progress(stage, done, total)
+
+    def _vehicle(self) -> Vehicle:
+        if self.vehicle is None:
+            raise LinkError("the session is not connected (call connect first)")
+        return self.vehicle
+
+    def _transfers(self) -> list[tuple[list[MissionItem], int]]:
+        return [(self.mission.items, MISSION)] + ([(self.fence, FENCE)] if self.fence else [])
+
+    # --- the steps ----------------------------------------------------------------------
+    def upload(self) -> None:
+        """Upload the mission, then the fence (if any)."""
+        v = self._vehicle()
+        for items, mt in self._transfers():
+            r = v.upload(items, mt, self._progress)
+            self.results.append(r)
+            if r.confirmed_by_download:
+                self.report.append(f"{tr.MISSION_TYPE_NAMES[mt]}: the final MISSION_ACK was lost; "
+                                   "the read-back confirms the upload")
+
+    def verify(self) -> bool:
+        """Read everything back and compare item by item (TransferError on a difference)."""
+        v = self._vehicle()
+        for items, mt in self._transfers():
+            self._progress(f"verify {tr.MISSION_TYPE_NAMES[mt]}", 0, len(items))
+            v.verify(items, mt)
+        self.verified = True
+        return True
+
+    def start(self) -> None:
+        """AUTO, arm, MISSION_START."""
+        self._vehicle().start()
+        self.started = True
+
+    def track(self, until_seq: int, timeout_s: float,
+              on_position: Callable[[dict], None] | None = None) -> list[dict]:
+        """Positions until the vehicle reports reaching item `until_seq`, or `timeout_s`."""
+        return self._vehicle().track(until_seq, timeout_s, on_position)
+
+    @property
+    def reached(self) -> list[int]:
+        return list(self.vehicle.reached) if self.vehicle else []
+
+    def result(self) -> UploadResult:
+        return UploadResult(items_acked=sum(r.items_acked for r in self.results),
+                            retries=sum(r.retries for r in self.results),
+                            duration_s=time.monotonic() - self._t0, verified=self.verified,
+                            mission=self.mission, fence_items=self.fence, started=self.started,
+                            report=list(self.report))
+
+    def run(self, *, verify: bool = True, start: bool = False) -> UploadResult:
+        """Upload, then optionally verify and start; the outcome so far."""
+        self.upload()
+        if verify:
+            self.verify()
+        if start:
+            self.start()
+        return self.result()

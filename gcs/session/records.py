@@ -1,0 +1,203 @@
+"""The typed records of a session log: one model per channel, whose JSON Schema is the channel's schema.
+
+Every writer of sessions (the service, `gcs upload`, the demo) records through
+gcs/session/recorder.py with these models, so every session has the same shapes.
+`upload_status` reads /upload/status records back, including the shapes older logs hold.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from gcs.errors import TransferFailure
+from gcs.mavlink.mission import Mission, MissionItem
+from gcs.plan import Plan
+from gcs.scenario import Scenario
+
+
+class Record(BaseModel):
+    """A record as written: unset optional fields are omitted (see SessionWriter.write)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+# --- the plan ---------------------------------------------------------------------------
+class GeoJSON(Record):
+    """foxglove.GeoJSON: Foxglove's map panel draws it; the GeoJSON travels as a string."""
+
+    model_config = ConfigDict(title="foxglove.GeoJSON")
+    geojson: str = Field(description="GeoJSON data encoded as a UTF-8 string")
+
+
+# --- the mission as built -------------------------------------------------------------
+class MissionRecord(Record):
+    model_config = ConfigDict(title="gcs.Mission")
+    arc_mode: str
+    profile: str
+    intercept_seq: int | None = None
+    ground_speed_mps: float | None = None
+    airspeed_mps: float | None = None
+    fallbacks: int = 0
+    items: list[MissionItem]
+    report: list[str] = Field(default_factory=list, description="the mission builder's report")
+
+    @classmethod
+    def of(cls, m: Mission) -> "MissionRecord":
+        return cls(arc_mode=m.arc_mode, profile=m.profile, intercept_seq=m.intercept_seq,
+                   ground_speed_mps=m.ground_speed_mps, airspeed_mps=m.airspeed_mps, fallbacks=m.fallbacks,
+                   items=m.items, report=m.report)
+
+
+class FenceRecord(Record):
+    model_config = ConfigDict(title="gcs.Fence")
+    items: list[MissionItem] = Field(description="MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION items")
+
+
+# --- the link ---------------------------------------------------------------------------
+class MavlinkRecord(Record):
+    """One MAVLink message as sent or received."""
+
+    model_config = ConfigDict(title="gcs.MavlinkMessage")
+    name: str
+    msg_id: int
+    sysid: int
+    compid: int
+    seq: int
+    fields: dict[str, Any]
+    raw: str = Field(description="the wire frame, base64")
+
+
+class Time(Record):
+    model_config = ConfigDict(title="time")
+    sec: int = Field(ge=0)
+    nsec: int = Field(ge=0, le=999_999_999)
+
+
+class LocationFix(Record):
+    """foxglove.LocationFix: a position of the vehicle (GLOBAL_POSITION_INT)."""
+
+    model_config = ConfigDict(title="foxglove.LocationFix")
+    timestamp: Time
+    frame_id: str = "vehicle"
+    latitude: float
+    longitude: float
+    altitude: float = Field(description="metres above mean sea level")
+    position_covariance: list[float] = Field(default_factory=lambda: [0.0] * 9, min_length=9, max_length=9)
+    position_covariance_type: int = Field(0, ge=0, le=3, description="0 = unknown (MAVLink has none)")
+
+
+# --- uploads ----------------------------------------------------------------------------
+class UploadOptions(Record):
+    """What an upload does: where to, how the mission is built, what follows the transfer."""
+
+    model_config = ConfigDict(frozen=True)
+    connect: str
+    arc_mode: Literal["loiter", "waypoints"] = "loiter"
+    fence: bool = False
+    start: bool = False
+    verify: bool = True
+    profile: Literal["ardupilot-plane", "generic"] = "ardupilot-plane"
+    track_s: float = Field(0.0, description="after start: record telemetry this long, or until the last item")
+    timeout_s: float = Field(10.0, description="heartbeat wait when connecting")
+    lim_bank_deg: float = Field(0.0, description="the vehicle's NAVL1_LIM_BANK (mission builder)")
+    home_amsl_m: float = Field(0.0, description="home elevation above sea level (mission builder)")
+    source_component: int = Field(190, description="our MAVLink component id")
+
+
+class UploadStarted(Record):
+    model_config = ConfigDict(title="gcs.UploadStarted")
+    state: Literal["started"] = "started"
+    connect: str
+    options: UploadOptions | None = None
+
+
+class UploadProgress(Record):
+    model_config = ConfigDict(title="gcs.UploadProgress")
+    state: Literal["progress"] = "progress"
+    stage: str = Field(description="connect, upload mission, upload fence, verify mission, ...")
+    done: int
+    total: int
+
+
+class TrackRecord(Record):
+    """The flight recorded after MISSION_START."""
+
+    positions: int
+    duration_s: float
+    until_seq: int
+    reached: bool | None = Field(None, description="the vehicle reported reaching item until_seq")
+    error: str | None = Field(None, description="the telemetry was lost (the upload still stands)")
+
+
+class UploadDone(Record):
+    model_config = ConfigDict(title="gcs.UploadDone")
+    state: Literal["done"] = "done"
+    connect: str
+    items_acked: int
+    retries: int
+    duration_s: float
+    verified: bool | None = None
+    started: bool = False
+    report: list[str] = Field(default_factory=list)
+    track: TrackRecord | None = None
+    messages: dict[str, int] = Field(default_factory=dict, description="MAVLink messages tx/rx, fixes")
+
+
+class UploadFailed(Record):
+    model_config = ConfigDict(title="gcs.UploadFailed")
+    state: Literal["failed"] = "failed"
+    connect: str
+    code: str
+    error: str
+    failure: TransferFailure | None = Field(None, description="for transfer failures: how it failed")
+    mission_result: str | None = Field(None, description="for a NACK: the MAV_MISSION_RESULT name")
+    messages: dict[str, int] = Field(default_factory=dict)
+
+
+UploadStatus = Annotated[Union[UploadStarted, UploadProgress, UploadDone, UploadFailed],
+                         Field(discriminator="state")]
+_STATUS = TypeAdapter(UploadStatus)
+
+
+def upload_status(obj: dict) -> UploadStarted | UploadProgress | UploadDone | UploadFailed | None:
+    """A /upload/status record read back, or None if it is no known state.
+
+    Older logs: the demo nested the outcome under "result" (with the mission items);
+    "done" records carried the items' count fields only at the top level in the service's
+    logs. Both read as UploadDone; fields the models do not know are dropped.
+    """
+    if not isinstance(obj, dict):
+        return None
+    flat = {**obj.get("result", {}), **{k: v for k, v in obj.items() if k != "result"}} \
+        if isinstance(obj.get("result"), dict) else dict(obj)
+    model = {"started": UploadStarted, "progress": UploadProgress, "done": UploadDone,
+             "failed": UploadFailed}.get(flat.get("state"))
+    if model is None:
+        return None
+    known = {k: v for k, v in flat.items() if k in model.model_fields}
+    if model is UploadDone and isinstance(known.get("track"), dict):
+        known["track"] = {k: v for k, v in known["track"].items() if k in TrackRecord.model_fields}
+    try:
+        return _STATUS.validate_python(known)
+    except ValidationError:
+        return None
+
+
+def _schema(name: str, model: Any) -> tuple[str, dict]:
+    adapter = model if isinstance(model, TypeAdapter) else TypeAdapter(model)
+    return name, {**adapter.json_schema(), "title": name}
+
+
+# topic -> (schema name, JSON Schema): the channels of every session file.
+TOPICS: dict[str, tuple[str, dict]] = {
+    "/scenario": _schema("gcs.Scenario", Scenario),
+    "/plan": _schema("gcs.Plan", Plan),
+    "/plan/geojson": _schema("foxglove.GeoJSON", GeoJSON),
+    "/mission": _schema("gcs.Mission", MissionRecord),
+    "/fence": _schema("gcs.Fence", FenceRecord),
+    "/mavlink/tx": _schema("gcs.MavlinkMessage", MavlinkRecord),
+    "/mavlink/rx": _schema("gcs.MavlinkMessage", MavlinkRecord),
+    "/upload/status": _schema("gcs.UploadStatus", _STATUS),
+    "/vehicle/fix": _schema("foxglove.LocationFix", LocationFix),
+}
