@@ -15,7 +15,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from gcs.errors import ScenarioError
-from gcs.mavlink.link import GCS_COMPONENT
+from gcs.mavlink.link import GCS_COMPONENT, parse_url
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
 from gcs.mavlink.profiles import PROFILE_NAMES
@@ -98,7 +98,6 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 
 def run(args) -> int:
-    from gcs.mavlink.link import parse_url
     parse_url(args.connect)  # a bad connection string fails before planning
     plan = load_plan(args.input)
     log = None if args.no_log else (args.log or default_log(args.input))
