@@ -173,7 +173,7 @@ class Vehicle:
                               "custom_mode": msg.custom_mode, "system_status": msg.system_status}
             return
         raise TransferError(f"no HEARTBEAT from a vehicle on {self.endpoint.pymavlink()} "
-                            f"within {timeout_s:g} s (timed out)", TransferFailure.NO_HEARTBEAT)
+                            f"within {timeout_s:g} s", TransferFailure.NO_HEARTBEAT)
 
     # --- wire ---------------------------------------------------------------------------
     def _send(self, msg) -> None:
