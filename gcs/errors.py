@@ -88,9 +88,7 @@ class TransferError(LinkError):
 
     code = "transfer_failed"
 
-    # The default of `failure` only serves raise sites not yet typed; every raise site
-    # passes its failure explicitly once gcs.mavlink.transfer and .link do.
-    def __init__(self, reason: str, failure: TransferFailure = TransferFailure.NACK,
+    def __init__(self, reason: str, failure: TransferFailure,
                  mission_result: str | None = None):
         super().__init__(reason)
         self.failure = TransferFailure(failure)

@@ -10,14 +10,18 @@ import pytest
 
 import gcs.commands.plan
 from gcs.cli import main
-from gcs.errors import EXIT_CODES, GcsError, ScenarioError
+from gcs.errors import EXIT_CODES, GcsError, ScenarioError, TransferError, TransferFailure
 
 ROOT = Path(__file__).resolve().parent.parent
 EX1A = ROOT / "examples" / "ex1a.json"
 
 
 def _instance(cls: type[GcsError]) -> GcsError:
-    return cls([("pursuer.lat", "too big")]) if issubclass(cls, ScenarioError) else cls("it went wrong")
+    if issubclass(cls, ScenarioError):
+        return cls([("pursuer.lat", "too big")])
+    if issubclass(cls, TransferError):
+        return cls("it went wrong", TransferFailure.TIMEOUT)
+    return cls("it went wrong")
 
 
 @pytest.mark.parametrize("cls", sorted(EXIT_CODES, key=lambda c: c.__name__), ids=lambda c: c.__name__)
