@@ -37,6 +37,10 @@ MODE_NAMES = {v: k for k, v in MODES.items()}
 LOITERING_MODES = {MODES["CIRCLE"], MODES["LOITER"], MODES["GUIDED"]}
 NAV_LAST = 95  # AP_Mission::is_nav_cmd: ids up to MAV_CMD_NAV_LAST are navigation
 RTL_ALT_REL_M = 100.0  # ALT_HOLD_RTL default
+# Fastest airspeed the mock flies. ArduPlane ignores a DO_CHANGE_SPEED outside its
+# AIRSPEED_MIN..AIRSPEED_MAX; the mock has no such parameters, and a speed much
+# above this would carry the aircraft off the Earth in minutes of simulated time.
+AIRSPEED_MAX_MPS = 1000.0
 
 
 @dataclass
@@ -178,13 +182,17 @@ class Autopilot:
             self.events.append(("current", seq))
         return True
 
-    def change_speed(self, speed_type: int, speed: float) -> None:
+    def change_speed(self, speed_type: int, speed: float) -> bool:
+        """A speed <= 0 leaves the speed as it is; False (refused) for one too fast to fly."""
+        if speed > AIRSPEED_MAX_MPS:
+            return False
         if speed <= 0:
-            return
+            return True
         if speed_type == 0:
             self.airspeed = speed
         elif speed_type == 1:
             self.min_groundspeed = speed
+        return True
 
     # -- simulation ----------------------------------------------------------------------
 

@@ -1,23 +1,29 @@
-"""The PARAMs the mock exposes, mapped onto its navigation settings."""
+"""The PARAMs the mock exposes, mapped onto its navigation settings.
+
+Each has the range ArduPilot documents for it (its parameter metadata); a PARAM_SET
+outside the range is refused and the value kept. ArduPilot itself stores such a
+value, but the mock's flight model cannot fly it (an L1 period of 1e-30 s or an
+airspeed of 1e38 m/s overflows the telemetry it encodes).
+"""
 from __future__ import annotations
 
 from dataclasses import replace
 
-from .autopilot import NavSettings
+from .autopilot import AIRSPEED_MAX_MPS, NavSettings
 
 
-def _set_l1(field: str, positive: bool):
+def _set_l1(field: str, low: float, high: float):
     def setter(nav: NavSettings, value: float) -> bool:
-        if positive and value <= 0:
+        if not low <= value <= high:
             return False
         nav.l1 = replace(nav.l1, **{field: value})
         return True
     return setter
 
 
-def _set(field: str, minimum: float | None):
+def _set(field: str, low: float, high: float, low_open: bool = False):
     def setter(nav: NavSettings, value: float) -> bool:
-        if minimum is not None and value <= minimum:
+        if not (low < value if low_open else low <= value) or not value <= high:
             return False
         setattr(nav, field, value)
         return True
@@ -26,13 +32,13 @@ def _set(field: str, minimum: float | None):
 
 # name -> (getter, setter returning False for a value the vehicle refuses)
 TABLE = {
-    "WP_RADIUS": (lambda n: n.wp_radius, _set("wp_radius", -1e-9)),
-    "WP_LOITER_RAD": (lambda n: n.loiter_radius, _set("loiter_radius", None)),
-    "AIRSPEED_CRUISE": (lambda n: n.airspeed, _set("airspeed", 0.0)),
-    "NAVL1_LIM_BANK": (lambda n: n.l1.lim_bank_deg, _set_l1("lim_bank_deg", positive=False)),
-    "NAVL1_PERIOD": (lambda n: n.l1.period_s, _set_l1("period_s", positive=True)),
-    "NAVL1_DAMPING": (lambda n: n.l1.damping, _set_l1("damping", positive=True)),
-    "SIM_TURN_RAD": (lambda n: n.min_turn_radius, _set("min_turn_radius", 0.0)),
+    "WP_RADIUS": (lambda n: n.wp_radius, _set("wp_radius", 0.0, 32767.0)),
+    "WP_LOITER_RAD": (lambda n: n.loiter_radius, _set("loiter_radius", -32767.0, 32767.0)),
+    "AIRSPEED_CRUISE": (lambda n: n.airspeed, _set("airspeed", 0.0, AIRSPEED_MAX_MPS, low_open=True)),
+    "NAVL1_LIM_BANK": (lambda n: n.l1.lim_bank_deg, _set_l1("lim_bank_deg", 0.0, 89.0)),
+    "NAVL1_PERIOD": (lambda n: n.l1.period_s, _set_l1("period_s", 1.0, 60.0)),
+    "NAVL1_DAMPING": (lambda n: n.l1.damping, _set_l1("damping", 0.6, 1.0)),
+    "SIM_TURN_RAD": (lambda n: n.min_turn_radius, _set("min_turn_radius", 0.0, 100_000.0, low_open=True)),
 }
 NAMES = tuple(TABLE)
 

@@ -79,9 +79,10 @@ class Item:
         """From MISSION_ITEM_INT, or legacy MISSION_ITEM (float degrees, converted as
         AP_Mission::convert_MISSION_ITEM_to_MISSION_ITEM_INT does, in float32)."""
         if msg.get_type() == "MISSION_ITEM":
-            if abs(msg.x) > 90:
+            # `not <=` so NaN is refused too (AP_Mission's check_lat/check_lng).
+            if not abs(msg.x) <= 90:
                 raise ItemRejected(C.MAV_MISSION_INVALID_PARAM5_X, f"latitude {msg.x} out of range")
-            if abs(msg.y) > 180:
+            if not abs(msg.y) <= 180:
                 raise ItemRejected(C.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {msg.y} out of range")
             x = int(np.float32(msg.x) * np.float32(1e7))
             y = int(np.float32(msg.y) * np.float32(1e7))

@@ -13,6 +13,7 @@ as a ground station's do.
 """
 from __future__ import annotations
 
+import math
 import random
 import select
 import socket
@@ -270,7 +271,11 @@ class MockVehicle:
         cmd = msg.command
         ap = self.autopilot
         result = C.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
+        if not all(math.isfinite(v) for v in _command_floats(msg)):
+            # Every command the mock serves takes finite numbers; NaN or inf would reach
+            # int() or the flight model. Refused before anything is looked at.
+            result = C.MAV_RESULT_DENIED
+        elif cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             if self._initialising and msg.param1 == 1:
                 result = C.MAV_RESULT_TEMPORARILY_REJECTED
             else:
@@ -284,7 +289,8 @@ class MockVehicle:
             else:
                 ap.start_mission(int(msg.param1) if msg.param1 >= 1 else 1)
         elif cmd == C.MAV_CMD_DO_CHANGE_SPEED:
-            ap.change_speed(int(msg.param1), msg.param2)
+            if not ap.change_speed(int(msg.param1), msg.param2):
+                result = C.MAV_RESULT_DENIED
         elif cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
             if not ap.set_current(int(msg.param1)):
                 result = C.MAV_RESULT_DENIED
@@ -317,6 +323,8 @@ class MockVehicle:
             if name in params.TABLE:
                 self._reply(self._param_msg(name), peer)
         elif kind == "PARAM_SET" and name in params.TABLE:
+            if not math.isfinite(msg.param_value):
+                return  # ArduPilot (GCS_MAVLINK::handle_param_set) ignores it: no change, no reply
             if params.set_value(self.nav, name, msg.param_value) and name == "AIRSPEED_CRUISE":
                 self.autopilot.airspeed = self.nav.airspeed
             self._broadcast(self._param_msg(name))
@@ -379,3 +387,10 @@ class MockVehicle:
     def _send_many(self, replies) -> None:
         for msg, peer in replies:
             self._reply(msg, peer)
+
+
+def _command_floats(msg) -> tuple[float, ...]:
+    """The float fields of a COMMAND_LONG (param1-7) or COMMAND_INT (param1-4, z)."""
+    if msg.get_type() == "COMMAND_INT":
+        return msg.param1, msg.param2, msg.param3, msg.param4, msg.z
+    return msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7

@@ -63,5 +63,13 @@ class Codec:
         return self._sink.frames.pop()
 
     def decode(self, datagram: bytes) -> list:
-        msgs = self._rx.parse_buffer(datagram) or []
+        """The messages in one UDP datagram. Each datagram is parsed on its own: a frame
+        cut short by the datagram's end is dropped, so a header claiming more bytes than
+        were sent cannot swallow the frames of later datagrams."""
+        rx = self._rx
+        try:
+            msgs = rx.parse_buffer(datagram) or []
+        finally:
+            rx.buf, rx.buf_index = bytearray(), 0
+            rx.expected_length = mavlink.HEADER_LEN_V1 + 2
         return [m for m in msgs if m.get_type() != "BAD_DATA"]
