@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -208,14 +209,38 @@ def parse_scenario(data: Any) -> GeoScenario | LocalScenario:
         raise ScenarioError(issues_from(err)) from None
 
 
+MAX_INPUT_BYTES = 16 * 1024 * 1024  # scenario and plan files; stdin too
+
+
 def read_json(path: str | Path) -> Any:
-    """A JSON file's content; unreadable or malformed files are a ScenarioError."""
+    """A JSON file's content ("-" reads stdin); anything unreadable is a ScenarioError.
+
+    At most MAX_INPUT_BYTES + 1 bytes are read, so /dev/zero or a huge file fails
+    at once instead of filling memory.
+    """
+    name = "stdin" if str(path) == "-" else str(path)
     try:
-        return json.loads(Path(path).read_text())
+        if name == "stdin":
+            raw = sys.stdin.buffer.read(MAX_INPUT_BYTES + 1)
+        else:
+            with open(path, "rb") as fh:
+                raw = fh.read(MAX_INPUT_BYTES + 1)
     except OSError as err:
-        raise ScenarioError([("", f"cannot read {path}: {err.strerror}")]) from None
+        raise ScenarioError([("", f"cannot read {name}: {err.strerror or err}")]) from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise ScenarioError([("", f"{name} is larger than {MAX_INPUT_BYTES // 2**20} MiB")])
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise ScenarioError([("", f"{name} is not UTF-8 text (byte {err.start})")]) from None
+    try:
+        return json.loads(text)
     except json.JSONDecodeError as err:
-        raise ScenarioError([("", f"{path} is not JSON: {err.msg} at line {err.lineno}")]) from None
+        raise ScenarioError([("", f"{name} is not JSON: {err.msg} at line {err.lineno}")]) from None
+    except RecursionError:
+        raise ScenarioError([("", f"{name} is nested too deeply to be a scenario or plan")]) from None
+    except ValueError as err:  # e.g. an integer longer than Python converts
+        raise ScenarioError([("", f"{name} is not usable JSON: {err}")]) from None
 
 
 def load_scenario(path: str | Path) -> GeoScenario | LocalScenario:

@@ -24,6 +24,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from gcs.commands import options
 from gcs.errors import GcsError, LinkError
 from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
 from gcs.frame import GEOD, target_position
@@ -350,7 +351,7 @@ def register(subparsers) -> None:
                    help="output directory (default ./gcs-demo)")
     p.add_argument("--scenario", type=Path, metavar="FILE",
                    help="scenario JSON (default: the embedded Bangladesh case)")
-    p.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
+    p.add_argument("--speedup", type=options.positive, default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
     p.set_defaults(func=run)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from gcs.commands import options
 from gcs.errors import GcsError
 
 
@@ -11,10 +12,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("serve", help="run the HTTP service",
                               description="Serve the gcs HTTP API (OpenAPI at /openapi.json, docs at /docs).")
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8000, help="TCP port, 0 for any free one (default 8000)")
+    p.add_argument("--port", type=options.integer(0, 65535), default=8000, help="TCP port, 0 for any free one (default 8000)")
     p.add_argument("--data-dir", type=Path, default=None,
                    help="SQLite index and MCAP session logs (default $GCS_DATA_DIR or ./gcs-data)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=options.integer(1, 64), default=1,
                    help="uvicorn worker processes sharing the data dir (default 1)")
     p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
                    help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or process)")

@@ -11,6 +11,7 @@ import sys
 
 from pydantic import ValidationError
 
+from gcs.commands import options
 from gcs.errors import ScenarioError
 from gcs.mavlink.link import GCS_COMPONENT, upload_plan
 from gcs.mavlink.mission import ARC_MODES
@@ -32,12 +33,12 @@ def register(sub):
     p.add_argument("--start", action="store_true", help="set AUTO, arm and start the mission")
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                    help="download and compare item by item (default: on)")
-    p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
-    p.add_argument("--lim-bank", type=float, default=0.0, metavar="DEG",
+    p.add_argument("--timeout", type=options.positive, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
+    p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
-    p.add_argument("--home-amsl", type=float, default=0.0, metavar="M",
+    p.add_argument("--home-amsl", type=options.finite, default=0.0, metavar="M",
                    help="home elevation above sea level, for the loiter radius scaling")
-    p.add_argument("--source-component", type=int, default=GCS_COMPONENT, metavar="ID",
+    p.add_argument("--source-component", type=options.integer(1, 255), default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
     p.add_argument("--json", action="store_true", help="print the full result (mission items included) as JSON")
     p.set_defaults(func=run)

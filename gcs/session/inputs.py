@@ -2,7 +2,6 @@
 session log (its last plan and the flown track)."""
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,6 +9,7 @@ from pydantic import ValidationError
 
 from gcs.errors import ScenarioError
 from gcs.plan import Plan
+from gcs.scenario import read_json
 
 
 class InputError(ScenarioError):
@@ -33,11 +33,9 @@ def load_input(path: str | Path) -> PlanInput:
     if path.suffix == ".mcap":
         return _from_session(path)
     try:
-        data = json.loads(path.read_text())
-    except OSError as err:
-        raise InputError([(str(path), f"cannot read: {err.strerror}")]) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise InputError([(str(path), f"not JSON: {err}")]) from None
+        data = read_json(path)
+    except ScenarioError as err:
+        raise InputError(err.issues) from None
     if isinstance(data, dict) and ("segments" in data or "status" in data):
         return PlanInput(parse_plan(data, str(path)))
     from gcs.planning.planner import plan_scenario  # the planner pulls in casadi; only load it when needed
