@@ -94,12 +94,16 @@ def test_numeric_options_are_checked(capsys, argv, words):
     _fails(capsys, argv, *words)
 
 
-def test_unwritable_out_is_one_line(capsys, tmp_path):
+@pytest.mark.parametrize("argv", [["plan", "--out"], ["export", "-f", "csv", "--out"], ["plot", "--out"]])
+def test_unwritable_output_is_one_line(capsys, tmp_path, argv):
+    blocker = tmp_path / "file"
+    blocker.write_text("")  # a directory cannot be made under a file, whoever runs the test
+    out = str(blocker / "out.png")
     with pytest.raises(SystemExit) as exc:
-        raise SystemExit(main(["plan", str(EXAMPLES / "ex1a.json"), "--out", str(tmp_path / "no" / "p.json")]))
+        raise SystemExit(main([argv[0], str(EXAMPLES / "ex1a.json")] + argv[1:] + [out]))
     err = capsys.readouterr().err
     assert exc.value.code == 1 and "Traceback" not in err
-    assert err.strip().splitlines() == [err.strip()] and "cannot write" in err
+    assert len(err.strip().splitlines()) == 1 and f"cannot write {out}" in err
 
 
 # -- stdin, through the real entry point in a subprocess -----------------------------------
@@ -126,6 +130,14 @@ def test_plan_reads_a_piped_or_dash_stdin(tmp_path):
     builtin = _run(["plan", str(Path(__file__).resolve().parent.parent / "gcs" / "data" / "bangladesh.json")],
                    subprocess.DEVNULL)
     assert json.loads(builtin.stdout)["intercept"]["time_s"] != pytest.approx(plans[1]["intercept"]["time_s"])
+    # Other commands take "-" too: a plan document exported from stdin and from its file.
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_bytes(by_path.stdout)
+    from_file = _run(["export", str(plan_file), "-f", "csv", "--out", "-"], subprocess.DEVNULL)
+    with open(plan_file, "rb") as fh:
+        from_stdin = _run(["export", "-", "-f", "csv", "--out", "-"], fh)
+    assert from_file.returncode == from_stdin.returncode == 0, from_stdin.stderr
+    assert from_stdin.stdout == from_file.stdout and from_file.stdout.count(b"\n") > 3
 
 
 def test_bad_stdin_is_one_line():

@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from gcs.commands.files import default_stem, write_output
 from gcs.outputs.export import FORMATS, SUFFIX, export_plan
 from gcs.session.inputs import load_input
 
@@ -31,8 +32,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out == "-":
         sys.stdout.write(text)
         return 0
-    out = Path(args.out) if args.out else Path(Path(args.input).stem + SUFFIX[args.format])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    out = Path(args.out) if args.out else Path(default_stem(args.input) + SUFFIX[args.format])
+    write_output(out, text)
     print(f"wrote {out}", file=sys.stderr)
     return 0

@@ -5,7 +5,7 @@ import json
 import sys
 
 from gcs.commands import options
-from gcs.errors import GcsError
+from gcs.commands.files import write_output
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_scenario, load_scenario
 from gcs.outputs.table import format_table
@@ -42,11 +42,7 @@ def run(args) -> int:
     plan = plan_scenario(scn, mode=args.mode, time_budget_s=args.time_budget)
     text = json.dumps(plan.model_dump(mode="json"), indent=1)
     if args.out:
-        try:
-            with open(args.out, "w") as fh:
-                fh.write(text + "\n")
-        except OSError as err:
-            raise GcsError(f"cannot write {args.out}: {err.strerror or err}") from None
+        write_output(args.out, text + "\n")
     if args.format == "table":
         print(format_table(plan))
     else:

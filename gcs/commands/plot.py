@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from gcs.commands.files import default_stem, write_output
 from gcs.session.inputs import InputError, load_input
 from gcs.outputs.plot import AXES, render_plan
 
@@ -32,12 +33,11 @@ def run(args: argparse.Namespace) -> int:
         flown = load_input(args.track).flown
         if not flown:
             raise InputError([(args.track, "session log has no /vehicle/fix positions")])
-    out = Path(args.out) if args.out else Path(Path(args.input).stem + ".png")
+    out = Path(args.out) if args.out else Path(default_stem(args.input) + ".png")
     fmt = out.suffix.lower().lstrip(".")
     if fmt not in ("png", "svg"):
         raise InputError([("--out", f"must end in .png or .svg, not {out.suffix or 'no suffix'!r}")])
     data = render_plan(src.plan, fmt=fmt, flown=flown, axes=args.axes)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_bytes(data)
+    write_output(out, data)
     print(f"wrote {out} ({len(data) // 1024} KiB)", file=sys.stderr)
     return 0
