@@ -159,3 +159,12 @@ def test_a_terminal_stdin_plans_the_builtin_scenario_and_says_so():
         os.close(leader)
     assert r.returncode == 0, r.stderr
     assert r.stderr.decode().strip() == "gcs plan: planning the built-in Bangladesh scenario"
+
+
+def test_demo_with_an_unwritable_out_dir_is_one_line(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code = main(["demo", "--scenario", str(EXAMPLES / "ex1a.json"), "--out", str(blocker / "demo")])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"gcs demo: error: cannot write {blocker / 'demo' / 'plan.json'}: Not a directory"

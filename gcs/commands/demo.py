@@ -25,6 +25,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs.commands import options
+from gcs.commands.files import write_output
 from gcs.errors import GcsError, LinkError
 from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
 from gcs.frame import GEOD, target_position
@@ -210,13 +211,12 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     bar.finish()
 
     out = Path(opts.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {name: out / name for name in FILES}
+    files = {name: out / name for name in FILES}  # write_output makes the directory
     mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
-    files["plan.json"].write_text(plan.model_dump_json(indent=1) + "\n")
-    files["plan.geojson"].write_text(json.dumps(plan.geojson, indent=1) + "\n")
-    files["mission.plan"].write_text(to_qgc(plan, mission, fence))
-    files["mission.waypoints"].write_text(to_waypoints(mission))
+    write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
+    write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
+    write_output(files["mission.plan"], to_qgc(plan, mission, fence))
+    write_output(files["mission.waypoints"], to_waypoints(mission))
 
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
                           **_vehicle_config(plan, opts.speedup))
@@ -298,8 +298,8 @@ def _write_figures(plan: Plan, positions: list[dict], files: dict[str, Path], ba
 
     flown = [(p["lat"], p["lon"]) for p in positions]
     bar.update("plot", 0.0)
-    files["plot.png"].write_bytes(render_plan(plan, "png", flown=flown))
-    files["plot.svg"].write_bytes(render_plan(plan, "svg", flown=flown))
+    write_output(files["plot.png"], render_plan(plan, "png", flown=flown))
+    write_output(files["plot.svg"], render_plan(plan, "svg", flown=flown))
     bar.update("plot", 1.0)
     bar.finish()
 
