@@ -1,0 +1,1 @@
+"""ArduPlane SITL flight harness (see harness.py)."""

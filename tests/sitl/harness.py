@@ -1,0 +1,242 @@
+"""Fly a gcs plan on ArduPlane SITL from a state the aircraft really reaches in flight.
+
+The flight, all in simulated time:
+  1. take off (home + NAV_TAKEOFF + a far waypoint along the runway heading, AUTO, arm) and
+     wait until the aircraft is straight and level on the far leg;
+  2. predict the state `lead_s` ahead on that leg, build the scenario from it, plan with gcs
+     (the simulation slowed to SLOW_SPEEDUP meanwhile, so planning does not eat the lead);
+  3. upload the plan's mission with gcs on its own link (SERIAL1), without starting it;
+  4. send the MISSION_SET_CURRENT message (item 1) as the aircraft passes the predicted
+     start point, and record the track through the intercept, the exit leg and part of the
+     final loiter;
+  5. score it (tests/sitl/score.py) with mission time 0 at the moment the aircraft passed
+     the planned start point.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from gcs.frame import GEOD
+from gcs.mavlink.link import Vehicle, upload_plan
+from gcs.mavlink.mission import FRAME_GLOBAL, FRAME_RELATIVE_ALT_INT, MissionItem
+from gcs.plan import Plan
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import parse_scenario
+
+from .process import Sitl, SitlError
+from .score import FlightReport, score
+
+NAV_WAYPOINT, NAV_TAKEOFF = 16, 22
+MAV_CMD_DO_SET_MODE, MAV_CMD_ARM = 176, 400
+AUTO = 10
+SLOW_SPEEDUP = 2.0  # while planning and uploading
+FAR_LEG_M = 40_000.0
+TAKEOFF_SIM_S = 150.0
+SETTLE_S = 8.0  # straight and level this long before the start state is predicted
+LEAD_S = 15.0  # the planned start lies this far (simulated seconds) ahead of the aircraft
+START_TRIES = 3  # a start point passed before the upload finished is predicted again
+
+
+@dataclass(frozen=True)
+class Start:
+    """The predicted start state: where the aircraft will be, and when (boot time)."""
+
+    lat: float
+    lon: float
+    heading_deg: float  # course over ground at the start point
+    ground_speed_mps: float
+    alt_m: float
+    boot_ms: float
+
+
+@dataclass
+class FlightSetup:
+    speed_mps: float = 22.0  # AIRSPEED_CRUISE, and the plan's speed
+    alt_m: float = 100.0
+    arc_mode: str = "loiter"
+    wind_mps: float = 0.0
+    wind_from_deg: float = 0.0
+    params: dict[str, float] = field(default_factory=dict)  # any further parameters
+    loiter_turns_after: float = 1.0  # final-loiter circles recorded after the exit leg
+
+
+@dataclass
+class Flight:
+    plan: Plan
+    mission: object  # gcs.mavlink.mission.Mission
+    start: Start
+    track: list[dict]
+    report: FlightReport
+    texts: list[str]
+
+
+def relative_scenario(start: Start, *, speed_mps: float, turn_radius_m: float,
+                      target: tuple[float, float, float, float],
+                      airspaces: list[tuple[float, float, float]] = (), **extra) -> dict:
+    """A wgs84 scenario placed relative to the start state.
+
+    target = (ahead m, right m, heading relative to the start course deg, speed m/s);
+    airspaces = [(ahead m, right m, radius m)].
+    """
+    def place(ahead: float, right: float) -> tuple[float, float]:
+        bearing = start.heading_deg + math.degrees(math.atan2(right, ahead))
+        lon, lat, _ = GEOD.fwd(start.lon, start.lat, bearing, math.hypot(ahead, right))
+        return float(lat), float(lon)
+
+    tlat, tlon = place(target[0], target[1])
+    out = {"frame": "wgs84", "mode": "avoid",
+           "pursuer": {"lat": start.lat, "lon": start.lon, "alt_m": start.alt_m,
+                       "heading_deg": start.heading_deg % 360.0, "speed_mps": speed_mps,
+                       "min_turn_radius_m": turn_radius_m},
+           "target": {"lat": tlat, "lon": tlon, "heading_deg": (start.heading_deg + target[2]) % 360.0,
+                      "speed_mps": target[3]},
+           "airspaces": [dict(zip(("lat", "lon"), place(a, r)), radius_m=rad) for a, r, rad in airspaces]}
+    out.update(extra)
+    return out
+
+
+# --- gcs on its own link: every upload goes through here --------------------------------
+
+def upload_items(url: str, items: list[MissionItem]) -> None:
+    with Vehicle.connect(url, timeout_s=20.0) as v:
+        v.upload(items)
+
+
+def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float):
+    """The plan's mission, uploaded and read back by gcs; not started. Returns the Mission."""
+    return upload_plan(plan, url, arc_mode=arc_mode, start=False, verify=True, timeout_s=20.0,
+                       home_amsl_m=home_amsl_m).mission
+
+
+# --- the flight --------------------------------------------------------------------------
+
+def wait_ready(sitl: Sitl) -> None:
+    sitl.request_streams()
+    sitl.wait(lambda: sitl.tm.boot_ms > 0, 60.0, "waiting for the first telemetry", wall_s=60.0)
+    tm = sitl.tm
+    sitl.wait(lambda: tm.fix_type >= 3 and tm.ekf_gps and tm.custom_mode != 16, 120.0,
+              "waiting for a GPS fix and the EKF to use it")
+
+
+def take_off(sitl: Sitl, setup: FlightSetup) -> None:
+    """Parameters, takeoff mission, AUTO, arm; returns once settled on the far leg."""
+    params = {"ARMING_CHECK": 0, "AIRSPEED_CRUISE": setup.speed_mps,
+              "AIRSPEED_MAX": max(30.0, setup.speed_mps + 5.0),
+              "SIM_WIND_SPD": setup.wind_mps, "SIM_WIND_DIR": setup.wind_from_deg, **setup.params}
+    for name, value in params.items():
+        sitl.set_param(name, value)
+    lat, lon, alt, hdg = sitl.home
+    flon, flat, _ = GEOD.fwd(lon, lat, hdg, FAR_LEG_M)
+
+    def e7(v: float) -> int:
+        return round(v * 1e7)
+
+    items = [MissionItem(0, NAV_WAYPOINT, FRAME_GLOBAL, 0, 0, 0, 0, e7(lat), e7(lon), alt),
+             MissionItem(1, NAV_TAKEOFF, FRAME_RELATIVE_ALT_INT, 15, 0, 0, 0, e7(lat), e7(lon), setup.alt_m),
+             MissionItem(2, NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0, 0, 0, 0, e7(flat), e7(flon), setup.alt_m)]
+    upload_items(sitl.gcs_url, items)
+    sitl.command(MAV_CMD_DO_SET_MODE, 1, AUTO, what="set mode AUTO")
+    sitl.command(MAV_CMD_ARM, 1, what="arm")
+    tm = sitl.tm
+    sitl.wait(lambda: tm.mission_current == 2, TAKEOFF_SIM_S, "taking off")
+    history: list[dict] = []
+    stats: dict[str, float] = {}
+
+    def settled() -> bool:
+        p = tm.position
+        if p is not None and (not history or p["time_boot_ms"] > history[-1]["time_boot_ms"]):
+            history.append(p)
+        recent = [q for q in history if q["time_boot_ms"] >= history[-1]["time_boot_ms"] - 1000 * SETTLE_S]
+        if not history or history[-1]["time_boot_ms"] - history[0]["time_boot_ms"] < 1000 * SETTLE_S:
+            return False
+        course = np.degrees(np.unwrap(np.radians([math.degrees(math.atan2(q["ve"], q["vn"])) for q in recent])))
+        speed = [math.hypot(q["ve"], q["vn"]) for q in recent]
+        alt_err = max(abs(q["alt_m"] - setup.alt_m) for q in recent)
+        stats.update(alt_error_m=alt_err, course_spread_deg=np.ptp(course), speed_spread_mps=np.ptp(speed),
+                     ground_speed_mps=speed[-1])
+        return alt_err < 3.0 and stats["course_spread_deg"] < 1.5 and stats["speed_spread_mps"] < 0.8
+
+    try:
+        sitl.wait(settled, 120.0, "settling on the far leg (straight and level)")
+    except SitlError as err:
+        raise SitlError(f"{err}; over the last {SETTLE_S:g} s: "
+                        + ", ".join(f"{k} {v:.2f}" for k, v in stats.items())) from None
+
+
+def predict(sitl: Sitl, lead_s: float, alt_m: float) -> Start:
+    p = sitl.tm.position
+    course = math.degrees(math.atan2(p["ve"], p["vn"]))
+    gs = math.hypot(p["ve"], p["vn"])
+    lon, lat, back = GEOD.fwd(p["lon"], p["lat"], course, gs * lead_s)
+    return Start(float(lat), float(lon), (float(back) + 180.0) % 360.0, gs, alt_m,
+                 p["time_boot_ms"] + 1000.0 * lead_s)
+
+
+def along(start: Start, p: dict) -> float:
+    """Signed distance of p past the start point along the start course (m)."""
+    az, _, d = GEOD.inv(start.lon, start.lat, p["lon"], p["lat"])
+    return d * math.cos(math.radians(az - start.heading_deg))
+
+
+def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
+        home_amsl_m: float | None = None) -> Flight:
+    """Take off, plan from the predicted start, fly the plan, and score it."""
+    home_amsl_m = sitl.home[2] if home_amsl_m is None else home_amsl_m
+    wait_ready(sitl)
+    take_off(sitl, setup)
+    tm = sitl.tm
+    for attempt in range(START_TRIES):
+        sitl.set_param("SIM_SPEEDUP", SLOW_SPEEDUP)
+        start = predict(sitl, LEAD_S, setup.alt_m)
+        plan = plan_scenario(parse_scenario(scenario_at(start)))
+        if not plan.ok:
+            raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
+        mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m)
+        sitl.pump()
+        if along(start, tm.position) < -2.0 * start.ground_speed_mps:
+            break
+        # The upload finished too close to (or past) the start point: predict again.
+    else:
+        raise SitlError(f"the aircraft reached the predicted start point before the upload finished, "
+                        f"{START_TRIES} times")
+    sitl.set_param("SIM_SPEEDUP", sitl.speedup)
+    tm.track.clear()
+    tm.recording = True
+    if tm.mission_current != 2:
+        raise SitlError(f"the uploaded mission moved the aircraft off its leg (item {tm.mission_current})")
+    half_step = 0.05 * start.ground_speed_mps  # half a position report at 10 Hz
+    sitl.wait(lambda: along(start, tm.position) >= -half_step, 3.0 * LEAD_S + 30.0,
+              "flying to the predicted start point")
+    texts_before = len(tm.texts)
+    sitl.set_current(1)
+    sitl.wait(lambda: any(t.startswith("Mission: 2") for t in tm.texts[texts_before:]), 10.0,
+              "starting the mission with MISSION_SET_CURRENT")
+    started_ms = tm.boot_ms  # when the autopilot said it started the first path item
+
+    exit_end = mission.items[-2].seq
+    loiter_r = abs(mission.items[-1].param3) or plan.pursuer["min_turn_radius_m"]
+    flight_s = plan.intercept.time_s + (plan.exit or {}).get("length", 0.0) / setup.speed_mps
+    reached = lambda: any(seq >= exit_end for seq, _ in tm.reached)  # noqa: E731
+    try:
+        sitl.wait(reached, 2.0 * flight_s + 60.0, "flying the mission to the end of its exit leg")
+        sitl.sleep_sim(setup.loiter_turns_after * 2 * math.pi * loiter_r / setup.speed_mps,
+                       "flying the final loiter")
+    finally:
+        tm.recording = False
+    t0 = passed_start_ms(start, tm.track)
+    report = score(plan, tm.track, t0, exit_flown=reached(), start_delay_s=(started_ms - t0) / 1000.0)
+    return Flight(plan, mission, start, list(tm.track), report, list(tm.texts))
+
+
+def passed_start_ms(start: Start, track: list[dict]) -> float:
+    """Boot time at which the track crossed the start point's normal (interpolated)."""
+    s = np.array([along(start, p) for p in track])
+    t = np.array([p["time_boot_ms"] for p in track], dtype=float)
+    k = int(np.argmax(s >= 0.0))
+    if s[k] < 0.0 or k == 0:
+        raise SitlError("the recorded track does not cross the predicted start point")
+    return float(t[k - 1] + (t[k] - t[k - 1]) * (-s[k - 1]) / (s[k] - s[k - 1]))

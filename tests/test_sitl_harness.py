@@ -1,0 +1,76 @@
+"""The SITL harness without SITL: a binary that does not run is a clear failure, and the
+flight figures measure what they say on tracks whose answers are known."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from gcs.frame import Frame
+from gcs.planning.planner import plan_scenario
+from sitl.cases import crossing
+from sitl.harness import Start
+from sitl.process import Sitl, SitlError, check_binary
+from sitl.score import planned_path, score
+
+START = Start(47.0, 8.05, 90.0, 22.0, 100.0, 0.0)
+
+
+@pytest.fixture
+def broken(tmp_path):
+    exe = tmp_path / "arduplane"
+    exe.write_text("#!/bin/sh\necho 'cannot open shared object' >&2\nexit 3\n")
+    exe.chmod(0o755)
+    return exe
+
+
+def test_a_binary_that_does_not_run_is_an_error(broken, tmp_path):
+    with pytest.raises(SitlError, match="exited 3.*cannot open shared object"):
+        check_binary(broken)
+    with pytest.raises(SitlError, match="not an executable file"):
+        Sitl(tmp_path / "missing", tmp_path / "w", instance=1, home=(47, 8, 0, 0)).start()
+
+
+def test_a_sitl_that_exits_at_start_fails_quickly_with_its_output(broken, tmp_path):
+    t = time.monotonic()
+    with pytest.raises(SitlError, match="exited with code 3.*cannot open shared object"):
+        with Sitl(broken, tmp_path / "w", instance=1, home=(47, 8, 0, 0)):
+            pass
+    assert time.monotonic() - t < 30.0
+
+
+def _flown(plan, offset_m: float = 0.0, late_s: float = 0.0) -> list[dict]:
+    """Positions along the planned path at the planned speed (10 Hz), shifted and delayed."""
+    frame = Frame.from_doc(plan.frame)
+    path = planned_path(plan)
+    step = np.hypot(*np.diff(path, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    speed = plan.pursuer["speed_mps"]
+    t = np.arange(0.0, s[-1] / speed + 20.0, 0.1)
+    d = np.clip(t - late_s, 0.0, None) * speed
+    x, y = np.interp(d, s, path[:, 0]), np.interp(d, s, path[:, 1])
+    # Shift sideways: normal of the path at each point.
+    hx, hy = np.gradient(x), np.gradient(y)
+    n = np.hypot(hx, hy) + 1e-12
+    x, y = x - offset_m * hy / n, y + offset_m * hx / n
+    lat, lon = frame.inverse(x, y)
+    return [{"time_boot_ms": 5000.0 + 1000.0 * ti, "lat": a, "lon": o, "vn": 0.0, "ve": speed}
+            for ti, a, o in zip(t, lat, lon)]
+
+
+def test_a_track_that_follows_the_plan_scores_zero():
+    plan = plan_scenario(crossing(START))
+    r = score(plan, _flown(plan), t0_ms=5000.0)
+    assert r.at_planned_m < 1.0 and r.closest_m < 1.0
+    assert abs(r.time_error_s) < 0.1 and r.xtrack_max_m < 0.5
+    assert 9.0 < r.clearance_m < 11.0  # the default 10 m margin round the one airspace
+
+
+def test_an_offset_late_track_scores_its_offset_and_delay():
+    plan = plan_scenario(crossing(START))
+    r = score(plan, _flown(plan, offset_m=20.0, late_s=2.0), t0_ms=5000.0)
+    assert r.xtrack_max_m == pytest.approx(20.0, abs=1.0)
+    assert r.time_error_s == pytest.approx(2.0, abs=0.3)
+    # Two seconds late at 22 m/s against a 12 m/s crossing target: tens of metres.
+    assert 30.0 < r.at_planned_m < 60.0
