@@ -89,7 +89,10 @@ def run_row(binary: Path, row: tuple, speedup: float, scratch: Path) -> dict:
         with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0), speedup=speedup) as sitl:
             flight = fly(sitl, build, setup)
         out["sitl"] = flight.report
+        print(f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}: SITL {flight.report.line()}, "
+              f"start {flight.report.start_delay_s:+.2f} s", file=sys.stderr)
         out["mock"] = fly_mock(flight.plan, arc, elev)
+        print(f"{case}/{arc}/{elev:g} m: mock {out['mock'].line()}", file=sys.stderr)
     except Exception as err:  # a row that fails is reported, the matrix goes on
         out["error"] = f"{type(err).__name__}: {err}"[:700]
     out["wall_s"] = time.monotonic() - t

@@ -16,20 +16,26 @@ import pytest
 
 from sitl.cases import CASES
 from sitl.harness import FlightSetup, fly
-from sitl.process import Sitl, binary_from_env, check_binary, free_instance
+from sitl.process import Sitl, SitlError, binary_from_env, check_binary, free_instance
 
 ARDUPLANE = binary_from_env()
 pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
 
 HOME = (47.0, 8.0, 0.0, 90.0)  # sea level, runway heading east
-SPEEDUP = 50.0
+SPEEDUP = 25.0  # leaves headroom on a busy machine (SITL at 50x needs both cores to itself)
 AT_PLANNED_LIMIT_M = 15.0
-# The aircraft arrives early in every case: this SITL build's airspeed sensor applies
-# EAS2TAS twice (its README), so at 100 m above sea level it flies ~1 % faster than
-# commanded, and gcs commands the planned ground speed as the airspeed (no EAS rule yet).
-EARLY = ("SITL flies ~1 % fast at 100 m AMSL (airspeed-sensor EAS2TAS^2 quirk; gcs sends the ground speed "
-         "as airspeed): measured {m} m at the planned time, {dt} s early")
-MEASURED = {"crossing": ("17.1", "0.8"), "tail-chase": ("29.9", "1.35")}
+# The aircraft arrives early in both cases: it flew 22.18 m/s for the planned 22 (+0.8 %). At
+# 100 m above sea level this SITL build's airspeed sensor (EAS2TAS applied twice, its README)
+# gives EAS2TAS^2 = 1.0097, and gcs commands the planned ground speed as the airspeed (no EAS rule
+# yet). A real aircraft would be 0.5 % fast.
+EARLY = ("SITL flew 22.18 m/s for the planned 22 (+0.8 %: airspeed-sensor EAS2TAS^2 quirk at 100 m AMSL, "
+         "gcs sends the ground speed as airspeed): measured {m} m at the planned time, {dt} s early")
+MEASURED = {"crossing": ("16.9", "0.74"), "tail-chase": ("29.8", "1.35")}
+
+
+class FigureNotMet(AssertionError):
+    """An issue's figure missed; the only failure the xfail marks below accept (a SITL that
+    does not start or fly is an error, never an expected failure)."""
 
 
 def test_arduplane_binary_runs():
@@ -48,9 +54,14 @@ def flights(tmp_path_factory):
             sitl = Sitl(ARDUPLANE, tmp_path_factory.mktemp(f"sitl-{case}"), instance=free_instance(),
                         home=HOME, speedup=SPEEDUP)
             live.append(sitl)
-            with sitl:
-                done[case] = fly(sitl, CASES[case], FlightSetup())
-            print(f"\n{case}: {done[case].report.line()}")
+            try:
+                with sitl:
+                    done[case] = fly(sitl, CASES[case], FlightSetup())
+                print(f"\n{case}: {done[case].report.line()}")
+            except SitlError as err:
+                done[case] = err  # every test of this case fails with it; the case is not flown again
+        if isinstance(done[case], SitlError):
+            raise done[case]
         return done[case]
 
     yield get
@@ -59,11 +70,12 @@ def flights(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", [
-    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=EARLY.format(m=m, dt=dt)))
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, raises=FigureNotMet, reason=EARLY.format(m=m, dt=dt)))
     for c, (m, dt) in MEASURED.items()])
 def test_meets_the_target_at_the_planned_time(case, flights):
     r = flights(case).report
-    assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
+    if not r.at_planned_m <= AT_PLANNED_LIMIT_M:
+        raise FigureNotMet(r.line())
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
