@@ -16,7 +16,7 @@ import pytest
 
 from sitl.cases import CASES
 from sitl.harness import FlightSetup, fly
-from sitl.process import Sitl, SitlError, binary_from_env, check_binary, free_instance
+from sitl.process import Sitl, binary_from_env, check_binary, free_instance
 
 ARDUPLANE = binary_from_env()
 pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
@@ -58,9 +58,9 @@ def flights(tmp_path_factory):
                 with sitl:
                     done[case] = fly(sitl, CASES[case], FlightSetup())
                 print(f"\n{case}: {done[case].report.line()}")
-            except SitlError as err:
+            except Exception as err:  # SitlError, or a gcs error on upload
                 done[case] = err  # every test of this case fails with it; the case is not flown again
-        if isinstance(done[case], SitlError):
+        if isinstance(done[case], Exception):
             raise done[case]
         return done[case]
 

@@ -115,8 +115,16 @@ def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float):
 # --- the flight --------------------------------------------------------------------------
 
 def wait_ready(sitl: Sitl) -> None:
-    sitl.request_streams()
-    sitl.wait(lambda: sitl.tm.boot_ms > 0, 60.0, "waiting for the first telemetry", wall_s=60.0)
+    for _ in range(30):  # ask again until the telemetry comes (the first requests may be early)
+        sitl.request_streams()
+        try:
+            sitl.wait(lambda: sitl.tm.boot_ms > 0, 60.0, "waiting for the first telemetry", wall_s=2.0)
+            break
+        except SitlError:
+            if sitl.proc.poll() is not None:
+                raise
+    else:
+        raise SitlError(f"no telemetry from SITL within 60 s of asking: {sitl.output_tail()}")
     tm = sitl.tm
     sitl.wait(lambda: tm.fix_type >= 3 and tm.ekf_gps and tm.custom_mode != 16, 120.0,
               "waiting for a GPS fix and the EKF to use it")
@@ -189,7 +197,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
     wait_ready(sitl)
     take_off(sitl, setup)
     tm = sitl.tm
-    for attempt in range(START_TRIES):
+    for _ in range(START_TRIES):
         sitl.set_param("SIM_SPEEDUP", SLOW_SPEEDUP)
         start = predict(sitl, LEAD_S, setup.alt_m)
         plan = plan_scenario(parse_scenario(scenario_at(start)))

@@ -7,10 +7,13 @@ AssertionError so a test that meets one fails rather than errors.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import random
+import signal
 import socket
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +64,13 @@ def free_instance(start: int = 1, stop: int = 200) -> int:
             continue
         return n
     raise SitlError(f"no free SITL instance number between {start} and {stop}")
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the process that started SITL dies (Linux), so a killed
+    test run never leaves a simulation running."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def wall_bound(sim_s: float, speedup: float) -> float:
@@ -118,7 +128,7 @@ class Sitl:
                "-I", str(self.instance)]
         self._log = open(self.workdir / "sitl.log", "wb")
         self.proc = subprocess.Popen(cmd, cwd=self.workdir, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL)
+                                     stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
         self._connect(BASE_PORT + 10 * self.instance, timeout_s=30.0)
         return self
 
