@@ -24,10 +24,12 @@ pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
 HOME = (47.0, 8.0, 0.0, 90.0)  # sea level, runway heading east
 SPEEDUP = 25.0  # leaves headroom on a busy machine (SITL at 50x needs both cores to itself)
 AT_PLANNED_LIMIT_M = 15.0
-# The aircraft arrives early in both cases: it flew 22.18 m/s for the planned 22 (+0.8 %). At
+# The crossing and tail-chase cases arrive early: the aircraft flew 22.18 m/s for the planned 22 (+0.8 %). At
 # 100 m above sea level this SITL build's airspeed sensor (EAS2TAS applied twice, its README)
 # gives EAS2TAS^2 = 1.0097, and gcs commands the planned ground speed as the airspeed (no EAS rule
-# yet). A real aircraft would be 0.5 % fast.
+# yet). A real aircraft would be 0.5 % fast. The delayed case met the target within 5 m: its hold
+# and start turn are waypoint circles (no straight between them for a loiter's tangent exit),
+# flown wide (24 m), and the longer way round offsets the speed (+0.18 s).
 EARLY = ("SITL flew 22.18 m/s for the planned 22 (+0.8 %: airspeed-sensor EAS2TAS^2 quirk at 100 m AMSL, "
          "gcs sends the ground speed as airspeed): measured {m} m at the planned time, {dt} s early")
 MEASURED = {"crossing": ("16.9", "0.74"), "tail-chase": ("29.8", "1.35")}
@@ -69,7 +71,7 @@ def flights(tmp_path_factory):
         sitl.stop()
 
 
-@pytest.mark.parametrize("case", [
+@pytest.mark.parametrize("case", ["delayed"] + [
     pytest.param(c, marks=pytest.mark.xfail(strict=True, raises=FigureNotMet, reason=EARLY.format(m=m, dt=dt)))
     for c, (m, dt) in MEASURED.items()])
 def test_meets_the_target_at_the_planned_time(case, flights):

@@ -23,7 +23,14 @@ def tail_chase(start: Start) -> dict:
                              airspaces=[(600.0, 60.0, 200.0), (1200.0, -300.0, 200.0)], name="tail-chase")
 
 
-CASES: dict[str, Callable[[Start], dict]] = {"crossing": crossing, "tail-chase": tail_chase}
+def delayed(start: Start) -> dict:
+    """A slow target leaving an airspace 2.5 km ahead: the earliest intercept is where it comes out,
+    later than the aircraft could get there, so the plan holds first (LRS+RS+S_T, 128 s, 11.6 s delay)."""
+    return relative_scenario(start, speed_mps=CRUISE_MPS, turn_radius_m=TURN_RADIUS_M,
+                             target=(2500.0, 0.0, -90.0, 4.0), airspaces=[(2500.0, 0.0, 500.0)], name="delayed")
+
+
+CASES: dict[str, Callable[[Start], dict]] = {"crossing": crossing, "tail-chase": tail_chase, "delayed": delayed}
 
 
 def local_at(local: dict) -> Callable[[Start], dict]:
