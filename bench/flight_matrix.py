@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 from gcs.commands.demo import mission_start_ms  # noqa: E402
-from gcs.mavlink.link import Vehicle, upload_plan  # noqa: E402
+from gcs.mavlink.session import VehicleSession  # noqa: E402
 from sitl.cases import CASES, CRUISE_MPS, local_at  # noqa: E402
 from sitl.harness import FlightSetup, fly  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
@@ -66,16 +66,17 @@ def fly_mock(plan, arc_mode: str, home_amsl_m: float):
                      l1_period_s=SITL_L1_PERIOD_S, speedup=MOCK_SPEEDUP, position_rate_hz=10.0,
                      max_wall_rate_hz=1000.0) as v:
         url = f"udpout:127.0.0.1:{v.port}"
-        mission = upload_plan(plan, url, arc_mode=arc_mode, home_amsl_m=home_amsl_m).mission
-        exit_end = mission.items[-2].seq
-        flight_s = plan.intercept.time_s + plan.exit["length"] / p["speed_mps"]
-        loiter_s = 2 * math.pi * abs(mission.items[-1].param3) / p["speed_mps"]
-        with Vehicle.connect(url, timeout_s=5) as link:
-            link.start()
-            track = link.track(until_seq=exit_end, timeout_s=3.0 * flight_s / MOCK_SPEEDUP + 10.0)
-            track += link.track(until_seq=10 ** 6, timeout_s=loiter_s / MOCK_SPEEDUP + 0.5)
+        # One connection: upload, verify, start and track, as gcs's own commands do.
+        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
+            mission = session.connect(url, timeout_s=5).run(verify=True, start=True).mission
+            exit_end = mission.items[-2].seq
+            flight_s = plan.intercept.time_s + plan.exit["length"] / p["speed_mps"]
+            loiter_s = 2 * math.pi * abs(mission.items[-1].param3) / p["speed_mps"]
+            track = session.track(until_seq=exit_end, timeout_s=3.0 * flight_s / MOCK_SPEEDUP + 10.0)
+            track += session.track(until_seq=10 ** 6, timeout_s=loiter_s / MOCK_SPEEDUP + 0.5)
+            reached = session.reached
     track = [dict(q, vn=q["vx_mps"], ve=q["vy_mps"]) for q in track]
-    return score(plan, track, mission_start_ms(plan, track), exit_flown=exit_end in link.reached)
+    return score(plan, track, mission_start_ms(plan, track), exit_flown=exit_end in reached)
 
 
 def run_row(binary: Path, row: tuple, speedup: float, scratch: Path) -> dict:

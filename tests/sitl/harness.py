@@ -21,7 +21,8 @@ from typing import Callable
 import numpy as np
 
 from gcs.frame import GEOD
-from gcs.mavlink.link import Vehicle, upload_plan
+from gcs.mavlink.link import Vehicle
+from gcs.mavlink.session import VehicleSession
 from gcs.mavlink.mission import FRAME_GLOBAL, FRAME_RELATIVE_ALT_INT, MissionItem
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
@@ -108,8 +109,8 @@ def upload_items(url: str, items: list[MissionItem]) -> None:
 
 def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float):
     """The plan's mission, uploaded and read back by gcs; not started. Returns the Mission."""
-    return upload_plan(plan, url, arc_mode=arc_mode, start=False, verify=True, timeout_s=20.0,
-                       home_amsl_m=home_amsl_m).mission
+    with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
+        return session.connect(url, timeout_s=20.0).run(verify=True, start=False).mission
 
 
 # --- the flight --------------------------------------------------------------------------
