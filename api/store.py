@@ -48,7 +48,7 @@ class PlanRow:
     name: str | None
     status: str
     route: str | None
-    plan: dict[str, Any]
+    plan: Plan
 
 
 class Store:
@@ -81,7 +81,7 @@ class Store:
 
     def add_plan(self, plan_id: str, plan: Plan) -> PlanRow:
         doc = plan.model_dump(mode="json")
-        row = PlanRow(plan_id, time.time(), (plan.scenario or {}).get("name"), plan.status, plan.route, doc)
+        row = PlanRow(plan_id, time.time(), plan.name, plan.status, plan.route, plan)
         with self._lock:
             self._db.execute(
                 "INSERT INTO plans (id, created, name, status, route, scenario, plan) VALUES (?,?,?,?,?,?,?)",
@@ -95,7 +95,7 @@ class Store:
                                  (plan_id,)).fetchone()
         if r is None:
             raise NotFoundError(f"no plan with id {plan_id!r}")
-        return PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5]))
+        return PlanRow(r[0], r[1], r[2], r[3], r[4], Plan.model_validate_json(r[5]))
 
     def list_plans(self, offset: int, limit: int) -> tuple[int, list[PlanRow]]:
         with self._lock:
@@ -103,7 +103,7 @@ class Store:
             rows = self._db.execute(
                 "SELECT id, created, name, status, route, plan FROM plans "
                 "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
-        return total, [PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5])) for r in rows]
+        return total, [PlanRow(r[0], r[1], r[2], r[3], r[4], Plan.model_validate_json(r[5])) for r in rows]
 
     def add_upload(self, plan_id: str, ok: bool, result: dict[str, Any]) -> tuple[int, float]:
         created = time.time()

@@ -26,7 +26,7 @@ def timed(scn, mode, repeat):
         t0 = time.perf_counter()
         plan = plan_scenario(scn, mode=mode)
         total.append(time.perf_counter() - t0)
-        nlp.append(plan.solver["nlp"].get("solve_s", 0.0))
+        nlp.append(plan.solver.nlp.solve_s or 0.0)
     return statistics.median(total), statistics.median(nlp), plan
 
 

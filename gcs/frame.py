@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pyproj import Geod, Transformer
 
-from gcs.plan import FrameDoc
+from gcs.plan import FrameDoc, Origin
 
 GEOD = Geod(ellps="WGS84")
 
@@ -74,14 +74,13 @@ class Frame:
         return cls("local", proj, lat0, lon0, alt_m, unit_m)
 
     @classmethod
-    def from_doc(cls, doc: FrameDoc | dict) -> "Frame":
-        d = doc if isinstance(doc, dict) else doc.model_dump()
-        o = d["origin"]
-        return cls(d["kind"], d["proj"], o["lat"], o["lon"], o.get("alt_m", 0.0), d.get("unit_m", 1.0))
+    def from_doc(cls, doc: FrameDoc) -> "Frame":
+        o = doc.origin
+        return cls(doc.kind, doc.proj, o.lat, o.lon, o.alt_m, doc.unit_m)
 
     def doc(self) -> FrameDoc:
         return FrameDoc(kind=self.kind, proj=self.proj, unit_m=self.unit_m,
-                        origin={"lat": self.lat0, "lon": self.lon0, "alt_m": self.alt_m})
+                        origin=Origin(lat=self.lat0, lon=self.lon0, alt_m=self.alt_m))
 
     def _tf(self):
         return _transformers(self.proj)

@@ -23,11 +23,11 @@ def local(pursuer, target, airspaces, mode="avoid"):
 def assert_on_time(plan):
     """The pursuer flies exactly V_P T and meets the target there."""
     v = plan.verification
-    assert v["ok"], v["failures"]
-    assert plan.pursuer_length == pytest.approx(plan.pursuer["speed"] * plan.intercept.time_s, rel=1e-9)
-    assert v["intercept_miss"] < 1e-6
-    assert v["min_turn_radius"] >= plan.pursuer["min_turn_radius"] * (1 - 1e-9)
-    assert v["min_clearance"] is None or v["min_clearance"] >= -1e-6
+    assert v.ok, v.failures
+    assert plan.pursuer_length == pytest.approx(plan.pursuer.speed * plan.intercept.time_s, rel=1e-9)
+    assert v.intercept_miss < 1e-6
+    assert v.min_turn_radius >= plan.pursuer.min_turn_radius * (1 - 1e-9)
+    assert v.min_clearance is None or v.min_clearance >= -1e-6
 
 
 def test_target_leaving_an_airspace_after_the_pursuer_could_have_arrived():
@@ -35,8 +35,8 @@ def test_target_leaving_an_airspace_after_the_pursuer_could_have_arrived():
                 {"x": 12, "y": 0, "theta": math.pi / 2, "speed": 1},
                 [{"x": 12, "y": 0, "radius": 3}])
     plan = plan_scenario(scn)
-    assert plan.delay and plan.delay["needed"]
-    assert plan.delay["delay_s"] > 0.1
+    assert plan.delay and plan.delay.needed
+    assert plan.delay.delay_s > 0.1
     # the earliest meeting point is where the target crosses the airspace boundary
     assert plan.intercept.time_s == pytest.approx(3.0, abs=1e-6)
     assert [s.role for s in plan.segments][0] == "hold"
@@ -48,7 +48,7 @@ def test_an_airspace_hiding_the_target_track_for_a_while():
                 {"x": 10, "y": -6, "theta": math.pi / 2, "speed": 2},
                 [{"x": 10, "y": 0, "radius": 2.5}])
     plan = plan_scenario(scn)
-    assert plan.delay and plan.delay["needed"]
+    assert plan.delay and plan.delay.needed
     assert plan.intercept.time_s == pytest.approx((6 + 2.5) / 2, abs=1e-6)
     assert_on_time(plan)
 
@@ -58,7 +58,7 @@ def test_a_delay_longer_than_a_turn_uses_whole_holding_turns():
                 {"x": 6, "y": 0, "theta": math.pi / 2, "speed": 1},
                 [{"x": 6, "y": 0, "radius": 4}])
     plan = plan_scenario(scn)
-    assert plan.delay["full_turns"] >= 1
+    assert plan.delay.full_turns >= 1
     assert plan.intercept.time_s == pytest.approx(4.0, abs=1e-6)
     assert_on_time(plan)
 
@@ -70,10 +70,10 @@ def test_delay_in_a_geographic_scenario_is_consistent_on_the_ellipsoid():
         "airspaces": [{"name": "range", "lat": 47.0, "lon": 8.04, "radius_m": 600}],
     })
     plan = plan_scenario(scn)
-    assert plan.delay["needed"]
-    assert plan.verification["geodesic"]["ok"]
-    assert plan.verification["geodesic"]["endpoint_miss_m"] < 5
-    assert plan.verification["geodesic"]["min_clearance_m"]["range"] >= 0
+    assert plan.delay.needed
+    assert plan.verification.geodesic.ok
+    assert plan.verification.geodesic.endpoint_miss_m < 5
+    assert plan.verification.geodesic.min_clearance_m["range"] >= 0
     assert_on_time(plan)
 
 
@@ -90,8 +90,8 @@ def test_nlp_reproduces_the_lengthened_structure():
     scn = local({"x": 0, "y": 0, "theta": 0, "speed": 5, "min_turn_radius": 1},
                 {"x": 12, "y": 0, "theta": math.pi / 2, "speed": 1},
                 [{"x": 12, "y": 0, "radius": 3}])
-    nlp = plan_scenario(scn).solver["nlp"]
-    assert nlp["max_relative_difference"] < 1e-6
+    nlp = plan_scenario(scn).solver.nlp
+    assert nlp.max_relative_difference < 1e-6
 
 
 target_in_airspace = st.fixed_dictionaries({
@@ -114,18 +114,18 @@ def test_every_delayed_plan_verifies(p):
         return
     assert_on_time(plan)
     rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s,
-                 loiter=plan.exit.get("loiter"))
+                 loiter=plan.exit.loiter)
     assert rep.ok, rep.failures
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in EXAMPLES.glob("*.json")))
 def test_every_example_continues_on_a_clear_exit_leg(name):
     plan = plan_scenario(parse_scenario(json.loads((EXAMPLES / f"{name}.json").read_text())))
-    assert plan.exit["available"]
+    assert plan.exit.available
     exits = [s for s in plan.segments if s.role == "exit"]
     assert exits and exits[0].t_start == pytest.approx(plan.intercept.time_s)
     assert exits[0].start == pytest.approx((plan.intercept.x, plan.intercept.y))
-    assert plan.verification["ok"]  # clearance covers the exit leg and its loiter
+    assert plan.verification.ok  # clearance covers the exit leg and its loiter
     assert any(f["properties"]["role"] == "exit" for f in plan.geojson["features"])
 
 
@@ -135,17 +135,17 @@ def test_exit_leg_turns_away_when_straight_on_is_blocked():
                 {"x": 20, "y": 0, "theta": math.pi, "speed": 1},
                 [{"x": 23, "y": 0, "radius": 2}])
     plan = plan_scenario(scn)
-    assert plan.exit["available"]
-    assert plan.exit["turned_deg"] != 0 or plan.exit["length"] < 4 - 1e-9
-    assert plan.verification["ok"]
+    assert plan.exit.available
+    assert plan.exit.turned_deg != 0 or plan.exit.length < 4 - 1e-9
+    assert plan.verification.ok
 
 
 def test_exit_leg_length_is_in_the_scenarios_own_units():
     case = json.loads((EXAMPLES / "ex2c.json").read_text())
     case.update(unit_m=100.0, exit_leg=3.0)
     plan = plan_scenario(parse_scenario(case))
-    assert plan.exit["turned_deg"] == 0 and plan.exit["length"] == pytest.approx(3.0, rel=1e-9)
-    assert plan.exit["loiter"]["radius_m"] == pytest.approx(plan.pursuer["min_turn_radius_m"])
+    assert plan.exit.turned_deg == 0 and plan.exit.length == pytest.approx(3.0, rel=1e-9)
+    assert plan.exit.loiter.radius_m == pytest.approx(plan.pursuer.min_turn_radius_m)
 
 
 def test_the_hold_turn_is_part_of_the_first_pair_in_the_l_vector():

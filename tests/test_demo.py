@@ -68,7 +68,7 @@ def test_demo_writes_every_file_and_a_summary(demo_dir):
 def test_demo_plan_verifies_and_exports_match_the_mission(demo_dir):
     out, _, _ = demo_dir
     plan = Plan.model_validate_json((out / "plan.json").read_text())
-    assert plan.ok and plan.verification["ok"] is True
+    assert plan.ok and plan.verification.ok is True
     assert json.loads((out / "plan.geojson").read_text()) == plan.geojson
     mission = build_mission(plan, arc_mode="loiter")
     doc = json.loads((out / "mission.plan").read_text())
@@ -139,7 +139,7 @@ def test_miss_distance_of_the_planned_path_itself_is_near_zero():
     T = plan.intercept.time_s
     boot = 40_000.0  # armed 40 s after boot
     times = [0.0, 1.0, 2.0] + [T - 3 + k for k in range(4)] + [T + 0.5]
-    track = [{"time_boot_ms": boot - 5000, "lat": plan.pursuer["lat"], "lon": plan.pursuer["lon"]}]
+    track = [{"time_boot_ms": boot - 5000, "lat": plan.pursuer.lat, "lon": plan.pursuer.lon}]
     track += [{"time_boot_ms": boot + t * 1000, **dict(zip(("lat", "lon"), planned_position(plan, t)))}
               for t in times[1:]]
     miss = miss_distance(plan, track)

@@ -68,10 +68,13 @@ def small_plan() -> Plan:
                 pursuer_length=a.length + s.length, target_length=2000.0, f=a.length + s.length + 2000.0,
                 lengths=[a.length, 0, 2000.0, 2000.0], geojson=geo,
                 pursuer={"x": 0, "y": 0, "theta": 0.0, "speed": 50.0, "speed_mps": 50.0, "alt_m": 120.0,
-                         "min_turn_radius": 1000.0, "min_turn_radius_m": 1000.0},
-                target={"x": 3000, "y": 3000, "theta": math.pi, "speed": 2000 / s.t_end, "lat": tlat, "lon": tlon},
+                         "min_turn_radius": 1000.0, "min_turn_radius_m": 1000.0, "lat": ll((0, 0))[0],
+                         "lon": ll((0, 0))[1], "heading_deg": 90.0},
+                target={"x": 3000, "y": 3000, "theta": math.pi, "speed": 2000 / s.t_end, "lat": tlat, "lon": tlon,
+                        "heading_deg": 270.0, "speed_mps": 2000 / s.t_end},
                 airspaces=[{"name": "zone", "x": 2500.0, "y": 1000.0, "radius": 600.0, "clearance_radius": 670.0,
-                            "radius_m": 600.0}])
+                            "tour_radius": 670.0, "lat": ll((2500, 1000))[0], "lon": ll((2500, 1000))[1],
+                            "radius_m": 600.0, "margin_m": 70.0}])
 
 
 def test_csv_has_one_row_per_segment_and_the_target():

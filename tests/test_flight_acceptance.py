@@ -68,9 +68,9 @@ def _fly(scenario: dict, arc_mode: str, speedup: float, **mock) -> dict:
     mission = build_mission(plan, arc_mode=arc_mode)
     p = plan.pursuer
     alt = next(it.z for it in mission.items[1:] if it.command == 16)
-    home = (p["lat"], p["lon"], 0.0)  # the builder's default: home at sea level
-    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p["heading_deg"], start_alt_m=alt,
-                     airspeed_mps=p["speed_mps"], turn_radius_m=0.8 * p["min_turn_radius_m"],
+    home = (p.lat, p.lon, 0.0)  # the builder's default: home at sea level
+    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p.heading_deg, start_alt_m=alt,
+                     airspeed_mps=p.speed_mps, turn_radius_m=0.8 * p.min_turn_radius_m,
                      speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
         with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
             link.upload(mission.items)
@@ -90,11 +90,11 @@ def _score(plan, track: list[dict]) -> dict:
     lon = np.array([s["lon"] for s in track])
     # Mission time: the vehicle waits at its start state until armed; date the start
     # back from the first sample that has moved, at the planned speed.
-    moved = np.hypot(lat - p["lat"], lon - p["lon"]) > 1e-9
+    moved = np.hypot(lat - p.lat, lon - p.lon) > 1e-9
     first = int(np.argmax(moved))
     assert moved[first], "the vehicle never moved"
-    d_first = GEOD.inv(p["lon"], p["lat"], lon[first], lat[first])[2]
-    tm = t - (t[first] - d_first / p["speed_mps"])
+    d_first = GEOD.inv(p.lon, p.lat, lon[first], lat[first])[2]
+    tm = t - (t[first] - d_first / p.speed_mps)
     n = len(tm)
     tlon, tlat, _ = GEOD.fwd(np.full(n, tg["lon"]), np.full(n, tg["lat"]), np.full(n, tg["heading_deg"]),
                              tg["speed_mps"] * np.maximum(tm, 0.0))
@@ -110,8 +110,8 @@ def _score(plan, track: list[dict]) -> dict:
     at_planned = gap[int(np.argmin(np.abs(fine - ic.time_s)))]
     clearance = math.inf
     for a in plan.airspaces:
-        d = np.asarray(GEOD.inv(lon, lat, np.full(n, a["lon"]), np.full(n, a["lat"]))[2])
-        clearance = min(clearance, float((d - a["radius_m"]).min()))
+        d = np.asarray(GEOD.inv(lon, lat, np.full(n, a.lon), np.full(n, a.lat))[2])
+        clearance = min(clearance, float((d - a.radius_m).min()))
     return {"miss_m": float(gap.min()), "at_planned_m": float(at_planned), "arrival_s": float(arrival),
             "planned_s": ic.time_s, "clearance_m": clearance}
 
@@ -148,10 +148,10 @@ def _fly_exit(scenario: dict, speedup: float, **mock) -> tuple[float, int, list[
     mission = build_mission(plan, arc_mode="loiter")
     p = plan.pursuer
     alt = next(it.z for it in mission.items[1:] if it.command == 16)
-    loiter = plan.exit["loiter"]
-    circle_s = 2 * math.pi * loiter["radius_m"] / p["speed_mps"]
-    with MockVehicle("udpin:127.0.0.1:0", home=(p["lat"], p["lon"], 0.0), heading_deg=p["heading_deg"],
-                     start_alt_m=alt, airspeed_mps=p["speed_mps"], turn_radius_m=0.8 * p["min_turn_radius_m"],
+    loiter = plan.exit.loiter
+    circle_s = 2 * math.pi * loiter.radius_m / p.speed_mps
+    with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg,
+                     start_alt_m=alt, airspeed_mps=p.speed_mps, turn_radius_m=0.8 * p.min_turn_radius_m,
                      speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
         with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
             link.upload(mission.items)
@@ -159,15 +159,15 @@ def _fly_exit(scenario: dict, speedup: float, **mock) -> tuple[float, int, list[
             # NAV_LOITER_UNLIM never completes (ArduPlane sends no MISSION_ITEM_REACHED for it):
             # fly to the end of the exit leg, then a circle and a half of the loiter.
             exit_end = mission.items[-2].seq
-            wall = 3.0 * (plan.intercept.time_s + plan.exit["length"] / p["speed_mps"]) / speedup + 10.0
+            wall = 3.0 * (plan.intercept.time_s + plan.exit.length / p.speed_mps) / speedup + 10.0
             track = link.track(until_seq=exit_end, timeout_s=wall)
             track += link.track(until_seq=10 ** 6, timeout_s=1.5 * circle_s / speedup + 0.5)
     assert exit_end in link.reached, "the end of the exit leg was never reached"
     lat = np.array([s["lat"] for s in track])
     lon = np.array([s["lon"] for s in track])
     n = len(track)
-    clearance = min(float((np.asarray(GEOD.inv(lon, lat, np.full(n, a["lon"]), np.full(n, a["lat"]))[2])
-                           - a["radius_m"]).min()) for a in plan.airspaces)
+    clearance = min(float((np.asarray(GEOD.inv(lon, lat, np.full(n, a.lon), np.full(n, a.lat))[2])
+                           - a.radius_m).min()) for a in plan.airspaces)
     after = sum(1 for s in track if s["time_boot_ms"] >= track[0]["time_boot_ms"] + 1e3 * plan.intercept.time_s)
     return clearance, after, link.reached
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from test_mission_plans import hand_plan, notes_plan
 
 from gcs.errors import ScenarioError
-from gcs.frame import GEOD
+from gcs.frame import GEOD, Frame
 from gcs.mavlink.mission import FENCE, MissionItem, build_fence, build_mission
 from gcs.plan import Plan
 from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
@@ -36,7 +36,7 @@ def test_layout_home_speed_path_and_final_loiter():
     m = build_mission(plan)
     home, speed = m.items[0], m.items[1]
     assert (home.seq, home.command) == (0, NAV_WAYPOINT)
-    assert abs(home.x * 1e-7 - plan.pursuer["lat"]) < 1e-7 and abs(home.y * 1e-7 - plan.pursuer["lon"]) < 1e-7
+    assert abs(home.x * 1e-7 - plan.pursuer.lat) < 1e-7 and abs(home.y * 1e-7 - plan.pursuer.lon) < 1e-7
     assert speed.command == DO_CHANGE_SPEED and speed.param1 == 0.0 and speed.param2 == 22.0
     assert [i.seq for i in m.items] == list(range(len(m.items)))
     assert all(i.frame == 6 and i.z == 100.0 for i in m.items[2:])
@@ -198,7 +198,7 @@ def test_fence_uses_true_airspace_radius():
     plan = notes_plan()
     (item,) = build_fence(plan)
     assert (item.command, item.mission_type, item.frame, item.param1) == (5004, FENCE, 0, 240.0)
-    assert abs(item.x * 1e-7 - plan.airspaces[0]["lat"]) < 1e-7
+    assert abs(item.x * 1e-7 - plan.airspaces[0].lat) < 1e-7
 
 
 def test_items_round_trip_through_dicts_and_eta_is_not_part_of_equality():
@@ -234,8 +234,10 @@ def test_failed_plan_is_refused():
 def test_mission_ends_on_the_planners_clear_exit_loiter():
     base = hand_plan([("L", 150.0, 60.0), ("S", 400.0)], exit_pieces=[("S", 800.0)])
     centre = (base.segments[-1].end_latlon[0] + 0.0013, base.segments[-1].end_latlon[1])
+    cx, cy = (float(v) for v in Frame.from_doc(base.frame).forward(*centre))
     plan = Plan.model_validate({**base.model_dump(mode="json"), "exit": {
-        "available": True, "loiter": {"center_latlon": list(centre), "radius_m": 150.0, "turn": "L"}}})
+        "available": True, "loiter": {"center": [cx, cy], "radius": 150.0, "center_latlon": list(centre),
+                                      "radius_m": 150.0, "turn": "L"}}})
     m = build_mission(plan, lim_bank_deg=45.0)
     last = m.items[-1]
     assert last.command == NAV_LOITER_UNLIM and last.param3 == -150.0
@@ -250,9 +252,9 @@ def test_every_planned_example_ends_with_its_exit_loiter():
         plan = plan_scenario(load_scenario(path))
         m = build_mission(plan)
         assert m.items[m.intercept_seq].eta_s == pytest.approx(plan.intercept.time_s)
-        loiter = plan.exit["loiter"] if plan.exit and plan.exit.get("available") else None
+        loiter = plan.exit.loiter if plan.exit and plan.exit.available else None
         if loiter:
-            assert ground(latlon(m.items[-1]), loiter["center_latlon"]) < 0.05
+            assert ground(latlon(m.items[-1]), loiter.center_latlon) < 0.05
 
 
 @given(radius=st.floats(1.0, 3000.0), sweep=st.floats(2.0, 700.0), alt=st.floats(50.0, 3000.0),
@@ -271,5 +273,5 @@ def test_property_loiters_are_stored_unchanged_and_fly_the_planned_circle(radius
     for item in loiters:
         assert prof.stored(item) == item
         assert item.param3 > 0  # clockwise
-        flown = prof.flown_radius(item.param3, plan.pursuer["alt_m"], 22.0)
+        flown = prof.flown_radius(item.param3, plan.pursuer.alt_m, 22.0)
         assert abs(flown - radius) <= min(0.6, 0.01 * radius) + 1e-9

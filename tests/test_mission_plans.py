@@ -56,7 +56,8 @@ def hand_plan(pieces, *, exit_pieces=(), lat0=HOME[0], lon0=HOME[1], alt_m=100.0
     for i, (ax, ay, r) in enumerate(airspaces):
         lat, lon = frame.latlon((ax, ay))
         spaces.append({"name": f"airspace-{i + 1}", "x": ax, "y": ay, "radius": r,
-                       "clearance_radius": r + 10.0, "lat": lat, "lon": lon, "radius_m": r})
+                       "clearance_radius": r + 10.0, "tour_radius": r + 10.0, "lat": lat, "lon": lon,
+                       "radius_m": r, "margin_m": 10.0})
     return Plan(status="ok", mode="avoid", route="hand", intercept=intercept, segments=segments,
                 frame=frame.doc(), airspaces=spaces,
                 pursuer={"x": 0.0, "y": 0.0, "theta": theta, "speed": speed, "min_turn_radius": r_min,

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from gcs.errors import InfeasibleError
+from gcs.plan import Plan
 from gcs.planning.paper import check_lengths
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario, parse_scenario
@@ -34,10 +35,10 @@ def plans():
 def test_every_example_plans_and_verifies(plans, name, mode):
     plan = plans[name][mode]
     assert plan.status == "ok" and plan.mode == mode
-    assert plan.verification["ok"], plan.verification["failures"]
+    assert plan.verification.ok, plan.verification.failures
     # verify again from the serialised document, as a consumer would
-    doc = json.loads(plan.model_dump_json())
-    rep = verify(doc["segments"], doc["pursuer"], doc["target"], doc["airspaces"], doc["intercept"]["time_s"])
+    doc = Plan.model_validate_json(plan.model_dump_json())
+    rep = verify(doc.segments, doc.pursuer, doc.target, doc.airspaces, doc.intercept.time_s)
     assert rep.ok, rep.failures
     assert len(plan.lengths) == 3 * (plan.route.count("+")) + 1
     assert plan.f == pytest.approx(sum(plan.lengths), rel=1e-12)
@@ -46,10 +47,10 @@ def test_every_example_plans_and_verifies(plans, name, mode):
 @pytest.mark.parametrize("name", CASES)
 def test_nlp_agrees_with_the_geometric_solution(plans, name):
     for plan in plans[name].values():
-        nlp = plan.solver["nlp"]
-        assert nlp["status"] == "Solve_Succeeded" and nlp["constraint_violation"] < 1e-9
-        assert nlp["max_relative_difference"] < 1e-6
-        assert nlp["iterations"] >= 0
+        nlp = plan.solver.nlp
+        assert nlp.status == "Solve_Succeeded" and nlp.constraint_violation < 1e-9
+        assert nlp.max_relative_difference < 1e-6
+        assert nlp.iterations >= 0
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -68,7 +69,7 @@ def test_tour_mode_visits_every_airspace_in_order(plans):
     for name in PAPER:
         plan = plans[name]["tour"]
         names = [s.airspace for s in plan.segments if s.type == "arc" and s.role == "airspace"]
-        assert names == [a["name"] for a in plan.airspaces]
+        assert names == [a.name for a in plan.airspaces]
 
 
 @pytest.mark.parametrize("name", PAPER)
@@ -106,13 +107,13 @@ def test_ex1a_fit_matches_the_published_route_and_objective(plans):
 
 def test_bangladesh_is_consistent_on_the_ellipsoid(plans):
     plan = plans["bangladesh"]["tour"]
-    geo = plan.verification["geodesic"]
-    assert geo["ok"]
-    assert geo["endpoint_miss_m"] < 5.0
-    assert all(v >= 0 for v in geo["min_clearance_m"].values())
+    geo = plan.verification.geodesic
+    assert geo.ok
+    assert geo.endpoint_miss_m < 5.0
+    assert all(v >= 0 for v in geo.min_clearance_m.values())
     # a single planar solve (the first iteration) is measurably off on the ellipsoid
-    first = geo["history"][0]
-    assert first["endpoint_miss_m"] > 5.0 or abs(first["timing_residual_s"]) * 222 > 5.0
+    first = geo.history[0]
+    assert first.endpoint_miss_m > 5.0 or abs(first.timing_residual_s) * 222 > 5.0
     assert plan.route == "RS+RS+RS+S_T"
     assert 359e3 < plan.f < 362e3  # the published f is 360.55 km
 
@@ -156,4 +157,4 @@ def test_a_slower_pursuer_catches_a_target_coming_towards_it():
     case["target"]["speed"] = 8.0
     case["target"]["theta"] = math.atan2(-15, -30)
     plan = plan_scenario(parse_scenario(case))
-    assert plan.verification["ok"]
+    assert plan.verification.ok

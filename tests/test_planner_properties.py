@@ -35,5 +35,5 @@ def test_every_ok_plan_passes_the_verifier(data):
         return
     rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s)
     assert rep.ok, rep.failures
-    assert plan.verification["ok"]
-    assert plan.solver["nlp"]["max_relative_difference"] < 1e-6 or plan.delay
+    assert plan.verification.ok
+    assert plan.solver.nlp.max_relative_difference < 1e-6 or plan.delay

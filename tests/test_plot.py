@@ -17,6 +17,12 @@ from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 from gcs.outputs.plot import PlotError, figure, render_plan
 
 
+def _airspace(frame: Frame, name: str, x: float, y: float, r: float, clear: float) -> dict:
+    lat, lon = frame.latlon((x, y))
+    return {"name": name, "x": x, "y": y, "radius": r, "clearance_radius": clear, "tour_radius": clear,
+            "lat": lat, "lon": lon, "radius_m": r, "margin_m": clear - r}
+
+
 def hand_plan(geo: bool = False) -> Plan:
     """An ex2c-shaped plan (R, S, R, S, L, S, then an exit turn) integrated from its lengths.
 
@@ -59,10 +65,14 @@ def hand_plan(geo: bool = False) -> Plan:
                 intercept=Intercept(time_s=T, x=ix, y=iy, lat=lat, lon=lon),
                 pursuer_length=v * T, target_length=tl, f=v * T + tl,
                 lengths=[n * k for n in lengths] + [tl], segments=segs, frame=frame.doc(),
-                pursuer={"x": 0.0, "y": 0.0, "theta": math.pi, "speed": v, "min_turn_radius": k},
-                target={"x": ix, "y": iy + tl, "theta": 1.5 * math.pi, "speed": 2.0 * k},
-                airspaces=[{"name": "a1", "x": 6 * k, "y": 8 * k, "radius": 4 * k, "clearance_radius": 4.2 * k},
-                           {"name": "a2", "x": 15 * k, "y": 15 * k, "radius": 4 * k, "clearance_radius": 4.2 * k}],
+                pursuer={"x": 0.0, "y": 0.0, "theta": math.pi, "speed": v, "min_turn_radius": k,
+                         "lat": frame.lat0, "lon": frame.lon0, "alt_m": 100.0, "heading_deg": 270.0,
+                         "speed_mps": v, "min_turn_radius_m": k},
+                target={"x": ix, "y": iy + tl, "theta": 1.5 * math.pi, "speed": 2.0 * k,
+                        "lat": frame.latlon((ix, iy + tl))[0], "lon": frame.latlon((ix, iy + tl))[1],
+                        "heading_deg": 180.0, "speed_mps": 2.0 * k},
+                airspaces=[_airspace(frame, name, x * k, y_ * k, 4 * k, 4.2 * k)
+                           for name, x, y_ in (("a1", 6, 8), ("a2", 15, 15))],
                 verification={"ok": True}, scenario={"name": "hand", "frame": "wgs84" if geo else "local"})
 
 

@@ -58,9 +58,9 @@ def test_headings_outside_the_compass_are_normalised(given, normal):
 
 
 def ok(plan):
-    assert plan.verification["ok"], plan.verification["failures"]
+    assert plan.verification.ok, plan.verification.failures
     if "geodesic" in plan.verification:
-        assert plan.verification["geodesic"]["ok"], plan.verification["geodesic"]["failures"]
+        assert plan.verification.geodesic.ok, plan.verification.geodesic.failures
     return plan
 
 
@@ -68,7 +68,7 @@ def test_overlapping_airspaces_are_avoided_as_one_region():
     data = geo(airspaces=[{"name": "a", "lat": 47.004, "lon": 8.03, "radius_m": 400},
                           {"name": "b", "lat": 47.006, "lon": 8.035, "radius_m": 400}])
     plan = ok(plan_scenario(parse_scenario(data)))
-    assert min(plan.verification["geodesic"]["min_clearance_m"].values()) >= 0
+    assert min(plan.verification.geodesic.min_clearance_m.values()) >= 0
 
 
 def test_pursuer_inside_an_airspace_names_it():
@@ -103,7 +103,7 @@ def test_start_turning_circle_overlapping_an_airspace():
     data = geo(airspaces=[{"name": "left", "lat": 47.0025, "lon": 8.0, "radius_m": 200}],
                target={"lat": 47.02, "lon": 7.99, "heading_deg": 90, "speed_mps": 5})
     plan = ok(plan_scenario(parse_scenario(data)))
-    assert plan.verification["geodesic"]["min_clearance_m"]["left"] >= 0
+    assert plan.verification.geodesic.min_clearance_m["left"] >= 0
 
 
 def test_scenario_across_the_antimeridian():
@@ -119,7 +119,7 @@ def test_scenario_above_80_degrees_latitude():
     data = geo(pursuer__lat=85.0, target={"lat": 85.01, "lon": 8.3, "heading_deg": 180, "speed_mps": 10},
                airspaces=[{"name": "polar", "lat": 85.004, "lon": 8.1, "radius_m": 400}])
     plan = ok(plan_scenario(parse_scenario(data)))
-    assert plan.verification["geodesic"]["endpoint_miss_m"] < 5
+    assert plan.verification.geodesic.endpoint_miss_m < 5
 
 
 def test_a_slower_pursuer_is_explained():

@@ -35,7 +35,7 @@ def _flown(store: Store, row: PlanRow) -> list[tuple[float, float]] | None:
 
 def _figure(row: PlanRow, store: Store, fmt: str, axes: str, flown: bool) -> bytes:
     track = _flown(store, row) if flown else None
-    return render_plan(Plan.model_validate(row.plan), fmt=fmt, flown=track, axes=axes)
+    return render_plan(row.plan, fmt=fmt, flown=track, axes=axes)
 
 
 @router.get("/{plan_id}/plot.svg", response_class=Response,
@@ -63,8 +63,8 @@ async def get_export(row: PlanRowDep,
                      arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                      profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                      ) -> Response:
-    text = await run_in_threadpool(export_plan, Plan.model_validate(row.plan), format,
+    text = await run_in_threadpool(export_plan, row.plan, format,
                                    arc_mode=arc_mode, profile=profile)
-    name = f"{_safe(row.plan.get('scenario', {}).get('name'))}-{row.id[:8]}{SUFFIX[format]}"
+    name = f"{_safe(row.plan.name)}-{row.id[:8]}{SUFFIX[format]}"
     return Response(text, media_type=MEDIA_TYPE[format],
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})

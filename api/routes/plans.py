@@ -20,7 +20,7 @@ router = APIRouter(prefix="/v1/plans", tags=["plans"])
 
 
 def _public(row: PlanRow) -> PlanPublic:
-    return PlanPublic.model_validate({**row.plan, "id": row.id, "created": row.created})
+    return PlanPublic.model_validate({**row.plan.model_dump(mode="json"), "id": row.id, "created": row.created})
 
 
 @router.post("", status_code=201, response_model=PlanPublic)
@@ -54,7 +54,7 @@ def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 
                limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
     total, rows = store.list_plans(offset, limit)
     items = [PlanSummary(id=r.id, created=r.created, name=r.name, status=r.status, route=r.route,
-                         intercept_time_s=(r.plan.get("intercept") or {}).get("time_s")) for r in rows]
+                         intercept_time_s=r.plan.intercept.time_s if r.plan.intercept else None) for r in rows]
     return PlanList(items=items, total=total, offset=offset, limit=limit)
 
 
@@ -66,9 +66,9 @@ def get_plan(row: PlanRowDep) -> PlanPublic:
 @router.get("/{plan_id}/geojson", response_class=JSONResponse,
             responses={200: {"content": {"application/geo+json": {}}}})
 def get_geojson(row: PlanRowDep) -> JSONResponse:
-    if not row.plan.get("geojson"):
+    if row.plan.geojson is None:
         raise NotFoundError(f"plan {row.id} has no GeoJSON")
-    return JSONResponse(row.plan["geojson"], media_type="application/geo+json")
+    return JSONResponse(row.plan.geojson, media_type="application/geo+json")
 
 
 @router.get("/{plan_id}/mission", response_model=MissionPublic)
@@ -77,7 +77,7 @@ def get_mission(row: PlanRowDep,
                 profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                 ) -> MissionPublic:
     from gcs.mavlink.mission import build_mission
-    mission = build_mission(Plan.model_validate(row.plan), arc_mode=arc_mode, profile=profile)
+    mission = build_mission(row.plan, arc_mode=arc_mode, profile=profile)
     return MissionPublic.model_validate(mission.to_dict())
 
 

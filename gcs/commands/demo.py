@@ -127,7 +127,7 @@ class ProgressBar:
 def target_at(plan: Plan, t_s):
     """The target's (lat, lon) at mission time(s) t: geodesic from its start along its course."""
     tg = plan.target
-    return target_position(tg["lat"], tg["lon"], tg["heading_deg"], tg["speed_mps"], t_s)
+    return target_position(tg.lat, tg.lon, tg.heading_deg, tg.speed_mps, t_s)
 
 
 def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
@@ -137,11 +137,11 @@ def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
     it and its distance from the start, flown at the planned speed, place the arming
     instant between two position reports.
     """
-    lat0, lon0 = plan.pursuer["lat"], plan.pursuer["lon"]
+    lat0, lon0 = plan.pursuer.lat, plan.pursuer.lon
     for p in positions:
         _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
-            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer["speed_mps"]
+            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer.speed_mps
     return None
 
 
@@ -186,8 +186,8 @@ def load_demo_scenario(path: Path | None):
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
     p = plan.pursuer
-    return dict(home=(p["lat"], p["lon"], 0.0), heading_deg=p["heading_deg"], start_alt_m=p["alt_m"],
-                airspeed_mps=p["speed_mps"], turn_radius_m=TURN_HEADROOM * p["min_turn_radius_m"],
+    return dict(home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg, start_alt_m=p.alt_m,
+                airspeed_mps=p.speed_mps, turn_radius_m=TURN_HEADROOM * p.min_turn_radius_m,
                 speedup=speedup)
 
 
@@ -310,11 +310,11 @@ def summary(res: DemoResult) -> str:
 
     plan = res.plan
     ic = plan.intercept
-    name = (plan.scenario or {}).get("name") or "scenario"
+    name = plan.name or "scenario"
     m = res.upload.mission
     lines = [
         f"{name}: {plan.mode} mode, route {plan.route}, planned in {res.plan_s:.2f} s, "
-        f"verified {'yes' if (plan.verification or {}).get('ok') else 'NO'}",
+        f"verified {'yes' if plan.verification and plan.verification.ok else 'NO'}",
         "",
         format_table(plan),
         "",
@@ -329,10 +329,10 @@ def summary(res: DemoResult) -> str:
         at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
         lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "
                      f"approach {res.miss.closest_m:.0f} m at t = {res.miss.closest_t_s:.1f} s")
-        path_m = plan.pursuer_length * (plan.frame.unit_m if plan.frame else 1.0)
+        path_m = plan.pursuer_length * plan.frame.unit_m
         if res.miss.at_intercept_m is None or res.miss.at_intercept_m > max(TRACKING_FLOOR_M, 0.02 * path_m):
             lines.append(f"note: the flight did not follow the plan (path {path_m:.0f} m, turn radius "
-                         f"{plan.pursuer['min_turn_radius_m']:g} m): the vehicle model cannot fly it at "
+                         f"{plan.pursuer.min_turn_radius_m:g} m): the vehicle model cannot fly it at "
                          "this scale; see plot.png")
     lines.append("files:")
     lines += [f"  {p}" for p in res.files.values()]

@@ -113,16 +113,17 @@ class _Context:
     def __init__(self, plan: Plan, profile: Profile, opts: BuildOptions):
         if plan.frame is None:
             raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
+        if plan.pursuer is None:
+            raise ScenarioError([("pursuer", "the plan has no pursuer: no speed, altitude or turn radius")])
         self.frame = Frame.from_doc(plan.frame)
         self.unit = self.frame.unit_m
-        p = plan.pursuer or {}
-        self.alt = round(float(p.get("alt_m", self.frame.alt_m)), 2)
-        speed = p.get("speed_mps") or (p.get("speed", 0.0) * self.unit)
-        r_min = p.get("min_turn_radius_m") or (p.get("min_turn_radius", 0.0) * self.unit)
-        if not speed or speed <= 0:
-            raise ScenarioError([("pursuer.speed_mps", "the plan has no pursuer speed")])
-        if not r_min or r_min <= 0:
-            raise ScenarioError([("pursuer.min_turn_radius_m", "the plan has no turn radius")])
+        p = plan.pursuer
+        self.alt = round(float(p.alt_m), 2)
+        speed, r_min = p.speed_mps, p.min_turn_radius_m
+        if not speed > 0:
+            raise ScenarioError([("pursuer.speed_mps", "the plan's pursuer speed must be positive")])
+        if not r_min > 0:
+            raise ScenarioError([("pursuer.min_turn_radius_m", "the plan's turn radius must be positive")])
         self.speed = float(speed)
         self.r_min = float(r_min)
         self.profile = profile
@@ -278,10 +279,7 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     path = [s for s in segs if s.role != "exit"]
     exit_leg = [s for s in segs if s.role == "exit"]
 
-    p = plan.pursuer or {}
-    start = (p.get("x", segs[0].start[0]), p.get("y", segs[0].start[1]))
-    start_ll = (p["lat"], p["lon"]) if "lat" in p and "lon" in p else None
-    hx, hy = ctx.latlon_ints(start, start_ll)
+    hx, hy = ctx.latlon_ints(None, (plan.pursuer.lat, plan.pursuer.lon))
     items = [MissionItem(0, NAV_WAYPOINT, FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0, hx, hy,
                          f32(prof.home_amsl_m), eta_s=0.0),
              # Speed type 0 (airspeed): ArduPlane holds it; type 1 only sets a minimum.
@@ -311,11 +309,10 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
 
 def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str]) -> MissionItem:
     """NAV_LOITER_UNLIM on the planner's clear exit loiter, else at the last point."""
-    exit_doc = getattr(plan, "exit", None) or {}
-    circle = exit_doc.get("loiter") if exit_doc.get("available") else None
-    if circle and circle.get("center_latlon") and circle.get("radius_m"):
-        radius_m, sign = float(circle["radius_m"]), (-1.0 if circle.get("turn") == "L" else 1.0)
-        x, y = ctx.latlon_ints(None, circle["center_latlon"])
+    circle = plan.exit.loiter if plan.exit is not None and plan.exit.available else None
+    if circle is not None:
+        radius_m, sign = circle.radius_m, (-1.0 if circle.turn == "L" else 1.0)
+        x, y = ctx.latlon_ints(None, circle.center_latlon)
         where = "the planner's clear exit loiter"
     else:
         radius_m, sign, x, y = ctx.r_min, 1.0, last.x, last.y
@@ -337,14 +334,8 @@ def build_fence(plan: Plan) -> list[MissionItem]:
     """One MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION per airspace, at its true radius (no margin)."""
     if plan.frame is None:
         raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
-    frame = Frame.from_doc(plan.frame)
     out = []
     for i, a in enumerate(plan.airspaces or []):
-        if "lat" in a and "lon" in a:
-            lat, lon = a["lat"], a["lon"]
-        else:
-            lat, lon = frame.latlon((a["x"], a["y"]))
-        radius = a.get("radius_m") or a["radius"] * frame.unit_m
-        out.append(MissionItem(i, NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, f32(radius), 0.0, 0.0,
-                               0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE))
+        out.append(MissionItem(i, NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, f32(a.radius_m), 0.0, 0.0,
+                               0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0, mission_type=FENCE))
     return out

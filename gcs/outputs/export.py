@@ -126,9 +126,9 @@ def segment_table(plan: Plan) -> list[SegmentRow]:
         rows.append(SegmentRow(
             index=len(rows) + 1, ell=ell_label(target_index(plan), ascii=True), type="line", turn="S",
             role="target", length=plan.target_length if plan.target_length is not None
-            else math.hypot(ic.x - tg["x"], ic.y - tg["y"]),
-            start_x=tg["x"], start_y=tg["y"], end_x=ic.x, end_y=ic.y,
-            start_lat=tg.get("lat"), start_lon=tg.get("lon"), end_lat=ic.lat, end_lon=ic.lon,
+            else math.hypot(ic.x - tg.x, ic.y - tg.y),
+            start_x=tg.x, start_y=tg.y, end_x=ic.x, end_y=ic.y,
+            start_lat=tg.lat, start_lon=tg.lon, end_lat=ic.lat, end_lon=ic.lon,
             t_start=0.0, t_end=ic.time_s))
     return rows
 
@@ -241,7 +241,7 @@ def to_qgc(plan: Plan, mission, fence: list) -> str:
     if not items:
         raise ExportError("mission has no items (not even home)")
     home, rest = items[0], items[1:]
-    speed = (plan.pursuer or {}).get("speed_mps") or (plan.pursuer or {}).get("speed")
+    speed = plan.pursuer.speed_mps if plan.pursuer else None
     doc = {
         "fileType": "Plan",
         "geoFence": {"circles": [qgc_circle(f) for f in fence], "polygons": [], "version": 2},

@@ -175,16 +175,16 @@ def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float
 
 def _airspaces(ax, plan: Plan, view: View) -> None:
     for i, a in enumerate(plan.airspaces or []):
-        pts = circle_points(a["x"], a["y"], a["radius"])
+        pts = circle_points(a.x, a.y, a.radius)
         ax.add_patch(Polygon(np.column_stack(view.xy(pts[:, 0], pts[:, 1])), closed=True,
                              facecolor=C_AIRSPACE, edgecolor=C_CLEAR, lw=1.0, alpha=0.55, zorder=1,
                              label="restricted airspace" if i == 0 else None))
-        clear = a.get("clearance_radius", a["radius"])
-        if clear > a["radius"] * (1 + 1e-6):
-            pts = circle_points(a["x"], a["y"], clear)
+        clear = a.clearance_radius
+        if clear > a.radius * (1 + 1e-6):
+            pts = circle_points(a.x, a.y, clear)
             ax.plot(*view.xy(pts[:, 0], pts[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
                     label="clearance (radius + margin)" if i == 0 else None)
-        ax.annotate(a.get("name") or f"airspace {i + 1}", view.xy(a["x"], a["y"]), ha="center",
+        ax.annotate(a.name, view.xy(a.x, a.y), ha="center",
                     va="center", fontsize=9, color="#5d1010", zorder=3)
 
 
@@ -232,8 +232,11 @@ def _path(ax, plan: Plan, view: View, plot: Callable) -> None:
     if entries:
         ax.scatter(*view.xy(*np.array(entries).T), s=34, marker="o", color=C_LINE, zorder=7,
                    label="entry tangent point")
-    p = plan.pursuer or {"x": segs[0].start[0], "y": segs[0].start[1], "theta": _start_heading(segs[0])}
-    _pose(ax, view, p["x"], p["y"], p["theta"], C_LINE, "pursuer start")
+    if plan.pursuer is not None:
+        p = plan.pursuer
+        _pose(ax, view, p.x, p.y, p.theta, C_LINE, "pursuer start")
+    else:
+        _pose(ax, view, segs[0].start[0], segs[0].start[1], _start_heading(segs[0]), C_LINE, "pursuer start")
 
 
 def _start_heading(seg) -> float:
@@ -243,12 +246,12 @@ def _start_heading(seg) -> float:
 def _target(ax, plan: Plan, view: View, plot: Callable) -> None:
     ic, tg = plan.intercept, plan.target
     if tg:
-        pts = line_points((tg["x"], tg["y"]), (ic.x, ic.y))
+        pts = line_points((tg.x, tg.y), (ic.x, ic.y))
         plot(pts, color=C_TARGET, lw=1.8, ls=(0, (6, 2, 1, 2)), zorder=4, label="target track")
-        ax.scatter(*view.xy(tg["x"], tg["y"]), s=60, marker="s", color=C_TARGET, zorder=7, label="target start")
+        ax.scatter(*view.xy(tg.x, tg.y), s=60, marker="s", color=C_TARGET, zorder=7, label="target start")
         # Arrowhead half-way along the track shows the direction of travel.
         mid = pts[len(pts) // 3]  # not at the middle, where the l-label sits
-        d = view.direction(mid, (ic.x - tg["x"], ic.y - tg["y"]))
+        d = view.direction(mid, (ic.x - tg.x, ic.y - tg.y))
         ax.annotate("", tuple(float(v) for v in view.xy(*mid)), xytext=(-14 * math.cos(d), -14 * math.sin(d)),
                     textcoords="offset points", zorder=4,
                     arrowprops=dict(arrowstyle="-|>", color=C_TARGET, lw=1.5, mutation_scale=18,
@@ -313,8 +316,8 @@ def _labels(ax, plan: Plan, view: View) -> None:
                C_ARC if seg.type == "arc" else C_LINE)
     ic, tg = plan.intercept, plan.target
     if tg and plan.target_length is not None:
-        mid = np.array([(tg["x"] + ic.x) / 2, (tg["y"] + ic.y) / 2])
-        n = np.array([math.sin(tg["theta"]), -math.cos(tg["theta"])])
+        mid = np.array([(tg.x + ic.x) / 2, (tg.y + ic.y) / 2])
+        n = np.array([math.sin(tg.theta), -math.cos(tg.theta)])
         _label(ax, view, mid, n, LABEL_OFFSET_PT, f"{ell_label(target_index(plan))} = {plan.target_length * scale:.2f}",
                C_TARGET)
 
@@ -432,7 +435,7 @@ def _north_arrow(ax, view: View) -> None:
 
 
 def _title(plan: Plan) -> str:
-    name = (plan.scenario or {}).get("name") or "plan"
+    name = plan.name or "plan"
     unit, scale = _length_unit(plan)
     parts = [f"{name}: {plan.route or 'route'}"]
     if plan.f is not None:

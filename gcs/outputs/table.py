@@ -16,7 +16,7 @@ def format_table(plan: Plan) -> str:
     """A text table in the layout of the reference paper's Tables 2 and 3."""
     geo = plan.frame is not None and plan.frame.kind == "projected"
     div, unit = (1000.0, "km") if geo else (1.0, "units")
-    vp, vt = plan.pursuer["speed"], plan.target["speed"]
+    vp, vt = plan.pursuer.speed, plan.target.speed
     cols = _columns(plan)
     width = 10
     head1 = f"{'':10}" + "".join(f"{c:>{width}}" for c, _ in cols) + f"{'f / t':>{width + 2}}"
@@ -34,19 +34,21 @@ def format_table(plan: Plan) -> str:
         f"pursuer {plan.pursuer_length / div:.6g} {unit}, target {plan.target_length / div:.6g} {unit}, "
         f"f = {plan.f / div:.6g} {unit}",
     ]
-    ver = plan.verification or {}
-    if ver:
-        clearance = ver.get("min_clearance") or 0.0
-        if abs(clearance) <= ver.get("tolerance", 0.0):
+    ver = plan.verification
+    if ver is not None:
+        clearance = ver.min_clearance or 0.0
+        if abs(clearance) <= ver.tolerance:
             clearance = 0.0  # rounding of a path that hugs the boundary
-        lines.append(f"verified: {'yes' if ver.get('ok') else 'NO'}; min clearance "
-                     f"{clearance / div:.3g} {unit}; intercept miss {ver.get('intercept_miss', 0):.2g}")
-    geo_v = ver.get("geodesic")
-    if geo_v:
-        lines.append(f"on the ellipsoid: end point {geo_v['endpoint_miss_m']:.3g} m from the target, timing residual "
-                     f"{geo_v['timing_residual_s']:.2g} s, {geo_v['iterations']} correction iterations")
-    nlp = (plan.solver or {}).get("nlp", {})
-    if nlp:
-        lines.append(f"IPOPT: {nlp.get('status')} in {nlp.get('iterations')} iterations, "
-                     f"agreement {nlp.get('max_relative_difference', 0):.1e} relative")
+        lines.append(f"verified: {'yes' if ver.ok else 'NO'}; min clearance "
+                     f"{clearance / div:.3g} {unit}; intercept miss {ver.intercept_miss:.2g}")
+        geo_v = ver.geodesic
+        if geo_v is not None:
+            lines.append(f"on the ellipsoid: end point {geo_v.endpoint_miss_m:.3g} m from the target, timing "
+                         f"residual {geo_v.timing_residual_s:.2g} s, {geo_v.iterations} correction iterations")
+    nlp = plan.solver.nlp if plan.solver is not None else None
+    if nlp is not None and nlp.status == "skipped":
+        lines.append(f"IPOPT: skipped ({nlp.reason})")
+    elif nlp is not None:
+        lines.append(f"IPOPT: {nlp.status} in {nlp.iterations} iterations, "
+                     f"agreement {nlp.max_relative_difference:.1e} relative")
     return "\n".join(lines)

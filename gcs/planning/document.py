@@ -1,17 +1,56 @@
-"""Build the plan document (gcs.plan.Plan) from a planned solution."""
+"""Build the plan document (gcs.plan.Plan) from a planned solution.
+
+The planner hands over a `Solved` (the solution, its frame, exit leg and cross-check);
+`parts` turns it into the document's typed parts, which the verifier reads; `build`
+assembles the document once, from the parts and the verification result.
+"""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.frame import GEOD, compass_from_angle, target_position
+from gcs.frame import GEOD, Frame, compass_from_angle, target_position
+from gcs.planning.exit_leg import ExitLeg as PlannedExit
 from gcs.planning.geometry import Arc, Line
-from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
+from gcs.planning.graph import Problem
+from gcs.planning.search import Solution
+from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
+                      NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification)
+from gcs.scenario import GeoScenario, LocalScenario
 
 TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
 LINE_PIECES = 16  # and lines into 16 pieces, so the track shows how a straight maps to the ground
 POLYGON_VERTICES = 72
+
+
+@dataclass(frozen=True)
+class Solved:
+    """The hand-off from planning to the document builder."""
+
+    scenario: GeoScenario | LocalScenario
+    mode: str
+    frame: Frame
+    prob: Problem
+    sol: Solution
+    names: list[str]
+    exit: PlannedExit | None  # None when no clear exit exists
+    nlp: NlpCheck
+    timings: dict[str, float]
+
+
+@dataclass(frozen=True)
+class Parts:
+    """The document's parts the verifier reads, built once and assembled by `build`."""
+
+    segments: list[Segment]
+    intercept: Intercept
+    pursuer: PursuerDoc
+    target: TargetDoc
+    airspaces: list[AirspaceDoc]
+    exit: ExitLeg
+    geojson: FeatureCollection
 
 
 def pairs(pieces) -> list[tuple[list[Arc], Line]]:
@@ -40,15 +79,14 @@ def lengths_vector(pl) -> list[float]:
     return out + [pl.prob.vt * pl.sol.time]
 
 
-def delay_doc(pl) -> dict | None:
+def delay_doc(pl: Solved) -> Delay | None:
     h = pl.sol.hold
     if h is None:
         return None
-    return {"needed": True, "delay_s": h.delay_s, "shortest_length": h.shortest_length,
-            "hold_length": h.hold_length, "absorbed_by": "start-turn extension",
-            "segment_kinds": [s for s in ("hold arc", "arc" if not h.merged else None) if s],
-            "full_turns": h.full_turns, "extra_angle_rad": h.extra_angle,
-            "turn": "L" if h.direction > 0 else "R"}
+    return Delay(delay_s=h.delay_s, shortest_length=h.shortest_length, hold_length=h.hold_length,
+                 absorbed_by="start-turn extension",
+                 segment_kinds=[s for s in ("hold arc", "arc" if not h.merged else None) if s],
+                 full_turns=h.full_turns, extra_angle_rad=h.extra_angle, turn="L" if h.direction > 0 else "R")
 
 
 def ell_indices(pieces) -> list[int]:
@@ -141,15 +179,16 @@ def target_track(pl, n: int = 64) -> np.ndarray:
     return np.column_stack([lat, lon])
 
 
-def exit_doc(pl) -> dict:
+def exit_doc(pl: Solved) -> ExitLeg:
     e = pl.exit
     if e is None:
-        return {"available": False, "reason": "no straight or turning exit leg with a loiter is clear of the airspaces"}
+        return ExitLeg(available=False, reason="no straight or turning exit leg with a loiter is clear of the airspaces")
     centre_ll = pl.frame.latlon(e.loiter_center)
     k = _scale(pl, centre_ll)
-    return {"available": True, "length": e.length, "turned_deg": e.turned_deg,
-            "loiter": {"center": e.loiter_center, "radius": e.loiter_radius, "turn": "L" if e.loiter_turn > 0 else "R",
-                       "center_latlon": centre_ll, "radius_m": e.loiter_radius * pl.frame.unit_m / k}}
+    return ExitLeg(available=True, length=e.length, turned_deg=e.turned_deg,
+                   loiter=Loiter(center=e.loiter_center, radius=e.loiter_radius,
+                                 turn="L" if e.loiter_turn > 0 else "R", center_latlon=centre_ll,
+                                 radius_m=e.loiter_radius * pl.frame.unit_m / k))
 
 
 def _exit_track(pl) -> list:
@@ -165,7 +204,7 @@ def _exit_track(pl) -> list:
     return [[float(a), float(b)] for a, b in zip(lon, lat)]
 
 
-def geojson(pl, track_ll: np.ndarray, intercept: Intercept) -> dict:
+def geojson(pl: Solved, track_ll: np.ndarray, intercept: Intercept, exit_leg: ExitLeg) -> FeatureCollection:
     feats = [{
         "type": "Feature", "properties": {"role": "pursuer", "route": route_string(pl)},
         "geometry": {"type": "LineString", "coordinates": [[float(lo), float(la)] for la, lo in track_ll]},
@@ -180,19 +219,19 @@ def geojson(pl, track_ll: np.ndarray, intercept: Intercept) -> dict:
                   "geometry": {"type": "Point", "coordinates": [intercept.lon, intercept.lat]}})
     exit_track = _exit_track(pl)
     if exit_track:
-        loiter = exit_doc(pl)["loiter"]
+        loiter = exit_leg.loiter
         feats.append({"type": "Feature", "properties": {"role": "exit"},
                       "geometry": {"type": "LineString", "coordinates": exit_track}})
-        feats.append({"type": "Feature", "properties": {"role": "exit-loiter", "radius_m": loiter["radius_m"],
-                                                         "turn": loiter["turn"]},
-                      "geometry": {"type": "Point", "coordinates": [loiter["center_latlon"][1],
-                                                                    loiter["center_latlon"][0]]}})
+        feats.append({"type": "Feature", "properties": {"role": "exit-loiter", "radius_m": loiter.radius_m,
+                                                         "turn": loiter.turn},
+                      "geometry": {"type": "Point", "coordinates": [loiter.center_latlon[1],
+                                                                    loiter.center_latlon[0]]}})
     feats.append({"type": "Feature", "properties": {"role": "pursuer-start"},
                   "geometry": {"type": "Point", "coordinates": [float(track_ll[0][1]), float(track_ll[0][0])]}})
     return {"type": "FeatureCollection", "features": feats}
 
 
-def context(pl) -> tuple[dict, dict, list[dict]]:
+def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
     """Pursuer, target and airspaces as planned (plane units) plus their inputs."""
     prob, scn = pl.prob, pl.scenario
     pursuer = {"x": prob.x0, "y": prob.y0, "theta": prob.theta0, "speed": prob.vp, "min_turn_radius": prob.rmin}
@@ -211,7 +250,7 @@ def context(pl) -> tuple[dict, dict, list[dict]]:
                        speed_mps=p.speed_mps, min_turn_radius_m=p.min_turn_radius_m)
         target.update(lat=t.lat, lon=t.lon, heading_deg=t.heading_deg, speed_mps=t.speed_mps)
     airspaces = []
-    for i, (o, a) in enumerate(zip(prob.obstacles, scn.airspaces)):
+    for o, a in zip(prob.obstacles, scn.airspaces):
         d = {"name": o.name, "x": o.cx, "y": o.cy, "clearance_radius": o.rc, "tour_radius": o.rho}
         if pl.frame.kind == "local":
             u = pl.frame.unit_m
@@ -220,31 +259,34 @@ def context(pl) -> tuple[dict, dict, list[dict]]:
                      margin_m=(o.rc - a.radius) * u)
         else:
             d.update(radius=o.r, lat=a.lat, lon=a.lon, radius_m=a.radius_m, margin_m=scn.margin())
-        airspaces.append(d)
-    return pursuer, target, airspaces
+        airspaces.append(AirspaceDoc(**d))
+    return PursuerDoc(**pursuer), TargetDoc(**target), airspaces
 
 
-def build_document(pl, nlp_report: dict) -> Plan:
+def parts(pl: Solved) -> Parts:
+    """The parts of the document the verifier checks."""
     segs = _segments(pl)
-    T = pl.sol.time
     end = pl.sol.pieces[-1].end if pl.sol.pieces else (pl.prob.x0, pl.prob.y0)
     lat, lon = pl.frame.latlon(end)
-    intercept = Intercept(time_s=T, x=end[0], y=end[1], lat=lat, lon=lon)
+    intercept = Intercept(time_s=pl.sol.time, x=end[0], y=end[1], lat=lat, lon=lon)
     track = track_points(pl)
     tlat, tlon = pl.frame.inverse(track[:, 0], track[:, 1])
-    track_ll = np.column_stack([tlat, tlon])
+    exit_leg = exit_doc(pl)
     pursuer, target, airspaces = context(pl)
-    pursuer_length = sum(s.length for s in segs if s.role != "exit")
-    target_length = pl.prob.vt * T
+    return Parts(segs, intercept, pursuer, target, airspaces, exit_leg,
+                 geojson(pl, np.column_stack([tlat, tlon]), intercept, exit_leg))
+
+
+def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
+    """The plan document, complete: built once, immutable afterwards."""
+    pursuer_length = sum(s.length for s in p.segments if s.role != "exit")
+    target_length = pl.prob.vt * pl.sol.time
+    search = SearchStats(grid_points=pl.sol.grid_points, evaluations=pl.sol.evaluations, notes=pl.sol.notes)
     return Plan(
-        status="ok", mode=pl.mode, route=route_string(pl), intercept=intercept,
+        status="ok", mode=pl.mode, route=route_string(pl), intercept=p.intercept,
         pursuer_length=pursuer_length, target_length=target_length, f=pursuer_length + target_length,
-        lengths=lengths_vector(pl), segments=segs, frame=pl.frame.doc(),
-        geojson=geojson(pl, track_ll, intercept),
-        solver={"nlp": nlp_report, "search": {"grid_points": pl.sol.grid_points,
-                                              "evaluations": pl.sol.evaluations,
-                                              "notes": pl.sol.notes},
-                "timings": pl.timings},
-        pursuer=pursuer, target=target, airspaces=airspaces, delay=delay_doc(pl), exit=exit_doc(pl),
+        lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(), geojson=p.geojson,
+        solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
+        pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
         scenario=pl.scenario.model_dump(mode="json"),
     )

@@ -24,12 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.planning import nlp
-from gcs.planning.document import build_document
+from gcs.planning import document, nlp
 from gcs.errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
 from gcs.frame import GEOD, Frame, target_position, wrap_lon
 from gcs.planning.geometry import Arc
-from gcs.plan import Plan
+from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.search import Solution, earliest_intercept
@@ -47,9 +46,9 @@ NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
 CIRCLE_SAMPLES = 72
 
 
-@dataclass
+@dataclass(frozen=True)
 class Planned:
-    """Everything the document builder needs."""
+    """A solution in its frame, before the exit leg and the cross-check."""
 
     scenario: GeoScenario | LocalScenario
     mode: str
@@ -59,8 +58,7 @@ class Planned:
     sol: Solution
     names: list[str]
     timings: dict
-    geo: dict | None = None
-    exit: object = None  # exit_leg.ExitLeg, or None when no clear exit exists
+    geo: dict | None = None  # the ellipsoid correction's residuals (wgs84 scenarios)
 
 
 class _Clock:
@@ -88,20 +86,25 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     else:
         planned = _plan_geo(scn, mode, clock)
     clock.check("search")
-    planned.exit = _exit(planned)
-    nlp_report = _cross_check(planned)
-    planned.timings["total_s"] = clock.elapsed()
-    plan = build_document(planned, nlp_report)
-    if planned.geo is not None:
-        planned.geo.update(verify_geodesic(plan).to_dict())
-    rep = verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s,
-                 loiter=(plan.exit or {}).get("loiter"))
-    plan.verification = {**rep.to_dict(), **({"geodesic": planned.geo} if planned.geo else {})}
+    exit_leg = _exit(planned)
+    nlp_check = _cross_check(planned)
+    solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
+                             nlp_check, {**planned.timings, "total_s": clock.elapsed()})
+    parts = document.parts(solved)
+    verification = _verify(parts, planned.geo)
+    return document.build(solved, parts, verification)
+
+
+def _verify(parts: document.Parts, geo: dict | None) -> Verification:
+    """Run the independent checks on the document's parts; raise unless they all pass."""
+    rep = verify(parts.segments, parts.pursuer, parts.target, parts.airspaces, parts.intercept.time_s,
+                 loiter=parts.exit.loiter)
+    geodesic = None if geo is None else GeodesicCheck(**{**geo, **verify_geodesic(parts)})
     if not rep.ok:
         raise VerificationError("computed path failed verification: " + "; ".join(rep.failures))
-    if planned.geo is not None and not planned.geo["ok"]:
-        raise VerificationError("path is not consistent on the ellipsoid: " + "; ".join(planned.geo["failures"]))
-    return plan
+    if geodesic is not None and not geodesic.ok:
+        raise VerificationError("path is not consistent on the ellipsoid: " + "; ".join(geodesic.failures))
+    return rep.model_copy(update={"geodesic": geodesic})
 
 
 def _exit(pl: Planned):
@@ -286,10 +289,10 @@ def _ground_distance(frame: Frame, p, latlon) -> float:
 
 # --- NLP cross-check --------------------------------------------------------------
 
-def _cross_check(pl: Planned) -> dict:
+def _cross_check(pl: Planned) -> NlpCheck:
     sol, prob, graph = pl.sol, pl.prob, pl.graph
     if not sol.pieces:
-        return {"status": "skipped", "reason": "zero-length path"}
+        return NlpCheck(status="skipped", reason="zero-length path")
     circles = [graph.circles[k] for k in sol.route.circles]
     pieces = list(sol.pieces)
     hold = None
@@ -309,13 +312,11 @@ def _cross_check(pl: Planned) -> dict:
     nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else []))
     scale = max(1.0, float(geo_x.sum()))
     diff = float(np.max(np.abs(nlp_x - geo_x)) / scale)
-    report = {"status": res.status, "success": res.success, "iterations": res.iterations,
-              "solve_s": res.solve_s, "max_relative_difference": diff,
-              "constraint_violation": res.constraint_violation,
-              "f_nlp": float(nlp_x.sum()), "f_geometric": float(geo_x.sum())}
-    if hold:
-        report["note"] = "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
     if res.constraint_violation > NLP_MAX_VIOLATION or diff > NLP_AGREEMENT:
         raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative "
                           f"(constraint violation {res.constraint_violation:.3g})")
-    return report
+    return NlpCheck(status=res.status, success=res.success, iterations=res.iterations, solve_s=res.solve_s,
+                    max_relative_difference=diff, constraint_violation=res.constraint_violation,
+                    f_nlp=float(nlp_x.sum()), f_geometric=float(geo_x.sum()),
+                    note="delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
+                    if hold else None)

@@ -9,46 +9,22 @@ lines and arcs), the intercept miss and the timing.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+
+from gcs.plan import AirspaceDoc, Loiter, PursuerDoc, Segment, TargetDoc, Verification
 
 STEPS_PER_SEGMENT = 64
-
-
-@dataclass
-class Report:
-    ok: bool
-    failures: list[str] = field(default_factory=list)
-    start_position_error: float = 0.0
-    start_heading_error: float = 0.0
-    max_position_gap: float = 0.0
-    max_heading_gap: float = 0.0
-    max_integration_error: float = 0.0
-    min_turn_radius: float | None = None
-    min_clearance: float | None = None
-    clearance: dict[str, float] = field(default_factory=dict)
-    intercept_miss: float = 0.0
-    timing_error_s: float = 0.0
-    pursuer_length: float = 0.0
-    tolerance: float = 0.0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def _ang(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def _get(seg, key):
-    return seg[key] if isinstance(seg, dict) else getattr(seg, key)
-
-
 def _integrate(x, y, th, seg) -> tuple[float, float, float]:
     """Advance a pose along one segment using only its kind, turn, radius and length."""
-    length = _get(seg, "length")
-    if _get(seg, "type") == "line":
+    length = seg.length
+    if seg.type == "line":
         return x + length * math.cos(th), y + length * math.sin(th), th
-    k = (1.0 if _get(seg, "turn") == "L" else -1.0) / _get(seg, "radius")
+    k = (1.0 if seg.turn == "L" else -1.0) / seg.radius
     h = length / STEPS_PER_SEGMENT
     for _ in range(STEPS_PER_SEGMENT):
         th2 = th + k * h
@@ -60,16 +36,16 @@ def _integrate(x, y, th, seg) -> tuple[float, float, float]:
 
 
 def _dist_segment(px, py, seg) -> float:
-    (ax, ay), (bx, by) = _get(seg, "start"), _get(seg, "end")
-    if _get(seg, "type") == "line":
+    (ax, ay), (bx, by) = seg.start, seg.end
+    if seg.type == "line":
         vx, vy = bx - ax, by - ay
         vv = vx * vx + vy * vy
         t = 0.0 if vv == 0 else max(0.0, min(1.0, ((px - ax) * vx + (py - ay) * vy) / vv))
         return math.hypot(px - ax - t * vx, py - ay - t * vy)
-    cx, cy = _get(seg, "center")
-    r = _get(seg, "radius")
-    d = 1.0 if _get(seg, "turn") == "L" else -1.0
-    sweep = _get(seg, "length") / r
+    cx, cy = seg.center
+    r = seg.radius
+    d = 1.0 if seg.turn == "L" else -1.0
+    sweep = seg.length / r
     phi0 = math.atan2(ay - cy, ax - cx)
     phi = math.atan2(py - cy, px - cx)
     rel = (d * (phi - phi0)) % (2 * math.pi)
@@ -78,133 +54,126 @@ def _dist_segment(px, py, seg) -> float:
     return min(math.hypot(px - ax, py - ay), math.hypot(px - bx, py - by))
 
 
-def verify(segments, pursuer: dict, target: dict, airspaces: list[dict], intercept_time: float,
-           *, loiter: dict | None = None, tol: float | None = None) -> Report:
+def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
+           intercept_time: float, *, loiter: Loiter | None = None, tol: float | None = None) -> Verification:
     """Check a path. Plane units throughout; airspaces carry `clearance_radius`.
 
     Segments with role "exit" (after the intercept) are checked for continuity, turn
     radius and clearance but not timing; `loiter` ({center, radius}) is the circle the
     mission ends on, which must be clear too.
     """
-    x0, y0, th0 = pursuer["x"], pursuer["y"], pursuer["theta"]
-    vp, rmin = pursuer["speed"], pursuer["min_turn_radius"]
-    scale = max([rmin] + [a["clearance_radius"] for a in airspaces])
+    x0, y0, th0 = pursuer.x, pursuer.y, pursuer.theta
+    vp, rmin = pursuer.speed, pursuer.min_turn_radius
+    scale = max([rmin] + [a.clearance_radius for a in airspaces])
     tol = tol if tol is not None else 1e-6 * scale
     ang_tol = 1e-6
-    rep = Report(ok=True, tolerance=tol)
-    fail = rep.failures.append
-    path = [s for s in segments if _get(s, "role") != "exit"]
+    # the report's figures, accumulated as the path is walked
+    rep = {"start_position_error": 0.0, "start_heading_error": 0.0, "max_position_gap": 0.0,
+           "max_heading_gap": 0.0, "max_integration_error": 0.0, "min_turn_radius": None,
+           "min_clearance": None, "clearance": {}}
+    failures: list[str] = []
+    fail = failures.append
+    path = [s for s in segments if s.role != "exit"]
 
     x, y, th = x0, y0, th0
     prev_end, prev_heading = (x0, y0), th0
     for i, s in enumerate(segments):
-        start, end = _get(s, "start"), _get(s, "end")
-        if _get(s, "type") == "line":
+        start, end = s.start, s.end
+        if s.type == "line":
             # a vanishing line has no heading of its own: it keeps the one it joins
-            h0 = h1 = _get(s, "heading") if _get(s, "length") > tol else prev_heading
+            h0 = h1 = s.heading if s.length > tol else prev_heading
         else:
-            h0, h1 = _get(s, "start_heading"), _get(s, "end_heading")
+            h0, h1 = s.start_heading, s.end_heading
         gap = math.hypot(start[0] - prev_end[0], start[1] - prev_end[1])
         hgap = abs(_ang(h0 - prev_heading))
         if i == 0:
-            rep.start_position_error, rep.start_heading_error = gap, hgap
-        rep.max_position_gap = max(rep.max_position_gap, gap)
-        rep.max_heading_gap = max(rep.max_heading_gap, hgap)
+            rep["start_position_error"], rep["start_heading_error"] = gap, hgap
+        rep["max_position_gap"] = max(rep["max_position_gap"], gap)
+        rep["max_heading_gap"] = max(rep["max_heading_gap"], hgap)
         if gap > tol:
             fail(f"segment {i} starts {gap:.3g} away from where the previous one ended")
         if hgap > ang_tol:
             fail(f"segment {i} starts with a heading jump of {hgap:.3g} rad")
-        if _get(s, "type") == "arc":
-            r = _get(s, "radius")
-            rep.min_turn_radius = r if rep.min_turn_radius is None else min(rep.min_turn_radius, r)
+        if s.type == "arc":
+            r = s.radius
+            rep["min_turn_radius"] = r if rep["min_turn_radius"] is None else min(rep["min_turn_radius"], r)
             if r < rmin * (1 - 1e-9):
                 fail(f"segment {i} turns with radius {r:.6g} < minimum {rmin:.6g}")
-            c = _get(s, "center")
+            c = s.center
             for name, p in (("start", start), ("end", end)):
                 off = abs(math.hypot(p[0] - c[0], p[1] - c[1]) - r)
                 if off > tol:
                     fail(f"segment {i} {name} is {off:.3g} off its circle")
         # integrate from our own pose, not the declared start
         x, y, th = _integrate(x, y, th, s)
-        if _get(s, "type") == "line" and _get(s, "length") <= tol:
+        if s.type == "line" and s.length <= tol:
             th = prev_heading
         err = math.hypot(x - end[0], y - end[1])
-        rep.max_integration_error = max(rep.max_integration_error, err)
+        rep["max_integration_error"] = max(rep["max_integration_error"], err)
         if err > tol or abs(_ang(th - h1)) > ang_tol:
             fail(f"segment {i}: integrating its kind and length ends {err:.3g} from its declared end")
         prev_end, prev_heading = end, h1
 
     for a in airspaces:
-        cl = min((_dist_segment(a["x"], a["y"], s) for s in segments), default=math.inf) - a["clearance_radius"]
-        rep.clearance[a["name"]] = cl
-        rep.min_clearance = cl if rep.min_clearance is None else min(rep.min_clearance, cl)
+        cl = min((_dist_segment(a.x, a.y, s) for s in segments), default=math.inf) - a.clearance_radius
+        rep["clearance"][a.name] = cl
+        rep["min_clearance"] = cl if rep["min_clearance"] is None else min(rep["min_clearance"], cl)
         if cl < -tol:
-            fail(f"path enters airspace {a['name']} by {-cl:.3g}")
+            fail(f"path enters airspace {a.name} by {-cl:.3g}")
 
     if loiter:
-        (lx, ly), lr = loiter["center"], loiter["radius"]
+        (lx, ly), lr = loiter.center, loiter.radius
         if lr < rmin * (1 - 1e-9):
             fail(f"exit loiter radius {lr:.6g} < minimum {rmin:.6g}")
         for a in airspaces:
-            cl = math.hypot(lx - a["x"], ly - a["y"]) - lr - a["clearance_radius"]
+            cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
             if cl < -tol:
-                fail(f"exit loiter enters airspace {a['name']} by {-cl:.3g}")
-    rep.pursuer_length = sum(_get(s, "length") for s in path)
-    t_arrive = rep.pursuer_length / vp
-    rep.timing_error_s = abs(t_arrive - intercept_time)
-    if rep.timing_error_s * vp > tol:
+                fail(f"exit loiter enters airspace {a.name} by {-cl:.3g}")
+    rep["pursuer_length"] = sum(s.length for s in path)
+    t_arrive = rep["pursuer_length"] / vp
+    rep["timing_error_s"] = abs(t_arrive - intercept_time)
+    if rep["timing_error_s"] * vp > tol:
         fail(f"pursuer arrives at {t_arrive:.9g} s, plan says {intercept_time:.9g} s")
-    end = _get(path[-1], "end") if path else (x0, y0)
-    tx = target["x"] + target["speed"] * math.cos(target["theta"]) * intercept_time
-    ty = target["y"] + target["speed"] * math.sin(target["theta"]) * intercept_time
-    rep.intercept_miss = math.hypot(end[0] - tx, end[1] - ty)
-    if rep.intercept_miss > tol:
-        fail(f"path ends {rep.intercept_miss:.3g} from the target at the intercept time")
-    rep.ok = not rep.failures
-    return rep
+    end = path[-1].end if path else (x0, y0)
+    tx = target.x + target.speed * math.cos(target.theta) * intercept_time
+    ty = target.y + target.speed * math.sin(target.theta) * intercept_time
+    miss = rep["intercept_miss"] = math.hypot(end[0] - tx, end[1] - ty)
+    if miss > tol:
+        fail(f"path ends {miss:.3g} from the target at the intercept time")
+    return Verification(ok=not failures, failures=failures, tolerance=tol, **rep)
 
 
-@dataclass
-class GeodesicReport:
-    ok: bool
-    failures: list[str] = field(default_factory=list)
-    endpoint_miss_m: float = 0.0
-    min_clearance_m: dict[str, float] = field(default_factory=dict)
-    vertices: int = 0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-def verify_geodesic(plan, *, max_miss_m: float = 5.0) -> GeodesicReport:
+def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     """Check a wgs84 plan on the ellipsoid, from its lat/lon track alone.
 
-    Every vertex of the pursuer's GeoJSON track must be at geodesic distance >= the
-    airspace radius from its centre, and the track's end within `max_miss_m` of the
-    target's geodesic position at the intercept time.
+    `doc` is the plan document, or its parts before it is assembled (geojson,
+    airspaces, target, intercept). Every vertex of the pursuer's GeoJSON track must be
+    at geodesic distance >= the airspace radius from its centre, and the track's end
+    within `max_miss_m` of the target's geodesic position at the intercept time.
+    Returns the fields of `GeodesicCheck` this check owns (its `endpoint_miss_m`, measured
+    on the track, replaces the correction loop's).
     """
     from pyproj import Geod
 
     geod = Geod(ellps="WGS84")
-    feats = plan.geojson["features"]
+    feats = doc.geojson["features"]
     track = next(f for f in feats if f["properties"].get("role") == "pursuer")["geometry"]["coordinates"]
     lon = [c[0] for c in track]
     lat = [c[1] for c in track]
     # the exit leg must stay clear too
     both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in f["geometry"]["coordinates"]]
-    rep = GeodesicReport(ok=True, vertices=len(both))
-    for a in plan.airspaces:
+    failures, clearance = [], {}
+    for a in doc.airspaces:
         n = len(both)
-        _, _, d = geod.inv([a["lon"]] * n, [a["lat"]] * n, [c[0] for c in both], [c[1] for c in both])
-        cl = float(min(d)) - a["radius_m"]
-        rep.min_clearance_m[a["name"]] = cl
+        _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
+        cl = float(min(d)) - a.radius_m
+        clearance[a.name] = cl
         if cl < 0:
-            rep.failures.append(f"track vertex {-cl:.3f} m inside airspace {a['name']}")
-    t = plan.target
-    tlon, tlat, _ = geod.fwd(t["lon"], t["lat"], t["heading_deg"], t["speed_mps"] * plan.intercept.time_s)
+            failures.append(f"track vertex {-cl:.3f} m inside airspace {a.name}")
+    t = doc.target
+    tlon, tlat, _ = geod.fwd(t.lon, t.lat, t.heading_deg, t.speed_mps * doc.intercept.time_s)
     _, _, miss = geod.inv(tlon, tlat, lon[-1], lat[-1])
-    rep.endpoint_miss_m = float(miss)
     if miss > max_miss_m:
-        rep.failures.append(f"track ends {miss:.3f} m from the target's geodesic position")
-    rep.ok = not rep.failures
-    return rep
+        failures.append(f"track ends {miss:.3f} m from the target's geodesic position")
+    return {"ok": not failures, "failures": failures, "endpoint_miss_m": float(miss),
+            "min_clearance_m": clearance, "vertices": len(both)}

@@ -3,7 +3,9 @@
 Numbers are compared field path by field path with a relative tolerance of 1e-9 (plus
 an absolute floor of 1e-12 so that values which are zero up to rounding compare equal);
 wall-clock fields of the solver and verifier (`IGNORED`) are skipped because they
-change from run to run without the plan changing.
+change from run to run without the plan changing. A field that is null on one side
+and absent on the other is the same field unset: plans omit unset optional fields,
+older logs wrote them as null.
 
 `python tests/regenerate_data.py` re-records the reference sessions kept in tests/data.
 """
@@ -53,6 +55,8 @@ def compare(logged: Any, replayed: Any, path: str = "") -> list[Drift]:
         for key in sorted(set(logged) | set(replayed), key=str):
             sub = f"{path}.{key}" if path else str(key)
             if key not in logged or key not in replayed:
+                if logged.get(key) is None and replayed.get(key) is None:
+                    continue
                 if not IGNORED.match(sub):
                     out.append(Drift(sub, logged.get(key, "<missing>"), replayed.get(key, "<missing>")))
                 continue
