@@ -1,0 +1,59 @@
+"""What the planner must know about the aircraft it plans for: `VehicleLimits`.
+
+Built by the vehicle profiles (`gcs.mavlink.profiles.Profile.limits`) and passed to
+`plan_scenario(..., limits=...)`, so planning knows the aircraft without importing
+MAVLink. None in a field means "no limit known".
+"""
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class RadiusStep(BaseModel):
+    """Loiter radii up to `up_to_m` are stored in whole multiples of `step_m`."""
+
+    model_config = ConfigDict(frozen=True)
+    step_m: float = Field(gt=0)
+    up_to_m: float = Field(gt=0)
+
+
+class VehicleLimits(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    profile: str
+    loiter_radius_steps: tuple[RadiusStep, ...] | None = Field(
+        None, description="how loiter radii are stored, finest first; None = any radius is stored as sent")
+    loiter_radius_scale: float = Field(
+        1.0, gt=0, description="flown / commanded loiter radius at the planned altitude (ArduPlane: EAS2TAS^2 "
+        "unless NAVL1_LIM_BANK > 0)")
+    mission_items: int | None = Field(None, gt=0, description="mission items the vehicle stores, home included")
+    fence_items: int | None = Field(None, gt=0, description="fence items the vehicle stores")
+    airspeed_min_mps: float | None = Field(None, gt=0, description="AIRSPEED_MIN")
+    airspeed_max_mps: float | None = Field(None, gt=0, description="AIRSPEED_MAX")
+
+    @property
+    def max_loiter_radius_m(self) -> float | None:
+        return self.loiter_radius_steps[-1].up_to_m if self.loiter_radius_steps else None
+
+    def storable_radius(self, radius_m: float) -> bool:
+        """Whether a loiter radius (metres, either sign) is stored exactly."""
+        r = abs(radius_m)
+        if r == 0 or not math.isfinite(r):
+            return False
+        if self.loiter_radius_steps is None:
+            return True
+        for s in self.loiter_radius_steps:
+            if r <= s.up_to_m:
+                return math.isclose(r / s.step_m, round(r / s.step_m), rel_tol=0, abs_tol=1e-9)
+        return False
+
+    def airspeed_issue(self, speed_mps: float) -> str | None:
+        """Why the vehicle would not hold this airspeed, or None if it would."""
+        lo, hi = self.airspeed_min_mps, self.airspeed_max_mps
+        if lo is not None and speed_mps < lo:
+            return f"{speed_mps:g} m/s is below the vehicle's AIRSPEED_MIN of {lo:g} m/s"
+        if hi is not None and speed_mps > hi:
+            return f"{speed_mps:g} m/s is above the vehicle's AIRSPEED_MAX of {hi:g} m/s"
+        return None

@@ -11,6 +11,8 @@
   - Loiter radii are flown enlarged by EAS2TAS^2 unless NAVL1_LIM_BANK > 0
     (AP_L1_Control.cpp `loiter_radius`).
 `generic` keeps every MAVLink field exactly (as float32 on the wire) and flies radii as sent.
+
+`Profile.limits` states the same facts as a `gcs.vehicle.VehicleLimits` for the planner.
 """
 from __future__ import annotations
 
@@ -20,6 +22,8 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from gcs.vehicle import RadiusStep, VehicleLimits
 
 if TYPE_CHECKING:
     from gcs.mavlink.mission import MissionItem
@@ -40,6 +44,16 @@ ISA_LAPSE_K_PER_M = 0.0065
 ISA_DENSITY_EXPONENT = GRAVITY / (287.05287 * ISA_LAPSE_K_PER_M) - 1.0  # 4.2559
 
 PROFILE_NAMES = ("ardupilot-plane", "generic")
+
+# ArduPlane's mission area on boards with 16 KiB of parameter/mission storage (most common
+# flight controllers): 10,864 bytes of 15-byte packed commands = 724 items, home included.
+# Boards with more storage hold more, so 724 is the safe figure; sitl_mock models the same.
+ARDUPLANE_MISSION_ITEMS = 724
+ARDUPLANE_FENCE_ITEMS = 100  # as sitl_mock models it; confirm on the target board
+# ArduPlane's defaults for AIRSPEED_MIN / AIRSPEED_MAX (ARSPD_FBW_MIN / _MAX before 4.5).
+ARDUPLANE_AIRSPEED_MIN = 9.0
+ARDUPLANE_AIRSPEED_MAX = 22.0
+ARDUPLANE_RADIUS_STEPS = (RadiusStep(step_m=1.0, up_to_m=255.0), RadiusStep(step_m=10.0, up_to_m=2550.0))
 
 
 def f32(v: float) -> float:
@@ -80,6 +94,23 @@ class Profile:
             return r * e2
         return max(sea_level_radius * e2, r)
 
+    def limits(self, alt_rel_m: float = 0.0, *, airspeed_min_mps: float | None = None,
+               airspeed_max_mps: float | None = None) -> VehicleLimits:
+        """What the planner must know about this vehicle flying at `alt_rel_m` above home.
+
+        Airspeed limits default to ArduPlane's parameter defaults for `ardupilot-plane`
+        (pass the vehicle's own AIRSPEED_MIN / AIRSPEED_MAX when known) and to none for `generic`.
+        """
+        if not self.quantised:
+            return VehicleLimits(profile=self.name, airspeed_min_mps=airspeed_min_mps,
+                                 airspeed_max_mps=airspeed_max_mps)
+        scale = eas2tas_sq(self.home_amsl_m + alt_rel_m) if self.lim_bank_deg == 0.0 else 1.0
+        return VehicleLimits(
+            profile=self.name, loiter_radius_steps=ARDUPLANE_RADIUS_STEPS, loiter_radius_scale=scale,
+            mission_items=ARDUPLANE_MISSION_ITEMS, fence_items=ARDUPLANE_FENCE_ITEMS,
+            airspeed_min_mps=ARDUPLANE_AIRSPEED_MIN if airspeed_min_mps is None else airspeed_min_mps,
+            airspeed_max_mps=ARDUPLANE_AIRSPEED_MAX if airspeed_max_mps is None else airspeed_max_mps)
+
     # --- what the vehicle stores ----------------------------------------------------
     def stored_turns(self, turns: float) -> float:
         if not self.quantised:
@@ -104,10 +135,11 @@ class Profile:
         if not self.quantised:
             return [f32(approx_m)]
         out = set()
-        for step in (1.0, 10.0):  # whole metres up to 255 m, tens of metres above
+        for step in (s.step_m for s in ARDUPLANE_RADIUS_STEPS):  # whole metres to 255 m, tens above
             lo = math.floor(approx_m / step) * step
             out |= {lo, lo + step}
-        return sorted(r for r in out if 0 < r <= 2550.0 and self.radius_representable(r))
+        top = ARDUPLANE_RADIUS_STEPS[-1].up_to_m
+        return sorted(r for r in out if 0 < r <= top and self.radius_representable(r))
 
     def stored(self, item: "MissionItem") -> "MissionItem":
         """The item as a download from this vehicle returns it (home excepted)."""

@@ -30,6 +30,7 @@ from gcs.frame import GEOD, Frame, target_position, wrap_lon
 from gcs.planning.geometry import Arc
 from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
+from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.search import Solution, earliest_intercept
 from gcs.planning.delay import absorb
@@ -74,12 +75,19 @@ class _Clock:
             raise PlanningTimeout(f"planning exceeded its {self.budget:g} s budget during {stage}")
 
 
-def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | None = None) -> Plan:
-    """Plan a scenario (a validated model or a dict). Raises GcsError subclasses."""
+def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | None = None,
+                  limits: VehicleLimits | None = None) -> Plan:
+    """Plan a scenario (a validated model or a dict). Raises GcsError subclasses.
+
+    `limits` (from a vehicle profile, `Profile.limits`) are the aircraft's: a pursuer
+    speed it would not hold as its airspeed is refused before planning.
+    """
     scn = scenario if isinstance(scenario, (GeoScenario, LocalScenario)) else parse_scenario(scenario)
     mode = mode or scn.mode
     if mode not in ("avoid", "tour"):
         raise ScenarioError([("mode", f"must be 'avoid' or 'tour', not {mode!r}")])
+    if limits is not None:
+        _check_limits(scn, limits)
     clock = _Clock(time_budget_s or scn.time_budget_s)
     if isinstance(scn, LocalScenario):
         planned = _plan_local(scn, mode, clock)
@@ -105,6 +113,17 @@ def _verify(parts: document.Parts, geo: dict | None) -> Verification:
     if geodesic is not None and not geodesic.ok:
         raise VerificationError("path is not consistent on the ellipsoid: " + "; ".join(geodesic.failures))
     return rep.model_copy(update={"geodesic": geodesic})
+
+
+def _check_limits(scn: GeoScenario | LocalScenario, limits: VehicleLimits) -> None:
+    if isinstance(scn, LocalScenario):
+        field, speed_mps = "pursuer.speed", scn.pursuer.speed * scn.unit_m
+    else:
+        field, speed_mps = "pursuer.speed_mps", scn.pursuer.speed_mps
+    # In still air the planned ground speed is the commanded airspeed (DO_CHANGE_SPEED type 0).
+    issue = limits.airspeed_issue(speed_mps)
+    if issue:
+        raise ScenarioError([(field, f"{issue} ({limits.profile})")])
 
 
 def _exit(pl: Planned):
