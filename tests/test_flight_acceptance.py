@@ -96,8 +96,8 @@ def _score(plan, track: list[dict]) -> dict:
     d_first = GEOD.inv(p.lon, p.lat, lon[first], lat[first])[2]
     tm = t - (t[first] - d_first / p.speed_mps)
     n = len(tm)
-    tlon, tlat, _ = GEOD.fwd(np.full(n, tg["lon"]), np.full(n, tg["lat"]), np.full(n, tg["heading_deg"]),
-                             tg["speed_mps"] * np.maximum(tm, 0.0))
+    tlon, tlat, _ = GEOD.fwd(np.full(n, tg.lon), np.full(n, tg.lat), np.full(n, tg.heading_deg),
+                             tg.speed_mps * np.maximum(tm, 0.0))
     # Dense comparison around the intercept in a plane centred on it.
     tf = Transformer.from_crs("EPSG:4326", f"+proj=aeqd +lat_0={ic.lat} +lon_0={ic.lon} +ellps=WGS84",
                               always_xy=True)
