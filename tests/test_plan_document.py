@@ -109,3 +109,19 @@ def test_schema_route_serves_the_plan_schema(tmp_path):
         assert "delay" not in body and "reason" not in body
         assert all(p.startswith(".scenario.") for p in nulls(body)), nulls(body)
         assert c.get(f"/v1/plans/{body['id']}").json() == body
+
+
+def test_replay_reads_the_logged_plan_typed_and_names_a_broken_one(tmp_path):
+    from gcs.errors import GcsError
+    from gcs.session.log import SessionWriter
+    from gcs.session.replay import summarise
+
+    good = read_session(DATA / "ex2d.mcap")
+    s = summarise(good)
+    assert s["status"] == "ok" and s["route"] == good.last("/plan")["route"]
+    assert s["intercept"] == good.last("/plan")["intercept"]
+    path = tmp_path / "broken.mcap"
+    with SessionWriter(path) as log:
+        log.write("/plan", {**good.last("/plan"), "segments": [{"type": "arc"}]})
+    with pytest.raises(GcsError, match=r"/plan is not a plan document .* first at segments\.0"):
+        summarise(read_session(path))

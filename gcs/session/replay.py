@@ -17,7 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from gcs.errors import GcsError
+from gcs.plan import Plan
 from gcs.session.log import LogError, SessionLog, read_session
 
 REL_TOL = 1e-9
@@ -88,16 +91,27 @@ class ReplayReport:
         return not self.drift
 
 
+def _logged_plan(log: SessionLog) -> Plan | None:
+    doc = log.last("/plan")
+    if doc is None:
+        return None
+    try:
+        return Plan.model_validate(doc)
+    except ValidationError as err:
+        raise LogError(f"{log.path}: /plan is not a plan document ({err.error_count()} errors, first at "
+                       f"{'.'.join(str(p) for p in err.errors()[0]['loc'])})") from None
+
+
 def summarise(log: SessionLog) -> dict[str, Any]:
-    plan = log.last("/plan") or {}
+    plan = _logged_plan(log)
     counts = log.counts()
     out: dict[str, Any] = {
         "file": str(log.path),
         "scenario": (log.last("/scenario") or {}).get("name"),
-        "status": plan.get("status"),
-        "route": plan.get("route"),
-        "intercept": plan.get("intercept"),
-        "f": plan.get("f"),
+        "status": plan.status if plan else None,
+        "route": plan.route if plan else None,
+        "intercept": plan.intercept.model_dump(mode="json") if plan and plan.intercept else None,
+        "f": plan.f if plan else None,
         "messages": {t: counts[t] for t in log.channels},
     }
     finals = [s for s in log.all("/upload/status") if s.get("state") in ("done", "failed")]
