@@ -75,8 +75,8 @@ def test_one_upload_with_start_and_tracking_opens_one_connection(tmp_path, monke
 
     monkeypatch.setattr(link.Vehicle, "connect", classmethod(counting))
     plan = _plan()
-    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(plan.pursuer["lat"], plan.pursuer["lon"], 0.0),
-                     heading_deg=plan.pursuer["heading_deg"]) as mock:
+    with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, home=(plan.pursuer.lat, plan.pursuer.lon, 0.0),
+                     heading_deg=plan.pursuer.heading_deg) as mock:
         url = f"udpout:127.0.0.1:{mock.port}"
         done = record_upload(tmp_path / "one.mcap", plan,
                              UploadOptions(connect=url, fence=True, start=True, track_s=1.0))
