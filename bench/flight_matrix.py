@@ -60,9 +60,9 @@ def scenario_for(case: str):
 
 def fly_mock(plan, arc_mode: str, home_amsl_m: float):
     p = plan.pursuer
-    turn = p["speed_mps"] ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
-    with MockVehicle("udpin:127.0.0.1:0", home=(p["lat"], p["lon"], home_amsl_m), heading_deg=p["heading_deg"],
-                     start_alt_m=p["alt_m"], airspeed_mps=p["speed_mps"], turn_radius_m=turn,
+    turn = p.speed_mps ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
+    with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, home_amsl_m), heading_deg=p.heading_deg,
+                     start_alt_m=p.alt_m, airspeed_mps=p.speed_mps, turn_radius_m=turn,
                      l1_period_s=SITL_L1_PERIOD_S, speedup=MOCK_SPEEDUP, position_rate_hz=10.0,
                      max_wall_rate_hz=1000.0) as v:
         url = f"udpout:127.0.0.1:{v.port}"
@@ -70,8 +70,8 @@ def fly_mock(plan, arc_mode: str, home_amsl_m: float):
         with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
             mission = session.connect(url, timeout_s=5).run(verify=True, start=True).mission
             exit_end = mission.items[-2].seq
-            flight_s = plan.intercept.time_s + plan.exit["length"] / p["speed_mps"]
-            loiter_s = 2 * math.pi * abs(mission.items[-1].param3) / p["speed_mps"]
+            flight_s = plan.intercept.time_s + plan.exit.length / p.speed_mps
+            loiter_s = 2 * math.pi * abs(mission.items[-1].param3) / p.speed_mps
             track = session.track(until_seq=exit_end, timeout_s=3.0 * flight_s / MOCK_SPEEDUP + 10.0)
             track += session.track(until_seq=10 ** 6, timeout_s=loiter_s / MOCK_SPEEDUP + 0.5)
             reached = session.reached

@@ -86,7 +86,7 @@ def test_flown_track_stays_outside_every_airspace(case, flights):
     r = f.report
     assert r.exit_flown, f"the end of the exit leg was never reached: {r.line()}"
     # The whole recorded flight: path, intercept, exit leg and a circle of the final loiter.
-    assert r.flown_s > f.plan.intercept.time_s + f.plan.exit["length"] / f.plan.pursuer["speed_mps"]
+    assert r.flown_s > f.plan.intercept.time_s + f.plan.exit.length / f.plan.pursuer.speed_mps
     bad = {k: round(v, 1) for k, v in r.clearance_by_airspace.items() if v < 0.0}
     assert not bad, f"the track entered airspaces by {bad} m"
 

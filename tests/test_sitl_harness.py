@@ -46,7 +46,7 @@ def _flown(plan, offset_m: float = 0.0, late_s: float = 0.0) -> list[dict]:
     path = planned_path(plan)
     step = np.hypot(*np.diff(path, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(step)])
-    speed = plan.pursuer["speed_mps"]
+    speed = plan.pursuer.speed_mps
     t = np.arange(0.0, s[-1] / speed + 20.0, 0.1)
     d = np.clip(t - late_s, 0.0, None) * speed
     x, y = np.interp(d, s, path[:, 0]), np.interp(d, s, path[:, 1])

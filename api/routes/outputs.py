@@ -9,7 +9,6 @@ from fastapi.responses import Response
 
 from gcs.outputs.export import FORMATS, MEDIA_TYPE, SUFFIX, export_plan
 from gcs.session.log import read_session
-from gcs.plan import Plan
 from gcs.outputs.plot import render_plan
 
 from ..deps import PlanRowDep, StoreDep

@@ -8,7 +8,6 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
 from gcs.errors import NotFoundError, ScenarioError
-from gcs.plan import Plan
 from gcs.session.recorder import record_plan
 
 from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep

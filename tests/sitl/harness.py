@@ -227,8 +227,8 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
     started_ms = tm.boot_ms  # when the autopilot said it started the first path item
 
     exit_end = mission.items[-2].seq
-    loiter_r = abs(mission.items[-1].param3) or plan.pursuer["min_turn_radius_m"]
-    flight_s = plan.intercept.time_s + (plan.exit or {}).get("length", 0.0) / setup.speed_mps
+    loiter_r = abs(mission.items[-1].param3) or plan.pursuer.min_turn_radius_m
+    flight_s = plan.intercept.time_s + (plan.exit.length if plan.exit else 0.0) / setup.speed_mps
     reached = lambda: any(seq >= exit_end for seq, _ in tm.reached)  # noqa: E731
     try:
         sitl.wait(reached, 2.0 * flight_s + 60.0, "flying the mission to the end of its exit leg")

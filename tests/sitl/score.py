@@ -89,7 +89,7 @@ def score(plan: Plan, track: list[dict], t0_ms: float, *, exit_flown: bool = Fal
     T, ic, tg = plan.intercept.time_s, plan.intercept, plan.target
     grid = np.union1d(np.arange(0.0, t[-1], GRID_S), [T] if T <= t[-1] else [])
     glat, glon = np.interp(grid, t, lat), np.interp(grid, t, lon)
-    qlat, qlon = target_position(tg["lat"], tg["lon"], tg["heading_deg"], tg["speed_mps"], grid)
+    qlat, qlon = target_position(tg.lat, tg.lon, tg.heading_deg, tg.speed_mps, grid)
     gap = np.asarray(GEOD.inv(glon, glat, qlon, qlat)[2])
     at_planned = float(gap[np.searchsorted(grid, T)]) if T <= t[-1] else math.nan
     # Arrival: nearest pass of the intercept point while the mission is still about it.
@@ -108,9 +108,9 @@ def score(plan: Plan, track: list[dict], t0_ms: float, *, exit_flown: bool = Fal
     flown = t >= 0.0
     by_airspace = {}
     for a in plan.airspaces or []:
-        d = np.asarray(GEOD.inv(lon[flown], lat[flown], np.full(flown.sum(), a["lon"]),
-                                np.full(flown.sum(), a["lat"]))[2])
-        by_airspace[a.get("name") or f"airspace-{len(by_airspace) + 1}"] = float((d - a["radius_m"]).min())
+        d = np.asarray(GEOD.inv(lon[flown], lat[flown], np.full(flown.sum(), a.lon),
+                                np.full(flown.sum(), a.lat))[2])
+        by_airspace[a.name or f"airspace-{len(by_airspace) + 1}"] = float((d - a.radius_m).min())
     return FlightReport(
         planned_s=T, at_planned_m=at_planned, closest_m=float(gap[k]), closest_t_s=float(grid[k]),
         time_error_s=arrival - T, xtrack_max_m=float(xt.max()) if len(xt) else math.nan,
