@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -24,6 +24,20 @@ class Settings(BaseSettings):
     max_uploads: int = Field(8, ge=1, le=256, description="uploads in progress at once; more get 503")
     max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")
     link_timeout_s: float = Field(10.0, gt=0, le=120, description="heartbeat wait when connecting")
+    # Security (README "Security"): without an auth file every route is open, which
+    # `gcs serve` allows on a loopback address only.
+    auth_file: Path | None = Field(None, description="tokens and roles written by `gcs token add`")
+    allowed_hosts: list[str] = Field(["localhost", "127.0.0.1", "::1"], min_length=1,
+                                     description="Host header names served; others get 400")
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts(cls, v: list[str]) -> list[str]:
+        from .hosts import normalise_host
+        hosts = [normalise_host(h) for h in v]
+        if not all(hosts):
+            raise ValueError("a host name must not be empty")
+        return hosts
 
 
 @lru_cache

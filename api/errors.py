@@ -15,10 +15,10 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gcs.errors import (DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError, LogError,
-                        NotFoundError, OverloadedError, PlanningTimeout, PlotError, ScenarioError,
-                        SessionBusyError, SolverError, TransferError, TransferFailure, UploadBusyError,
-                        VerificationError, lookup)
+from gcs.errors import (AuthFileError, DemoError, ExportError, ForbiddenError, GcsError, InfeasibleError,
+                        InputError, LinkError, LogError, NotFoundError, OverloadedError, PlanningTimeout,
+                        PlotError, ScenarioError, SessionBusyError, SolverError, TransferError,
+                        TransferFailure, UnauthorizedError, UploadBusyError, VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
@@ -32,6 +32,8 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     PlanningTimeout: 422,  # the scenario's own time_budget_s ran out: raise the budget
     ExportError: 422,  # e.g. exporting a plan that is not ok
     PlotError: 422,
+    UnauthorizedError: 401,  # with WWW-Authenticate: Bearer
+    ForbiddenError: 403,  # the token's role is too weak
     NotFoundError: 404,
     UploadBusyError: 409,  # an upload of this plan is running
     SessionBusyError: 409,  # another process is writing the plan's session
@@ -39,6 +41,7 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     LinkError: 504,  # no heartbeat, socket error
     LogError: 500,  # the plan's session log on the server is damaged: not the client's doing
     DemoError: 500,  # the demo runs in the CLI only
+    AuthFileError: 503,  # the auth file went bad while serving: nobody is let in until it is fixed
 }
 # A TransferError's status comes from how it failed: silence is a gateway timeout,
 # a refusal (the MAV_MISSION_RESULT name in detail) a bad gateway.
@@ -53,6 +56,7 @@ TRANSFER_STATUS: dict[TransferFailure, int] = {
 SERVER_SIDE: dict[type[GcsError], str] = {
     SessionBusyError: "another process is writing this plan's session log; try again",
     LogError: "this plan's session log on the server cannot be read or written",
+    AuthFileError: "the service's auth file cannot be read; ask its operator",
 }
 
 
@@ -106,6 +110,8 @@ def _gcs_error(request: Request, err: GcsError) -> JSONResponse:
     if status == 500 or detail_of(err) != err.reason:
         log.warning("%s %s: %s: %s", request.method, request.url.path, err.code, err.reason)
     headers = {"Retry-After": "1"} if status == 503 else None
+    if isinstance(err, UnauthorizedError):
+        headers = {"WWW-Authenticate": err.challenge}
     return JSONResponse(error_body(err), status_code=status, headers=headers)
 
 

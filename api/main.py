@@ -10,7 +10,9 @@ from fastapi import FastAPI
 from gcs import __version__
 
 from . import errors
+from .auth import TokenSet, undeclared_routes
 from .config import Settings, get_settings
+from .hosts import AllowedHosts
 from .limits import BodyLimit
 from .planning import PlanRunner
 from .store import Store
@@ -38,8 +40,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="gcs", version=__version__, lifespan=lifespan,
                   description="Minimum-time interception plans, MAVLink missions, uploads and MCAP session logs.")
     app.state.settings = settings
+    # None: the open service; gcs serve allows that on loopback only. A bad file fails here.
+    app.state.tokens = TokenSet(settings.auth_file) if settings.auth_file else None
     errors.install(app)
     for name in ROUTERS:
         app.include_router(importlib.import_module(f"api.routes.{name}").router)
+    missing = undeclared_routes(app)
+    if missing:  # every route declares its role (api.auth.require) or is public
+        raise RuntimeError(f"routes without a role: {', '.join(missing)}")
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(AllowedHosts, hosts=settings.allowed_hosts)  # outermost: before any body is read
     return app

@@ -43,7 +43,8 @@ class MissionPublic(BaseModel):
 
 
 class UploadCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # strict: "start": "on" or "track_s": "7" is a 422, not true or 7 (a JSON int for a float is fine)
+    model_config = ConfigDict(extra="forbid", strict=True)
     connect: str = Field(description="pymavlink connection string, e.g. udpout:127.0.0.1:14550",
                          examples=["udpout:127.0.0.1:14550"], max_length=200)
     arc_mode: Literal["loiter", "waypoints"] = "loiter"

@@ -145,6 +145,30 @@ class OverloadedError(GcsError):
     code = "overloaded"
 
 
+class AuthFileError(GcsError):
+    """The service's auth file is missing, unreadable or malformed, or a `gcs token` operation
+    on it is invalid (an unknown name, a name taken)."""
+
+    code = "auth_file"
+
+
+class UnauthorizedError(GcsError):
+    """A request to the service has no bearer token, or one the auth file does not hold;
+    `challenge` is its WWW-Authenticate header."""
+
+    code = "unauthorized"
+
+    def __init__(self, reason: str, challenge: str = "Bearer"):
+        super().__init__(reason)
+        self.challenge = challenge
+
+
+class ForbiddenError(GcsError):
+    """The request's token has a weaker role than the route needs."""
+
+    code = "forbidden"
+
+
 # --- CLI exit codes ---------------------------------------------------------------------
 
 EXIT_CODES: dict[type[GcsError], int] = {
@@ -166,6 +190,9 @@ EXIT_CODES: dict[type[GcsError], int] = {
     NotFoundError: 1,
     UploadBusyError: 1,
     OverloadedError: 1,
+    UnauthorizedError: 1,
+    ForbiddenError: 1,
+    AuthFileError: 2,  # like a bad input file: `gcs serve --auth-file`, `gcs token`
 }
 EXIT_INTERNAL = 1  # an exception that is not a GcsError: a bug
 

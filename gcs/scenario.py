@@ -32,8 +32,8 @@ Mode = Literal["avoid", "tour"]
 
 class _Model(BaseModel):
     # Unknown keys (names, notes, the paper's reported figures) are tolerated;
-    # NaN and infinity never are.
-    model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
+    # NaN and infinity never are. Strict: a number is a JSON number ("7" is refused, 7 for 7.0 is fine).
+    model_config = ConfigDict(extra="ignore", allow_inf_nan=False, strict=True)
 
 
 def _compass(v: float) -> float:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Depends, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
@@ -12,10 +12,12 @@ from gcs.session.log import read_session
 from gcs.plan import Plan
 from gcs.outputs.plot import render_plan
 
+from ..auth import require
 from ..deps import PlanRowDep, StoreDep
 from ..store import PlanRow, Store
 
-router = APIRouter(prefix="/v1/plans", tags=["outputs"])
+# Figures and exports show what a plan holds: viewers may read them.
+router = APIRouter(prefix="/v1/plans", tags=["outputs"], dependencies=[Depends(require("viewer"))])
 
 Axes = Literal["auto", "lonlat", "local"]
 Format = Literal[FORMATS]  # type: ignore[valid-type]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Query, Response
+from fastapi import APIRouter, Body, Depends, Query, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
@@ -11,6 +11,7 @@ from gcs.errors import NotFoundError, ScenarioError
 from gcs.plan import Plan
 from gcs.session.recorder import record_plan
 
+from ..auth import require
 from ..deps import PlanRowDep, RunnerDep, SettingsDep, StoreDep
 from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic, PlanSummary
 from ..store import PlanRow
@@ -22,7 +23,7 @@ def _public(row: PlanRow) -> PlanPublic:
     return PlanPublic.model_validate({**row.plan, "id": row.id, "created": row.created})
 
 
-@router.post("", status_code=201, response_model=PlanPublic)
+@router.post("", status_code=201, response_model=PlanPublic, dependencies=[Depends(require("planner"))])
 async def create_plan(
     scenario: Annotated[PlanCreate, Body(description="a scenario, as `gcs plan` reads it")],
     store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response,
@@ -48,7 +49,7 @@ async def create_plan(
     return _public(row)
 
 
-@router.get("", response_model=PlanList)
+@router.get("", response_model=PlanList, dependencies=[Depends(require("viewer"))])
 def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
                limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
     total, rows = store.list_plans(offset, limit)
@@ -57,12 +58,12 @@ def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 
     return PlanList(items=items, total=total, offset=offset, limit=limit)
 
 
-@router.get("/{plan_id}", response_model=PlanPublic)
+@router.get("/{plan_id}", response_model=PlanPublic, dependencies=[Depends(require("viewer"))])
 def get_plan(row: PlanRowDep) -> PlanPublic:
     return _public(row)
 
 
-@router.get("/{plan_id}/geojson", response_class=JSONResponse,
+@router.get("/{plan_id}/geojson", response_class=JSONResponse, dependencies=[Depends(require("viewer"))],
             responses={200: {"content": {"application/geo+json": {}}}})
 def get_geojson(row: PlanRowDep) -> JSONResponse:
     if not row.plan.get("geojson"):
@@ -70,7 +71,7 @@ def get_geojson(row: PlanRowDep) -> JSONResponse:
     return JSONResponse(row.plan["geojson"], media_type="application/geo+json")
 
 
-@router.get("/{plan_id}/mission", response_model=MissionPublic)
+@router.get("/{plan_id}/mission", response_model=MissionPublic, dependencies=[Depends(require("viewer"))])
 def get_mission(row: PlanRowDep,
                 arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                 profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
@@ -80,7 +81,7 @@ def get_mission(row: PlanRowDep,
     return MissionPublic.model_validate(mission.to_dict())
 
 
-@router.get("/{plan_id}/log.mcap", response_class=FileResponse,
+@router.get("/{plan_id}/log.mcap", response_class=FileResponse, dependencies=[Depends(require("viewer"))],
             responses={200: {"content": {"application/octet-stream": {}}}})
 def get_log(row: PlanRowDep, store: StoreDep) -> FileResponse:
     path = store.session_path(row.id)

@@ -1,13 +1,14 @@
 """Uploads of a plan's mission to a vehicle, recorded in the plan's session log."""
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from fastapi.concurrency import run_in_threadpool
 
 from gcs.errors import GcsError
 from gcs.plan import Plan
 from gcs.session.recorder import UploadOptions, record_upload
 
+from ..auth import require
 from ..deps import PlanRowDep, SettingsDep, StoreDep, UploadsDep
 from ..errors import error_body, status_of
 from ..schemas import UploadCreate, UploadPublic
@@ -15,7 +16,7 @@ from ..schemas import UploadCreate, UploadPublic
 router = APIRouter(prefix="/v1/plans/{plan_id}/uploads", tags=["uploads"])
 
 
-@router.post("", status_code=201, response_model=UploadPublic)
+@router.post("", status_code=201, response_model=UploadPublic, dependencies=[Depends(require("operator"))])
 async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep, uploads: UploadsDep,
                         settings: SettingsDep) -> UploadPublic:
     opts = UploadOptions(connect=body.connect, arc_mode=body.arc_mode, fence=body.fence, start=body.start,
@@ -37,6 +38,6 @@ async def create_upload(body: UploadCreate, row: PlanRowDep, store: StoreDep, up
     return UploadPublic.model_validate({**doc, "id": upload_id, "plan_id": row.id, "created": created, "ok": True})
 
 
-@router.get("", response_model=list[UploadPublic])
+@router.get("", response_model=list[UploadPublic], dependencies=[Depends(require("viewer"))])
 def list_uploads(row: PlanRowDep, store: StoreDep) -> list[UploadPublic]:
     return [UploadPublic.model_validate({"plan_id": row.id, **u}) for u in store.list_uploads(row.id)]
