@@ -160,30 +160,26 @@ class TokenSet:
         self._records: list[tuple[bytes, TokenRecord]] = []
         self._broken: str | None = None
         self._refresh()
-        if self._broken:
+        if self._broken:  # at start a bad file is an error for the caller, not a 503 per request
             raise AuthFileError(self._broken)
 
     def _refresh(self) -> None:
         try:
             st = os.stat(self.path)
-        except OSError as err:
-            self._fail(f"cannot read auth file {self.path}: {err.strerror}")
-            return
-        stamp = (st.st_ino, st.st_mtime_ns, st.st_size)  # the file is replaced, never edited in place
-        if stamp == self._stamp:
+            stamp = (st.st_ino, st.st_mtime_ns, st.st_size)  # the file is replaced, never edited in place
+        except OSError:
+            stamp = None  # read_auth_file says why
+        if stamp is not None and stamp == self._stamp:
             return
         try:
             doc = read_auth_file(self.path)
         except AuthFileError as err:
-            self._fail(err.reason)
+            if self._stamp is not None:  # it was good: say so once
+                log.error("%s; refusing every token until it is fixed", err.reason)
+            self._stamp, self._broken = None, err.reason
             return
         self._records = [(bytes.fromhex(t.sha256), t) for t in doc.tokens]
         self._stamp, self._broken = stamp, None
-
-    def _fail(self, reason: str) -> None:
-        if self._broken is None:
-            log.error("%s; refusing every token until it is fixed", reason)
-        self._stamp, self._broken = None, reason
 
     def records(self) -> list[TokenRecord]:
         with self._lock:

@@ -43,8 +43,9 @@ def _stop(proc: subprocess.Popen, sig=signal.SIGTERM) -> None:
 
 
 class Server:
-    def __init__(self, data_dir: Path, env: dict[str, str] | None = None):
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None, args: tuple[str, ...] = ()):
         self.data_dir = data_dir
+        self.args = args
         self.env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         self.proc: subprocess.Popen | None = None
         self.url = ""
@@ -52,7 +53,7 @@ class Server:
     def start(self) -> "Server":
         # Port 0: the server binds a free port and prints it on its first line.
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "gcs.cli", "serve", "--port", "0", "--data-dir", str(self.data_dir)],
+            [sys.executable, "-m", "gcs.cli", "serve", "--port", "0", "--data-dir", str(self.data_dir), *self.args],
             cwd=ROOT, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         ready, _, _ = select.select([self.proc.stdout], [], [], 60)
         line = self.proc.stdout.readline() if ready else ""
@@ -80,8 +81,8 @@ class Server:
 
 
 @contextmanager
-def server(data_dir: Path, **env: str):
-    s = Server(data_dir, env)
+def server(data_dir: Path, args: tuple[str, ...] = (), **env: str):
+    s = Server(data_dir, env, args)
     try:
         yield s.start()
     finally:
@@ -305,3 +306,38 @@ def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
             assert asyncio.run(go(srv.url)) == [504, 503, 200]
     finally:
         silent.close()
+
+
+def _gcs(*args: str) -> str:
+    r = subprocess.run([sys.executable, "-m", "gcs.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_tokens_roles_and_host_names_on_a_real_server(tmp_path):
+    auth = str(tmp_path / "auth.json")
+    token = {role: _gcs("token", "add", "--role", role, "--auth-file", auth).splitlines()[-1]
+             for role in ("viewer", "planner", "operator")}
+
+    def as_(role: str) -> dict:
+        return {"Authorization": f"Bearer {token[role]}"}
+
+    with server(tmp_path / "data", args=("--auth-file", auth)) as srv:
+        r = httpx.get(f"{srv.url}/v1/plans", timeout=10)
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
+        assert httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), headers=as_("viewer"),
+                          timeout=10).status_code == 403
+        r = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), headers=as_("planner"), timeout=30)
+        assert r.status_code == 201, r.text
+        plan = f"{srv.url}/v1/plans/{r.json()['id']}"
+        assert httpx.get(plan, headers=as_("viewer"), timeout=10).json()["route"] == r.json()["route"]
+        assert httpx.post(f"{plan}/uploads", json={}, headers=as_("planner"), timeout=10).status_code == 403
+        # The operator gets past authentication to validation (an empty body contacts no vehicle).
+        assert httpx.post(f"{plan}/uploads", json={}, headers=as_("operator"), timeout=10).status_code == 422
+        r = httpx.get(f"{srv.url}/healthz", headers={"Host": "rebound.example"}, timeout=10)
+        assert r.status_code == 400 and r.json()["error"] == "bad_host"
+        # Revoking a token takes effect on the running server.
+        _gcs("token", "revoke", "--auth-file", auth, "viewer-1")
+        assert httpx.get(plan, headers=as_("viewer"), timeout=10).status_code == 401
+        assert httpx.get(plan, headers=as_("operator"), timeout=10).status_code == 200

@@ -2,7 +2,8 @@
 
 Every operation gets schema-valid (positive) and schema-violating (negative) requests;
 plan-scoped routes draw their id from plans that exist as well as random ones, so they
-reach the handlers and not only the 404. No response may be a 5xx. More in bench/.
+reach the handlers and not only the 404. Every request carries an operator token, so the
+fuzzing reaches the handlers behind authentication. No response may be a 5xx. More in bench/.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from hypothesis import strategies as st
 
+from api.auth import add_token
 from api.config import Settings
 from api.main import create_app
 
@@ -33,9 +35,12 @@ TRANSPORT_KEYS = ("method", "url", "params", "json", "headers", "content", "data
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     # A short budget keeps generated scenarios (up to 64 airspaces) cheap to plan.
+    auth_file = tmp_path_factory.mktemp("auth") / "tokens.json"
+    _, token = add_token(auth_file, "operator")
     app = create_app(Settings(data_dir=tmp_path_factory.mktemp("fuzz"), max_time_budget_s=0.5, max_track_s=0,
-                              plan_executor="thread"))
-    with TestClient(app, raise_server_exceptions=False) as c:
+                              plan_executor="thread", auth_file=auth_file, allowed_hosts=["testserver"]))
+    with TestClient(app, raise_server_exceptions=False, headers={"Authorization": f"Bearer {token}"}) as c:
+        c.token = token
         yield c
 
 
@@ -72,6 +77,9 @@ def test_no_request_generated_from_the_openapi_document_gets_a_5xx(client, plan_
             @given(case=_strategy(op, mode, plan_ids))
             def run(case):
                 kwargs = case.as_transport_kwargs(base_url="http://testserver")
+                # Generated security parameters (a random bearer token) would stop at the 401.
+                headers = {k: v for k, v in (kwargs.get("headers") or {}).items() if k.lower() != "authorization"}
+                kwargs["headers"] = {**headers, "Authorization": f"Bearer {client.token}"}
                 r = client.request(**{k: v for k, v in kwargs.items() if k in TRANSPORT_KEYS})
                 seen[(label, r.status_code)] += 1
                 if r.status_code >= 500:
@@ -88,5 +96,5 @@ def test_no_request_generated_from_the_openapi_document_gets_a_5xx(client, plan_
     assert total >= 1000, seen
     # The fuzzing reached the planner and the plan-scoped handlers, not only validation.
     statuses = {s for (label, s) in seen}
-    assert 200 in statuses and 422 in statuses and 404 in statuses
+    assert 200 in statuses and 422 in statuses and 404 in statuses and 401 not in statuses
     assert any(label.startswith("GET /v1/plans/") and s == 200 for (label, s) in seen), seen
