@@ -192,7 +192,7 @@ class TokenSet:
             if self._broken:  # the client is told a fixed sentence (api.errors.SERVER_SIDE)
                 raise AuthFileError(self._broken)
             records = self._records
-        digest = hashlib.sha256(token.encode("utf-8", "surrogatepass")).digest()
+        digest = bytes.fromhex(token_hash(token))
         found = None
         for stored, record in records:  # every entry compared in constant time, no early exit
             if hmac.compare_digest(stored, digest):

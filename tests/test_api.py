@@ -217,7 +217,7 @@ def test_concurrent_plans_on_threads_match_sequential_ones(data_dir):
     async def go():
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)
-            async with httpx.AsyncClient(transport=transport, base_url="http://gcs") as c:
+            async with httpx.AsyncClient(transport=transport, base_url="http://localhost") as c:
                 together = await asyncio.gather(*(c.post("/v1/plans", json=b) for b in bodies))
                 one_by_one = [await c.post("/v1/plans", json=b) for b in bodies]
         return together, one_by_one
