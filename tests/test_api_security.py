@@ -132,7 +132,7 @@ def test_a_broken_auth_file_lets_nobody_in_until_fixed(client, auth):
     try:
         path.write_text("{not json")
         r = client.get("/v1/plans", headers=bearer(tokens["operator"]))
-        assert r.status_code == 503 and r.json()["error"] == "auth_unavailable"
+        assert r.status_code == 503 and r.json()["error"] == "auth_file"
         assert str(path) not in r.text  # no server path to clients
     finally:
         path.write_bytes(good)

@@ -71,7 +71,7 @@ def test_bad_token_operations_are_one_line_and_leave_the_file_alone(tmp_path, ca
     assert main(["token", "add", "--role", "planner", "--auth-file", str(path), "--name", "ci"]) == 0
     before = path.read_bytes()
     capsys.readouterr()
-    assert main(["token", *args[:1], "--auth-file", str(path), *args[1:]]) == 1
+    assert main(["token", *args[:1], "--auth-file", str(path), *args[1:]]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
     assert path.read_bytes() == before
@@ -81,7 +81,7 @@ def test_a_malformed_auth_file_is_named_not_overwritten(tmp_path, capsys):
     path = tmp_path / "auth.json"
     path.write_text(json.dumps({"version": 1, "tokens": [{"name": "x", "role": "admin", "sha256": "00",
                                                           "created": 0}]}))
-    assert main(["token", "add", "--role", "viewer", "--auth-file", str(path)]) == 1
+    assert main(["token", "add", "--role", "viewer", "--auth-file", str(path)]) == 2
     assert "malformed" in capsys.readouterr().err
     assert "admin" in path.read_text()
 

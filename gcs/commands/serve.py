@@ -78,7 +78,7 @@ def _configure_security(args: argparse.Namespace) -> str | None:
     import os
     import sys
 
-    from api.auth import AuthFileError, TokenSet
+    from api.auth import TokenSet
     from api.hosts import is_loopback
 
     auth_file = args.auth_file or (Path(os.environ["GCS_AUTH_FILE"]) if os.environ.get("GCS_AUTH_FILE") else None)
@@ -89,10 +89,7 @@ def _configure_security(args: argparse.Namespace) -> str | None:
                 "address, or add tokens (gcs token add) and pass --auth-file")
     if auth_file is not None:
         auth_file = auth_file.resolve()  # worker processes may run elsewhere
-        try:
-            tokens = TokenSet(auth_file)
-        except AuthFileError as err:
-            return err.reason
+        tokens = TokenSet(auth_file)  # AuthFileError: one line, exit 2
         if not tokens.records():
             print(f"gcs serve: {auth_file} holds no token yet: every request but /healthz gets 401 "
                   "until one is added (gcs token add)", file=sys.stderr)
