@@ -6,7 +6,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -34,6 +34,21 @@ class Settings(BaseSettings):
     body_timeout_s: float = Field(30.0, gt=0, le=600, description="time to receive a request body; then 408")
     limit_concurrency: int = Field(256, ge=8, le=100000, description="uvicorn: connections at once; then 503")
     keep_alive_s: float = Field(5.0, gt=0, le=300, description="uvicorn: idle keep-alive connection timeout")
+
+    # Security (README "Security"): without an auth file every route is open, which
+    # `gcs serve` allows on a loopback address only.
+    auth_file: Path | None = Field(None, description="tokens and roles written by `gcs token add`")
+    allowed_hosts: list[str] = Field(["localhost", "127.0.0.1", "::1"], min_length=1,
+                                     description="Host header names served; others get 400")
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts(cls, v: list[str]) -> list[str]:
+        from .hosts import normalise_host
+        hosts = [normalise_host(h) for h in v]
+        if not all(hosts):
+            raise ValueError("a host name must not be empty")
+        return hosts
 
     @model_validator(mode="after")
     def _fair(self):

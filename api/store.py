@@ -103,7 +103,7 @@ class PlanRow:
     name: str | None
     status: str
     route: str | None
-    plan: dict[str, Any]
+    plan: Plan
 
 
 class Store:
@@ -135,13 +135,13 @@ class Store:
 
     def add_plan(self, plan_id: str, plan: Plan) -> PlanRow:
         doc = plan.model_dump(mode="json")
-        row = PlanRow(plan_id, time.time(), (plan.scenario or {}).get("name"), plan.status, plan.route, doc)
+        row = PlanRow(plan_id, time.time(), plan.name, plan.status, plan.route, plan)
         with self._lock:
             self._db.execute(
                 "INSERT INTO plans (id, created, name, status, route, scenario, plan, intercept_time_s) "
                 "VALUES (?,?,?,?,?,?,?,?)",
                 (row.id, row.created, row.name, row.status, row.route,
-                 json.dumps(plan.scenario or {}), json.dumps(doc), (doc.get("intercept") or {}).get("time_s")))
+                 json.dumps(plan.scenario or {}), json.dumps(doc), plan.intercept.time_s if plan.intercept else None))
         return row
 
     def get_plan(self, plan_id: str) -> PlanRow:
@@ -150,7 +150,7 @@ class Store:
                                  (plan_id,)).fetchone()
         if r is None:
             raise NotFoundError(f"no plan with id {plan_id!r}")
-        return PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5]))
+        return PlanRow(r[0], r[1], r[2], r[3], r[4], Plan.model_validate_json(r[5]))
 
     def list_plans(self, offset: int, limit: int) -> tuple[int, list[Summary]]:
         with self._lock:

@@ -88,9 +88,7 @@ class TransferError(LinkError):
 
     code = "transfer_failed"
 
-    # The default of `failure` only serves raise sites not yet typed; every raise site
-    # passes its failure explicitly once gcs.mavlink.transfer and .link do.
-    def __init__(self, reason: str, failure: TransferFailure = TransferFailure.NACK,
+    def __init__(self, reason: str, failure: TransferFailure,
                  mission_result: str | None = None):
         super().__init__(reason)
         self.failure = TransferFailure(failure)
@@ -159,6 +157,30 @@ class StorageError(GcsError):
     code = "storage_error"
 
 
+class AuthFileError(GcsError):
+    """The service's auth file is missing, unreadable or malformed, or a `gcs token` operation
+    on it is invalid (an unknown name, a name taken)."""
+
+    code = "auth_file"
+
+
+class UnauthorizedError(GcsError):
+    """A request to the service has no bearer token, or one the auth file does not hold;
+    `challenge` is its WWW-Authenticate header."""
+
+    code = "unauthorized"
+
+    def __init__(self, reason: str, challenge: str = "Bearer"):
+        super().__init__(reason)
+        self.challenge = challenge
+
+
+class ForbiddenError(GcsError):
+    """The request's token has a weaker role than the route needs."""
+
+    code = "forbidden"
+
+
 # --- CLI exit codes ---------------------------------------------------------------------
 
 EXIT_CODES: dict[type[GcsError], int] = {
@@ -182,6 +204,9 @@ EXIT_CODES: dict[type[GcsError], int] = {
     OverloadedError: 1,
     TooManyRequestsError: 1,
     StorageError: 2,  # `gcs serve` with a bad data dir: a usage error, like a bad argument
+    UnauthorizedError: 1,
+    ForbiddenError: 1,
+    AuthFileError: 2,  # like a bad input file: `gcs serve --auth-file`, `gcs token`
 }
 EXIT_INTERNAL = 1  # an exception that is not a GcsError: a bug
 

@@ -51,6 +51,17 @@ def client(tmp_path):
         yield c
 
 
+@pytest.fixture
+def serve_env(monkeypatch):
+    """`gcs serve` run in-process puts its flags into the environment: restore it afterwards."""
+    import os
+    for key in ("GCS_ALLOWED_HOSTS", "GCS_DATA_DIR", "GCS_AUTH_FILE", "GCS_PLAN_EXECUTOR"):
+        if key in os.environ:
+            monkeypatch.setenv(key, os.environ[key])
+        else:
+            monkeypatch.delenv(key, raising=False)
+
+
 def _sessions(tmp_path: Path) -> list[Path]:
     return sorted((tmp_path / "data" / "sessions").iterdir())
 
@@ -139,7 +150,7 @@ def test_renders_beyond_the_cap_get_503_while_other_routes_answer(tmp_path, monk
 
     async def go():
         async with app.router.lifespan_context(app):
-            async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://gcs") as c:
+            async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://testserver") as c:
                 pid = (await c.post("/v1/plans", json=scenario())).json()["id"]
                 first = asyncio.create_task(c.get(f"/v1/plans/{pid}/plot.svg"))
                 await asyncio.to_thread(entered.wait, 30)
@@ -188,7 +199,7 @@ def test_one_client_hogging_the_planner_gets_429_and_the_others_are_served(tmp_p
 
             def client(host):
                 return httpx.AsyncClient(transport=httpx.ASGITransport(app=app, client=(host, 5000)),
-                                         base_url="http://gcs", timeout=60)
+                                         base_url="http://testserver", timeout=60)
             async with client("10.0.0.1") as hog, client("10.0.0.2") as other:
                 held = asyncio.create_task(hog.post("/v1/plans", json=scenario(name="hog")))
                 await asyncio.to_thread(gate.started.acquire, True, 30)
@@ -276,7 +287,7 @@ def _corrupt(path: Path) -> None:
     (_corrupt, "is corrupt"),
     (lambda p: p.write_bytes(b"not a database at all" * 100), "cannot be used"),
 ])
-def test_a_bad_index_is_one_line_and_exit_2_for_serve(tmp_path, capsys, damage, words):
+def test_a_bad_index_is_one_line_and_exit_2_for_serve(tmp_path, capsys, serve_env, damage, words):
     data = tmp_path / "data"
     data.mkdir()
     damage(data / "index.sqlite3")
@@ -287,7 +298,7 @@ def test_a_bad_index_is_one_line_and_exit_2_for_serve(tmp_path, capsys, damage, 
     assert len(err) == 1 and err[0].startswith("gcs serve: storage_error: ") and words in err[0]
 
 
-def test_a_data_dir_that_is_a_file_is_exit_2(tmp_path, capsys):
+def test_a_data_dir_that_is_a_file_is_exit_2(tmp_path, capsys, serve_env):
     (tmp_path / "file").write_text("x")
     assert cli_main(["serve", "--port", "0", "--data-dir", str(tmp_path / "file")]) == 2
     assert "cannot be used" in capsys.readouterr().err
@@ -348,11 +359,11 @@ def test_the_connection_stays_usable_after_every_kind_of_error(tmp_path):
 
     bad = json.dumps(scenario(unit_m=1e300)).encode()
     requests = [
-        b"GET /boom HTTP/1.1\r\nHost: t\r\n\r\n",
-        b"POST /v1/plans HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\nContent-Length: "
+        b"GET /boom HTTP/1.1\r\nHost: testserver\r\n\r\n",
+        b"POST /v1/plans HTTP/1.1\r\nHost: testserver\r\nContent-Type: application/json\r\nContent-Length: "
         + str(len(bad)).encode() + b"\r\n\r\n" + bad,
-        b"GET /v1/plans/" + b"0" * 32 + b" HTTP/1.1\r\nHost: t\r\n\r\n",
-        b"GET /healthz HTTP/1.1\r\nHost: t\r\n\r\n",
+        b"GET /v1/plans/" + b"0" * 32 + b" HTTP/1.1\r\nHost: testserver\r\n\r\n",
+        b"GET /healthz HTTP/1.1\r\nHost: testserver\r\n\r\n",
     ]
     with real_server(app) as port, socket.create_connection(("127.0.0.1", port), timeout=30) as conn:
         statuses = []
@@ -376,7 +387,7 @@ def test_the_connection_stays_usable_after_every_kind_of_error(tmp_path):
 def test_a_body_that_stops_arriving_is_408(tmp_path):
     app = create_app(settings(tmp_path, body_timeout_s=0.3))
     with real_server(app) as port, socket.create_connection(("127.0.0.1", port), timeout=30) as conn:
-        conn.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: t\r\nContent-Type: application/json\r\n"
+        conn.sendall(b"POST /v1/plans HTTP/1.1\r\nHost: testserver\r\nContent-Type: application/json\r\n"
                      b"Content-Length: 1000\r\n\r\n{\"frame\":")
         status, headers, body = _response(conn)  # then nothing more is sent
     assert status == 408 and headers["connection"] == "close"

@@ -3,7 +3,9 @@
 Numbers are compared field path by field path with a relative tolerance of 1e-9 (plus
 an absolute floor of 1e-12 so that values which are zero up to rounding compare equal);
 wall-clock fields of the solver and verifier (`IGNORED`) are skipped because they
-change from run to run without the plan changing.
+change from run to run without the plan changing. A field that is null on one side
+and absent on the other is the same field unset: plans omit unset optional fields,
+older logs wrote them as null.
 
 `python tests/regenerate_data.py` re-records the reference sessions kept in tests/data.
 """
@@ -15,9 +17,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gcs.errors import GcsError, LogError
-from gcs.session.log import SessionLog, read_session
+from pydantic import ValidationError
 
+from gcs.errors import GcsError, LogError
+from gcs.plan import Plan
+from gcs.session.log import SessionLog, read_session
+from gcs.session.records import UploadDone, UploadFailed, upload_status
+
+# What the summary shows of each upload's outcome.
+UPLOAD_SUMMARY = {"state", "connect", "items_acked", "retries", "verified", "started", "code", "error",
+                  "failure", "mission_result"}
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
 # Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan.
@@ -53,6 +62,8 @@ def compare(logged: Any, replayed: Any, path: str = "") -> list[Drift]:
         for key in sorted(set(logged) | set(replayed), key=str):
             sub = f"{path}.{key}" if path else str(key)
             if key not in logged or key not in replayed:
+                if logged.get(key) is None and replayed.get(key) is None:
+                    continue
                 if not IGNORED.match(sub):
                     out.append(Drift(sub, logged.get(key, "<missing>"), replayed.get(key, "<missing>")))
                 continue
@@ -84,22 +95,31 @@ class ReplayReport:
         return not self.drift
 
 
+def _logged_plan(log: SessionLog) -> Plan | None:
+    doc = log.last("/plan")
+    if doc is None:
+        return None
+    try:
+        return Plan.model_validate(doc)
+    except ValidationError as err:
+        raise LogError(f"{log.path}: /plan is not a plan document ({err.error_count()} errors, first at "
+                       f"{'.'.join(str(p) for p in err.errors()[0]['loc'])})") from None
+
+
 def summarise(log: SessionLog) -> dict[str, Any]:
-    plan = log.last("/plan") or {}
+    plan = _logged_plan(log)
     counts = log.counts()
     out: dict[str, Any] = {
         "file": str(log.path),
         "scenario": (log.last("/scenario") or {}).get("name"),
-        "status": plan.get("status"),
-        "route": plan.get("route"),
-        "intercept": plan.get("intercept"),
-        "f": plan.get("f"),
+        "status": plan.status if plan else None,
+        "route": plan.route if plan else None,
+        "intercept": plan.intercept.model_dump(mode="json") if plan and plan.intercept else None,
+        "f": plan.f if plan else None,
         "messages": {t: counts[t] for t in log.channels},
     }
-    finals = [s for s in log.all("/upload/status") if s.get("state") in ("done", "failed")]
-    out["uploads"] = [{k: s.get(k) for k in ("state", "connect", "items_acked", "retries", "verified",
-                                             "started", "code", "error") if s.get(k) is not None}
-                      for s in finals]
+    finals = [s for s in map(upload_status, log.all("/upload/status")) if isinstance(s, (UploadDone, UploadFailed))]
+    out["uploads"] = [s.model_dump(mode="json", include=UPLOAD_SUMMARY, exclude_none=True) for s in finals]
     fixes = log.messages.get("/vehicle/fix", [])
     if fixes:
         lats = [m["latitude"] for _, m in fixes]
@@ -134,9 +154,13 @@ def replay(path: str | Path) -> ReplayReport:
 
 
 def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
-    """Upload the logged mission (and fence, if one was logged) again, item for item."""
-    from gcs.mavlink.link import Vehicle
-    from gcs.mavlink.mission import MissionItem
+    """Upload the logged mission (and fence, if one was logged) again, item for item.
+
+    Returns the transfer result of each ("mission", "fence"). The read-back is not
+    compared: the logged items are what the vehicle was sent, not what it stores.
+    """
+    from gcs.mavlink.mission import Mission, MissionItem
+    from gcs.mavlink.session import VehicleSession
 
     log = read_session(path)
     mission = log.last("/mission")
@@ -144,9 +168,7 @@ def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any
         raise LogError(f"{path} has no /mission message: nothing to resend")
     items = [MissionItem.from_dict(d) for d in mission["items"]]
     fence = [MissionItem.from_dict(d) for d in (log.last("/fence") or {}).get("items", [])]
-    out: dict[str, Any] = {}
-    with Vehicle.connect(url, timeout_s=timeout_s) as vehicle:
-        out["mission"] = vehicle.upload(items).to_dict()
-        if fence:
-            out["fence"] = vehicle.upload(fence, mission_type=1).to_dict()
-    return out
+    logged = Mission(items, [], mission.get("arc_mode", "loiter"), mission.get("profile", "ardupilot-plane"))
+    with VehicleSession(logged, fence).connect(url, timeout_s=timeout_s) as session:
+        session.upload()
+    return dict(zip(("mission", "fence"), (r.to_dict() for r in session.results)))
