@@ -4,11 +4,14 @@ Every error body has the same shape: {"error": code, "detail": reason, "issues":
 a TransferError adds "failure" (gcs.errors.TransferFailure) and, for a NACK, "mission_result".
 A detail never names a file on the server: errors about the service's own files
 (`SERVER_SIDE`) reach the client as a fixed sentence, their reason goes to the server log.
-Anything that is not a GcsError is a 500 without a traceback.
+Anything that is not a GcsError is a 500 without a traceback; sqlite3.DatabaseError (the
+index cannot be read) is a 503 `storage_error`. Every answer, 500s included, leaves the
+keep-alive connection usable (`CatchAll`).
 """
 from __future__ import annotations
 
 import logging
+import sqlite3
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -17,8 +20,9 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gcs.errors import (AuthFileError, DemoError, ExportError, ForbiddenError, GcsError, InfeasibleError,
                         InputError, LinkError, LogError, NotFoundError, OverloadedError, PlanningTimeout,
-                        PlotError, ScenarioError, SessionBusyError, SolverError, TransferError,
-                        TransferFailure, UnauthorizedError, UploadBusyError, VerificationError, lookup)
+                        PlotError, ScenarioError, SessionBusyError, SolverError, StorageError,
+                        TooManyRequestsError, TransferError, TransferFailure, UnauthorizedError,
+                        UploadBusyError, VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
@@ -37,7 +41,9 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     NotFoundError: 404,
     UploadBusyError: 409,  # an upload of this plan is running
     SessionBusyError: 409,  # another process is writing the plan's session
-    OverloadedError: 503,  # no worker or upload slot free in time: with Retry-After
+    OverloadedError: 503,  # no worker, queue, upload or render slot free in time: with Retry-After
+    TooManyRequestsError: 429,  # this client has its plans in flight already: with Retry-After
+    StorageError: 503,  # the data dir or its index cannot be used: no Retry-After, it does not heal
     LinkError: 504,  # no heartbeat, socket error
     LogError: 500,  # the plan's session log on the server is damaged: not the client's doing
     DemoError: 500,  # the demo runs in the CLI only
@@ -56,8 +62,10 @@ TRANSFER_STATUS: dict[TransferFailure, int] = {
 SERVER_SIDE: dict[type[GcsError], str] = {
     SessionBusyError: "another process is writing this plan's session log; try again",
     LogError: "this plan's session log on the server cannot be read or written",
+    StorageError: "the service's data dir cannot be used; the operator must check it",
     AuthFileError: "the service's auth file cannot be read; ask its operator",
 }
+RETRY = (OverloadedError, TooManyRequestsError)  # answered with Retry-After: waiting helps
 
 
 def status_of(err: GcsError) -> int:
@@ -109,7 +117,7 @@ def _gcs_error(request: Request, err: GcsError) -> JSONResponse:
     status = status_of(err)
     if status == 500 or detail_of(err) != err.reason:
         log.warning("%s %s: %s: %s", request.method, request.url.path, err.code, err.reason)
-    headers = {"Retry-After": "1"} if status == 503 else None
+    headers = {"Retry-After": "1"} if isinstance(err, RETRY) else None
     if isinstance(err, UnauthorizedError):
         headers = {"WWW-Authenticate": err.challenge}
     return JSONResponse(error_body(err), status_code=status, headers=headers)
@@ -126,13 +134,46 @@ def _http(_: Request, err: StarletteHTTPException) -> JSONResponse:
     return JSONResponse(body(code, str(err.detail)), status_code=err.status_code, headers=err.headers)
 
 
-def _unexpected(_: Request, err: Exception) -> JSONResponse:
-    log.exception("unexpected error")  # the traceback goes to the server log, never to the client
+def _database(_: Request, err: sqlite3.DatabaseError) -> JSONResponse:
+    log.error("plan index failed: %s", err)
+    return JSONResponse(body(StorageError.code, f"the plan index cannot be used ({err}); the operator "
+                                                "must check the data dir"), status_code=503)
+
+
+def _unexpected(err: Exception) -> JSONResponse:
+    log.error("unexpected error", exc_info=err)  # the traceback goes to the server log, never to the client
     return JSONResponse(body("internal", f"internal error ({type(err).__name__})"), status_code=500)
+
+
+class CatchAll:
+    """500 for anything no handler maps, answered here rather than by Starlette's
+    ServerErrorMiddleware, which re-raises after answering and so makes uvicorn drop the
+    keep-alive connection."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        started = False
+
+        async def tracked(message):
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracked)
+        except Exception as err:  # noqa: BLE001 - the one place that answers what nothing else did
+            if started:
+                raise
+            await _unexpected(err)(scope, receive, send)
 
 
 def install(app: FastAPI) -> None:
     app.add_exception_handler(GcsError, _gcs_error)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)
-    app.add_exception_handler(Exception, _unexpected)
+    app.add_exception_handler(sqlite3.DatabaseError, _database)
+    app.add_middleware(CatchAll)

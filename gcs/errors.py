@@ -145,6 +145,18 @@ class OverloadedError(GcsError):
     code = "overloaded"
 
 
+class TooManyRequestsError(GcsError):
+    """This client already has as many jobs in flight as it may; others are served meanwhile."""
+
+    code = "too_many_requests"
+
+
+class StorageError(GcsError):
+    """The service's data dir or its index cannot be used (corrupt, empty, not a directory)."""
+
+    code = "storage_error"
+
+
 class AuthFileError(GcsError):
     """The service's auth file is missing, unreadable or malformed, or a `gcs token` operation
     on it is invalid (an unknown name, a name taken)."""
@@ -190,6 +202,8 @@ EXIT_CODES: dict[type[GcsError], int] = {
     NotFoundError: 1,
     UploadBusyError: 1,
     OverloadedError: 1,
+    TooManyRequestsError: 1,
+    StorageError: 2,  # `gcs serve` with a bad data dir: a usage error, like a bad argument
     UnauthorizedError: 1,
     ForbiddenError: 1,
     AuthFileError: 2,  # like a bad input file: `gcs serve --auth-file`, `gcs token`

@@ -26,6 +26,12 @@ def register(subparsers) -> None:
     p.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
                    help="a Host header name to serve, repeatable; others get 400 "
                         "(default: the bind address, localhost, 127.0.0.1, [::1])")
+    p.add_argument("--limit-concurrency", type=int, default=None,
+                   help="connections and requests at once before 503 (default $GCS_LIMIT_CONCURRENCY or 256)")
+    p.add_argument("--keep-alive", type=float, default=None, metavar="SECONDS",
+                   help="close idle keep-alive connections after this long (default $GCS_KEEP_ALIVE_S or 5)")
+    p.add_argument("--body-timeout", type=float, default=None, metavar="SECONDS",
+                   help="408 when a request body takes longer (default $GCS_BODY_TIMEOUT_S or 30)")
     p.set_defaults(func=run)
 
 
@@ -45,7 +51,15 @@ def run(args: argparse.Namespace) -> int:
         os.environ["GCS_DATA_DIR"] = str(args.data_dir)
     if args.plan_executor is not None:
         os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
-    _check_settings()
+    for flag, env in (("limit_concurrency", "GCS_LIMIT_CONCURRENCY"), ("keep_alive", "GCS_KEEP_ALIVE_S"),
+                      ("body_timeout", "GCS_BODY_TIMEOUT_S")):
+        if getattr(args, flag, None) is not None:
+            os.environ[env] = str(getattr(args, flag))
+    settings = _check_settings()
+    # Open and check the index once before serving: a bad data dir or a corrupt index is one
+    # line and exit 2 (StorageError), not a server that starts and answers 503.
+    from api.store import Store
+    Store(settings.data_dir).close()
     # Bind here, so that with --port 0 the first line printed names the port actually used
     # (scripts and tests read it instead of guessing a free port).
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -64,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if not os.environ.get("GCS_AUTH_FILE"):
         print(f"gcs serve: open mode, no --auth-file: anyone on this machine can use http://{host}:{port}",
               file=sys.stderr, flush=True)
-    config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level)
+    config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level,
+                            limit_concurrency=settings.limit_concurrency, timeout_keep_alive=settings.keep_alive_s)
     if args.workers > 1:
         from uvicorn.supervisors import Multiprocess
         Multiprocess(config, sockets=[sock]).run()
@@ -99,13 +114,13 @@ def _configure_security(args: argparse.Namespace) -> str | None:
     return None
 
 
-def _check_settings() -> None:
+def _check_settings():
     """Validate the GCS_* environment here, so a bad value is one line, not a worker traceback."""
     from pydantic import ValidationError
 
     from api.config import Settings
     try:
-        Settings()
+        return Settings()
     except ValidationError as err:
         raise GcsError("; ".join(f"GCS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
                                  for e in err.errors())) from None
