@@ -32,9 +32,13 @@ def renders_dep(request: Request) -> UploadRunner:
 
 
 def client_dep(request: Request) -> str:
-    """Who a request counts against for fairness: the authenticated token's id when an auth
-    layer has set `request.state.client_id`, else the peer address."""
-    return getattr(request.state, "client_id", None) or (request.client.host if request.client else "")
+    """Who a request counts against for fairness: the caller the route's role check found
+    (`api.auth.require` sets `request.state.client`: `token:NAME`, or `address:IP` when the
+    service is open), else the peer address."""
+    client = getattr(request.state, "client", None)
+    if client is not None:
+        return client.key
+    return f"address:{request.client.host}" if request.client else "address:"
 
 
 SettingsDep = Annotated[Settings, Depends(settings_dep)]

@@ -214,6 +214,35 @@ def test_one_client_hogging_the_planner_gets_429_and_the_others_are_served(tmp_p
     assert served.status_code == 201 and held.status_code == 201
 
 
+def test_with_tokens_fairness_follows_the_token_not_the_address(tmp_path):
+    from api.auth import add_token
+    auth = tmp_path / "tokens.json"
+    hog_token, other_token = add_token(auth, "planner")[1], add_token(auth, "planner")[1]
+    app = create_app(settings(tmp_path, auth_file=auth))
+    gate = Gate()
+
+    async def go():
+        async with app.router.lifespan_context(app):
+            app.state.runner.close()
+            app.state.runner = PlanRunner("thread", 2, per_client=1, max_queued=3, job=gate)
+
+            def client(token):  # both from one address, as behind one NAT or proxy
+                return httpx.AsyncClient(transport=httpx.ASGITransport(app=app, client=("10.0.0.1", 5000)),
+                                         base_url="http://testserver", timeout=60,
+                                         headers={"Authorization": f"Bearer {token}"})
+            async with client(hog_token) as hog, client(other_token) as other:
+                held = asyncio.create_task(hog.post("/v1/plans", json=scenario(name="hog")))
+                await asyncio.to_thread(gate.started.acquire, True, 30)
+                again = await hog.post("/v1/plans", json=scenario(name="hog"))
+                served = await other.post("/v1/plans", json=scenario())
+                gate.release.set()
+                return await held, again, served
+
+    held, again, served = asyncio.run(go())
+    assert again.status_code == 429
+    assert served.status_code == 201 and held.status_code == 201
+
+
 def test_the_runner_bounds_jobs_per_client_and_in_all():
     gate = Gate()
     runner = PlanRunner("thread", 1, per_client=2, max_queued=3, job=gate)
