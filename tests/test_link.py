@@ -11,7 +11,7 @@ from test_mission_plans import HOME, hand_plan, notes_plan
 
 from gcs.mavlink import transfer as tr
 from gcs.errors import LinkError, TransferError, TransferFailure
-from gcs.mavlink.link import Vehicle, differences, parse_url
+from gcs.mavlink.link import Vehicle, differences
 from gcs.mavlink.session import VehicleSession
 from gcs.mavlink.mission import FENCE, MISSION, build_fence, build_mission
 from gcs.planning.planner import plan_scenario
@@ -105,7 +105,7 @@ def test_silent_vehicle_fails_with_a_clear_error():
     silent.bind(("127.0.0.1", 0))
     try:
         port = silent.getsockname()[1]
-        with pytest.raises(TransferError, match="no HEARTBEAT from a vehicle .* within 2 s") as err:
+        with pytest.raises(TransferError, match="no HEARTBEAT from a vehicle on udpout:127.0.0.1:[0-9]+ within 2 s") as err:
             upload_plan(notes_plan(), f"udpout:127.0.0.1:{port}", timeout_s=2)
         assert err.value.failure is TransferFailure.NO_HEARTBEAT
     finally:
@@ -208,20 +208,6 @@ def test_start_flies_the_mission_to_the_intercept_waypoint_on_the_same_connectio
         assert len(mock.peers) == 1  # upload, verify, start and telemetry: one source port
 
 
-@pytest.mark.parametrize("bad", ["", "bogus:1", "udpout:127.0.0.1", "udpout:host:99999", "tcp:h:0",
-                                 "serial:"])
-def test_bad_connection_strings_are_link_errors(bad):
-    with pytest.raises(LinkError, match="connection string"):
-        parse_url(bad)
-
-
-def test_connection_strings_parse_into_endpoints():
-    assert parse_url("udpout:127.0.0.1:14550").port == 14550
-    assert parse_url("/dev/ttyUSB0").device == "/dev/ttyUSB0"
-    assert parse_url("serial:/dev/ttyACM0:115200").baud == 115200
-    assert parse_url("tcp:localhost:5760").pymavlink() == "tcp:localhost:5760"
-
-
 def test_on_message_sees_every_message_both_ways(vehicle):
     seen = []
     res = upload_plan(notes_plan(), url(vehicle), on_message=lambda d, m: seen.append((d, m.get_type(),
@@ -240,7 +226,7 @@ def test_unreachable_endpoints_are_link_errors():
         Vehicle.connect("tcp:127.0.0.1:9", timeout_s=1)
     with pytest.raises(LinkError, match="not connected"):
         VehicleSession.for_plan(notes_plan()).upload()
-    with pytest.raises(LinkError, match="could not open port"):
+    with pytest.raises(LinkError, match="No such file"):
         Vehicle.connect("serial:/dev/nonexistent-gcs-test", timeout_s=1)
 
 

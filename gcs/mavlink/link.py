@@ -11,10 +11,10 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
+from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.mavlink.mission import MISSION, MissionItem
 from gcs.mavlink.profiles import Profile, get_profile, same_frame
@@ -26,49 +26,9 @@ GCS_SYSTEM = 255
 GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
 HEARTBEAT_PERIOD_S = 1.0
 POLL_S = 0.05
+CONNECT_TIMEOUT_S = 5.0  # a TCP connect (a host that drops SYNs would otherwise hold us ~2 min)
 
-SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin", "serial")
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    scheme: str
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 57600
-
-    def pymavlink(self) -> str:
-        if self.scheme == "serial":
-            return self.device
-        return f"{self.scheme}:{self.host}:{self.port}"
-
-
-def parse_url(url: str) -> Endpoint:
-    """`udpout:HOST:PORT`, `udpin:HOST:PORT`, `tcp:HOST:PORT`, `serial:/dev/X[:BAUD]` or a device path."""
-    if not isinstance(url, str) or not url.strip():
-        raise LinkError("connection string is empty")
-    url = url.strip()
-    if url.startswith("/") or url.upper().startswith("COM"):
-        url = "serial:" + url
-    scheme, _, rest = url.partition(":")
-    if scheme not in SCHEMES:
-        raise LinkError(f"connection string {url!r}: unknown scheme {scheme!r} "
-                        f"(use one of {', '.join(SCHEMES)})")
-    if scheme == "serial":
-        device, _, baud = rest.partition(":")
-        if not device:
-            raise LinkError(f"connection string {url!r}: no serial device")
-        if baud and not baud.isdigit():
-            raise LinkError(f"connection string {url!r}: baud rate {baud!r} is not a number")
-        return Endpoint("serial", device=device, baud=int(baud or 57600))
-    host, _, port = rest.rpartition(":")
-    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise LinkError(f"connection string {url!r}: expected {scheme}:HOST:PORT with a port 0-65535")
-    if int(port) == 0 and scheme not in ("udpin", "udp", "tcpin"):
-        raise LinkError(f"connection string {url!r}: port 0 only makes sense for a listening socket")
-    return Endpoint(scheme, host=host, port=int(port))
-
+__all__ = ["Endpoint", "TransferResult", "Vehicle", "differences", "parse_url"]
 
 @dataclass
 class TransferResult:
@@ -111,12 +71,16 @@ class Vehicle:
 
     def __init__(self, conn, endpoint: Endpoint, *, on_message: OnMessage | None = None,
                  timing: tr.Timing | None = None, clock: Callable[[], float] = time.monotonic,
-                 profile: str = "ardupilot-plane"):
+                 profile: str = "ardupilot-plane", label: str = "", deadline: float | None = None):
         self.conn = conn
         self.endpoint = endpoint
+        self.label = label or f"a vehicle on {endpoint}"  # how errors name the vehicle (a configured name hides its URL)
         self.on_message = on_message
         self.timing = timing or tr.Timing()
         self.clock = clock
+        # Absolute `clock` time by which everything on this connection ends (None: only the
+        # operations' own bounds); a vehicle that answers slowly cannot stretch it.
+        self.deadline = deadline
         self.profile = get_profile(profile)
         self.target_system = 0
         self.target_component = 0
@@ -126,22 +90,29 @@ class Vehicle:
 
     # --- connection ---------------------------------------------------------------------
     @classmethod
-    def connect(cls, url: str, *, timeout_s: float = 10.0, on_message: OnMessage | None = None,
+    def connect(cls, url: str | Endpoint, *, timeout_s: float = 10.0, on_message: OnMessage | None = None,
                 source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
-                timing: tr.Timing | None = None, profile: str = "ardupilot-plane") -> "Vehicle":
-        ep = parse_url(url)
-        try:
-            conn = mavutil.mavlink_connection(ep.pymavlink(), baud=ep.baud, source_system=source_system,
-                                              source_component=source_component, autoreconnect=False,
-                                              retries=0)
-        except Exception as err:  # pymavlink raises OSError, ValueError, serial errors...
-            raise LinkError(f"cannot open {url}: {err}") from None
+                timing: tr.Timing | None = None, profile: str = "ardupilot-plane", label: str = "",
+                connect_timeout_s: float = CONNECT_TIMEOUT_S, deadline_s: float | None = None,
+                clock: Callable[[], float] = time.monotonic) -> "Vehicle":
+        """Open `url` (parsed by gcs.mavlink.endpoint) and wait for a vehicle's HEARTBEAT.
+
+        `deadline_s` bounds everything done on the connection from now on (connecting,
+        transfers, commands; not `track`, which has its own timeout).
+        """
+        ep = url if isinstance(url, Endpoint) else parse_url(url)
+        deadline = None if deadline_s is None else clock() + deadline_s
+        if deadline_s is not None:
+            connect_timeout_s = max(0.1, min(connect_timeout_s, deadline_s))
+        conn = open_endpoint(ep, source_system=source_system, source_component=source_component,
+                             connect_timeout_s=connect_timeout_s, label=label)
         # The one place the dialect and MAVLink 2 are chosen.
         conn.mav = mavlink.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
         conn.mav.robust_parsing = True
         conn.WIRE_PROTOCOL_VERSION = "2.0"
         conn.first_byte = False
-        vehicle = cls(conn, ep, on_message=on_message, timing=timing, profile=profile)
+        vehicle = cls(conn, ep, on_message=on_message, timing=timing, profile=profile, label=label,
+                      clock=clock, deadline=deadline)
         try:
             vehicle._wait_heartbeat(timeout_s)
         except BaseException:
@@ -163,6 +134,8 @@ class Vehicle:
 
     def _wait_heartbeat(self, timeout_s: float) -> None:
         deadline = self.clock() + timeout_s
+        if self.deadline is not None and self.deadline < deadline:
+            deadline, timeout_s = self.deadline, max(0.0, self.deadline - self.clock())
         while self.clock() < deadline:
             self._heartbeat_if_due()
             msg = self._recv(min(POLL_S * 4, max(0.0, deadline - self.clock())))
@@ -172,7 +145,7 @@ class Vehicle:
             self.heartbeat = {"type": msg.type, "autopilot": msg.autopilot, "base_mode": msg.base_mode,
                               "custom_mode": msg.custom_mode, "system_status": msg.system_status}
             return
-        raise TransferError(f"no HEARTBEAT from a vehicle on {self.endpoint.pymavlink()} "
+        raise TransferError(f"no HEARTBEAT from {self.label} "
                             f"within {timeout_s:g} s", TransferFailure.NO_HEARTBEAT)
 
     # --- wire ---------------------------------------------------------------------------
@@ -180,7 +153,7 @@ class Vehicle:
         try:
             self.conn.mav.send(msg)
         except OSError as err:
-            raise LinkError(f"send failed on {self.endpoint.pymavlink()}: {err}") from None
+            raise LinkError(f"send failed to {self.label}: {err}") from None
         if self.on_message:
             self.on_message("tx", msg)
 
@@ -195,7 +168,7 @@ class Vehicle:
         try:
             msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
         except OSError as err:
-            raise LinkError(f"receive failed on {self.endpoint.pymavlink()}: {err}") from None
+            raise LinkError(f"receive failed from {self.label}: {err}") from None
         if msg is None or msg.get_type() == "BAD_DATA":
             return None
         if self.on_message:
@@ -253,6 +226,7 @@ class Vehicle:
         raise TypeError(f"cannot encode {m!r}")
 
     def _run(self, op: tr.Operation, progress: Callable[[tr.Operation], None] | None = None):
+        op.deadline = self.deadline
         for m in op.start():
             self._send(self._encode(m))
         while not op.done:
@@ -289,7 +263,7 @@ class Vehicle:
         return TransferResult(op.result.value, len(items), op.retries, self.clock() - t0, confirmed)
 
     def download(self, mission_type: int = MISSION) -> list[MissionItem]:
-        op = self._run(tr.Download(self.clock, self.timing, mission_type))
+        op = self._run(tr.Download(self.clock, self.timing, mission_type, capacity=self.profile.item_capacity))
         if op.result is not tr.Result.SUCCESS:
             raise op.error()
         return op.items

@@ -41,6 +41,16 @@ ISA_DENSITY_EXPONENT = GRAVITY / (287.05287 * ISA_LAPSE_K_PER_M) - 1.0  # 4.2559
 
 PROFILE_NAMES = ("ardupilot-plane", "generic")
 
+# Mission items a vehicle stores, home (item 0) included. ArduPlane keeps each item in a 15-byte
+# record after a 4-byte version word, so it holds (mission area - 4) // 15 items
+# (AP_Mission.cpp `num_commands_max`). On 16 KiB-storage boards (Pixhawk-class, the layouts with
+# STORAGE_NUM_AREAS >= 13 in StorageManager.cpp) the plane layout gives the mission
+# 2506 + 2132 + 5204 = 9842 bytes: 655 items. Boards with 32 KiB store more and an SD card
+# (BRD_SD_MISSION) more again; this is the common floor. `generic` is bounded by the MAVLink
+# protocol itself (MISSION_COUNT and seq are uint16).
+ARDUPLANE_ITEM_CAPACITY = (2506 + 2132 + 5204 - 4) // 15  # 655
+MAVLINK_ITEM_CAPACITY = 65535
+
 
 def f32(v: float) -> float:
     """The value a MAVLink float field carries (IEEE single precision)."""
@@ -60,6 +70,7 @@ class Profile:
     lim_bank_deg: float = 0.0  # NAVL1_LIM_BANK; 0 (default) = radius scaled with altitude
     home_amsl_m: float = 0.0  # home ground elevation: mission altitudes are relative to it
     auto_mode: int = 10  # custom_mode of AUTO (ArduPlane)
+    item_capacity: int = MAVLINK_ITEM_CAPACITY  # mission items it stores, home included
 
     # --- how the vehicle flies a loiter ---------------------------------------------
     def scales_radius(self) -> bool:
@@ -149,8 +160,9 @@ def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
                                          f"choose one of {', '.join(PROFILE_NAMES)}")])
     if not 0.0 <= lim_bank_deg <= 89.0:
         raise ScenarioError([("lim_bank_deg", "NAVL1_LIM_BANK must be within 0..89 degrees")])
-    return Profile(name, quantised=(name == "ardupilot-plane"), lim_bank_deg=lim_bank_deg,
-                   home_amsl_m=home_amsl_m)
+    plane = name == "ardupilot-plane"
+    return Profile(name, quantised=plane, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m,
+                   item_capacity=ARDUPLANE_ITEM_CAPACITY if plane else MAVLINK_ITEM_CAPACITY)
 
 
 _EQUIVALENT_FRAMES = {5: 0, 6: 3, 11: 10}  # *_INT frames describe the same datum

@@ -170,6 +170,9 @@ class Operation:
         self.detail = ""
         self.mission_result: str | None = None  # the MAV_MISSION_RESULT name of a MISSION_ACK that ended it
         self.retries = 0
+        # The deadline of everything on the connection (absolute clock time, set by the
+        # caller before start): the operation's own bound never extends past it.
+        self.deadline: float | None = None
         self._deadline = 0.0
         self._last = 0.0  # time of the last send or useful receive
 
@@ -182,8 +185,11 @@ class Operation:
     def _begin(self, n_items: int = 0) -> None:
         now = self.clock()
         overall = self.timing.overall_s or (60.0 + 3.0 * n_items)
-        self._deadline = now + overall
+        self._extend(now + overall)
         self._last = now
+
+    def _extend(self, until: float) -> None:
+        self._deadline = until if self.deadline is None else min(until, self.deadline)
 
     def _finish(self, result: Result, detail: str = "", mission_result: str | None = None) -> list[Message]:
         if self.result is None:
@@ -192,7 +198,8 @@ class Operation:
 
     def _overdue(self) -> bool:
         if self.clock() > self._deadline:
-            self._finish(Result.TIMEOUT, "overall time bound exceeded")
+            self._finish(Result.TIMEOUT, "the upload's deadline passed" if self._deadline == self.deadline
+                         else "overall time bound exceeded")
             return True
         return False
 
@@ -365,8 +372,10 @@ class Upload(Operation):
 class Download(Operation):
     name = "download"
 
-    def __init__(self, clock: Clock, timing: Timing | None = None, mission_type: int = 0):
+    def __init__(self, clock: Clock, timing: Timing | None = None, mission_type: int = 0,
+                 capacity: int = 65535):
         super().__init__(clock, timing or Timing(), mission_type)
+        self.capacity = capacity  # the most items the vehicle can hold (its profile's)
         self.items: list[MissionItem] = []
         self._count: int | None = None
         self._stalls = 0
@@ -384,8 +393,13 @@ class Download(Operation):
         if self.done or getattr(msg, "mission_type", self.mission_type) != self.mission_type:
             return []
         if isinstance(msg, Count) and self._count is None:
+            if msg.count > self.capacity:
+                # No vehicle of this profile holds that many: downloading them would take
+                # up to 3 s each (hours for 65535) for a read-back that cannot match.
+                return self._finish(Result.PROTOCOL_ERROR, f"vehicle reports {msg.count} items, more than "
+                                    f"the {self.capacity} the profile can hold")
             self._count = msg.count
-            self._deadline = max(self._deadline, self.clock() + 60.0 + 3.0 * msg.count)
+            self._extend(max(self._deadline, self.clock() + 60.0 + 3.0 * msg.count))
             self._stalls = 0
             if msg.count == 0:
                 self._finish(Result.SUCCESS)
