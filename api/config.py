@@ -2,12 +2,57 @@
 from __future__ import annotations
 
 import os
+import tomllib
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from gcs.errors import LinkError
+
+
+class VehicleConfig(BaseModel):
+    """A vehicle the service may upload to: clients name it, only the operator's config holds its URL."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
+                      description="what upload bodies name (letters, digits, . _ -; at most 64)")
+    connect: str = Field(description="connection string (gcs.mavlink.endpoint): udpout:, udpin:, udp:, tcp:, serial:")
+    description: str = Field("", max_length=200)
+
+    @field_validator("connect")
+    @classmethod
+    def _connect(cls, v: str) -> str:
+        from gcs.mavlink.endpoint import parse_url  # pymavlink: only when vehicles are configured
+        try:
+            parse_url(v)
+        except LinkError as err:
+            raise ValueError(err.reason) from None
+        return v
+
+
+def read_vehicles_file(path: Path) -> list[VehicleConfig]:
+    """`[[vehicle]]` tables (name, connect, description) of a TOML file; ValueError naming the problem."""
+    try:
+        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ValueError(f"vehicles file {path}: {err.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"vehicles file {path} is not TOML: {err}") from None
+    unknown = sorted(set(doc) - {"vehicle"})
+    if unknown or not isinstance(doc.get("vehicle", []), list):
+        raise ValueError(f"vehicles file {path}: expected [[vehicle]] tables only, found {', '.join(unknown)}")
+    out = []
+    for i, entry in enumerate(doc.get("vehicle", [])):
+        try:
+            out.append(VehicleConfig.model_validate(entry))
+        except ValidationError as err:
+            e = err.errors()[0]
+            raise ValueError(f"vehicles file {path}, vehicle {i + 1}: {'.'.join(map(str, e['loc'])) or 'entry'}: "
+                             f"{e['msg'].removeprefix('Value error, ')}") from None
+    return out
 
 
 class Settings(BaseSettings):
@@ -24,6 +69,26 @@ class Settings(BaseSettings):
     max_uploads: int = Field(8, ge=1, le=256, description="uploads in progress at once; more get 503")
     max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")
     link_timeout_s: float = Field(10.0, gt=0, le=120, description="heartbeat wait when connecting")
+    connect_timeout_s: float = Field(5.0, gt=0, le=60, description="TCP connect to a vehicle")
+    upload_deadline_s: float = Field(300.0, gt=0, le=3600,
+                                     description="connect, transfers, verify and start of one upload end by then")
+    # Vehicles are configured here, never sent: an upload names one (README "Security").
+    vehicles: list[VehicleConfig] = Field(default_factory=list, description="JSON list in GCS_VEHICLES")
+    vehicles_file: Path | None = Field(None, description="TOML file of [[vehicle]] tables, added to vehicles")
+
+    @model_validator(mode="after")
+    def _vehicles(self):
+        if self.vehicles_file is not None:
+            self.vehicles = [*self.vehicles, *read_vehicles_file(self.vehicles_file)]
+            self.vehicles_file = None  # read once: a copy of the settings does not add them again
+        names = [v.name for v in self.vehicles]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"vehicle {', '.join(twice)} is configured more than once")
+        return self
+
+    def vehicle(self, name: str) -> VehicleConfig | None:
+        return next((v for v in self.vehicles if v.name == name), None)
 
 
 @lru_cache

@@ -15,9 +15,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gcs.errors import (DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError, LogError,
+from gcs.errors import (ConfigError, DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError, LogError,
                         NotFoundError, OverloadedError, PlanningTimeout, PlotError, ScenarioError,
-                        SessionBusyError, SolverError, TransferError, TransferFailure, UploadBusyError,
+                        SessionBusyError, SessionDamagedError, SolverError, TransferError, TransferFailure, UploadBusyError,
                         VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
@@ -39,6 +39,8 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     LinkError: 504,  # no heartbeat, socket error
     LogError: 500,  # the plan's session log on the server is damaged: not the client's doing
     DemoError: 500,  # the demo runs in the CLI only
+    ConfigError: 500,  # raised before serving, by gcs serve
+    SessionDamagedError: 409,  # the plan's session log is damaged: kept, the upload refused
 }
 # A TransferError's status comes from how it failed: silence is a gateway timeout,
 # a refusal (the MAV_MISSION_RESULT name in detail) a bad gateway.

@@ -17,7 +17,7 @@ from .store import Store
 from .uploading import UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads", "outputs")
+ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
 
-from gcs.errors import LinkError
 from gcs.plan import Plan
 from gcs.scenario import Scenario
 
@@ -42,10 +42,15 @@ class MissionPublic(BaseModel):
     report: list[str]
 
 
+CONNECT_REFUSED = ("connection strings are not accepted over HTTP: name a configured vehicle "
+                   '("vehicle": "NAME", see GET /v1/vehicles); the operator configures one with '
+                   "gcs serve --vehicle NAME=URL")
+
+
 class UploadCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    connect: str = Field(description="pymavlink connection string, e.g. udpout:127.0.0.1:14550",
-                         examples=["udpout:127.0.0.1:14550"], max_length=200)
+    vehicle: str = Field(description="name of a configured vehicle (GET /v1/vehicles)", examples=["plane1"],
+                         min_length=1, max_length=64)
     arc_mode: Literal["loiter", "waypoints"] = "loiter"
     fence: bool = False
     start: bool = False
@@ -54,16 +59,17 @@ class UploadCreate(BaseModel):
     track_s: float = Field(0.0, ge=0, le=3600,
                            description="with start: record the flight this long (or until the last item)")
 
-    @field_validator("connect")
+    @model_validator(mode="before")
     @classmethod
-    def _connect(cls, v: str) -> str:
-        # The link's own parser decides, so the API and `gcs upload` accept the same strings.
-        from gcs.mavlink.link import parse_url
-        try:
-            parse_url(v)
-        except LinkError as err:
-            raise ValueError(err.reason) from None
-        return v
+    def _no_connect(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "connect" in data:
+            raise PydanticCustomError("connect_refused", CONNECT_REFUSED)
+        return data
+
+
+class VehiclePublic(BaseModel):
+    name: str
+    description: str = ""
 
 
 class UploadPublic(BaseModel):
@@ -72,6 +78,10 @@ class UploadPublic(BaseModel):
     plan_id: str
     created: float
     ok: bool
+    state: Literal["started", "interrupted", "done", "failed"] = Field(
+        description="started: in progress; interrupted: the service stopped before it ended (the "
+                    "vehicle may hold the mission, or be flying it)")
+    vehicle: str | None = None
     items_acked: int | None = None
     retries: int | None = None
     duration_s: float | None = None

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.errors import NotFoundError, UploadBusyError
-from gcs.session.log import remove_stale_parts
+from gcs.session.log import being_written, remove_stale_parts
 from gcs.plan import Plan
 
 _SCHEMA = """
@@ -104,18 +104,38 @@ class Store:
                 "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
         return total, [PlanRow(r[0], r[1], r[2], r[3], r[4], json.loads(r[5])) for r in rows]
 
-    def add_upload(self, plan_id: str, ok: bool, result: dict[str, Any]) -> tuple[int, float]:
+    def begin_upload(self, plan_id: str, started: dict[str, Any]) -> tuple[int, float]:
+        """The write-ahead row of an upload (state "started"), committed before the vehicle is contacted."""
         created = time.time()
         with self._lock:
             cur = self._db.execute("INSERT INTO uploads (plan_id, created, ok, result) VALUES (?,?,?,?)",
-                                   (plan_id, created, int(ok), json.dumps(result)))
+                                   (plan_id, created, 0, json.dumps({**started, "state": "started"})))
         return int(cur.lastrowid), created
 
+    def finish_upload(self, upload_id: int, ok: bool, result: dict[str, Any]) -> None:
+        """The outcome of an upload begun with begin_upload (state "done" or "failed")."""
+        with self._lock:
+            row = self._db.execute("SELECT result FROM uploads WHERE id = ?", (upload_id,)).fetchone()
+            kept = {k: v for k, v in json.loads(row[0]).items() if k in ("vehicle", "options")} if row else {}
+            self._db.execute("UPDATE uploads SET ok = ?, result = ? WHERE id = ?",
+                             (int(ok), json.dumps({**kept, **result, "state": "done" if ok else "failed"}),
+                              upload_id))
+
     def list_uploads(self, plan_id: str) -> list[dict[str, Any]]:
+        """Every upload of a plan; a "started" one that is not running here or in another process
+        (none writes its session) was interrupted: the service stopped before it ended."""
         with self._lock:
             rows = self._db.execute("SELECT id, created, ok, result FROM uploads WHERE plan_id = ? "
                                     "ORDER BY id", (plan_id,)).fetchall()
-        return [{"id": r[0], "created": r[1], "ok": bool(r[2]), **json.loads(r[3])} for r in rows]
+            running = plan_id in self._uploading
+        out = []
+        for r in rows:
+            doc = {"id": r[0], "created": r[1], "ok": bool(r[2]), **json.loads(r[3])}
+            doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
+            if doc["state"] == "started" and not (running or being_written(self.session_path(plan_id))):
+                doc["state"] = "interrupted"
+            out.append(doc)
+        return out
 
     def claim_upload(self, plan_id: str) -> None:
         """One upload per session at a time: the session file is rewritten while it runs."""

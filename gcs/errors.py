@@ -139,6 +139,18 @@ class UploadBusyError(GcsError):
     code = "busy"
 
 
+class ConfigError(GcsError):
+    """The service's configuration (flags, GCS_* settings, the vehicles file) is invalid."""
+
+    code = "invalid_config"
+
+
+class SessionDamagedError(GcsError):
+    """A plan's session log cannot be read: it is kept as it is and nothing is appended to it."""
+
+    code = "session_damaged"
+
+
 class OverloadedError(GcsError):
     """The job waited for a planning worker past its budget: the service, not the input, is at fault."""
 
@@ -166,6 +178,8 @@ EXIT_CODES: dict[type[GcsError], int] = {
     NotFoundError: 1,
     UploadBusyError: 1,
     OverloadedError: 1,
+    ConfigError: 2,
+    SessionDamagedError: 1,
 }
 EXIT_INTERNAL = 1  # an exception that is not a GcsError: a bug
 

@@ -124,14 +124,6 @@ def test_unknown_and_malformed_ids(client):
     assert client.get("/nowhere").json()["error"] == "not_found"
 
 
-def test_upload_with_a_bad_connect_url_is_422(client):
-    pid = client.post("/v1/plans", json=scenario("ex1a")).json()["id"]
-    for url in ("bogus", "udpout:127.0.0.1:99999", "http://example.com", "udpout:127.0.0.1"):
-        r = client.post(f"/v1/plans/{pid}/uploads", json={"connect": url})
-        assert r.status_code == 422, url
-        assert r.json()["issues"][0]["loc"] == "connect"
-
-
 def test_pagination_and_persistence_across_restarts(data_dir):
     ids = []
     with TestClient(create_app(Settings(data_dir=data_dir, plan_executor="thread"))) as c:

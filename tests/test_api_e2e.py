@@ -79,6 +79,11 @@ class Server:
             _stop(self.proc)
 
 
+def vehicles(**urls: str) -> str:
+    """GCS_VEHICLES for the server: the vehicles its uploads may name."""
+    return json.dumps([{"name": n, "connect": u} for n, u in urls.items()])
+
+
 @contextmanager
 def server(data_dir: Path, **env: str):
     s = Server(data_dir, env)
@@ -104,10 +109,11 @@ def mock_vehicle(*args: str):
 
 
 def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
-    with server(tmp_path / "data") as srv, mock_vehicle("--speedup", "50", "--home", BANGLADESH_HOME) as port:
+    with mock_vehicle("--speedup", "50", "--home", BANGLADESH_HOME) as port, \
+            server(tmp_path / "data", GCS_VEHICLES=vehicles(mock=f"udpout:127.0.0.1:{port}")) as srv:
         plan = httpx.post(f"{srv.url}/v1/plans", json=scenario("bangladesh"), timeout=30).json()
         r = httpx.post(f"{srv.url}/v1/plans/{plan['id']}/uploads", timeout=90,
-                       json={"connect": f"udpout:127.0.0.1:{port}", "start": True, "fence": True, "track_s": 4})
+                       json={"vehicle": "mock", "start": True, "fence": True, "track_s": 4})
         assert r.status_code == 201, r.text
         up = r.json()
         assert up["verified"] is True and up["started"] is True and up["ok"] is True
@@ -145,12 +151,12 @@ def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
 def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
     data = tmp_path / "data"
     with mock_vehicle("--speedup", "2", "--home", BANGLADESH_HOME) as port:
-        with server(data) as srv:
+        with server(data, GCS_VEHICLES=vehicles(mock=f"udpout:127.0.0.1:{port}")) as srv:
             ids = [httpx.post(f"{srv.url}/v1/plans", json=scenario(n), timeout=30).json()["id"]
                    for n in ("ex1a", "ex2c", "bangladesh")]
             upload = threading.Thread(target=lambda: _quiet_post(
-                f"{srv.url}/v1/plans/{ids[2]}/uploads",
-                {"connect": f"udpout:127.0.0.1:{port}", "start": True, "track_s": 60}), daemon=True)
+                f"{srv.url}/v1/plans/{ids[2]}/uploads", {"vehicle": "mock", "start": True, "track_s": 60}),
+                daemon=True)
             upload.start()
             part = data / "sessions" / f"{ids[2]}.mcap.part"
             deadline = time.monotonic() + 30
@@ -175,8 +181,14 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
             for p in sessions:
                 log = read_session(p)
                 assert log.counts()["/plan"] == 1
-            # The interrupted upload left the session as it was before the upload began.
-            assert read_session(data / "sessions" / f"{ids[2]}.mcap").counts()["/upload/status"] == 0
+            # The interrupted upload left its write-ahead records: the session's "started"
+            # record (the part file with the rest is gone) and the index row, now reported
+            # as interrupted: the vehicle may hold the mission, or be flying it.
+            statuses = read_session(data / "sessions" / f"{ids[2]}.mcap").all("/upload/status")
+            assert [(s["state"], s["connect"]) for s in statuses] == [("started", "vehicle:mock")]
+            uploads = httpx.get(f"{srv.url}/v1/plans/{ids[2]}/uploads", timeout=10).json()
+            assert [(u["state"], u["ok"], u["vehicle"]) for u in uploads] == [("interrupted", False, "mock")]
+            assert "udpout" not in json.dumps(uploads)
 
 
 def _children(pid: int) -> list[int]:
@@ -234,10 +246,10 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
     silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     silent.bind(("127.0.0.1", 0))  # bound, so nothing answers and nothing errors either
     try:
-        with server(tmp_path / "data", GCS_LINK_TIMEOUT_S="1") as srv:
+        with server(tmp_path / "data", GCS_LINK_TIMEOUT_S="1",
+                    GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
             pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
-            r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30,
-                           json={"connect": f"udpout:127.0.0.1:{silent.getsockname()[1]}"})
+            r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30, json={"vehicle": "silent"})
             assert r.status_code == 504 and r.json()["error"] == "transfer_failed"
             failed = httpx.get(f"{srv.url}/v1/plans/{pid}/uploads").json()
             assert failed[0]["ok"] is False and failed[0]["status"] == 504
@@ -294,14 +306,15 @@ def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
     async def go(base: str) -> list[int]:
         async with httpx.AsyncClient(base_url=base, timeout=60) as client:
             ids = [(await client.post("/v1/plans", json=scenario(n))).json()["id"] for n in ("ex1a", "ex1b")]
-            first = asyncio.create_task(client.post(f"/v1/plans/{ids[0]}/uploads", json={"connect": url}))
+            first = asyncio.create_task(client.post(f"/v1/plans/{ids[0]}/uploads", json={"vehicle": "silent"}))
             await asyncio.sleep(0.5)  # the first one is waiting for a heartbeat now
-            second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"connect": url})
+            second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"vehicle": "silent"})
             health = await client.get("/healthz")  # other routes are not starved meanwhile
             return [(await first).status_code, second.status_code, health.status_code]
 
     try:
-        with server(tmp_path / "data", GCS_MAX_UPLOADS="1", GCS_LINK_TIMEOUT_S="3") as srv:
+        with server(tmp_path / "data", GCS_MAX_UPLOADS="1", GCS_LINK_TIMEOUT_S="3",
+                    GCS_VEHICLES=vehicles(silent=url)) as srv:
             assert asyncio.run(go(srv.url)) == [504, 503, 200]
     finally:
         silent.close()

@@ -94,8 +94,19 @@ class _Failing:
 
 
 @pytest.fixture
-def app(tmp_path):
-    return create_app(Settings(data_dir=tmp_path, plan_executor="thread", plan_workers=1, link_timeout_s=1))
+def silent_port():
+    """A bound UDP port nothing answers on."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    yield sock.getsockname()[1]
+    sock.close()
+
+
+@pytest.fixture
+def app(tmp_path, silent_port):
+    # A vehicle nothing answers: an upload that got as far as connecting would time out.
+    return create_app(Settings(data_dir=tmp_path, plan_executor="thread", plan_workers=1, link_timeout_s=1,
+                               vehicles=[{"name": "silent", "connect": f"udpout:127.0.0.1:{silent_port}"}]))
 
 
 def _ex1a() -> dict:
@@ -141,30 +152,29 @@ def test_scenario_error_issues_are_listed_field_by_field(app):
 
 
 def test_a_corrupt_session_log_is_a_clean_error_without_server_paths(app, tmp_path):
-    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    silent.bind(("127.0.0.1", 0))  # nothing answers: an upload that got as far as connecting would time out
-    try:
-        with TestClient(app) as client:
-            pid = client.post("/v1/plans", json=_ex1a()).json()["id"]
-            log = tmp_path / "sessions" / f"{pid}.mcap"
-            good = log.read_bytes()
-            log.write_bytes(good[: len(good) // 2])  # cut short, as by a full disk or a crash mid-copy
+    with TestClient(app) as client:
+        pid = client.post("/v1/plans", json=_ex1a()).json()["id"]
+        log = tmp_path / "sessions" / f"{pid}.mcap"
+        good = log.read_bytes()
+        log.write_bytes(good[: len(good) // 2])  # cut short, as by a full disk or a crash mid-copy
 
-            def clean(r, status: int) -> dict:
-                assert r.status_code == status, r.text
-                for leak in (str(tmp_path), "sessions/", ".mcap", pid + "."):
-                    assert leak not in r.text
-                return r.json()
+        def clean(r, status: int) -> dict:
+            assert r.status_code == status, r.text
+            for leak in (str(tmp_path), "sessions/", ".mcap", pid + "."):
+                assert leak not in r.text
+            return r.json()
 
-            for fmt in ("svg", "png"):  # the flown track is read from the log
-                doc = clean(client.get(f"/v1/plans/{pid}/plot.{fmt}"), 500)
-                assert doc["error"] == "log_error" and "session log" in doc["detail"]
-            assert client.get(f"/v1/plans/{pid}/plot.svg", params={"flown": False}).status_code == 200
-
-            connect = f"udpout:127.0.0.1:{silent.getsockname()[1]}"
-            doc = clean(client.post(f"/v1/plans/{pid}/uploads", json={"connect": connect}), 500)
+        for fmt in ("svg", "png"):  # the flown track is read from the log
+            doc = clean(client.get(f"/v1/plans/{pid}/plot.{fmt}"), 500)
             assert doc["error"] == "log_error" and "session log" in doc["detail"]
-            failed = clean(client.get(f"/v1/plans/{pid}/uploads"), 200)
-            assert [(u["ok"], u["error"], u["status"]) for u in failed] == [(False, "log_error", 500)]
-    finally:
-        silent.close()
+        assert client.get(f"/v1/plans/{pid}/plot.svg", params={"flown": False}).status_code == 200
+
+        # The upload is refused before the vehicle is contacted, and the damaged file kept:
+        # appending would rewrite it from its readable part.
+        doc = clean(client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "silent"}), 409)
+        assert doc["error"] == "session_damaged" and "truncated or corrupt" in doc["detail"]
+        assert log.read_bytes() == good[: len(good) // 2]
+        assert not log.with_name(log.name + ".part").exists()
+        failed = clean(client.get(f"/v1/plans/{pid}/uploads"), 200)
+        assert [(u["ok"], u["state"], u["error"], u["status"]) for u in failed] == \
+            [(False, "failed", "session_damaged", 409)]

@@ -238,3 +238,75 @@ def test_a_vehicle_storing_other_items_fails_verification_as_a_nack():
         with pytest.raises(TransferError, match=r"mission read-back differs from the upload: item \d+: param") as err:
             upload_plan(plan, url(mock), profile="generic")
     assert err.value.failure is TransferFailure.NACK and err.value.mission_result is None
+
+
+class SlowVehicle(threading.Thread):
+    """A vehicle on 127.0.0.1 that claims `count` items and answers each request for one,
+    but only every `every`-th time it is asked: always making progress, never finishing soon."""
+
+    def __init__(self, count: int, every: int = 1):
+        super().__init__(daemon=True)
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.count, self.every, self.asked, self.sent = count, every, 0, 0
+        self.stop = threading.Event()
+
+    def run(self):
+        m = self.mav
+        while not self.stop.is_set():
+            try:
+                data, peer = self.sock.recvfrom(4096)
+            except OSError:
+                continue
+            for msg in m.parse_buffer(data) or []:
+                out = [m.heartbeat_encode(1, 3, 0, 0, 4)]
+                kind = msg.get_type()
+                if kind == "MISSION_REQUEST_LIST":
+                    out.append(m.mission_count_encode(255, 190, self.count, 0))
+                elif kind == "MISSION_REQUEST_INT":
+                    self.asked += 1
+                    if self.asked % self.every == 0:
+                        self.sent += 1
+                        out.append(m.mission_item_int_encode(255, 190, msg.seq, 3, 16, 0, 1, 0, 0, 0, 0,
+                                                             0, 0, 100, 0))
+                for o in out:
+                    self.sock.sendto(o.pack(m), peer)
+
+
+def test_a_slow_vehicle_on_a_socket_is_cut_off_at_the_deadline():
+    # Time is a counter stepped on every read (0.2 s each): the vehicle answers every third
+    # request, so the download progresses and, by its own bound (60 s + 3 s per item for
+    # 600 items), could run for half an hour. The connection's deadline ends it.
+    ticks = iter(range(10**9))
+    clock = lambda: 0.2 * next(ticks)  # noqa: E731
+    slow = SlowVehicle(count=600, every=3)
+    slow.start()
+    try:
+        with Vehicle.connect(f"udpout:127.0.0.1:{slow.port}", timeout_s=30, deadline_s=60.0, clock=clock,
+                             timing=tr.Timing(timeout_s=5.0)) as v:
+            with pytest.raises(TransferError, match="the upload's deadline passed") as err:
+                v.download()
+            assert err.value.failure is TransferFailure.TIMEOUT
+            assert 0 < slow.sent < 600 and v.clock() <= 60.0 + 5.0
+    finally:
+        slow.stop.set()
+        slow.join(5)
+        slow.sock.close()
+
+
+def test_a_slow_vehicle_claiming_more_items_than_the_profile_holds_is_refused_at_once():
+    slow = SlowVehicle(count=65535)
+    slow.start()
+    try:
+        with Vehicle.connect(f"udpout:127.0.0.1:{slow.port}", timeout_s=10) as v:
+            with pytest.raises(TransferError, match="reports 65535 items, more than the 655") as err:
+                v.download()
+            assert err.value.failure is TransferFailure.SEQUENCE and slow.asked == 0
+    finally:
+        slow.stop.set()
+        slow.join(5)
+        slow.sock.close()

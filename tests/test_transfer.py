@@ -334,3 +334,60 @@ def test_each_way_a_transfer_fails_has_its_typed_failure():
     op.on_message(tr.CommandAck(400, 2))  # MAV_RESULT_DENIED: a refusal, but no MAV_MISSION_RESULT
     assert (op.error().failure, op.error().mission_result) == (TransferFailure.NACK, None)
     assert "MAV_RESULT_DENIED" in op.error().reason
+
+
+# --- the connection's deadline and the profile's capacity ---------------------------------
+def test_a_download_count_above_the_capacity_is_refused_at_once():
+    clock = FakeClock()
+    op = tr.Download(clock, capacity=655)
+    op.start()
+    assert op.on_message(tr.Count(65535)) == []  # no MISSION_REQUEST for item 0
+    assert op.result is tr.Result.PROTOCOL_ERROR and clock.t == 1000.0
+    err = op.error()
+    assert err.failure is TransferFailure.SEQUENCE and "reports 65535 items, more than the 655" in err.reason
+
+
+def test_a_slow_vehicle_cannot_stretch_a_download_past_the_deadline():
+    # 600 items, each answered 1.4 s after it is asked for: always just in time, so the
+    # download's own bound (60 s + 3 s per item) would let it run for 14 minutes.
+    clock = FakeClock()
+    op = tr.Download(clock, capacity=655)
+    op.deadline = clock.t + 120.0
+    op.start()
+    out = op.on_message(tr.Count(600))
+    while not op.done:
+        assert out and isinstance(out[-1], tr.Request)
+        clock.t += 1.4
+        assert op.tick() == []  # never silent long enough to re-request
+        out = op.on_message(tr.Item(MissionItem(out[-1].seq, 16, 3, 0, 0, 0, 0, 0, 0, 0)))
+        out += op.tick()
+    assert op.result is tr.Result.TIMEOUT and "deadline" in op.detail
+    assert 80 <= len(op.items) <= 86 and clock.t <= 1000.0 + 120.0 + 1.4
+
+
+def test_an_upload_to_a_slow_vehicle_ends_at_the_deadline():
+    # 300 items requested one by one, 1.4 s apart: progress every time, so neither the
+    # retries nor the upload's own bound (60 s + 3 s per item = 960 s) end it early.
+    items = [MissionItem(i, 16, 3, 0, 0, 0, 0, 0, 0, 0) for i in range(300)]
+    clock = FakeClock()
+    op = tr.Upload(items, clock)
+    op.deadline = clock.t + 120.0
+    op.start()
+    seq = 0
+    while not op.done:
+        clock.t += 1.4
+        assert op.on_message(tr.Request(seq)) == [tr.Item(items[seq])]
+        seq += 1
+        op.tick()
+    assert op.result is tr.Result.TIMEOUT and op.detail == "the upload's deadline passed"
+    assert op.error().failure is TransferFailure.TIMEOUT and 80 <= op.items_acked <= 87
+
+
+def test_without_a_deadline_the_operations_own_bound_applies():
+    clock = FakeClock()
+    op = tr.Clear(clock)
+    op.deadline = clock.t + 1e6
+    op.start()
+    clock.t += 61.0
+    op.tick()
+    assert op.result is not None  # its own retries and 60 s bound, not the distant deadline

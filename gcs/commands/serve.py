@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gcs.errors import GcsError
+from gcs.errors import ConfigError, GcsError
 
 
 def register(subparsers) -> None:
@@ -19,12 +19,21 @@ def register(subparsers) -> None:
     p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
                    help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or process)")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)")
+    p.add_argument("--vehicle", action="append", default=[], metavar="NAME=URL",
+                   help="a vehicle uploads may name, repeatable; URL as for gcs upload --connect "
+                        "(clients see the name, never the URL)")
+    p.add_argument("--vehicles", type=Path, default=None, metavar="FILE",
+                   help="TOML file of [[vehicle]] tables: name, connect, description")
+    p.add_argument("--upload-deadline", type=float, default=None, metavar="SECONDS",
+                   help="an upload's connect, transfers, verify and start end within this "
+                        "(default $GCS_UPLOAD_DEADLINE_S or 300)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import os
     import socket
+    import sys
 
     import uvicorn
 
@@ -33,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
         os.environ["GCS_DATA_DIR"] = str(args.data_dir)
     if args.plan_executor is not None:
         os.environ["GCS_PLAN_EXECUTOR"] = args.plan_executor
-    _check_settings()
+    _configure_vehicles(args)
+    settings = _check_settings()
     # Bind here, so that with --port 0 the first line printed names the port actually used
     # (scripts and tests read it instead of guessing a free port).
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -49,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     sock.set_inheritable(True)
     host, port = sock.getsockname()[:2]
     print(f"listening on http://{host}:{port}", flush=True)
+    names = ", ".join(v.name for v in settings.vehicles)
+    print(f"gcs serve: vehicles: {names}" if names else
+          "gcs serve: no vehicles configured (--vehicle NAME=URL): uploads are refused", file=sys.stderr, flush=True)
     config = uvicorn.Config("api.main:create_app", factory=True, workers=args.workers, log_level=args.log_level)
     if args.workers > 1:
         from uvicorn.supervisors import Multiprocess
@@ -58,13 +71,38 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_settings() -> None:
+def _configure_vehicles(args: argparse.Namespace) -> None:
+    """--vehicle, --vehicles and --upload-deadline into the environment every worker reads."""
+    import json
+    import os
+
+    vehicles = []
+    for entry in args.vehicle:
+        name, sep, url = entry.partition("=")
+        if not sep or not name or not url:
+            raise ConfigError(f"--vehicle {entry!r} is not NAME=URL")
+        vehicles.append({"name": name, "connect": url})
+    if vehicles:
+        os.environ["GCS_VEHICLES"] = json.dumps(vehicles)
+    if args.vehicles is not None:
+        os.environ["GCS_VEHICLES_FILE"] = str(args.vehicles.resolve())
+    if args.upload_deadline is not None:
+        os.environ["GCS_UPLOAD_DEADLINE_S"] = str(args.upload_deadline)
+
+
+def _check_settings():
     """Validate the GCS_* environment here, so a bad value is one line, not a worker traceback."""
     from pydantic import ValidationError
 
     from api.config import Settings
     try:
-        Settings()
+        return Settings()
     except ValidationError as err:
-        raise GcsError("; ".join(f"GCS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
-                                 for e in err.errors())) from None
+        raise ConfigError("; ".join(_where(e["loc"]) + e["msg"].removeprefix("Value error, ")
+                                    for e in err.errors())) from None
+
+
+def _where(loc: tuple) -> str:
+    if len(loc) >= 2 and loc[0] == "vehicles":  # ("vehicles", index, field)
+        return f"vehicle {loc[1] + 1}{'.' + str(loc[2]) if len(loc) > 2 else ''}: "
+    return f"GCS_{'_'.join(map(str, loc)).upper()}: " if loc else ""

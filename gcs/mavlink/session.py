@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from gcs.errors import LinkError
 from gcs.mavlink import transfer as tr
-from gcs.mavlink.link import GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
+from gcs.mavlink.link import CONNECT_TIMEOUT_S, GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
 from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
 from gcs.plan import Plan
 
@@ -72,14 +72,18 @@ class VehicleSession:
 
     # --- the connection -----------------------------------------------------------------
     def connect(self, url: str, *, timeout_s: float = 10.0, timing: tr.Timing | None = None,
-                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT) -> "VehicleSession":
+                source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
+                connect_timeout_s: float = CONNECT_TIMEOUT_S, deadline_s: float | None = None,
+                label: str = "") -> "VehicleSession":
+        """One Vehicle (see Vehicle.connect: `deadline_s` bounds everything but tracking)."""
         if self.vehicle is not None:
             raise LinkError("this session is already connected")
         self._t0 = time.monotonic()
         self._progress("connect", 0, 1)
         self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, timing=timing,
                                        profile=self.mission.profile, source_system=source_system,
-                                       source_component=source_component)
+                                       source_component=source_component, connect_timeout_s=connect_timeout_s,
+                                       deadline_s=deadline_s, label=label)
         return self
 
     def close(self) -> None:

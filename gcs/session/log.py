@@ -35,7 +35,7 @@ from mcap.writer import Writer
 from pydantic import BaseModel
 
 from gcs import __version__
-from gcs.errors import LogError, SessionBusyError
+from gcs.errors import LogError, SessionBusyError, SessionDamagedError
 from gcs.session.records import TOPICS, LocationFix, MavlinkRecord, Record, Time
 
 PROFILE = "gcs-session"
@@ -180,6 +180,53 @@ def remove_stale_parts(directory: str | Path, min_age_s: float = 1.0) -> list[Pa
         except OSError:
             continue  # locked by a live writer, or already gone
     return removed
+
+
+def being_written(path: str | Path) -> bool:
+    """Whether a live writer holds the part file of the session at `path` (in any process)."""
+    part = Path(path).with_name(Path(path).name + ".part")
+    try:
+        fd = os.open(part, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        return False
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+
+
+def check_session(path: str | Path) -> int:
+    """The number of messages of a finished, wholly readable session; SessionDamagedError if it is not.
+
+    Appending rewrites the file from what can be read, so a truncated or corrupt file would be
+    replaced by its readable part (or by nothing): such a file is kept and refused instead.
+    The reason names the problem, not the file's location.
+    """
+    def damaged(why: str) -> SessionDamagedError:
+        return SessionDamagedError(f"the session log cannot be read ({why}); it is kept as it is and nothing "
+                                   "is appended to it: move it away (or restore it) to record again")
+    try:
+        with open(path, "rb") as f:
+            summary = make_reader(f, validate_crcs=True).get_summary()
+            if summary is None:
+                raise damaged("no MCAP summary: the file was truncated or never finished")
+            f.seek(0)
+            n = 0
+            for _schema, _channel, message in make_reader(f, validate_crcs=True).iter_messages():
+                json.loads(message.data)  # what copy_from decodes
+                n += 1
+    except OSError as err:
+        raise damaged(err.strerror or "I/O error") from None
+    except _READ_ERRORS as err:
+        text = " ".join(str(err).split())[:200]
+        raise damaged(f"truncated or corrupt: {type(err).__name__}" + (f": {text}" if text else "")) from None
+    expected = summary.statistics.message_count if summary.statistics else n
+    if n != expected:
+        raise damaged(f"{n} of the {expected} messages its summary lists are readable")
+    return n
 
 
 def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:

@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterator
 
 from gcs.errors import GcsError, LinkError
 from gcs.plan import Plan
-from gcs.session.log import SessionWriter, location_fix, mavlink_record
+from gcs.session.log import SessionWriter, check_session, location_fix, mavlink_record
 from gcs.session.records import (FenceRecord, GeoJSON, MissionRecord, Record, TrackRecord, UploadDone,
                                  UploadFailed, UploadOptions, UploadProgress, UploadStarted)
 
@@ -54,7 +54,7 @@ class SessionRecorder:
         self.on_position = on_position
         self.positions: list[dict] = []
         self.counts = {"tx": 0, "rx": 0, "fix": 0}
-        self._connect = ""  # the upload in progress
+        self._connect = ""  # where the upload in progress goes, as recorded
 
     def write(self, topic: str, record: Record | dict, t_ns: int | None = None) -> int:
         if self.log is None:
@@ -81,22 +81,31 @@ class SessionRecorder:
         if plan.geojson is not None:
             self.write("/plan/geojson", GeoJSON(geojson=json.dumps(plan.geojson)))
 
-    @contextmanager
-    def upload(self, plan: Plan, opts: UploadOptions, progress: Progress | None = None,
-               built: tuple[Any, list] | None = None) -> Iterator[Any]:
-        """Build (or take the `built` (mission, fence)), record, connect: yields the VehicleSession.
-
-        A GcsError inside (building, connecting, or whatever the caller does with the
-        session) is recorded as the failed outcome and raised again.
-        """
-        from gcs.mavlink.session import VehicleSession  # pymavlink: keep log readers light
-
-        self._connect = opts.connect
-        self.write("/upload/status", UploadStarted(connect=opts.connect, options=opts))
+    def started(self, plan: Plan, opts: UploadOptions) -> None:
+        """The "started" record of an upload (and the plan's GeoJSON again)."""
+        shown = _shown(opts)
+        self._connect = shown.connect
+        self.write("/upload/status", UploadStarted(connect=shown.connect, options=shown))
         if plan.geojson is not None:
             # Again at the upload: a map panel shows the latest GeoJSON before the playhead,
             # and the plan may be hours older than the flight that follows.
             self.write("/plan/geojson", GeoJSON(geojson=json.dumps(plan.geojson)))
+
+    @contextmanager
+    def upload(self, plan: Plan, opts: UploadOptions, progress: Progress | None = None,
+               built: tuple[Any, list] | None = None, announced: bool = False) -> Iterator[Any]:
+        """Build (or take the `built` (mission, fence)), record, connect: yields the VehicleSession.
+
+        The "started" record comes first unless `announced` (already written ahead). Any
+        exception inside (building, connecting, or whatever the caller does with the session)
+        is recorded as the failed outcome and raised again.
+        """
+        from gcs.mavlink.session import VehicleSession  # pymavlink: keep log readers light
+
+        if announced:
+            self._connect = _shown(opts).connect
+        else:
+            self.started(plan, opts)
         try:
             if built is None:
                 session = VehicleSession.for_plan(plan, arc_mode=opts.arc_mode, fence=opts.fence,
@@ -108,13 +117,20 @@ class SessionRecorder:
             self.write("/mission", MissionRecord.of(session.mission))
             if session.fence:
                 self.write("/fence", FenceRecord(items=session.fence))
-            with session.connect(opts.connect, timeout_s=opts.timeout_s, source_component=opts.source_component):
+            with session.connect(opts.connect, timeout_s=opts.timeout_s, source_component=opts.source_component,
+                                 connect_timeout_s=opts.connect_timeout_s, deadline_s=opts.deadline_s,
+                                 label=f"vehicle {opts.vehicle!r}" if opts.vehicle else ""):
                 yield session
         except GcsError as err:
-            self.write("/upload/status", UploadFailed(
-                connect=opts.connect, code=err.code, error=err.reason, failure=getattr(err, "failure", None),
-                mission_result=getattr(err, "mission_result", None), messages=dict(self.counts)))
+            self._failed(err.code, err.reason, getattr(err, "failure", None), getattr(err, "mission_result", None))
             raise
+        except Exception as err:  # a bug: the vehicle may have been contacted, so it is recorded too
+            self._failed("internal", f"internal error ({type(err).__name__})")
+            raise
+
+    def _failed(self, code: str, error: str, failure=None, mission_result=None) -> None:
+        self.write("/upload/status", UploadFailed(connect=self._connect, code=code, error=error, failure=failure,
+                                                  mission_result=mission_result, messages=dict(self.counts)))
 
     def done(self, result: Any, track: TrackRecord | None = None) -> UploadDone:
         """Record the outcome of the upload (a gcs.mavlink.session.UploadResult)."""
@@ -140,6 +156,11 @@ class _Progress:
             self.forward(stage, done, total)
 
 
+def _shown(opts: UploadOptions) -> UploadOptions:
+    """The options as recorded: a configured vehicle by its name, never its URL (viewers read logs)."""
+    return opts.model_copy(update={"connect": f"vehicle:{opts.vehicle}"}) if opts.vehicle else opts
+
+
 def record_plan(path: str | Path, plan: Plan) -> Path:
     """Write a new session file for `plan` (replacing any file at `path`)."""
     with SessionWriter(path) as log:
@@ -152,17 +173,29 @@ def record_upload(path: str | Path | None, plan: Plan, opts: UploadOptions,
     """Upload `plan` to the vehicle at `opts.connect` on one connection, recording it.
 
     The upload is appended to the session file at `path`; where there is none, a new
-    session starts there with the plan. None records nothing. Raises LinkError or
-    TransferError after recording the failure.
+    session starts there with the plan. None records nothing. The "started" record is
+    written ahead (the file finished and renamed) before the vehicle is contacted, so a
+    process killed during the upload leaves it. A session file that cannot be read whole
+    is kept and refused (SessionDamagedError) before anything is written. Raises LinkError
+    or TransferError after recording the failure.
     """
     path = Path(path) if path is not None else None
+    if path is not None:
+        existing = path.exists()
+        if existing:
+            check_session(path)
+        with SessionWriter(path) as log:
+            rec = SessionRecorder(log)
+            if existing:
+                log.copy_from(path)
+            else:
+                rec.plan(plan)
+            rec.started(plan, opts)
     with (SessionWriter(path) if path is not None else nullcontext()) as log:
         rec = SessionRecorder(log)
-        if path is not None and path.exists():
+        if path is not None:
             log.copy_from(path)
-        elif path is not None:
-            rec.plan(plan)
-        with rec.upload(plan, opts, progress) as session:
+        with rec.upload(plan, opts, progress, announced=path is not None) as session:
             result = session.run(verify=opts.verify, start=opts.start)
             track = _track(session, opts.track_s) if opts.start and opts.track_s > 0 else None
         rec.done(result, track)

@@ -92,7 +92,8 @@ class UploadOptions(Record):
     """What an upload does: where to, how the mission is built, what follows the transfer."""
 
     model_config = ConfigDict(frozen=True)
-    connect: str
+    connect: str = Field(description="connection string; for a configured vehicle, vehicle:NAME in the log")
+    vehicle: str | None = Field(None, description="the configured vehicle's name (its URL is not recorded)")
     arc_mode: Literal["loiter", "waypoints"] = "loiter"
     fence: bool = False
     start: bool = False
@@ -100,6 +101,8 @@ class UploadOptions(Record):
     profile: Literal["ardupilot-plane", "generic"] = "ardupilot-plane"
     track_s: float = Field(0.0, description="after start: record telemetry this long, or until the last item")
     timeout_s: float = Field(10.0, description="heartbeat wait when connecting")
+    connect_timeout_s: float = Field(5.0, description="TCP connect")
+    deadline_s: float | None = Field(None, description="connect, transfers, verify and start end within this")
     lim_bank_deg: float = Field(0.0, description="the vehicle's NAVL1_LIM_BANK (mission builder)")
     home_amsl_m: float = Field(0.0, description="home elevation above sea level (mission builder)")
     source_component: int = Field(190, description="our MAVLink component id")
