@@ -196,3 +196,25 @@ def test_a_vehicles_file_is_read_and_its_mistakes_named(tmp_path):
             read_vehicles_file(bad)
     with pytest.raises(ValueError, match="plane1 is configured more than once"):
         Settings(data_dir=tmp_path, vehicles=[{"name": "plane1", "connect": SECRET_URL}], vehicles_file=good)
+
+
+def test_gcs_serve_refuses_a_bad_vehicle_with_one_line(tmp_path, monkeypatch, capsys, evil):
+    from gcs.cli import main as cli
+    marker, script = evil
+    for var in ("GCS_VEHICLES", "GCS_VEHICLES_FILE", "GCS_UPLOAD_DEADLINE_S", "GCS_DATA_DIR"):
+        monkeypatch.setenv(var, "")  # restored afterwards: serve puts its flags in the environment
+        monkeypatch.delenv(var)
+    (tmp_path / "v.toml").write_text('[[vehicle]]\nname = "p"\nconnect = "udpout:10.0.0.1:0"\n')
+    for args, why in ((["--vehicle", f"a={script}"], "vehicle 1.connect: connection string"),
+                      (["--vehicle", f"a=serial:/usr/bin/../..{script}"], "is not a character device"),
+                      (["--vehicle", "a"], "is not NAME=URL"),
+                      (["--vehicle", "a=tcpin:0.0.0.0:80"], "refused"),
+                      (["--vehicles", str(tmp_path / "v.toml")], "port '0' is not a number 1-65535"),
+                      (["--vehicles", str(tmp_path / "none.toml")], "No such file"),
+                      (["--upload-deadline", "0"], "GCS_UPLOAD_DEADLINE_S")):
+        code = cli(["serve", "--port", "0", "--data-dir", str(tmp_path / "d"), *args])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and why in err[0], (args, err)
+        for var in ("GCS_VEHICLES", "GCS_VEHICLES_FILE", "GCS_UPLOAD_DEADLINE_S"):
+            monkeypatch.delenv(var, raising=False)
+    assert not marker.exists()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -28,7 +29,8 @@ def register(sub):
     p.add_argument("input", metavar="SCENARIO_OR_PLAN.json",
                    help="a plan document (has 'segments') or a scenario to plan first")
     p.add_argument("--connect", default="udpout:127.0.0.1:14550", metavar="URL",
-                   help="pymavlink connection string: udpout:H:P, udpin:H:P, tcp:H:P, serial:DEV[:BAUD]")
+                   help="udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcp:HOST:PORT or "
+                        "serial:/dev/PORT[:BAUD] (a real serial port; see docs/mavlink.md)")
     p.add_argument("--arc-mode", choices=ARC_MODES, default="loiter",
                    help="arcs as LOITER_TURNS with tangent exit (default) or as waypoints")
     p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane")
@@ -37,6 +39,9 @@ def register(sub):
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                    help="download and compare item by item (default: on)")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
+    p.add_argument("--deadline", type=float, default=300.0, metavar="S",
+                   help="connect, upload, verify and start end within this, whatever the vehicle does "
+                        "(default 300; --track comes after it)")
     p.add_argument("--lim-bank", type=float, default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
     p.add_argument("--home-amsl", type=float, default=0.0, metavar="M",
@@ -99,6 +104,8 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 def run(args) -> int:
     parse_url(args.connect)  # a bad connection string fails before planning
+    if not (math.isfinite(args.deadline) and args.deadline > 0):
+        raise ScenarioError([("--deadline", f"{args.deadline} is not a number of seconds > 0")])
     plan = load_plan(args.input)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""
@@ -106,6 +113,7 @@ def run(args) -> int:
         note = f" ({Path(args.input).stem}-upload.mcap exists)"
     opts = UploadOptions(connect=args.connect, arc_mode=args.arc_mode, fence=args.fence, start=args.start,
                          verify=args.verify, profile=args.profile, track_s=args.track, timeout_s=args.timeout,
+                         deadline_s=args.deadline,
                          lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl,
                          source_component=args.source_component)
     progress = ProgressLine()
