@@ -113,6 +113,18 @@ def test_bad_connection_string_is_a_link_error_exit(tmp_path):
     assert r.returncode == 6 and "expected udpout:HOST:PORT" in r.stderr
 
 
+def test_a_damaged_log_is_kept_and_the_upload_refused_before_the_vehicle(mock_url, tmp_path):
+    log = tmp_path / "mine.mcap"
+    assert gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path).returncode == 0
+    cut = log.read_bytes()[:-200]  # truncated, as by a full disk
+    log.write_bytes(cut)
+    r = gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and err == [f"session log: {log} (damaged: not changed)", err[1]]
+    assert err[1].startswith("gcs upload: session_damaged: the session log cannot be read (truncated or corrupt")
+    assert log.read_bytes() == cut and not log.with_name("mine.mcap.part").exists()
+
+
 def test_bad_plan_document_names_the_field(tmp_path):
     path = tmp_path / "plan.json"
     path.write_text(json.dumps({"status": "ok", "segments": [{"type": "line", "start": [0, 0]}]}))

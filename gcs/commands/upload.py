@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from gcs.errors import ScenarioError
+from gcs.errors import ScenarioError, SessionDamagedError
 from gcs.mavlink.link import GCS_COMPONENT, parse_url
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
@@ -119,6 +119,9 @@ def run(args) -> int:
     progress = ProgressLine()
     try:
         done = record_upload(log, plan, opts, progress)
+    except SessionDamagedError:
+        print(f"session log: {log} (damaged: not changed)", file=sys.stderr)
+        raise
     except BaseException:
         progress.close()
         if log is not None and log.exists():  # the failure is recorded there
