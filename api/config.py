@@ -89,6 +89,20 @@ class Settings(BaseSettings):
 
     def vehicle(self, name: str) -> VehicleConfig | None:
         return next((v for v in self.vehicles if v.name == name), None)
+    # Security (README "Security"): without an auth file every route is open, which
+    # `gcs serve` allows on a loopback address only.
+    auth_file: Path | None = Field(None, description="tokens and roles written by `gcs token add`")
+    allowed_hosts: list[str] = Field(["localhost", "127.0.0.1", "::1"], min_length=1,
+                                     description="Host header names served; others get 400")
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts(cls, v: list[str]) -> list[str]:
+        from .hosts import normalise_host
+        hosts = [normalise_host(h) for h in v]
+        if not all(hosts):
+            raise ValueError("a host name must not be empty")
+        return hosts
 
 
 @lru_cache

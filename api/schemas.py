@@ -48,7 +48,8 @@ CONNECT_REFUSED = ("connection strings are not accepted over HTTP: name a config
 
 
 class UploadCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # strict: "start": "on" or "track_s": "7" is a 422, not true or 7 (a JSON int for a float is fine)
+    model_config = ConfigDict(extra="forbid", strict=True)
     vehicle: str = Field(description="name of a configured vehicle (GET /v1/vehicles)", examples=["plane1"],
                          min_length=1, max_length=64)
     arc_mode: Literal["loiter", "waypoints"] = "loiter"

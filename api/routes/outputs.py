@@ -3,19 +3,20 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Depends, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from gcs.outputs.export import FORMATS, MEDIA_TYPE, SUFFIX, export_plan
 from gcs.session.log import read_session
-from gcs.plan import Plan
 from gcs.outputs.plot import render_plan
 
+from ..auth import require
 from ..deps import PlanRowDep, StoreDep
 from ..store import PlanRow, Store
 
-router = APIRouter(prefix="/v1/plans", tags=["outputs"])
+# Figures and exports show what a plan holds: viewers may read them.
+router = APIRouter(prefix="/v1/plans", tags=["outputs"], dependencies=[Depends(require("viewer"))])
 
 Axes = Literal["auto", "lonlat", "local"]
 Format = Literal[FORMATS]  # type: ignore[valid-type]
@@ -38,7 +39,7 @@ def _flown(store: Store, row: PlanRow) -> list[tuple[float, float]] | None:
 
 def _figure(row: PlanRow, store: Store, fmt: str, axes: str, flown: bool) -> bytes:
     track = _flown(store, row) if flown else None
-    return render_plan(Plan.model_validate(row.plan), fmt=fmt, flown=track, axes=axes)
+    return render_plan(row.plan, fmt=fmt, flown=track, axes=axes)
 
 
 @router.get("/{plan_id}/plot.svg", response_class=Response,
@@ -66,8 +67,8 @@ async def get_export(row: PlanRowDep,
                      arc_mode: Annotated[Literal["loiter", "waypoints"], Query()] = "loiter",
                      profile: Annotated[Literal["ardupilot-plane", "generic"], Query()] = "ardupilot-plane",
                      ) -> Response:
-    text = await run_in_threadpool(export_plan, Plan.model_validate(row.plan), format,
+    text = await run_in_threadpool(export_plan, row.plan, format,
                                    arc_mode=arc_mode, profile=profile)
-    name = f"{_safe(row.plan.get('scenario', {}).get('name'))}-{row.id[:8]}{SUFFIX[format]}"
+    name = f"{_safe(row.plan.name)}-{row.id[:8]}{SUFFIX[format]}"
     return Response(text, media_type=MEDIA_TYPE[format],
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from fastapi.exceptions import RequestValidationError
 
 from gcs.errors import GcsError
 from gcs.plan import Plan
 from gcs.session.recorder import UploadOptions, record_upload
 
+from ..auth import require
 from ..config import Settings
 from ..deps import PlanRowDep, SettingsDep, StoreDep, UploadsDep
 from ..errors import body, error_body, status_of
@@ -55,7 +56,7 @@ def _upload(store: Store, row: PlanRow, opts: UploadOptions) -> tuple[int, float
     return upload_id, created, doc
 
 
-@router.post("", status_code=201, response_model=UploadPublic)
+@router.post("", status_code=201, response_model=UploadPublic, dependencies=[Depends(require("operator"))])
 async def create_upload(body_: UploadCreate, row: PlanRowDep, store: StoreDep, uploads: UploadsDep,
                         settings: SettingsDep) -> UploadPublic:
     opts = _options(body_, settings)
@@ -69,6 +70,6 @@ async def create_upload(body_: UploadCreate, row: PlanRowDep, store: StoreDep, u
                                         "state": "done", "vehicle": opts.vehicle})
 
 
-@router.get("", response_model=list[UploadPublic])
+@router.get("", response_model=list[UploadPublic], dependencies=[Depends(require("viewer"))])
 def list_uploads(row: PlanRowDep, store: StoreDep) -> list[UploadPublic]:
     return [UploadPublic.model_validate({"plan_id": row.id, **u}) for u in store.list_uploads(row.id)]

@@ -25,7 +25,9 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from gcs.errors import DemoError, GcsError, LinkError
+from gcs.commands import options
+from gcs.commands.files import write_output
+from gcs.errors import DemoError, LinkError
 from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
 from gcs.frame import GEOD, target_position
 from gcs.session.log import SessionWriter
@@ -123,7 +125,7 @@ class ProgressBar:
 def target_at(plan: Plan, t_s):
     """The target's (lat, lon) at mission time(s) t: geodesic from its start along its course."""
     tg = plan.target
-    return target_position(tg["lat"], tg["lon"], tg["heading_deg"], tg["speed_mps"], t_s)
+    return target_position(tg.lat, tg.lon, tg.heading_deg, tg.speed_mps, t_s)
 
 
 def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
@@ -133,11 +135,11 @@ def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
     it and its distance from the start, flown at the planned speed, place the arming
     instant between two position reports.
     """
-    lat0, lon0 = plan.pursuer["lat"], plan.pursuer["lon"]
+    lat0, lon0 = plan.pursuer.lat, plan.pursuer.lon
     for p in positions:
         _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
-            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer["speed_mps"]
+            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer.speed_mps
     return None
 
 
@@ -182,8 +184,8 @@ def load_demo_scenario(path: Path | None):
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
     p = plan.pursuer
-    return dict(home=(p["lat"], p["lon"], 0.0), heading_deg=p["heading_deg"], start_alt_m=p["alt_m"],
-                airspeed_mps=p["speed_mps"], turn_radius_m=TURN_HEADROOM * p["min_turn_radius_m"],
+    return dict(home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg, start_alt_m=p.alt_m,
+                airspeed_mps=p.speed_mps, turn_radius_m=TURN_HEADROOM * p.min_turn_radius_m,
                 speedup=speedup)
 
 
@@ -204,13 +206,12 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     bar.finish()
 
     out = Path(opts.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {name: out / name for name in FILES}
+    files = {name: out / name for name in FILES}  # write_output makes the directory
     mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
-    files["plan.json"].write_text(plan.model_dump_json(indent=1) + "\n")
-    files["plan.geojson"].write_text(json.dumps(plan.geojson, indent=1) + "\n")
-    files["mission.plan"].write_text(to_qgc(plan, mission, fence))
-    files["mission.waypoints"].write_text(to_waypoints(mission))
+    write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
+    write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
+    write_output(files["mission.plan"], to_qgc(plan, mission, fence))
+    write_output(files["mission.waypoints"], to_waypoints(mission))
 
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
                           **_vehicle_config(plan, opts.speedup))
@@ -285,8 +286,8 @@ def _write_figures(plan: Plan, positions: list[dict], files: dict[str, Path], ba
 
     flown = [(p["lat"], p["lon"]) for p in positions]
     bar.update("plot", 0.0)
-    files["plot.png"].write_bytes(render_plan(plan, "png", flown=flown))
-    files["plot.svg"].write_bytes(render_plan(plan, "svg", flown=flown))
+    write_output(files["plot.png"], render_plan(plan, "png", flown=flown))
+    write_output(files["plot.svg"], render_plan(plan, "svg", flown=flown))
     bar.update("plot", 1.0)
     bar.finish()
 
@@ -303,11 +304,11 @@ def summary(res: DemoResult) -> str:
 
     plan = res.plan
     ic = plan.intercept
-    name = (plan.scenario or {}).get("name") or "scenario"
+    name = plan.name or "scenario"
     m = res.upload.mission
     lines = [
         f"{name}: {plan.mode} mode, route {plan.route}, planned in {res.plan_s:.2f} s, "
-        f"verified {'yes' if (plan.verification or {}).get('ok') else 'NO'}",
+        f"verified {'yes' if plan.verification and plan.verification.ok else 'NO'}",
         "",
         format_table(plan),
         "",
@@ -322,10 +323,10 @@ def summary(res: DemoResult) -> str:
         at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
         lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "
                      f"approach {res.miss.closest_m:.0f} m at t = {res.miss.closest_t_s:.1f} s")
-        path_m = plan.pursuer_length * (plan.frame.unit_m if plan.frame else 1.0)
+        path_m = plan.pursuer_length * plan.frame.unit_m
         if res.miss.at_intercept_m is None or res.miss.at_intercept_m > max(TRACKING_FLOOR_M, 0.02 * path_m):
             lines.append(f"note: the flight did not follow the plan (path {path_m:.0f} m, turn radius "
-                         f"{plan.pursuer['min_turn_radius_m']:g} m): the vehicle model cannot fly it at "
+                         f"{plan.pursuer.min_turn_radius_m:g} m): the vehicle model cannot fly it at "
                          "this scale; see plot.png")
     lines.append("files:")
     lines += [f"  {p}" for p in res.files.values()]
@@ -343,7 +344,7 @@ def register(subparsers) -> None:
                    help="output directory (default ./gcs-demo)")
     p.add_argument("--scenario", type=Path, metavar="FILE",
                    help="scenario JSON (default: the embedded Bangladesh case)")
-    p.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
+    p.add_argument("--speedup", type=options.positive, default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
     p.set_defaults(func=run)

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from pydantic import ValidationError
 
+from gcs.commands import options
 from gcs.errors import ScenarioError, SessionDamagedError
 from gcs.mavlink.link import GCS_COMPONENT, parse_url
 from gcs.mavlink.mission import ARC_MODES
@@ -38,15 +38,15 @@ def register(sub):
     p.add_argument("--start", action="store_true", help="set AUTO, arm and start the mission")
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                    help="download and compare item by item (default: on)")
-    p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
-    p.add_argument("--deadline", type=float, default=300.0, metavar="S",
+    p.add_argument("--timeout", type=options.positive, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
+    p.add_argument("--deadline", type=options.positive, default=300.0, metavar="S",
                    help="connect, upload, verify and start end within this, whatever the vehicle does "
                         "(default 300; --track comes after it)")
-    p.add_argument("--lim-bank", type=float, default=0.0, metavar="DEG",
+    p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
-    p.add_argument("--home-amsl", type=float, default=0.0, metavar="M",
+    p.add_argument("--home-amsl", type=options.finite, default=0.0, metavar="M",
                    help="home elevation above sea level, for the loiter radius scaling")
-    p.add_argument("--source-component", type=int, default=GCS_COMPONENT, metavar="ID",
+    p.add_argument("--source-component", type=options.integer(1, 255), default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
     p.add_argument("--track", type=float, default=0.0, metavar="S",
                    help="with --start: record the flight this long (or until the last item)")
@@ -104,8 +104,6 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 def run(args) -> int:
     parse_url(args.connect)  # a bad connection string fails before planning
-    if not (math.isfinite(args.deadline) and args.deadline > 0):
-        raise ScenarioError([("--deadline", f"{args.deadline} is not a number of seconds > 0")])
     plan = load_plan(args.input)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""

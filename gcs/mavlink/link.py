@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
-from gcs.mavlink.mission import MISSION, MissionItem
+from gcs.mavlink.mission import FENCE, MISSION, MissionItem
 from gcs.mavlink.profiles import Profile, get_profile, same_frame
 
 OnMessage = Callable[[str, Any], None]
@@ -263,10 +263,15 @@ class Vehicle:
         return TransferResult(op.result.value, len(items), op.retries, self.clock() - t0, confirmed)
 
     def download(self, mission_type: int = MISSION) -> list[MissionItem]:
-        op = self._run(tr.Download(self.clock, self.timing, mission_type, capacity=self.profile.item_capacity))
+        op = self._run(tr.Download(self.clock, self.timing, mission_type, capacity=self._capacity(mission_type)))
         if op.result is not tr.Result.SUCCESS:
             raise op.error()
         return op.items
+
+    def _capacity(self, mission_type: int) -> int:
+        """The most items of `mission_type` a vehicle of this profile stores (MAVLink's uint16 if unknown)."""
+        lim = self.profile.limits()
+        return {MISSION: lim.mission_items, FENCE: lim.fence_items}.get(mission_type) or 65535
 
     def verify(self, items: list[MissionItem], mission_type: int = MISSION) -> None:
         """Download and compare with what was uploaded; TransferError if the vehicle holds other items."""

@@ -3,7 +3,9 @@
 Numbers are compared field path by field path with a relative tolerance of 1e-9 (plus
 an absolute floor of 1e-12 so that values which are zero up to rounding compare equal);
 wall-clock fields of the solver and verifier (`IGNORED`) are skipped because they
-change from run to run without the plan changing.
+change from run to run without the plan changing. A field that is null on one side
+and absent on the other is the same field unset: plans omit unset optional fields,
+older logs wrote them as null.
 
 `python tests/regenerate_data.py` re-records the reference sessions kept in tests/data.
 """
@@ -15,7 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from gcs.errors import GcsError, LogError
+from gcs.plan import Plan
 from gcs.session.log import SessionLog, read_session
 from gcs.session.records import UploadDone, UploadFailed, upload_status
 
@@ -57,6 +62,8 @@ def compare(logged: Any, replayed: Any, path: str = "") -> list[Drift]:
         for key in sorted(set(logged) | set(replayed), key=str):
             sub = f"{path}.{key}" if path else str(key)
             if key not in logged or key not in replayed:
+                if logged.get(key) is None and replayed.get(key) is None:
+                    continue
                 if not IGNORED.match(sub):
                     out.append(Drift(sub, logged.get(key, "<missing>"), replayed.get(key, "<missing>")))
                 continue
@@ -88,16 +95,27 @@ class ReplayReport:
         return not self.drift
 
 
+def _logged_plan(log: SessionLog) -> Plan | None:
+    doc = log.last("/plan")
+    if doc is None:
+        return None
+    try:
+        return Plan.model_validate(doc)
+    except ValidationError as err:
+        raise LogError(f"{log.path}: /plan is not a plan document ({err.error_count()} errors, first at "
+                       f"{'.'.join(str(p) for p in err.errors()[0]['loc'])})") from None
+
+
 def summarise(log: SessionLog) -> dict[str, Any]:
-    plan = log.last("/plan") or {}
+    plan = _logged_plan(log)
     counts = log.counts()
     out: dict[str, Any] = {
         "file": str(log.path),
         "scenario": (log.last("/scenario") or {}).get("name"),
-        "status": plan.get("status"),
-        "route": plan.get("route"),
-        "intercept": plan.get("intercept"),
-        "f": plan.get("f"),
+        "status": plan.status if plan else None,
+        "route": plan.route if plan else None,
+        "intercept": plan.intercept.model_dump(mode="json") if plan and plan.intercept else None,
+        "f": plan.f if plan else None,
         "messages": {t: counts[t] for t in log.channels},
     }
     finals = [s for s in map(upload_status, log.all("/upload/status")) if isinstance(s, (UploadDone, UploadFailed))]
