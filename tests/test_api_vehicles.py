@@ -210,11 +210,13 @@ def test_gcs_serve_refuses_a_bad_vehicle_with_one_line(tmp_path, monkeypatch, ca
                       (["--vehicle", "a"], "is not NAME=URL"),
                       (["--vehicle", "a=tcpin:0.0.0.0:80"], "refused"),
                       (["--vehicles", str(tmp_path / "v.toml")], "port '0' is not a number 1-65535"),
-                      (["--vehicles", str(tmp_path / "none.toml")], "No such file"),
-                      (["--upload-deadline", "0"], "GCS_UPLOAD_DEADLINE_S")):
+                      (["--vehicles", str(tmp_path / "none.toml")], "No such file")):
         code = cli(["serve", "--port", "0", "--data-dir", str(tmp_path / "d"), *args])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and why in err[0], (args, err)
         for var in ("GCS_VEHICLES", "GCS_VEHICLES_FILE", "GCS_UPLOAD_DEADLINE_S"):
             monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("GCS_UPLOAD_DEADLINE_S", "inf")
+    assert cli(["serve", "--port", "0", "--data-dir", str(tmp_path / "d")]) == 2
+    assert "GCS_UPLOAD_DEADLINE_S" in capsys.readouterr().err
     assert not marker.exists()
