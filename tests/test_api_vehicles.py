@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import socket
 from pathlib import Path
 
@@ -201,9 +202,8 @@ def test_a_vehicles_file_is_read_and_its_mistakes_named(tmp_path):
 def test_gcs_serve_refuses_a_bad_vehicle_with_one_line(tmp_path, monkeypatch, capsys, evil):
     from gcs.cli import main as cli
     marker, script = evil
-    for var in ("GCS_VEHICLES", "GCS_VEHICLES_FILE", "GCS_UPLOAD_DEADLINE_S", "GCS_DATA_DIR"):
-        monkeypatch.setenv(var, "")  # restored afterwards: serve puts its flags in the environment
-        monkeypatch.delenv(var)
+    # serve puts its flags in the environment: a copy, so nothing leaks into other tests
+    monkeypatch.setattr(os, "environ", dict(os.environ))
     (tmp_path / "v.toml").write_text('[[vehicle]]\nname = "p"\nconnect = "udpout:10.0.0.1:0"\n')
     for args, why in ((["--vehicle", f"a={script}"], "vehicle 1.connect: connection string"),
                       (["--vehicle", f"a=serial:/usr/bin/../..{script}"], "is not a character device"),

@@ -27,7 +27,6 @@ import os
 import re
 import socket
 import stat
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,7 +156,7 @@ def connect(ep: Endpoint, *, source_system: int, source_component: int, connect_
     try:
         if ep.scheme == "serial":
             check_serial_port(ep.device)  # again: the device may have changed since it was parsed
-            return _Serial(ep.device, baud=ep.baud, **ids)
+            return mavutil.mavserial(ep.device, baud=ep.baud, autoreconnect=False, **ids)
         addr = _resolve(ep, label)
         if ep.scheme == "tcp":
             return _Tcp(f"{addr}:{ep.port}", connect_timeout_s, **ids)
@@ -196,9 +195,3 @@ class _Tcp(mavutil.mavtcp):
     def reconnect(self):
         pass  # no autoreconnect: a lost connection is a LinkError for the transfer to report
 
-
-class _Serial(mavutil.mavserial):
-    def __init__(self, device: str, baud: int, **ids):
-        if sys.platform == "win32":  # pragma: no cover
-            raise LinkError("serial ports are supported on Linux only")
-        super().__init__(device, baud=baud, autoreconnect=False, **ids)
