@@ -18,11 +18,11 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gcs.errors import (AuthFileError, DemoError, ExportError, ForbiddenError, GcsError, InfeasibleError,
-                        InputError, LinkError, LogError, NotFoundError, OverloadedError, PlanningTimeout,
-                        PlotError, ScenarioError, SessionBusyError, SolverError, StorageError,
-                        TooManyRequestsError, TransferError, TransferFailure, UnauthorizedError,
-                        UploadBusyError, VerificationError, lookup)
+from gcs.errors import (AuthFileError, ConfigError, DemoError, ExportError, ForbiddenError, GcsError,
+                        InfeasibleError, InputError, LinkError, LogError, NotFoundError, OverloadedError,
+                        PlanningTimeout, PlotError, ScenarioError, SessionBusyError, SessionDamagedError,
+                        SolverError, StorageError, TooManyRequestsError, TransferError, TransferFailure,
+                        UnauthorizedError, UploadBusyError, VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
@@ -47,6 +47,8 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     LinkError: 504,  # no heartbeat, socket error
     LogError: 500,  # the plan's session log on the server is damaged: not the client's doing
     DemoError: 500,  # the demo runs in the CLI only
+    ConfigError: 500,  # raised before serving, by gcs serve
+    SessionDamagedError: 409,  # the plan's session log is damaged: kept, the upload refused
     AuthFileError: 503,  # the auth file went bad while serving: nobody is let in until it is fixed
 }
 # A TransferError's status comes from how it failed: silence is a gateway timeout,

@@ -139,6 +139,18 @@ class UploadBusyError(GcsError):
     code = "busy"
 
 
+class ConfigError(GcsError):
+    """The service's configuration (flags, GCS_* settings, the vehicles file) is invalid."""
+
+    code = "invalid_config"
+
+
+class SessionDamagedError(GcsError):
+    """A plan's session log cannot be read: it is kept as it is and nothing is appended to it."""
+
+    code = "session_damaged"
+
+
 class OverloadedError(GcsError):
     """The job waited for a planning worker past its budget: the service, not the input, is at fault."""
 
@@ -204,6 +216,8 @@ EXIT_CODES: dict[type[GcsError], int] = {
     OverloadedError: 1,
     TooManyRequestsError: 1,
     StorageError: 2,  # `gcs serve` with a bad data dir: a usage error, like a bad argument
+    ConfigError: 2,
+    SessionDamagedError: 1,
     UnauthorizedError: 1,
     ForbiddenError: 1,
     AuthFileError: 2,  # like a bad input file: `gcs serve --auth-file`, `gcs token`

@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from gcs.commands import options
-from gcs.errors import GcsError
+from gcs.errors import ConfigError, GcsError
 
 
 def register(subparsers) -> None:
@@ -20,6 +20,14 @@ def register(subparsers) -> None:
     p.add_argument("--plan-executor", choices=("thread", "process"), default=None,
                    help="where planning runs inside a worker (default $GCS_PLAN_EXECUTOR or process)")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)")
+    p.add_argument("--vehicle", action="append", default=[], metavar="NAME=URL",
+                   help="a vehicle uploads may name, repeatable; URL as for gcs upload --connect "
+                        "(clients see the name, never the URL)")
+    p.add_argument("--vehicles", type=Path, default=None, metavar="FILE",
+                   help="TOML file of [[vehicle]] tables: name, connect, description")
+    p.add_argument("--upload-deadline", type=options.positive, default=None, metavar="SECONDS",
+                   help="an upload's connect, transfers, verify and start end within this "
+                        "(default $GCS_UPLOAD_DEADLINE_S or 300)")
     p.add_argument("--auth-file", type=Path, default=None,
                    help="require bearer tokens from this file (gcs token add); without it the service "
                         "is open and may bind a loopback address only")
@@ -55,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
                       ("body_timeout", "GCS_BODY_TIMEOUT_S")):
         if getattr(args, flag, None) is not None:
             os.environ[env] = str(getattr(args, flag))
+    _configure_vehicles(args)
     settings = _check_settings()
     # Open and check the index once before serving: a bad data dir or a corrupt index is one
     # line and exit 2 (StorageError), not a server that starts and answers 503.
@@ -75,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
     sock.set_inheritable(True)
     host, port = sock.getsockname()[:2]
     print(f"listening on http://{host}:{port}", flush=True)
+    names = ", ".join(v.name for v in settings.vehicles)
+    print(f"gcs serve: vehicles: {names}" if names else
+          "gcs serve: no vehicles configured (--vehicle NAME=URL): uploads are refused", file=sys.stderr, flush=True)
     if not os.environ.get("GCS_AUTH_FILE"):
         print(f"gcs serve: open mode, no --auth-file: anyone on this machine can use http://{host}:{port}",
               file=sys.stderr, flush=True)
@@ -86,6 +98,25 @@ def run(args: argparse.Namespace) -> int:
     else:
         uvicorn.Server(config).run(sockets=[sock])
     return 0
+
+
+def _configure_vehicles(args: argparse.Namespace) -> None:
+    """--vehicle, --vehicles and --upload-deadline into the environment every worker reads."""
+    import json
+    import os
+
+    vehicles = []
+    for entry in args.vehicle:
+        name, sep, url = entry.partition("=")
+        if not sep or not name or not url:
+            raise ConfigError(f"--vehicle {entry!r} is not NAME=URL")
+        vehicles.append({"name": name, "connect": url})
+    if vehicles:
+        os.environ["GCS_VEHICLES"] = json.dumps(vehicles)
+    if args.vehicles is not None:
+        os.environ["GCS_VEHICLES_FILE"] = str(args.vehicles.resolve())
+    if args.upload_deadline is not None:
+        os.environ["GCS_UPLOAD_DEADLINE_S"] = str(args.upload_deadline)
 
 
 def _configure_security(args: argparse.Namespace) -> str | None:
@@ -122,5 +153,11 @@ def _check_settings():
     try:
         return Settings()
     except ValidationError as err:
-        raise GcsError("; ".join(f"GCS_{'_'.join(map(str, e['loc'])).upper()}: {e['msg']}"
-                                 for e in err.errors())) from None
+        raise ConfigError("; ".join(_where(e["loc"]) + e["msg"].removeprefix("Value error, ")
+                                    for e in err.errors())) from None
+
+
+def _where(loc: tuple) -> str:
+    if len(loc) >= 2 and loc[0] == "vehicles":  # ("vehicles", index, field)
+        return f"vehicle {loc[1] + 1}{'.' + str(loc[2]) if len(loc) > 2 else ''}: "
+    return f"GCS_{'_'.join(map(str, loc)).upper()}: " if loc else ""

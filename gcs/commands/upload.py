@@ -15,7 +15,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from gcs.commands import options
-from gcs.errors import ScenarioError
+from gcs.errors import ScenarioError, SessionDamagedError
 from gcs.mavlink.link import GCS_COMPONENT, parse_url
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
@@ -29,7 +29,8 @@ def register(sub):
     p.add_argument("input", metavar="SCENARIO_OR_PLAN.json",
                    help="a plan document (has 'segments') or a scenario to plan first")
     p.add_argument("--connect", default="udpout:127.0.0.1:14550", metavar="URL",
-                   help="pymavlink connection string: udpout:H:P, udpin:H:P, tcp:H:P, serial:DEV[:BAUD]")
+                   help="udpout:HOST:PORT, udpin:HOST:PORT, udp:HOST:PORT, tcp:HOST:PORT or "
+                        "serial:/dev/PORT[:BAUD] (a real serial port; see docs/mavlink.md)")
     p.add_argument("--arc-mode", choices=ARC_MODES, default="loiter",
                    help="arcs as LOITER_TURNS with tangent exit (default) or as waypoints")
     p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane")
@@ -38,6 +39,9 @@ def register(sub):
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                    help="download and compare item by item (default: on)")
     p.add_argument("--timeout", type=options.positive, default=10.0, metavar="S", help="wait this long for a HEARTBEAT")
+    p.add_argument("--deadline", type=options.positive, default=300.0, metavar="S",
+                   help="connect, upload, verify and start end within this, whatever the vehicle does "
+                        "(default 300; --track comes after it)")
     p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
     p.add_argument("--home-amsl", type=options.finite, default=0.0, metavar="M",
@@ -107,11 +111,15 @@ def run(args) -> int:
         note = f" ({Path(args.input).stem}-upload.mcap exists)"
     opts = UploadOptions(connect=args.connect, arc_mode=args.arc_mode, fence=args.fence, start=args.start,
                          verify=args.verify, profile=args.profile, track_s=args.track, timeout_s=args.timeout,
+                         deadline_s=args.deadline,
                          lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl,
                          source_component=args.source_component)
     progress = ProgressLine()
     try:
         done = record_upload(log, plan, opts, progress)
+    except SessionDamagedError:
+        print(f"session log: {log} (damaged: not changed)", file=sys.stderr)
+        raise
     except BaseException:
         progress.close()
         if log is not None and log.exists():  # the failure is recorded there
