@@ -18,7 +18,7 @@ from api.main import create_app
 from gcs.mavlink import transfer as tr
 from gcs.errors import (GcsError, InfeasibleError, LinkError, PlanningTimeout, ScenarioError, SolverError,
                         TransferError, VerificationError)
-from gcs.mavlink.mission import MissionItem
+from gcs.mavlink.items import MissionItem
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

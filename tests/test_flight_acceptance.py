@@ -26,7 +26,8 @@ import pytest
 from pyproj import Geod, Transformer
 
 from gcs.mavlink.link import Vehicle, differences
-from gcs.mavlink.mission import MISSION, build_mission
+from gcs.mavlink.items import MISSION
+from gcs.mavlink.mission import build_mission
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from sitl_mock import MockVehicle

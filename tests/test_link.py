@@ -12,9 +12,10 @@ from test_mission_plans import HOME, hand_plan, notes_plan
 from gcs.mavlink import transfer as tr
 from gcs.errors import LinkError, TransferError
 from gcs.mavlink.link import Vehicle, differences, parse_url, upload_plan
-from gcs.mavlink.mission import FENCE, MISSION, build_fence, build_mission
+from gcs.mavlink.items import FENCE, MISSION, f32, same_frame
+from gcs.mavlink.mission import build_fence, build_mission
 from gcs.planning.planner import plan_scenario
-from gcs.mavlink.profiles import f32, get_profile, same_frame
+from gcs.mavlink.profiles import get_profile
 from gcs.scenario import load_scenario
 from sitl_mock import MockVehicle
 

@@ -7,16 +7,18 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_mission_plans import hand_plan, notes_plan
 
 from gcs.errors import ScenarioError
 from gcs.frame import GEOD
-from gcs.mavlink.mission import FENCE, MissionItem, build_fence, build_mission
+from gcs.mavlink.items import FENCE, MissionItem, same_frame
+from gcs.mavlink.mission import build_fence, build_mission
 from gcs.plan import Plan
-from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
-                          eas2tas_sq, get_profile, same_frame)
+from gcs.mavlink.profiles import eas2tas_sq, get_profile
 
-LOITER, WAYPOINT = NAV_LOITER_TURNS, NAV_WAYPOINT
+DO_CHANGE_SPEED, NAV_LOITER_UNLIM = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_LOITER_UNLIM
+LOITER, WAYPOINT = mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_WAYPOINT
 
 
 def path_items(m):
@@ -35,7 +37,7 @@ def test_layout_home_speed_path_and_final_loiter():
     plan = notes_plan()
     m = build_mission(plan)
     home, speed = m.items[0], m.items[1]
-    assert (home.seq, home.command) == (0, NAV_WAYPOINT)
+    assert (home.seq, home.command) == (0, WAYPOINT)
     assert abs(home.x * 1e-7 - plan.pursuer["lat"]) < 1e-7 and abs(home.y * 1e-7 - plan.pursuer["lon"]) < 1e-7
     assert speed.command == DO_CHANGE_SPEED and speed.param1 == 0.0 and speed.param2 == 22.0
     assert [i.seq for i in m.items] == list(range(len(m.items)))

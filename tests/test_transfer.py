@@ -7,7 +7,7 @@ import pytest
 
 from gcs.mavlink import transfer as tr
 from gcs.errors import TransferError
-from gcs.mavlink.mission import MissionItem
+from gcs.mavlink.items import MissionItem
 
 
 class FakeClock:
@@ -70,7 +70,7 @@ class FakeVehicle:
     def _ask(self, now: float):
         self.asked_at = now
         self.requests.append(len(self.staging))
-        return tr.Request(len(self.staging), legacy=True)
+        return tr.Request(len(self.staging))
 
     def tick(self, now: float) -> list:
         if self.silent or self.staging is None or now - self.asked_at < 1.0:
@@ -149,7 +149,7 @@ def test_upload_fails_with_the_nack_name():
     clock = FakeClock()
     op = tr.Upload(items(3), clock)
     op.start()
-    op.on_message(tr.Request(0, legacy=True))
+    op.on_message(tr.Request(0))
     op.on_message(tr.Ack(8))
     assert op.result is tr.Result.INVALID_PARAM
     assert "MAV_MISSION_INVALID_PARAM3 after item 0" in op.detail

@@ -16,9 +16,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
 from gcs.errors import LinkError, TransferError
-from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
+from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
+from gcs.mavlink.mission import Mission, build_fence, build_mission
 from gcs.plan import Plan
-from gcs.mavlink.profiles import Profile, get_profile, same_frame
+from gcs.mavlink.profiles import Profile, get_profile
 
 OnMessage = Callable[[str, Any], None]
 Progress = Callable[[str, int, int], None]
@@ -218,7 +219,7 @@ class Vehicle:
             return None
         mt = getattr(msg, "mission_type", 0)
         if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
-            return tr.Request(msg.seq, mt, legacy=kind == "MISSION_REQUEST")
+            return tr.Request(msg.seq, mt)
         if kind == "MISSION_COUNT":
             return tr.Count(msg.count, mt)
         if kind == "MISSION_ACK":

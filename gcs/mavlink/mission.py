@@ -11,59 +11,19 @@ ArduPilot sources behind them are in docs/mavlink.md.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import ScenarioError
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, LineSegment, Plan
-from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_FENCE_CIRCLE_EXCLUSION, NAV_LOITER_TURNS,
-                       NAV_LOITER_UNLIM, NAV_WAYPOINT, Profile, f32, get_profile)
-
-MISSION = 0  # MAV_MISSION_TYPE_MISSION
-FENCE = 1  # MAV_MISSION_TYPE_FENCE
-FRAME_GLOBAL = 0
-FRAME_RELATIVE_ALT_INT = 6
+from gcs.mavlink.items import FENCE, MISSION, MissionItem, f32
+from gcs.mavlink.profiles import Profile, get_profile
 
 ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    seq: int
-    command: int
-    frame: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int  # latitude * 1e7
-    y: int  # longitude * 1e7
-    z: float  # altitude, metres (relative to home in frame 6)
-    current: int = 0
-    autocontinue: int = 1
-    mission_type: int = MISSION
-    # Planned time the vehicle completes this item (s from mission start); exported
-    # in documents only, never sent over MAVLink, and not part of equality.
-    eta_s: float | None = field(default=None, compare=False)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        if d["eta_s"] is None:
-            del d["eta_s"]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MissionItem":
-        names = cls.__dataclass_fields__
-        unknown = set(d) - set(names)
-        if unknown:
-            raise ScenarioError([(k, "unknown mission item field") for k in sorted(unknown)])
-        try:
-            return cls(**d)
-        except TypeError as err:
-            raise ScenarioError([("", f"bad mission item: {err}")]) from None
 
 
 @dataclass
@@ -140,8 +100,8 @@ class _Context:
 
     def waypoint(self, point, latlon, eta: float, spacing_m: float) -> MissionItem:
         x, y = self.latlon_ints(point, latlon)
-        return MissionItem(0, NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, self.acceptance(spacing_m),
-                           0.0, 0.0, x, y, f32(self.alt), eta_s=eta)
+        return MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0,
+                           self.acceptance(spacing_m), 0.0, 0.0, x, y, f32(self.alt), eta_s=eta)
 
 
 def _sweep(arc: ArcSegment) -> float:
@@ -220,8 +180,8 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
     duration = arc.t_end - arc.t_start
 
     def item(n_turns: float, exit_flag: float, eta: float) -> MissionItem:
-        return MissionItem(0, NAV_LOITER_TURNS, FRAME_RELATIVE_ALT_INT, f32(n_turns), 0.0,
-                           f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
+        return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                           f32(n_turns), 0.0, f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
     if not prof.quantised:
         return [item(turns, 1.0, arc.t_end)]
@@ -282,13 +242,13 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     start = (p.get("x", segs[0].start[0]), p.get("y", segs[0].start[1]))
     start_ll = (p["lat"], p["lon"]) if "lat" in p and "lon" in p else None
     hx, hy = ctx.latlon_ints(start, start_ll)
-    items = [MissionItem(0, NAV_WAYPOINT, FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0, hx, hy,
-                         f32(prof.home_amsl_m), eta_s=0.0),
+    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0,
+                         hx, hy, f32(prof.home_amsl_m), eta_s=0.0),
              # Speed type 0 (airspeed): ArduPlane holds it; type 1 only sets a minimum.
              # Frame GLOBAL: a command without a position ignores it, and ArduPilot
              # stores and returns it that way, so the read-back compares equal.
-             MissionItem(0, DO_CHANGE_SPEED, FRAME_GLOBAL, 0.0, f32(ctx.speed), -1.0, 0.0, 0, 0,
-                         0.0, eta_s=0.0)]
+             MissionItem(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_GLOBAL, 0.0, f32(ctx.speed),
+                         -1.0, 0.0, 0, 0, 0.0, eta_s=0.0)]
     report = [f"speed: plan ground speed {ctx.speed:.2f} m/s, commanded airspeed {f32(ctx.speed):.2f} "
               "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds; it ignores a value outside "
               "its AIRSPEED_MIN..AIRSPEED_MAX); equal in still air only, wind makes the ground "
@@ -325,8 +285,8 @@ def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str
     commanded = float(min(65535, max(1, round(radius_m / scale))))
     report.append(f"mission ends in NAV_LOITER_UNLIM on {where}: radius {radius_m:.1f} m, "
                   f"commanded {commanded:.0f} m {'counter-clockwise' if sign < 0 else 'clockwise'}")
-    return MissionItem(0, NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0, f32(sign * commanded), 0.0,
-                       x, y, f32(ctx.alt), eta_s=last.eta_s)
+    return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0, 0.0,
+                       f32(sign * commanded), 0.0, x, y, f32(ctx.alt), eta_s=last.eta_s)
 
 
 def _with_seq(item: MissionItem, seq: int) -> MissionItem:
@@ -345,6 +305,6 @@ def build_fence(plan: Plan) -> list[MissionItem]:
         else:
             lat, lon = frame.latlon((a["x"], a["y"]))
         radius = a.get("radius_m") or a["radius"] * frame.unit_m
-        out.append(MissionItem(i, NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, f32(radius), 0.0, 0.0,
-                               0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE))
+        out.append(MissionItem(i, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_FRAME_GLOBAL, f32(radius),
+                               0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE))
     return out

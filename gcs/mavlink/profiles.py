@@ -15,23 +15,12 @@
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-if TYPE_CHECKING:
-    from gcs.mavlink.mission import MissionItem
-
-# MAV_CMD ids used by the builder (common.xml).
-NAV_WAYPOINT = 16
-NAV_LOITER_UNLIM = 17
-NAV_LOITER_TURNS = 18
-DO_CHANGE_SPEED = 178
-NAV_FENCE_CIRCLE_EXCLUSION = 5004
-NAV_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS}
-FENCE_TYPE = 1  # MAV_MISSION_TYPE_FENCE
+from gcs.mavlink.items import FENCE, NAV_COMMANDS, MissionItem, f32
 
 GRAVITY = 9.80665
 # ISA troposphere (AP_Baro uses the same lapse-rate model for EAS2TAS).
@@ -40,11 +29,6 @@ ISA_LAPSE_K_PER_M = 0.0065
 ISA_DENSITY_EXPONENT = GRAVITY / (287.05287 * ISA_LAPSE_K_PER_M) - 1.0  # 4.2559
 
 PROFILE_NAMES = ("ardupilot-plane", "generic")
-
-
-def f32(v: float) -> float:
-    """The value a MAVLink float field carries (IEEE single precision)."""
-    return struct.unpack("<f", struct.pack("<f", float(v)))[0]
 
 
 def eas2tas_sq(alt_amsl_m: float) -> float:
@@ -109,28 +93,28 @@ class Profile:
             out |= {lo, lo + step}
         return sorted(r for r in out if 0 < r <= 2550.0 and self.radius_representable(r))
 
-    def stored(self, item: "MissionItem") -> "MissionItem":
+    def stored(self, item: MissionItem) -> MissionItem:
         """The item as a download from this vehicle returns it (home excepted)."""
         p = [f32(item.param1), f32(item.param2), f32(item.param3), f32(item.param4)]
         frame, z = item.frame, f32(item.z)
-        if item.mission_type == FENCE_TYPE:
+        if item.mission_type == FENCE:
             # Fences keep position and radius only (AC_PolyFence_loader).
-            return replace(item, frame=0, param1=p[0], param2=0.0, param3=0.0, param4=0.0,
+            return replace(item, frame=mavlink.MAV_FRAME_GLOBAL, param1=p[0], param2=0.0, param3=0.0, param4=0.0,
                            z=0.0, current=0, autocontinue=1)
         if self.quantised:
             # AP_Mission keeps altitude in whole centimetres (float32 metres * 100, truncated).
             z = f32(int(np.float32(item.z) * np.float32(100.0)) * 0.01)
-            if item.command == NAV_LOITER_TURNS:
+            if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:
                 p = [self.stored_turns(p[0]), 0.0, self.stored_radius(p[2]), 1.0 if p[3] > 0 else 0.0]
-            elif item.command == NAV_WAYPOINT:
+            elif item.command == mavlink.MAV_CMD_NAV_WAYPOINT:
                 p = [0.0, float(_u8(p[1])), float(_u8(p[2])), 0.0]
-            elif item.command == NAV_LOITER_UNLIM:
+            elif item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
                 r = float(min(65535, int(abs(p[2]))))
                 p = [0.0, 0.0, -r if p[2] < 0 else r, 0.0]
-            elif item.command == DO_CHANGE_SPEED:
+            elif item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
                 p = [float(_u8(p[0])), p[1], p[2], 0.0]
             if item.command not in NAV_COMMANDS:  # no location: returned as zeros, frame GLOBAL
-                return replace(item, frame=0, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                return replace(item, frame=mavlink.MAV_FRAME_GLOBAL, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
                                x=0, y=0, z=0.0, current=0, autocontinue=1)
         return replace(item, frame=frame, param1=p[0], param2=p[1], param3=p[2], param4=p[3], z=z,
                        current=0)
@@ -151,10 +135,3 @@ def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
         raise ScenarioError([("lim_bank_deg", "NAVL1_LIM_BANK must be within 0..89 degrees")])
     return Profile(name, quantised=(name == "ardupilot-plane"), lim_bank_deg=lim_bank_deg,
                    home_amsl_m=home_amsl_m)
-
-
-_EQUIVALENT_FRAMES = {5: 0, 6: 3, 11: 10}  # *_INT frames describe the same datum
-
-
-def same_frame(a: int, b: int) -> bool:
-    return _EQUIVALENT_FRAMES.get(a, a) == _EQUIVALENT_FRAMES.get(b, b)

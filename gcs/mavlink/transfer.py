@@ -19,8 +19,10 @@ import enum
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from gcs.errors import TransferError
-from gcs.mavlink.mission import MissionItem
+from gcs.mavlink.items import MissionItem
 
 Clock = Callable[[], float]
 
@@ -36,7 +38,6 @@ class Count:
 class Request:
     seq: int
     mission_type: int = 0
-    legacy: bool = False  # MISSION_REQUEST (ArduPlane uploads) rather than MISSION_REQUEST_INT
 
 
 @dataclass(frozen=True)
@@ -95,8 +96,8 @@ class Result(enum.Enum):
     FAILED = "failed"
 
 
-MISSION_ACCEPTED = 0
-MISSION_NO_SPACE = 4
+MISSION_ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+MISSION_NO_SPACE = mavlink.MAV_MISSION_NO_SPACE
 # MAV_MISSION_RESULT code -> (name, Result): the one table for MISSION_ACK.
 MISSION_RESULTS: dict[int, tuple[str, Result]] = {
     0: ("MAV_MISSION_ACCEPTED", Result.SUCCESS),
@@ -125,10 +126,11 @@ COMMAND_RESULTS: dict[int, tuple[str, Result]] = {
     4: ("MAV_RESULT_FAILED", Result.FAILED),
     6: ("MAV_RESULT_CANCELLED", Result.CANCELLED),
 }
-COMMAND_IN_PROGRESS = 5
+COMMAND_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
 FINAL_ACK_TRIES = 3  # offers of the last item before an upload is left to a download
 UPLOAD_RESTARTS = 2  # fresh starts after the vehicle cancels a transfer it timed out
-MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
+MISSION_TYPE_NAMES = {mavlink.MAV_MISSION_TYPE_MISSION: "mission", mavlink.MAV_MISSION_TYPE_FENCE: "fence",
+                      mavlink.MAV_MISSION_TYPE_RALLY: "rally"}
 
 
 def mission_result_name(code: int) -> str:

@@ -14,9 +14,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.errors import GcsError
+from gcs.mavlink.items import FLOAT_FRAME, MissionItem
 from gcs.plan import ArcSegment, Plan
 
 FORMATS = ("qgc", "waypoints", "geojson", "csv")
@@ -157,15 +158,14 @@ def _require_ok(plan: Plan) -> None:
 
 # --- mission files ----------------------------------------------------------------------
 
-# MAVLink ids used below (common.xml), named here rather than importing pymavlink's dialect.
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_TYPE_FIXED_WING = 1
-MAV_FRAME_GLOBAL = 0
-MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION = 5004
-MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION = 5003
 # Commands whose item carries a position and altitude: QGroundControl writes the
 # Altitude/AltitudeMode keys only for these (SimpleMissionItem::save, specifiesAltitude).
-POSITION_COMMANDS = frozenset({16, 17, 18, 19, 21, 22, 31, 82, 84, 85})
+POSITION_COMMANDS = frozenset({
+    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS,
+    mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_TAKEOFF,
+    mavlink.MAV_CMD_NAV_LOITER_TO_ALT, mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF,
+    mavlink.MAV_CMD_NAV_VTOL_LAND})
+FENCE_CIRCLES = (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION)
 # QGroundControl's AltMode enum (QGroundControlQmlGlobal.h): Mixed 0, Relative 1, Absolute 2.
 QGC_ALT_RELATIVE, QGC_ALT_ABSOLUTE = 1, 2
 QGC_HOVER_SPEED = 5.0  # QGroundControl's default; unused by fixed-wing vehicles
@@ -177,17 +177,14 @@ def _param(v: float) -> float | None:
 
 
 def _alt_mode(frame: int) -> int:
-    return QGC_ALT_ABSOLUTE if frame in (0, 5) else QGC_ALT_RELATIVE  # GLOBAL, GLOBAL_INT
+    return QGC_ALT_ABSOLUTE if qgc_frame(frame) == mavlink.MAV_FRAME_GLOBAL else QGC_ALT_RELATIVE
 
 
 # QGroundControl stores positions as degrees and writes the plain frames in a .plan
-# (GLOBAL 0, GLOBAL_RELATIVE_ALT 3, GLOBAL_TERRAIN_ALT 10); it switches to the _INT
-# twins itself when it sends MISSION_ITEM_INT. Same meaning, so map ours on export.
-QGC_FRAME = {5: 0, 6: 3, 11: 10}
-
-
+# (GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT); it switches to the _INT twins
+# itself when it sends MISSION_ITEM_INT. Same meaning, so map ours on export.
 def qgc_frame(frame: int) -> int:
-    return QGC_FRAME.get(int(frame), int(frame))
+    return FLOAT_FRAME.get(int(frame), int(frame))
 
 
 def qgc_mission_items(doc: dict) -> list:
@@ -196,9 +193,7 @@ def qgc_mission_items(doc: dict) -> list:
     Position items get their _INT frame back, as QGroundControl sends MISSION_ITEM_INT;
     seq is the doJumpId; NaN params come back from null.
     """
-    from gcs.mavlink.mission import MissionItem
-
-    back = {v: k for k, v in QGC_FRAME.items()}
+    back = {v: k for k, v in FLOAT_FRAME.items()}
     out = []
     for it in doc["mission"]["items"]:
         p = [math.nan if v is None else v for v in it["params"]]
@@ -225,10 +220,10 @@ def qgc_item(item, jump_id: int) -> dict:
 
 
 def qgc_circle(item) -> dict:
-    if item.command not in (MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION):
+    if item.command not in FENCE_CIRCLES:
         raise ExportError(f"fence item {item.seq}: command {item.command} is not a fence circle")
     return {"circle": {"center": [item.x / 1e7, item.y / 1e7], "radius": item.param1},
-            "inclusion": item.command == MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, "version": 1}
+            "inclusion": item.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, "version": 1}
 
 
 def to_qgc(plan: Plan, mission, fence: list) -> str:
@@ -248,12 +243,12 @@ def to_qgc(plan: Plan, mission, fence: list) -> str:
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": speed,
-            "firmwareType": MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "firmwareType": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
             "globalPlanAltitudeMode": QGC_ALT_RELATIVE,
             "hoverSpeed": QGC_HOVER_SPEED,
             "items": [qgc_item(it, i) for i, it in enumerate(rest, start=1)],
             "plannedHomePosition": [home.x / 1e7, home.y / 1e7, home.z],
-            "vehicleType": MAV_TYPE_FIXED_WING,
+            "vehicleType": mavlink.MAV_TYPE_FIXED_WING,
             "version": 2,
         },
         "rallyPoints": {"points": [], "version": 2},

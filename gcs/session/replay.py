@@ -136,7 +136,7 @@ def replay(path: str | Path) -> ReplayReport:
 def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
     """Upload the logged mission (and fence, if one was logged) again, item for item."""
     from gcs.mavlink.link import Vehicle
-    from gcs.mavlink.mission import MissionItem
+    from gcs.mavlink.items import MissionItem
 
     log = read_session(path)
     mission = log.last("/mission")
