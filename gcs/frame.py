@@ -28,10 +28,6 @@ def wrap_lon(lon: float, around: float) -> float:
     return (lon - around + 180.0) % 360.0 - 180.0 + around
 
 
-def norm_lon(lon: float) -> float:
-    return (lon + 180.0) % 360.0 - 180.0
-
-
 _LOCAL = threading.local()
 
 
@@ -134,8 +130,3 @@ def target_position(lat: float, lon: float, heading_deg: float, speed_mps: float
 def compass_from_angle(theta: float) -> float:
     """Plane angle (CCW from +x = east) -> compass degrees, ignoring convergence."""
     return (90.0 - math.degrees(theta)) % 360.0
-
-
-def geodesic_distance(lat1, lon1, lat2, lon2):
-    _, _, d = GEOD.inv(lon1, lat1, lon2, lat2)
-    return d

@@ -15,7 +15,7 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink import mavwp
 
-from gcs.commands.demo import FILES, DemoOptions, ProgressBar, miss_distance, run_demo, target_at
+from gcs.commands.demo import FILES, DemoOptions, ProgressBar, miss_distance, mission_start_ms, run_demo, target_at
 from gcs.frame import Frame
 from gcs.outputs.export import qgc_mission_items
 from gcs.mavlink.mission import build_mission
@@ -142,8 +142,8 @@ def test_miss_distance_of_the_planned_path_itself_is_near_zero():
     track = [{"time_boot_ms": boot - 5000, "lat": plan.pursuer["lat"], "lon": plan.pursuer["lon"]}]
     track += [{"time_boot_ms": boot + t * 1000, **dict(zip(("lat", "lon"), planned_position(plan, t)))}
               for t in times[1:]]
+    assert mission_start_ms(plan, track) == pytest.approx(boot, abs=2.0)  # from the first moved report
     miss = miss_distance(plan, track)
-    assert miss.t0_boot_ms == pytest.approx(boot, abs=2.0)  # from the first moved report
     assert miss.at_intercept_m < 2.0 and miss.closest_m < 2.0
     assert miss.closest_t_s == pytest.approx(T, abs=0.01)
     # A track 3 s late misses by the target's and pursuer's relative motion over 3 s.

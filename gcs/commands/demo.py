@@ -67,7 +67,6 @@ class Miss:
     at_intercept_m: float | None  # at the planned intercept time (interpolated)
     closest_m: float  # over every recorded position
     closest_t_s: float
-    t0_boot_ms: float  # vehicle boot time at which mission time 0 was measured
 
 
 @dataclass
@@ -174,7 +173,7 @@ def miss_distance(plan: Plan, positions: list[dict]) -> Miss | None:
     d = np.asarray(GEOD.inv(flon, flat, tlon, tlat)[2])
     k = int(np.argmin(d))
     at = float(d[np.searchsorted(grid, T)]) if t[0] <= T <= t[-1] else None
-    return Miss(at, float(d[k]), float(grid[k]), float(t0))
+    return Miss(at, float(d[k]), float(grid[k]))
 
 
 # --- the demo -------------------------------------------------------------------------

@@ -11,7 +11,7 @@ ArduPilot sources behind them are in docs/mavlink.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.errors import ScenarioError
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, LineSegment, Plan
-from gcs.mavlink.items import FENCE, MISSION, MissionItem, f32
+from gcs.mavlink.items import FENCE, MissionItem, f32
 from gcs.mavlink.profiles import Profile, get_profile
 
 ARC_MODES = ("loiter", "waypoints")

@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import TWO_PI, Arc
-from gcs.planning.graph import Graph, Problem, Route, arc_clear, build_path
+from gcs.planning.graph import Graph, Problem, Route, build_path
 from gcs.planning.search import Solution
 
 GRID = 64
@@ -43,12 +43,12 @@ class Hold:
 def _clear_extent(graph: Graph, ci: int, phi0: float) -> float:
     """How far (radians) one can turn on start circle ci before entering an airspace."""
     c = graph.circles[ci]
-    if arc_clear(graph.blocked[ci], phi0, TWO_PI - 1e-9, c.d):
+    if graph.clear.arc_clear(c, phi0, TWO_PI - 1e-9):
         return TWO_PI
     lo, hi = 0.0, TWO_PI
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if arc_clear(graph.blocked[ci], phi0, mid, c.d):
+        if graph.clear.arc_clear(c, phi0, mid):
             lo = mid
         else:
             hi = mid

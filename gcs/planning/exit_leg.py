@@ -13,8 +13,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcs.planning.geometry import Arc, Line, Piece, point_segment_distance, turning_circle
-from gcs.planning.graph import Graph, Problem, arc_clear, blocked_intervals
+from gcs.planning.clearance import Clearance
+from gcs.planning.geometry import Arc, Line, Piece, turning_circle
+from gcs.planning.graph import Problem
 
 TURN_STEP_DEG = 15
 SHORTEN = (1.0, 0.5, 0.25)
@@ -30,17 +31,8 @@ class ExitLeg:
     length: float
 
 
-def _line_clear(prob: Problem, p, q, eps) -> bool:
-    return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - eps for o in prob.obstacles)
-
-
-def _circle_clear(prob: Problem, c, r, eps) -> bool:
-    return all(math.hypot(o.cx - c[0], o.cy - c[1]) >= o.rc + r - eps for o in prob.obstacles)
-
-
-def plan_exit(prob: Problem, graph: Graph, end: tuple[float, float], heading: float,
-              distance: float) -> ExitLeg | None:
-    eps = 1e-9 * prob.scale
+def plan_exit(prob: Problem, end: tuple[float, float], heading: float, distance: float) -> ExitLeg | None:
+    clear = Clearance(prob.obstacles, 1e-9 * prob.scale)
     r = prob.rmin
     steps = [0] + [s * k for k in range(TURN_STEP_DEG, 181, TURN_STEP_DEG) for s in (1, -1)]
     for frac in SHORTEN:
@@ -53,19 +45,18 @@ def plan_exit(prob: Problem, graph: Graph, end: tuple[float, float], heading: fl
                 c = turning_circle(x, y, h, r, d)
                 phi0 = c.angle_of(x, y)
                 sweep = math.radians(abs(deg))
-                blocked = blocked_intervals(c, prob.obstacles, None, eps)
-                if not arc_clear(blocked, phi0, sweep, d):
+                if not clear.arc_clear(c, phi0, sweep):
                     continue
                 arc = Arc(c, phi0, sweep, "exit")
                 pieces.append(arc)
                 x, y = arc.end
                 h = arc.end_heading
             q = (x + length * math.cos(h), y + length * math.sin(h))
-            if not _line_clear(prob, (x, y), q, eps):
+            if not clear.line_clear((x, y), q):
                 continue
             for side in (1, -1):
                 centre = (q[0] - side * r * math.sin(h), q[1] + side * r * math.cos(h))
-                if _circle_clear(prob, centre, r, eps):
+                if clear.circle_clear(centre, r):
                     pieces.append(Line((x, y), q, "exit"))
                     return ExitLeg(pieces, centre, r, side, float(deg), sum(p.length for p in pieces))
     return None

@@ -42,10 +42,6 @@ class Circle:
         """Heading of travel at angular position phi."""
         return wrap(phi + self.d * math.pi / 2)
 
-    def angle_for_heading(self, theta: float) -> float:
-        """Angular position where travel has heading theta."""
-        return wrap(theta - self.d * math.pi / 2)
-
     def tangent_point(self, theta: float) -> tuple[float, float]:
         s, c = math.sin(theta), math.cos(theta)
         return self.cx + self.d * self.r * s, self.cy - self.d * self.r * c
@@ -155,22 +151,6 @@ class Line:
 Piece = Arc | Line
 
 
-def path_length(pieces: list[Piece]) -> float:
-    return sum(p.length for p in pieces)
-
-
-def sample(pieces: list[Piece], step: float) -> list[tuple[float, float, float]]:
-    """Points (x, y, heading) along a path, at most `step` apart, ends included."""
-    out = []
-    for p in pieces:
-        n = max(1, math.ceil(p.length / step))
-        out.extend(p.at(p.length * i / n) for i in range(n))
-    if pieces:
-        last = pieces[-1]
-        out.append(last.at(last.length))
-    return out
-
-
 def point_segment_distance(px, py, ax, ay, bx, by) -> float:
     vx, vy = bx - ax, by - ay
     vv = vx * vx + vy * vy
@@ -186,9 +166,3 @@ def point_arc_distance(px, py, arc: Arc) -> float:
         return abs(math.hypot(px - c.cx, py - c.cy) - c.r)
     (sx, sy), (ex, ey) = arc.start, arc.end
     return min(math.hypot(px - sx, py - sy), math.hypot(px - ex, py - ey))
-
-
-def point_piece_distance(px, py, piece: Piece) -> float:
-    if isinstance(piece, Arc):
-        return point_arc_distance(px, py, piece)
-    return point_segment_distance(px, py, *piece.start, *piece.end)

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, point_segment_distance, tangent_circles,
-                       tangent_to_point, turning_circle, wrap)
+from gcs.planning.clearance import Clearance, arcs_free
+from gcs.planning.geometry import TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turning_circle
 
 
 @dataclass(frozen=True)
@@ -87,35 +87,6 @@ def snap_sweep(sw: float) -> float:
     return 0.0 if sw > TWO_PI - 1e-9 else sw
 
 
-def blocked_intervals(c: Circle, obstacles: list[Obstacle], skip: int | None, eps: float):
-    """CCW angular intervals (lo, length) of circle c inside some obstacle's clearance circle."""
-    out = []
-    for j, o in enumerate(obstacles):
-        if j == skip:
-            continue
-        dist = math.hypot(o.cx - c.cx, o.cy - c.cy)
-        if dist >= c.r + o.rc - eps or dist + o.rc <= c.r + eps:
-            continue  # apart, or the obstacle lies inside the circle
-        if dist + c.r <= o.rc + eps:
-            out.append((0.0, TWO_PI))  # the whole circle is inside
-            continue
-        cos_a = (c.r * c.r + dist * dist - o.rc * o.rc) / (2 * c.r * dist)
-        half = math.acos(max(-1.0, min(1.0, cos_a)))
-        shrink = eps / c.r  # touching is allowed
-        if half > shrink:
-            psi = math.atan2(o.cy - c.cy, o.cx - c.cx)
-            out.append((wrap(psi - half + shrink), 2 * (half - shrink)))
-    return out
-
-
-def arc_clear(blocked, phi_from: float, sweep: float, d: int) -> bool:
-    lo = phi_from if d > 0 else wrap(phi_from - sweep)
-    for b_lo, b_len in blocked:
-        if b_len >= TWO_PI or wrap(b_lo - lo) < sweep or wrap(lo - b_lo) < b_len:
-            return False
-    return True
-
-
 class Graph:
     """Tangent graph of a problem, with Dijkstra distances from the start pose."""
 
@@ -131,8 +102,7 @@ class Graph:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
                 self.obstacle_of.append(i)
-        self.blocked = [blocked_intervals(c, obs, self.obstacle_of[k], self.eps)
-                        for k, c in enumerate(self.circles)]
+        self.clear = Clearance(obs, self.eps)
         tour = prob.mode == "tour"
         self._vectorise()
         self._build_edges(tour)
@@ -142,10 +112,6 @@ class Graph:
         else:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
-
-    def line_clear(self, p, q) -> bool:
-        return all(point_segment_distance(o.cx, o.cy, *p, *q) >= o.rc - self.eps
-                   for o in self.prob.obstacles)
 
     def _build_edges(self, tour: bool):
         """All tangent lines between directed circles that are clear of every airspace."""
@@ -168,8 +134,7 @@ class Graph:
         px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
         qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
         length = dist * np.sqrt(1.0 - s * s)
-        if len(self.ox):
-            ok &= self._segments_clear(px, py, qx, qy)
+        ok &= self.clear.segments_clear(px, py, qx, qy)
         idx = np.flatnonzero(ok)
         phi_exit = np.arctan2(py - cy[a], px - cx[a])
         phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
@@ -207,7 +172,8 @@ class Graph:
             dirn, phi_u = self.cd[a], self.node_phi[u]
             sw = np.mod(dirn * (pe - phi_u), TWO_PI)
             sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            clear = self._arcs_clear(a, phi_u, sw)
+            lo = phi_u if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
+            clear = arcs_free(self.b_lo[a], self.b_len[a], lo, sw)
             nd = du + self.cr[a] * sw + ln
             v = es + 2
             better = clear & (nd < dist[v])
@@ -220,35 +186,13 @@ class Graph:
         goal[self.goal_circles] = True
         self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
 
-    def _arcs_clear(self, k: int, phi_from: float, sweeps: np.ndarray) -> np.ndarray:
-        """Arcs on circle k from phi_from with the given sweeps: clear of airspaces?"""
-        bl = self.blocked[k]
-        if not bl:
-            return np.ones(sweeps.shape, dtype=bool)
-        lo = phi_from if self.cd[k] > 0 else np.mod(phi_from - sweeps, TWO_PI)
-        ok = np.ones(sweeps.shape, dtype=bool)
-        for b_lo, b_len in bl:
-            if b_len >= TWO_PI:
-                return np.zeros(sweeps.shape, dtype=bool)
-            ok &= ~((np.mod(b_lo - lo, TWO_PI) < sweeps) | (np.mod(lo - b_lo, TWO_PI) < b_len))
-        return ok
-
     def _vectorise(self):
         c = self.circles
         self.cx = np.array([k.cx for k in c])
         self.cy = np.array([k.cy for k in c])
         self.cr = np.array([k.r for k in c])
         self.cd = np.array([k.d for k in c], dtype=float)
-        nb = max([1] + [len(b) for b in self.blocked])
-        self.b_lo = np.zeros((len(c), nb))
-        self.b_len = np.zeros((len(c), nb))
-        for k, bl in enumerate(self.blocked):
-            for j, (lo, ln) in enumerate(bl):
-                self.b_lo[k, j], self.b_len[k, j] = lo, ln
-        o = self.prob.obstacles
-        self.ox = np.array([k.cx for k in o])
-        self.oy = np.array([k.cy for k in o])
-        self.orc = np.array([k.rc for k in o])
+        self.b_lo, self.b_len = self.clear.blocked_table(c)
 
     # --- lengths to many meeting points at once --------------------------------
 
@@ -268,8 +212,7 @@ class Graph:
         theta = np.arctan2(dy, dx) + np.arcsin(s)
         px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
         line = np.sqrt(np.maximum(dist * dist - r * r, 0.0))
-        if len(self.ox):
-            ok &= self._segments_clear(px, py, gx[None, :], gy[None, :])
+        ok &= self.clear.segments_clear(px, py, gx[None, :], gy[None, :])
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
 
         nodes = self.gnodes
@@ -280,33 +223,15 @@ class Graph:
         sw = np.mod(ndir * (pe - nphi), TWO_PI)
         sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
         lo = np.where(ndir > 0, nphi, np.mod(pe, TWO_PI))
-        blo, bln = self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :]
-        hit = (np.mod(blo - lo[..., None], TWO_PI) < sw[..., None]) | \
-              (np.mod(lo[..., None] - blo, TWO_PI) < bln) | (bln >= TWO_PI)
-        hit &= bln > 0
-        valid = ok[nc] & ~hit.any(axis=2)
+        valid = ok[nc] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
         total = np.where(valid, self.dist[nodes][:, None] + self.cr[nc][:, None] * sw + line[nc], np.inf)
         if total.shape[0] == 0:
             inf = np.full(gx.shape, np.inf)
             return inf, np.full(gx.shape, -1), np.full(gx.shape, -1)
         best = np.argmin(total, axis=0)
         length = total[best, np.arange(gx.size)]
-        if len(self.ox):
-            inside = (np.hypot(gx[:, None] - self.ox, gy[:, None] - self.oy) < self.orc - self.eps).any(axis=1)
-            length = np.where(inside, np.inf, length)
+        length = np.where(self.clear.points_clear(gx, gy), length, np.inf)
         return length, nodes[best], nc[best]
-
-    def _segments_clear(self, px, py, qx, qy):
-        """Segments p->q (arrays of any shape) clear of every obstacle's clearance circle?"""
-        vx, vy = qx - px, qy - py
-        vv = vx * vx + vy * vy
-        shape = (1,) * np.ndim(px) + (-1,)
-        ox, oy, rc = (a.reshape(shape) for a in (self.ox, self.oy, self.orc))
-        wx, wy = ox - px[..., None], oy - py[..., None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.clip(np.where(vv[..., None] > 0, (wx * vx[..., None] + wy * vy[..., None]) / vv[..., None], 0.0), 0, 1)
-        dist = np.hypot(wx - t * vx[..., None], wy - t * vy[..., None])
-        return (dist >= rc - self.eps).all(axis=-1)
 
     def route_to(self, node: int, circle: int) -> Route:
         chain = []
@@ -342,14 +267,3 @@ def build_path(prob: Problem, graph: Graph, route: Route, gx: float, gy: float) 
             phi = cur.angle_of(*t.end)
     return pieces
 
-
-def path_clear(graph: Graph, pieces: list[Piece]) -> bool:
-    for p in pieces:
-        if isinstance(p, Line):
-            if not graph.line_clear(p.start, p.end):
-                return False
-        else:
-            k = graph.circles.index(p.circle)
-            if not arc_clear(graph.blocked[k], p.phi0, p.sweep, p.circle.d):
-                return False
-    return True

@@ -112,7 +112,7 @@ def _exit(pl: Planned):
             piece.heading if piece.length > 1e-9 * pl.prob.scale else heading)
     end = sol.pieces[-1].end if sol.pieces else (pl.prob.x0, pl.prob.y0)
     distance = pl.scenario.exit_distance()  # plane units: metres (wgs84) or local units
-    return plan_exit(pl.prob, pl.graph, end, heading, distance)
+    return plan_exit(pl.prob, end, heading, distance)
 
 
 # --- local scenarios --------------------------------------------------------------
@@ -300,8 +300,7 @@ def _cross_check(pl: Planned) -> dict:
     arcs = [p.length for p in pieces[0::2]]
     lines = [p.length for p in pieces[1::2]]
     lt = prob.vt * sol.time
-    first_dir = h.next_direction if hold else circles[0].d
-    res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d if hold else first_dir,
+    res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
                     (arcs, lines, lt), hold)

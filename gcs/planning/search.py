@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
-from gcs.planning.graph import Graph, Problem, Route, build_path, path_clear
+from gcs.planning.graph import Graph, Problem, Route, build_path
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128
@@ -111,7 +111,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
         return sum(p.length for p in pieces) - prob.vp * t, pieces
 
     f_lo, _ = f(lo)
-    f_hi, pieces_hi = f(hi)
+    f_hi, _ = f(hi)
     if not math.isfinite(f_lo) or f_lo <= 0:
         # The structure only becomes admissible inside the bracket: L(T) jumps down,
         # and the pursuer arrives early. Bisect for where it becomes admissible.
@@ -135,7 +135,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
             break
     t = b if abs(fb) <= abs(fa) else a
     _, pieces = f(t)
-    if pieces is None or not path_clear(graph, pieces):
+    if pieces is None or not graph.clear.path_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
     length = sum(p.length for p in pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length, m, evals)
@@ -144,7 +144,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
 def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
     def admissible(t):
         val, pieces = f(t)
-        return pieces is not None and val <= 0 and path_clear(graph, pieces) and \
+        return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t)))[0][0])
 
     a, b = lo, hi
@@ -165,8 +165,8 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
     ts = np.linspace(0.0, horizon, 257)
     gx, gy = prob.target_at(ts)
-    for o in prob.obstacles:
-        if (np.hypot(gx - o.cx, gy - o.cy) < o.rc).all():
+    for o, always in zip(prob.obstacles, graph.clear.inside(gx, gy).all(axis=0)):
+        if always:
             return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
     if prob.vp <= prob.vt:
         return (f"the target ({prob.vt:.6g}/s) is at least as fast as the pursuer ({prob.vp:.6g}/s) "
