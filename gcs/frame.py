@@ -23,9 +23,13 @@ from gcs.plan import FrameDoc
 GEOD = Geod(ellps="WGS84")
 
 
-def wrap_lon(lon: float, around: float) -> float:
-    """Longitude shifted by whole turns to lie within 180 degrees of `around`."""
-    return (lon - around + 180.0) % 360.0 - 180.0 + around
+def wrap_lon(lon, around: float = 0.0):
+    """Longitude (degrees; a float or an array) shifted by whole turns into [around - 180, around + 180).
+
+    The one longitude wrapper of gcs (sitl_mock keeps its own: it imports nothing from gcs).
+    """
+    w = (np.asarray(lon, dtype=float) - around + 180.0) % 360.0 - 180.0 + around
+    return float(w) if w.ndim == 0 else w
 
 
 _LOCAL = threading.local()
@@ -84,9 +88,7 @@ class Frame:
 
     def forward(self, lat, lon):
         """lat/lon (degrees) -> plane x, y (plane units)."""
-        lon = np.asarray(lon, dtype=float)
-        lon = (lon - self.lon0 + 180.0) % 360.0 - 180.0 + self.lon0
-        x, y = self._tf()[0].transform(lon, np.asarray(lat, dtype=float))
+        x, y = self._tf()[0].transform(np.asarray(wrap_lon(lon, self.lon0)), np.asarray(lat, dtype=float))
         return np.asarray(x) / self.unit_m, np.asarray(y) / self.unit_m
 
     def inverse(self, x, y):
@@ -94,7 +96,7 @@ class Frame:
         x = np.asarray(x, dtype=float) * self.unit_m
         y = np.asarray(y, dtype=float) * self.unit_m
         lon, lat = self._tf()[1].transform(x, y)
-        return np.asarray(lat), (np.asarray(lon) + 180.0) % 360.0 - 180.0
+        return np.asarray(lat), np.asarray(wrap_lon(lon))
 
     def latlon(self, p) -> tuple[float, float]:
         lat, lon = self.inverse(p[0], p[1])

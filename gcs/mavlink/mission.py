@@ -16,6 +16,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from gcs import densify
 from gcs.errors import ScenarioError
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, LineSegment, Plan
@@ -120,20 +121,16 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
     if ratio < 2.0:
         step = min(step, 2.0 * math.acos(1.0 - ratio))
     sweep = _sweep(arc)
-    n = max(1, math.ceil(sweep / step - 1e-9))
-    cx, cy = arc.center
-    a0 = math.atan2(arc.start[1] - cy, arc.start[0] - cx)
-    sign = 1.0 if arc.turn == "L" else -1.0
+    n = densify.count(sweep, step)
+    points = densify.segment(arc, n)
     chord_m = 2.0 * r_m * math.sin(sweep / n / 2.0)
     out = []
     for k in range(1, n + 1):
         eta = arc.t_start + (arc.t_end - arc.t_start) * k / n
-        if k == n:
+        if k == n:  # the declared end exactly, with its own lat/lon
             out.append(ctx.waypoint(arc.end, arc.end_latlon, eta, chord_m))
-            continue
-        a = a0 + sign * sweep * k / n
-        p = (cx + arc.radius * math.cos(a), cy + arc.radius * math.sin(a))
-        out.append(ctx.waypoint(p, None, eta, chord_m))
+        else:
+            out.append(ctx.waypoint(tuple(points[k]), None, eta, chord_m))
     return out
 
 

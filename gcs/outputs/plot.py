@@ -22,9 +22,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
+from gcs import densify
 from gcs.errors import GcsError
 from gcs.outputs.export import ell_indices, ell_label, target_index
-from gcs.frame import GEOD, Frame
+from gcs.frame import GEOD, Frame, wrap_lon
 from gcs.plan import ArcSegment, Plan
 
 AXES = ("auto", "lonlat", "local")
@@ -76,13 +77,11 @@ class View:
             return x * self.scale, y * self.scale
         lat, lon = self.frame.inverse(x, y)
         # Keep a plan that straddles the antimeridian continuous on the axes.
-        lon = (np.asarray(lon) - self.frame.lon0 + 180.0) % 360.0 - 180.0 + self.frame.lon0
-        return lon, np.asarray(lat)
+        return wrap_lon(lon, self.frame.lon0), np.asarray(lat)
 
     def from_latlon(self, lat, lon) -> tuple[np.ndarray, np.ndarray]:
         if self.kind == "lonlat":
-            lon = (np.asarray(lon, dtype=float) - self.frame.lon0 + 180.0) % 360.0 - 180.0 + self.frame.lon0
-            return lon, np.asarray(lat, dtype=float)
+            return wrap_lon(lon, self.frame.lon0), np.asarray(lat, dtype=float)
         x, y = self.frame.forward(lat, lon)
         return self.xy(x, y)
 
@@ -104,26 +103,23 @@ def make_view(plan: Plan, axes: str = "auto") -> View:
 
 # --- sampling in the plane --------------------------------------------------------------
 
-def arc_points(seg: ArcSegment, step_rad: float = math.radians(2.0)) -> np.ndarray:
-    sweep = seg.length / seg.radius * (1.0 if seg.turn == "L" else -1.0)
-    a0 = math.atan2(seg.start[1] - seg.center[1], seg.start[0] - seg.center[0])
-    a = a0 + np.linspace(0.0, sweep, max(2, int(abs(sweep) / step_rad) + 2))
-    return np.column_stack([seg.center[0] + seg.radius * np.cos(a), seg.center[1] + seg.radius * np.sin(a)])
+ARC_STEP_DEG = 2.0
+LINE_PIECES = 23  # lines densified so a straight in the plane maps to the right curve on lon/lat axes
+CIRCLE_PIECES = 180
 
 
-def circle_points(cx: float, cy: float, r: float, n: int = 181) -> np.ndarray:
-    a = np.linspace(0.0, 2 * math.pi, n)
-    return np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
+def line_points(p, q) -> np.ndarray:
+    return densify.line(p, q, LINE_PIECES)
 
 
-def line_points(p, q, n: int = 24) -> np.ndarray:
-    # Densified so a straight in the plane maps to the right curve on lon/lat axes.
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    return np.asarray(p, dtype=float) * (1 - t) + np.asarray(q, dtype=float) * t
+def circle_points(cx: float, cy: float, r: float) -> np.ndarray:
+    return densify.circle((cx, cy), r, CIRCLE_PIECES)
 
 
 def segment_points(seg) -> np.ndarray:
-    return arc_points(seg) if seg.type == "arc" else line_points(seg.start, seg.end)
+    if seg.type == "line":
+        return line_points(seg.start, seg.end)
+    return densify.segment(seg, densify.count(math.degrees(seg.length / seg.radius), ARC_STEP_DEG))
 
 
 # --- the figure -------------------------------------------------------------------------

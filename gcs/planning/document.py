@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from gcs import densify
 from gcs.frame import GEOD, compass_from_angle, target_position
 from gcs.planning.geometry import Arc, Line
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
@@ -98,28 +99,27 @@ def _scale(pl, latlon) -> float:
     return pl.frame.scale(*latlon)
 
 
-def _pieces_count(piece) -> int:
-    if isinstance(piece, Arc):
-        return max(1, math.ceil(math.degrees(piece.sweep) / TRACK_STEP_DEG))
-    return LINE_PIECES if piece.length > 0 else 1
+def _track(pieces) -> np.ndarray:
+    """Planar points (x, y) along pieces: arcs every TRACK_STEP_DEG, lines in LINE_PIECES."""
+    def n(p) -> int:
+        if isinstance(p, Arc):
+            return densify.count(math.degrees(p.sweep), TRACK_STEP_DEG)
+        return LINE_PIECES if p.length > 0 else 1
+
+    return densify.join(densify.along(p.at, p.length, n(p), p.end) for p in pieces)
 
 
 def track_points(pl) -> np.ndarray:
     """Densified planar track (x, y) of the pursuer."""
-    pts = []
-    for piece in pl.sol.pieces:
-        n = _pieces_count(piece)
-        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
-    pts.append(pl.sol.pieces[-1].end if pl.sol.pieces else (pl.prob.x0, pl.prob.y0))
-    return np.array(pts)
+    return _track(pl.sol.pieces) if pl.sol.pieces else np.array([(pl.prob.x0, pl.prob.y0)])
 
 
 def _ring(pl, name_idx) -> list:
     scn = pl.scenario
     a = scn.airspaces[name_idx]
     if pl.frame.kind == "local":
-        phi = np.linspace(0, 2 * math.pi, POLYGON_VERTICES + 1)
-        lat, lon = pl.frame.inverse(a.x + a.radius * np.cos(phi), a.y + a.radius * np.sin(phi))
+        ring = densify.circle((a.x, a.y), a.radius, POLYGON_VERTICES)
+        lat, lon = pl.frame.inverse(ring[:, 0], ring[:, 1])
     else:
         az = np.linspace(0, 360, POLYGON_VERTICES + 1)
         n = az.size
@@ -155,12 +155,7 @@ def exit_doc(pl) -> dict:
 def _exit_track(pl) -> list:
     if pl.exit is None:
         return []
-    pts = []
-    for piece in pl.exit.pieces:
-        n = _pieces_count(piece)
-        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
-    pts.append(pl.exit.pieces[-1].end)
-    xy = np.array(pts)
+    xy = _track(pl.exit.pieces)
     lat, lon = pl.frame.inverse(xy[:, 0], xy[:, 1])
     return [[float(a), float(b)] for a, b in zip(lon, lat)]
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs import densify
 from gcs.planning import nlp
 from gcs.planning.document import build_document
 from gcs.errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
@@ -155,8 +156,7 @@ def _centre(scn: GeoScenario) -> tuple[float, float]:
     lon_ref = scn.pursuer.lon
     lats = [scn.pursuer.lat, scn.target.lat] + [a.lat for a in scn.airspaces]
     lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(a.lon, lon_ref) for a in scn.airspaces]
-    lon = (0.5 * (min(lons) + max(lons)) + 180.0) % 360.0 - 180.0
-    return 0.5 * (min(lats) + max(lats)), lon
+    return 0.5 * (min(lats) + max(lats)), wrap_lon(0.5 * (min(lons) + max(lons)))
 
 
 def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, float]:
@@ -255,22 +255,13 @@ def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
     return {"max_line_deviation_m": worst, "max_scale_error": scale_err, "line_deviation_limit_m": limit}
 
 
-def _densify(sol: Solution, step: float):
-    pts = []
-    for piece in sol.pieces:
-        n = max(1, math.ceil(piece.length / step))
-        pts.extend(piece.at(piece.length * i / n)[:2] for i in range(n))
-    if sol.pieces:
-        pts.append(sol.pieces[-1].end)
-    return np.array(pts).reshape(-1, 2)
-
-
 def _mean_scale(frame: Frame, sol: Solution) -> tuple[float, float]:
     """(planar / ground length ratio of the path, ground length of the path)."""
     plane_len = sum(p.length for p in sol.pieces)
     if plane_len == 0:
         return 1.0, 0.0
-    pts = _densify(sol, max(plane_len / 2000, 1.0))
+    step = max(plane_len / 2000, 1.0)
+    pts = densify.join(densify.along(p.at, p.length, densify.count(p.length, step), p.end) for p in sol.pieces)
     lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
     _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
