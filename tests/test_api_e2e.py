@@ -262,27 +262,40 @@ def _crowded(seed: int) -> dict:
     return {**sc, "airspaces": air, "mode": "avoid"}
 
 
+# What a slow plan may end with on a busy machine (docs/api.md, "Errors"): its own time budget
+# ran out (422 timeout), or no worker finished it within budget + grace (503 overloaded).
+PLAN_OUTCOMES = {201: None, 422: "timeout", 503: "overloaded"}
+
+
 def test_planning_does_not_block_other_requests(tmp_path):
-    done: list[str] = []
+    done: list[tuple[str, httpx.Response]] = []
 
     async def go(url: str) -> None:
         async with httpx.AsyncClient(base_url=url, timeout=120) as client:
             async def plan(i: int):
-                r = await client.post("/v1/plans", json=_crowded(i))
-                done.append(f"plan {r.status_code}")
+                done.append(("plan", await client.post("/v1/plans", json=_crowded(i))))
 
             async def health():
                 await asyncio.sleep(0.05)  # the plans are in the workers by now
-                r = await client.get("/healthz")
-                done.append(f"healthz {r.status_code}")
+                done.append(("healthz", await client.get("/healthz")))
 
             await asyncio.gather(*(plan(i) for i in range(6)), health())
 
     with server(tmp_path / "data") as srv:
         asyncio.run(go(srv.url))
     # Six plans of 64 airspaces queue on two planning processes; the event loop is free,
-    # so the health check is answered before them.
-    assert done[0] == "healthz 200" and done[1:] == ["plan 201"] * 6
+    # so the health check is answered while they are still queued. How many of them
+    # finish within their budget depends on the machine's load, so each may end in any
+    # documented outcome, but in one of them, with a verified plan or a clear error.
+    assert [kind for kind, _ in done] == ["healthz"] + ["plan"] * 6
+    assert done[0][1].status_code == 200
+    for _, r in done[1:]:
+        assert r.status_code in PLAN_OUTCOMES, r.text
+        if r.status_code == 201:
+            assert r.json()["verification"]["ok"] is True
+        else:
+            assert r.json()["error"] == PLAN_OUTCOMES[r.status_code], r.text
+            assert r.status_code != 503 or r.headers["Retry-After"] == "1"
 
 
 def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):

@@ -83,11 +83,17 @@ def test_generic_profile_round_trips_unquantised_values():
 
 
 def test_upload_completes_and_verifies_under_loss_duplicates_and_reordering(plans):
+    # Shorter timeouts than the protocol's only to keep the test quick, but in the protocol's
+    # proportions: the client waits 1.5 times the vehicle's re-request interval (ArduPilot asks
+    # again after 1 s, the client's timeout is 1.5 s). A client timeout shorter than that
+    # interval counts every lost request as two silences, and at 30 % loss the ten allowed in
+    # a row then run out now and then, more often on a busy machine, whose stalls stretch the
+    # vehicle's wall-clock interval. (The seed does not fix the fault pattern: the fault
+    # generator also draws for telemetry, whose count depends on wall time.)
+    timing = tr.Timing(timeout_s=0.5)
     with MockVehicle(listen="udpin:127.0.0.1:0", speedup=50, loss=0.3, duplicate=0.1, reorder=0.1,
-                     seed=11) as mock:
-        # Shorter client timeouts than the protocol's 1.5 s only to keep the test quick.
-        res = upload_plan(plans["ex2b"], url(mock), timeout_s=10,
-                          timing=tr.Timing(timeout_s=0.5))
+                     seed=11, request_resend_s=timing.timeout_s / 1.5) as mock:
+        res = upload_plan(plans["ex2b"], url(mock), timeout_s=10, timing=timing)
         assert res.verified is True and res.retries > 0
         assert_read_back_equal(res.mission.items, mock.mission())
 

@@ -1,8 +1,8 @@
 """Mission builder: item layout, loiter encoding, ArduPlane storage rules, densification."""
 from __future__ import annotations
 
-import glob
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -19,6 +19,8 @@ from gcs.mavlink.profiles import eas2tas_sq, get_profile
 
 DO_CHANGE_SPEED, NAV_LOITER_UNLIM = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_LOITER_UNLIM
 LOITER, WAYPOINT = mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_WAYPOINT
+# Anchored on the repository, not the working directory (pytest may run from tests/).
+EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.json"))
 
 
 def path_items(m):
@@ -79,11 +81,10 @@ def test_arc_of_more_than_a_turn_splits_into_whole_turns_and_fraction():
 
 def test_ardupilot_storage_alters_nothing_the_builder_emits():
     prof = get_profile("ardupilot-plane")
-    plans = [notes_plan(), notes_plan(alt_m=350.0)]
-    for path in sorted(glob.glob("examples/*.json")):
-        from gcs.planning.planner import plan_scenario
-        from gcs.scenario import load_scenario
-        plans.append(plan_scenario(load_scenario(path)))
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import load_scenario
+    assert len(EXAMPLES) >= 9, EXAMPLES
+    plans = [notes_plan(), notes_plan(alt_m=350.0)] + [plan_scenario(load_scenario(p)) for p in EXAMPLES]
     for plan in plans:
         for mode in ("loiter", "waypoints"):
             for item in build_mission(plan, arc_mode=mode).items:
@@ -248,7 +249,8 @@ def test_mission_ends_on_the_planners_clear_exit_loiter():
 def test_every_planned_example_ends_with_its_exit_loiter():
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import load_scenario
-    for path in sorted(glob.glob("examples/*.json")):
+    assert len(EXAMPLES) >= 9, EXAMPLES
+    for path in EXAMPLES:
         plan = plan_scenario(load_scenario(path))
         m = build_mission(plan)
         assert m.items[m.intercept_seq].eta_s == pytest.approx(plan.intercept.time_s)
