@@ -172,8 +172,12 @@ class Graph:
             dirn, phi_u = self.cd[a], self.node_phi[u]
             sw = np.mod(dirn * (pe - phi_u), TWO_PI)
             sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            lo = phi_u if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
-            clear = arcs_free(self.b_lo[a], self.b_len[a], lo, sw)
+            b_lo, b_len = self._blocked[a]
+            if b_lo.size:
+                lo = phi_u if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
+                clear = arcs_free(b_lo, b_len, lo, sw)
+            else:
+                clear = True
             nd = du + self.cr[a] * sw + ln
             v = es + 2
             better = clear & (nd < dist[v])
@@ -193,6 +197,8 @@ class Graph:
         self.cr = np.array([k.r for k in c])
         self.cd = np.array([k.d for k in c], dtype=float)
         self.b_lo, self.b_len = self.clear.blocked_table(c)
+        # per circle, only its own intervals: most circles have none, and Dijkstra asks per node
+        self._blocked = [(lo[ln > 0], ln[ln > 0]) for lo, ln in zip(self.b_lo, self.b_len)]
 
     # --- lengths to many meeting points at once --------------------------------
 
