@@ -16,8 +16,10 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def local(pursuer, target, airspaces, mode="avoid"):
+    # The longest budget: these plans take tens of milliseconds, but a starved machine can stall
+    # one past the default 2 s, and what is checked here is the plan, not the planner's speed.
     return parse_scenario({"frame": "local", "mode": mode, "pursuer": pursuer, "target": target,
-                           "airspaces": airspaces})
+                           "airspaces": airspaces, "time_budget_s": 60})
 
 
 def assert_on_time(plan):

@@ -136,7 +136,7 @@ def replay(path: str | Path) -> ReplayReport:
 def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any]:
     """Upload the logged mission (and fence, if one was logged) again, item for item."""
     from gcs.mavlink.link import Vehicle
-    from gcs.mavlink.items import MissionItem
+    from gcs.mavlink.items import FENCE, MissionItem
 
     log = read_session(path)
     mission = log.last("/mission")
@@ -148,5 +148,5 @@ def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any
     with Vehicle.connect(url, timeout_s=timeout_s) as vehicle:
         out["mission"] = vehicle.upload(items).to_dict()
         if fence:
-            out["fence"] = vehicle.upload(fence, mission_type=1).to_dict()
+            out["fence"] = vehicle.upload(fence, mission_type=FENCE).to_dict()
     return out
