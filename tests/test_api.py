@@ -176,7 +176,7 @@ def test_chunked_body_over_the_limit_is_413_too(client):
 
 
 def test_one_upload_per_plan_at_a_time(data_dir):
-    from api.errors import UploadBusyError
+    from gcs.errors import UploadBusyError
     from api.store import Store
     store = Store(data_dir)
     store.claim_upload("a" * 32)
@@ -217,7 +217,7 @@ def test_concurrent_plans_on_threads_match_sequential_ones(data_dir):
     async def go():
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)
-            async with httpx.AsyncClient(transport=transport, base_url="http://gcs") as c:
+            async with httpx.AsyncClient(transport=transport, base_url="http://localhost") as c:
                 together = await asyncio.gather(*(c.post("/v1/plans", json=b) for b in bodies))
                 one_by_one = [await c.post("/v1/plans", json=b) for b in bodies]
         return together, one_by_one

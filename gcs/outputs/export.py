@@ -16,7 +16,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.errors import GcsError
+from gcs.errors import ExportError
 from gcs.mavlink.items import FLOAT_FRAME, MissionItem
 from gcs.plan import ArcSegment, Plan
 
@@ -28,12 +28,6 @@ MEDIA_TYPE = {"qgc": "application/json", "waypoints": "text/plain",
 # Role of segments flown after the intercept; they are not part of the paper's l-vector.
 # ("hold" is the delay turn at the start of the path and belongs to the first pair.)
 AFTER_INTERCEPT = ("exit",)
-
-
-class ExportError(GcsError):
-    """A plan cannot be exported in the requested form."""
-
-    code = "export_failed"
 
 
 # --- the paper's l-indexing -------------------------------------------------------------
@@ -127,9 +121,9 @@ def segment_table(plan: Plan) -> list[SegmentRow]:
         rows.append(SegmentRow(
             index=len(rows) + 1, ell=ell_label(target_index(plan), ascii=True), type="line", turn="S",
             role="target", length=plan.target_length if plan.target_length is not None
-            else math.hypot(ic.x - tg["x"], ic.y - tg["y"]),
-            start_x=tg["x"], start_y=tg["y"], end_x=ic.x, end_y=ic.y,
-            start_lat=tg.get("lat"), start_lon=tg.get("lon"), end_lat=ic.lat, end_lon=ic.lon,
+            else math.hypot(ic.x - tg.x, ic.y - tg.y),
+            start_x=tg.x, start_y=tg.y, end_x=ic.x, end_y=ic.y,
+            start_lat=tg.lat, start_lon=tg.lon, end_lat=ic.lat, end_lon=ic.lon,
             t_start=0.0, t_end=ic.time_s))
     return rows
 
@@ -236,7 +230,7 @@ def to_qgc(plan: Plan, mission, fence: list) -> str:
     if not items:
         raise ExportError("mission has no items (not even home)")
     home, rest = items[0], items[1:]
-    speed = (plan.pursuer or {}).get("speed_mps") or (plan.pursuer or {}).get("speed")
+    speed = plan.pursuer.speed_mps if plan.pursuer else None
     doc = {
         "fileType": "Plan",
         "geoFence": {"circles": [qgc_circle(f) for f in fence], "polygons": [], "version": 2},
