@@ -1,22 +1,26 @@
 """Mission builder: item layout, loiter encoding, ArduPlane storage rules, densification."""
 from __future__ import annotations
 
-import glob
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_mission_plans import hand_plan, notes_plan
 
 from gcs.errors import ScenarioError
 from gcs.frame import GEOD, Frame
-from gcs.mavlink.mission import FENCE, MissionItem, build_fence, build_mission
+from gcs.mavlink.items import FENCE, MissionItem, same_frame
+from gcs.mavlink.mission import build_fence, build_mission
 from gcs.plan import Plan
-from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_WAYPOINT,
-                          eas2tas_sq, get_profile, same_frame)
+from gcs.mavlink.profiles import eas2tas_sq, get_profile
 
-LOITER, WAYPOINT = NAV_LOITER_TURNS, NAV_WAYPOINT
+DO_CHANGE_SPEED, NAV_LOITER_UNLIM = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_LOITER_UNLIM
+LOITER, WAYPOINT = mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_WAYPOINT
+# Anchored on the repository, not the working directory (pytest may run from tests/).
+EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.json"))
 
 
 def path_items(m):
@@ -35,7 +39,7 @@ def test_layout_home_speed_path_and_final_loiter():
     plan = notes_plan()
     m = build_mission(plan)
     home, speed = m.items[0], m.items[1]
-    assert (home.seq, home.command) == (0, NAV_WAYPOINT)
+    assert (home.seq, home.command) == (0, WAYPOINT)
     assert abs(home.x * 1e-7 - plan.pursuer.lat) < 1e-7 and abs(home.y * 1e-7 - plan.pursuer.lon) < 1e-7
     assert speed.command == DO_CHANGE_SPEED and speed.param1 == 0.0 and speed.param2 == 22.0
     assert [i.seq for i in m.items] == list(range(len(m.items)))
@@ -77,11 +81,10 @@ def test_arc_of_more_than_a_turn_splits_into_whole_turns_and_fraction():
 
 def test_ardupilot_storage_alters_nothing_the_builder_emits():
     prof = get_profile("ardupilot-plane")
-    plans = [notes_plan(), notes_plan(alt_m=350.0)]
-    for path in sorted(glob.glob("examples/*.json")):
-        from gcs.planning.planner import plan_scenario
-        from gcs.scenario import load_scenario
-        plans.append(plan_scenario(load_scenario(path)))
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import load_scenario
+    assert len(EXAMPLES) >= 9, EXAMPLES
+    plans = [notes_plan(), notes_plan(alt_m=350.0)] + [plan_scenario(load_scenario(p)) for p in EXAMPLES]
     for plan in plans:
         for mode in ("loiter", "waypoints"):
             for item in build_mission(plan, arc_mode=mode).items:
@@ -248,7 +251,8 @@ def test_mission_ends_on_the_planners_clear_exit_loiter():
 def test_every_planned_example_ends_with_its_exit_loiter():
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import load_scenario
-    for path in sorted(glob.glob("examples/*.json")):
+    assert len(EXAMPLES) >= 9, EXAMPLES
+    for path in EXAMPLES:
         plan = plan_scenario(load_scenario(path))
         m = build_mission(plan)
         assert m.items[m.intercept_seq].eta_s == pytest.approx(plan.intercept.time_s)

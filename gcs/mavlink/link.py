@@ -18,8 +18,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
-from gcs.mavlink.mission import FENCE, MISSION, MissionItem
-from gcs.mavlink.profiles import Profile, get_profile, same_frame
+from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
+from gcs.mavlink.profiles import Profile, get_profile
 
 OnMessage = Callable[[str, Any], None]
 Progress = Callable[[str, int, int], None]
@@ -192,7 +192,7 @@ class Vehicle:
             return None
         mt = getattr(msg, "mission_type", 0)
         if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
-            return tr.Request(msg.seq, mt, legacy=kind == "MISSION_REQUEST")
+            return tr.Request(msg.seq, mt)
         if kind == "MISSION_COUNT":
             return tr.Count(msg.count, mt)
         if kind == "MISSION_ACK":

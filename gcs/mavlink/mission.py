@@ -11,59 +11,20 @@ ArduPilot sources behind them are in docs/mavlink.md.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs import densify
 from gcs.errors import ScenarioError
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, LineSegment, Plan
-from gcs.mavlink.profiles import (DO_CHANGE_SPEED, NAV_FENCE_CIRCLE_EXCLUSION, NAV_LOITER_TURNS,
-                       NAV_LOITER_UNLIM, NAV_WAYPOINT, Profile, f32, get_profile)
-
-MISSION = 0  # MAV_MISSION_TYPE_MISSION
-FENCE = 1  # MAV_MISSION_TYPE_FENCE
-FRAME_GLOBAL = 0
-FRAME_RELATIVE_ALT_INT = 6
+from gcs.mavlink.items import FENCE, MissionItem, f32
+from gcs.mavlink.profiles import Profile, get_profile
 
 ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    seq: int
-    command: int
-    frame: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int  # latitude * 1e7
-    y: int  # longitude * 1e7
-    z: float  # altitude, metres (relative to home in frame 6)
-    current: int = 0
-    autocontinue: int = 1
-    mission_type: int = MISSION
-    # Planned time the vehicle completes this item (s from mission start); exported
-    # in documents only, never sent over MAVLink, and not part of equality.
-    eta_s: float | None = field(default=None, compare=False)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        if d["eta_s"] is None:
-            del d["eta_s"]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MissionItem":
-        names = cls.__dataclass_fields__
-        unknown = set(d) - set(names)
-        if unknown:
-            raise ScenarioError([(k, "unknown mission item field") for k in sorted(unknown)])
-        try:
-            return cls(**d)
-        except TypeError as err:
-            raise ScenarioError([("", f"bad mission item: {err}")]) from None
 
 
 @dataclass
@@ -158,8 +119,8 @@ class _Context:
 
     def waypoint(self, point, latlon, eta: float, spacing_m: float) -> MissionItem:
         x, y = self.latlon_ints(point, latlon)
-        return MissionItem(0, NAV_WAYPOINT, FRAME_RELATIVE_ALT_INT, 0.0, self.acceptance(spacing_m),
-                           0.0, 0.0, x, y, f32(self.alt), eta_s=eta)
+        return MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0,
+                           self.acceptance(spacing_m), 0.0, 0.0, x, y, f32(self.alt), eta_s=eta)
 
 
 def _sweep(arc: ArcSegment) -> float:
@@ -178,21 +139,18 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
     if ratio < 2.0:
         step = min(step, 2.0 * math.acos(1.0 - ratio))
     sweep = _sweep(arc)
-    n = max(1, math.ceil(sweep / step - 1e-9)) if math.isfinite(sweep / step) else 2**62
+    # Counted and reserved before any item is made: a huge arc must be refused, not allocated.
+    n = densify.count(sweep, step) if math.isfinite(sweep / step) else 2**62
     ctx.reserve(n, f"an arc of {r_m:.0f} m radius as {n} waypoints")
-    cx, cy = arc.center
-    a0 = math.atan2(arc.start[1] - cy, arc.start[0] - cx)
-    sign = 1.0 if arc.turn == "L" else -1.0
+    points = densify.segment(arc, n)
     chord_m = 2.0 * r_m * math.sin(sweep / n / 2.0)
     out = []
     for k in range(1, n + 1):
         eta = arc.t_start + (arc.t_end - arc.t_start) * k / n
-        if k == n:
+        if k == n:  # the declared end exactly, with its own lat/lon
             out.append(ctx.waypoint(arc.end, arc.end_latlon, eta, chord_m))
-            continue
-        a = a0 + sign * sweep * k / n
-        p = (cx + arc.radius * math.cos(a), cy + arc.radius * math.sin(a))
-        out.append(ctx.waypoint(p, None, eta, chord_m))
+        else:
+            out.append(ctx.waypoint(tuple(points[k]), None, eta, chord_m))
     return out
 
 
@@ -239,8 +197,8 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
     duration = arc.t_end - arc.t_start
 
     def item(n_turns: float, exit_flag: float, eta: float) -> MissionItem:
-        return MissionItem(0, NAV_LOITER_TURNS, FRAME_RELATIVE_ALT_INT, f32(n_turns), 0.0,
-                           f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
+        return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                           f32(n_turns), 0.0, f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
     if not prof.quantised:
         ctx.reserve(1, f"{label} as a loiter")
@@ -301,13 +259,13 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     exit_leg = [s for s in segs if s.role == "exit"]
 
     hx, hy = ctx.latlon_ints(None, (plan.pursuer.lat, plan.pursuer.lon))
-    items = [MissionItem(0, NAV_WAYPOINT, FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0, hx, hy,
-                         f32(prof.home_amsl_m), eta_s=0.0),
+    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0,
+                         hx, hy, f32(prof.home_amsl_m), eta_s=0.0),
              # Speed type 0 (airspeed): ArduPlane holds it; type 1 only sets a minimum.
              # Frame GLOBAL: a command without a position ignores it, and ArduPilot
              # stores and returns it that way, so the read-back compares equal.
-             MissionItem(0, DO_CHANGE_SPEED, FRAME_GLOBAL, 0.0, f32(ctx.speed), -1.0, 0.0, 0, 0,
-                         0.0, eta_s=0.0)]
+             MissionItem(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_GLOBAL, 0.0, f32(ctx.speed),
+                         -1.0, 0.0, 0, 0, 0.0, eta_s=0.0)]
     report = [f"speed: plan ground speed {ctx.speed:.2f} m/s, commanded airspeed {f32(ctx.speed):.2f} "
               "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds; it ignores a value outside "
               "its AIRSPEED_MIN..AIRSPEED_MAX); equal in still air only, wind makes the ground "
@@ -343,8 +301,8 @@ def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str
     commanded = float(min(65535, max(1, round(radius_m / scale))))
     report.append(f"mission ends in NAV_LOITER_UNLIM on {where}: radius {radius_m:.1f} m, "
                   f"commanded {commanded:.0f} m {'counter-clockwise' if sign < 0 else 'clockwise'}")
-    return MissionItem(0, NAV_LOITER_UNLIM, FRAME_RELATIVE_ALT_INT, 0.0, 0.0, f32(sign * commanded), 0.0,
-                       x, y, f32(ctx.alt), eta_s=last.eta_s)
+    return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0, 0.0,
+                       f32(sign * commanded), 0.0, x, y, f32(ctx.alt), eta_s=last.eta_s)
 
 
 def _with_seq(item: MissionItem, seq: int) -> MissionItem:
@@ -357,6 +315,7 @@ def build_fence(plan: Plan) -> list[MissionItem]:
         raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
     out = []
     for i, a in enumerate(plan.airspaces or []):
-        out.append(MissionItem(i, NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, f32(a.radius_m), 0.0, 0.0,
-                               0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0, mission_type=FENCE))
+        out.append(MissionItem(i, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
+                               f32(a.radius_m), 0.0, 0.0, 0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0,
+                               mission_type=FENCE))
     return out

@@ -18,7 +18,8 @@ from typing import Any, Callable
 from gcs.errors import LinkError
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.link import CONNECT_TIMEOUT_S, GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
-from gcs.mavlink.mission import FENCE, MISSION, Mission, MissionItem, build_fence, build_mission
+from gcs.mavlink.items import FENCE, MISSION, MissionItem
+from gcs.mavlink.mission import Mission, build_fence, build_mission
 from gcs.plan import Plan
 
 

@@ -11,7 +11,8 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from gcs.errors import TransferFailure
-from gcs.mavlink.mission import Mission, MissionItem
+from gcs.mavlink.items import MissionItem
+from gcs.mavlink.mission import Mission
 from gcs.plan import Plan
 from gcs.scenario import Scenario
 

@@ -159,7 +159,8 @@ def resend(path: str | Path, url: str, timeout_s: float = 10.0) -> dict[str, Any
     Returns the transfer result of each ("mission", "fence"). The read-back is not
     compared: the logged items are what the vehicle was sent, not what it stores.
     """
-    from gcs.mavlink.mission import Mission, MissionItem
+    from gcs.mavlink.items import MissionItem
+    from gcs.mavlink.mission import Mission
     from gcs.mavlink.session import VehicleSession
 
     log = read_session(path)

@@ -19,11 +19,12 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.frame import GEOD
 from gcs.mavlink.link import Vehicle
 from gcs.mavlink.session import VehicleSession
-from gcs.mavlink.mission import FRAME_GLOBAL, FRAME_RELATIVE_ALT_INT, MissionItem
+from gcs.mavlink.items import MissionItem
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -31,7 +32,8 @@ from gcs.scenario import parse_scenario
 from .process import Sitl, SitlError
 from .score import FlightReport, score
 
-NAV_WAYPOINT, NAV_TAKEOFF = 16, 22
+NAV_WAYPOINT, NAV_TAKEOFF = mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF
+FRAME_GLOBAL, FRAME_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 MAV_CMD_DO_SET_MODE, MAV_CMD_ARM = 176, 400
 AUTO = 10
 SLOW_SPEEDUP = 2.0  # while planning and uploading
