@@ -47,7 +47,9 @@ def settings(tmp_path: Path, **kw) -> Settings:
 
 @pytest.fixture
 def client(tmp_path):
-    with TestClient(create_app(settings(tmp_path))) as c:
+    # One configured vehicle on the discard port: nothing there answers, and nothing may be sent.
+    vehicles = [{"name": "discard", "connect": "udpout:127.0.0.1:9"}]
+    with TestClient(create_app(settings(tmp_path, vehicles=vehicles))) as c:
         yield c
 
 
@@ -115,7 +117,7 @@ def test_a_mission_past_the_profile_capacity_is_refused_before_it_is_built(clien
     r = client.get(f"/v1/plans/{pid}/mission", params={"profile": "generic", "arc_mode": "waypoints"})
     assert r.status_code == 422 and "past 2000 items, the most this service returns" in r.json()["detail"]
     # The upload is refused before any socket opens (nothing listens on the discard port).
-    r = client.post(f"/v1/plans/{pid}/uploads", json={"connect": "udpout:127.0.0.1:9"})
+    r = client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "discard"})
     assert r.status_code == 422 and "past 655 items" in r.json()["detail"]
 
 

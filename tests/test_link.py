@@ -352,7 +352,7 @@ def test_a_slow_vehicle_claiming_more_items_than_the_profile_holds_is_refused_at
     slow.start()
     try:
         with Vehicle.connect(f"udpout:127.0.0.1:{slow.port}", timeout_s=10) as v:
-            with pytest.raises(TransferError, match="reports 65535 items, more than the 724") as err:
+            with pytest.raises(TransferError, match="reports 65535 items, more than the 655") as err:
                 v.download()
             assert err.value.failure is TransferFailure.SEQUENCE and slow.asked == 0
     finally:
