@@ -24,6 +24,8 @@ from gcs.errors import NotFoundError, StorageError, UploadBusyError
 from gcs.session.log import being_written, remove_stale_parts
 from gcs.plan import Plan
 
+from .schemas import PlanSummary
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS plans (
     id TEXT PRIMARY KEY,
@@ -87,16 +89,6 @@ def open_index(data_dir: Path) -> sqlite3.Connection:
 
 
 @dataclass(frozen=True)
-class Summary:
-    id: str
-    created: float
-    name: str | None
-    status: str
-    route: str | None
-    intercept_time_s: float | None
-
-
-@dataclass(frozen=True)
 class PlanRow:
     id: str
     created: float
@@ -152,13 +144,14 @@ class Store:
             raise NotFoundError(f"no plan with id {plan_id!r}")
         return PlanRow(r[0], r[1], r[2], r[3], r[4], Plan.model_validate_json(r[5]))
 
-    def list_plans(self, offset: int, limit: int) -> tuple[int, list[Summary]]:
+    def list_plans(self, offset: int, limit: int) -> tuple[int, list[PlanSummary]]:
         with self._lock:
             total = self._db.execute("SELECT COUNT(*) FROM plans").fetchone()[0]
             rows = self._db.execute(
                 "SELECT id, created, name, status, route, intercept_time_s FROM plans "
                 "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
-        return total, [Summary(*r) for r in rows]
+        return total, [PlanSummary(id=r[0], created=r[1], name=r[2], status=r[3], route=r[4], intercept_time_s=r[5])
+                       for r in rows]
 
     def begin_upload(self, plan_id: str, started: dict[str, Any]) -> tuple[int, float]:
         """The write-ahead row of an upload (state "started"), committed before the vehicle is contacted."""

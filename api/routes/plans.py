@@ -12,7 +12,7 @@ from gcs.session.recorder import record_plan
 
 from ..auth import require
 from ..deps import ClientDep, PlanRowDep, RunnerDep, SettingsDep, StoreDep
-from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic, PlanSummary
+from ..schemas import MissionPublic, PlanCreate, PlanList, PlanPublic
 from ..store import PlanRow
 
 router = APIRouter(prefix="/v1/plans", tags=["plans"])
@@ -51,9 +51,7 @@ async def create_plan(
 @router.get("", response_model=PlanList, dependencies=[Depends(require("viewer"))])
 def list_plans(store: StoreDep, offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
                limit: Annotated[int, Query(ge=1, le=100)] = 20) -> PlanList:
-    total, rows = store.list_plans(offset, limit)
-    items = [PlanSummary(id=r.id, created=r.created, name=r.name, status=r.status, route=r.route,
-                         intercept_time_s=r.intercept_time_s) for r in rows]
+    total, items = store.list_plans(offset, limit)
     return PlanList(items=items, total=total, offset=offset, limit=limit)
 
 
