@@ -1,4 +1,4 @@
-"""python -m sitl_mock --listen udpin:127.0.0.1:14550 [options]: run the mock vehicle."""
+"""python -m sitl_mock --listen udpin:127.0.0.1:14550 [--out udpout:HOST:PORT ...] [options]: run the mock vehicle."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +21,9 @@ def _home(text: str) -> tuple[float, float, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sitl_mock", description=__doc__.splitlines()[0])
     p.add_argument("--listen", default="udpin:127.0.0.1:14550", help="udpin:HOST:PORT (port 0 = any free port)")
+    p.add_argument("--out", action="append", default=[], metavar="udpout:HOST:PORT",
+                   help="also send heartbeats and telemetry to this ground station unasked, as SITL's --out "
+                        "(repeatable; e.g. udpout:127.0.0.1:14550 for QGroundControl, MAVSDK or MAVProxy listening)")
     p.add_argument("--home", type=_home, default=(-35.363262, 149.165237, 584.0), metavar="LAT,LON,ALT",
                    help="home and start position; ALT in metres above sea level")
     p.add_argument("--heading", type=float, default=0.0, metavar="DEG", help="start course, compass degrees")
@@ -47,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        vehicle = MockVehicle(listen=args.listen, home=args.home, heading_deg=args.heading,
+        vehicle = MockVehicle(listen=args.listen, outs=tuple(args.out), home=args.home, heading_deg=args.heading,
                               start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
                               boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
                               turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,
@@ -58,9 +61,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl_mock: {err}", file=sys.stderr)
         return 2
     except OSError as err:
-        print(f"sitl_mock: cannot listen on {args.listen}: {err.strerror}", file=sys.stderr)
+        where = ", ".join([args.listen, *args.out])
+        print(f"sitl_mock: cannot open {where}: {err.strerror}", file=sys.stderr)
         return 2
     print(f"listening on {vehicle.url}", flush=True)
+    for url in vehicle.out_urls:
+        print(f"sending to {url}", flush=True)
     try:
         vehicle.run()
     except KeyboardInterrupt:

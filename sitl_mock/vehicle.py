@@ -5,6 +5,12 @@ to it last (telemetry, events). Direct answers (mission protocol, COMMAND_ACK,
 PARAM_VALUE) go to the address the request came from, and upload item requests
 to the uploading client, so two clients can be told apart.
 
+Each `outs` address (udpout:HOST:PORT, as SITL's --out) gets its own socket and
+every telemetry and event message from the start, whether or not anyone has
+spoken yet: that is how a ground station listening on 14550 finds a vehicle.
+Whatever comes back on that socket is served like any other client, and the
+answers go back through the same socket.
+
 Simulated time runs `speedup` times faster than wall time, in fixed steps of
 `sim_step_s`; if the host cannot keep up, simulated time runs slower (time_boot_ms
 in every message is simulated time, so clients never need the wall clock).
@@ -36,6 +42,7 @@ C = mavlink
 @dataclass
 class VehicleConfig:
     listen: str = "udpin:127.0.0.1:14550"
+    outs: tuple[str, ...] = ()  # udpout:HOST:PORT ground stations sent to unasked
     home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0)  # lat, lon, alt AMSL
     heading_deg: float = 0.0  # compass course at the start
     start_alt_m: float = 100.0  # start height above home
@@ -73,6 +80,8 @@ class VehicleConfig:
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise ValueError(f"home: {self.home} is not a valid lat, lon, alt")
         Endpoint.parse(self.listen)
+        for url in self.outs:
+            Endpoint.parse(url, "udpout")
         Faults(self.loss, self.duplicate, self.reorder, self.delay_ms / 1000.0)
 
 
@@ -85,6 +94,10 @@ class MockVehicle:
         self.config = VehicleConfig(listen=listen, **options)
         cfg = self.config
         self._endpoint = Endpoint.parse(cfg.listen)
+        self._out_endpoints = [Endpoint.parse(url, "udpout") for url in cfg.outs]
+        self._out_addrs: list[tuple] = []  # resolved (host, port) of each --out, in order
+        self._out_socks: list[socket.socket] = []
+        self._via: dict[tuple, socket.socket] = {}  # address -> the socket that last heard from it
         self._codec = Codec()
         rng = random.Random(cfg.seed)
         faults = Faults(cfg.loss, cfg.duplicate, cfg.reorder, cfg.delay_ms / 1000.0)
@@ -124,12 +137,23 @@ class MockVehicle:
     def url(self) -> str:
         return f"udpin:{self._endpoint.host}:{self.port}"
 
+    @property
+    def out_urls(self) -> list[str]:
+        return [f"udpout:{host}:{port}" for host, port in self._out_addrs]
+
     def bind(self) -> None:
         if self._sock is None:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.bind((self._endpoint.host, self._endpoint.port))
             sock.setblocking(False)
             self._sock = sock
+            for ep in self._out_endpoints:
+                addr = (socket.gethostbyname(ep.host), ep.port)  # replies come from the numeric address
+                out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                out.setblocking(False)  # bound to a free port by the first sendto
+                self._out_addrs.append(addr)
+                self._out_socks.append(out)
+                self._via[addr] = out
 
     def start(self) -> "MockVehicle":
         self.bind()
@@ -144,8 +168,12 @@ class MockVehicle:
             self._thread.join(timeout=5.0)
             self._thread = None
         if self._sock is not None:
-            self._sock.close()
+            for sock in (self._sock, *self._out_socks):
+                sock.close()
             self._sock = None
+            self._out_socks.clear()
+            self._out_addrs.clear()
+            self._via.clear()
 
     def __enter__(self) -> "MockVehicle":
         return self.start()
@@ -194,28 +222,28 @@ class MockVehicle:
         self._sim_debt = 0.0
         last = time.monotonic()
         while not self._stop.is_set():
-            readable, _, _ = select.select([self._sock], [], [], 0.005)
+            readable, _, _ = select.select([self._sock, *self._out_socks], [], [], 0.005)
             now = time.monotonic()
-            if readable:
-                self._read(now)
+            for sock in readable:
+                self._read(sock, now)
             with self._lock:
-                for data, addr in self._in.due(now):
-                    self._receive(data, addr, now)
+                for data, addr, sock in self._in.due(now):
+                    self._receive(data, addr, sock, now)
                 self._advance_sim((now - last) * cfg.speedup, now)
                 self._send_many(self.server.tick(now))
                 self._telemetry(now)
             last = now
             self._flush(now)
 
-    def _read(self, now: float) -> None:
+    def _read(self, sock: socket.socket, now: float) -> None:
         while True:
             try:
-                data, addr = self._sock.recvfrom(4096)
+                data, addr = sock.recvfrom(4096)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
                 return  # e.g. ICMP port unreachable reported on a UDP socket
-            self._in.push((data, addr), now)
+            self._in.push((data, addr, sock), now)
 
     def _flush(self, now: float) -> None:
         with self._lock:
@@ -224,7 +252,7 @@ class MockVehicle:
             self._out.push((data, addr), now)
         for data, addr in self._out.due(now):
             try:
-                self._sock.sendto(data, addr)
+                self._via.get(addr, self._sock).sendto(data, addr)
             except OSError:
                 pass  # the client went away; UDP has no one to tell
 
@@ -254,8 +282,10 @@ class MockVehicle:
 
     # -- messages in ----------------------------------------------------------------------
 
-    def _receive(self, data: bytes, addr: tuple, now: float) -> None:
-        self._last_addr = addr
+    def _receive(self, data: bytes, addr: tuple, sock: socket.socket, now: float) -> None:
+        if sock is self._sock:
+            self._last_addr = addr  # --out addresses get telemetry anyway
+        self._via[addr] = sock
         self._peer_addrs.add(addr)
         for msg in self._codec.decode(data):
             peer = Peer(msg.get_srcSystem(), msg.get_srcComponent(), addr)
@@ -386,8 +416,12 @@ class MockVehicle:
         return telemetry.position(self.autopilot, self._plane, self.config.home[2])
 
     def _broadcast(self, msg) -> None:
-        if self._last_addr is not None:
-            self._outbox.append((self._codec.encode(msg), self._last_addr))
+        dests = list(self._out_addrs)
+        if self._last_addr is not None and self._last_addr not in dests:
+            dests.append(self._last_addr)
+        if dests:
+            data = self._codec.encode(msg)  # one sequence number for every destination
+            self._outbox.extend((data, addr) for addr in dests)
 
     def _reply(self, msg, peer: Peer) -> None:
         self._outbox.append((self._codec.encode(msg), peer.addr))

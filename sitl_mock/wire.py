@@ -17,25 +17,25 @@ COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
 
 @dataclass(frozen=True)
 class Endpoint:
-    """A parsed ``udpin:HOST:PORT`` connection string (the only kind the mock serves)."""
+    """A parsed ``udpin:HOST:PORT`` (listen) or ``udpout:HOST:PORT`` (send to) string."""
 
     host: str
     port: int
 
     @classmethod
-    def parse(cls, url: str) -> "Endpoint":
-        scheme, sep, rest = url.partition(":")
-        if not sep or scheme != "udpin":
-            raise ValueError(f"listen address {url!r}: expected udpin:HOST:PORT")
-        host, sep, port = rest.rpartition(":")
-        if not sep or not host:
-            raise ValueError(f"listen address {url!r}: expected udpin:HOST:PORT")
+    def parse(cls, url: str, scheme: str = "udpin") -> "Endpoint":
+        what = "listen address" if scheme == "udpin" else "--out address"
+        given, sep, rest = url.partition(":")
+        host, sep2, port = rest.rpartition(":")
+        if not sep or given != scheme or not sep2 or not host:
+            raise ValueError(f"{what} {url!r}: expected {scheme}:HOST:PORT")
         try:
             port_n = int(port)
         except ValueError:
-            raise ValueError(f"listen address {url!r}: port {port!r} is not a number") from None
-        if not 0 <= port_n <= 65535:
-            raise ValueError(f"listen address {url!r}: port {port_n} out of range 0-65535")
+            raise ValueError(f"{what} {url!r}: port {port!r} is not a number") from None
+        low = 0 if scheme == "udpin" else 1  # one cannot send to port 0
+        if not low <= port_n <= 65535:
+            raise ValueError(f"{what} {url!r}: port {port_n} out of range {low}-65535")
         return cls(host, port_n)
 
 

@@ -90,14 +90,14 @@ def test_pymavlink_mavwp_upload_and_download_loop(vehicle, tmp_path):
     assert float(rows[0][8]) == pytest.approx(HOME[0]) and float(rows[0][10]) == pytest.approx(HOME[2])
 
 
-def _mavproxy(port: int, cwd) -> tuple[subprocess.Popen, list[str]]:
+def _mavproxy(master: str, cwd) -> tuple[subprocess.Popen, list[str]]:
     """MAVProxy reading commands from a pipe instead of a terminal; --cmd would run them
     before the vehicle is detected, when the wp module still ignores the replies."""
     beside = Path(sys.executable).with_name("mavproxy.py")  # the running venv's copy first
     exe = str(beside) if beside.exists() else shutil.which("mavproxy.py")
     if exe is None:
         pytest.skip("MAVProxy (mavproxy.py) is not installed")
-    proc = subprocess.Popen([sys.executable, exe, f"--master=udpout:127.0.0.1:{port}", "--no-state"],
+    proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state"],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=cwd)
     lines: list[str] = []
 
@@ -121,7 +121,7 @@ def _wait(pred, timeout: float) -> bool:
 def test_mavproxy_wp_load_and_save(vehicle, tmp_path):
     wpl_in, wpl_out = tmp_path / "in.txt", tmp_path / "out.txt"
     wpl_in.write_text(WPL)
-    proc, lines = _mavproxy(vehicle.port, tmp_path)
+    proc, lines = _mavproxy(f"udpout:127.0.0.1:{vehicle.port}", tmp_path)
     try:
         assert _wait(lambda: any("online system 1" in line for line in lines), 30), "".join(lines)
         proc.stdin.write(f"wp load {wpl_in}\n".encode())
