@@ -138,3 +138,79 @@ def compass_from_angle(theta: float) -> float:
 def geodesic_distance(lat1, lon1, lat2, lon2):
     _, _, d = GEOD.inv(lon1, lat1, lon2, lat2)
     return d
+
+
+# --- GeoJSON across the antimeridian (RFC 7946 section 3.1.9) -------------------------------
+
+def split_antimeridian(fc: dict) -> dict:
+    """A FeatureCollection whose LineStrings and Polygons are cut at +-180 degrees.
+
+    A line from 179.9 to -179.9 is drawn by a map the long way round the world, so each
+    crossing becomes the end of one part at +-180 and the start of the next at -+180, at
+    the same latitude (linear in lon/lat between the two vertices, as GeoJSON draws it);
+    a LineString with parts becomes a MultiLineString, a Polygon a MultiPolygon. Geometries
+    that do not cross are returned as they were, so calling this twice changes nothing.
+    Polygons around a pole are not handled (no airspace is that large).
+    """
+    return {**fc, "features": [{**f, "geometry": _split_geometry(f["geometry"])} for f in fc["features"]]}
+
+
+def line_vertices(g: dict) -> list:
+    """The vertices of a LineString, or of a MultiLineString's parts in order."""
+    return list(g["coordinates"]) if g["type"] == "LineString" else [c for part in g["coordinates"] for c in part]
+
+
+def _split_geometry(g: dict) -> dict:
+    kind, coords = g["type"], g["coordinates"]
+    if kind == "LineString":
+        parts = _split_line(coords)
+        return g if len(parts) == 1 else {"type": "MultiLineString", "coordinates": parts}
+    if kind == "Polygon":
+        parts = _split_polygon(coords)
+        return g if len(parts) == 1 else {"type": "MultiPolygon", "coordinates": parts}
+    return g
+
+
+def _split_line(coords: list) -> list[list]:
+    parts, part = [], [list(coords[0])]
+    for (lon1, lat1, *_), (lon2, lat2, *rest) in zip(coords, coords[1:]):
+        if abs(lon2 - lon1) > 180.0:
+            edge = math.copysign(180.0, lon1)
+            lon2_unwrapped = lon2 + math.copysign(360.0, lon1)
+            lat = lat1 + (lat2 - lat1) * (edge - lon1) / (lon2_unwrapped - lon1)
+            if part[-1][:2] != [edge, lat]:  # a vertex already on the edge (-180 is written for 180)
+                part.append([edge, lat])
+            parts.append(part)
+            part = [[-edge, lat]]
+        part.append([lon2, lat2, *rest])
+    parts.append(part)
+    return parts
+
+
+def _split_polygon(rings: list) -> list[list]:
+    """[polygon] if no ring crosses, else the outer ring clipped to each side (holes dropped:
+    the plan's polygons have none)."""
+    outer = [list(p) for p in rings[0]]
+    if all(abs(b[0] - a[0]) <= 180.0 for a, b in zip(outer, outer[1:])):
+        return [rings]
+    unwrapped = [outer[0][:2]]
+    for lon, lat, *_ in outer[1:]:
+        unwrapped.append([wrap_lon(lon, unwrapped[-1][0]), lat])
+    edge = 180.0 if max(p[0] for p in unwrapped) > 180.0 else -180.0
+    near = _clip(unwrapped, edge, keep_below=edge > 0)
+    far = [[lon - math.copysign(360.0, edge), lat] for lon, lat in _clip(unwrapped, edge, keep_below=edge < 0)]
+    return [[ring] for ring in (near, far) if len(ring) >= 4]
+
+
+def _clip(ring: list, edge: float, keep_below: bool) -> list:
+    """Sutherland-Hodgman: the closed ring cut to lon <= edge (or >= edge), closed again."""
+    inside = (lambda p: p[0] <= edge) if keep_below else (lambda p: p[0] >= edge)
+    out = []
+    for a, b in zip(ring, ring[1:]):
+        if inside(a):
+            out.append(a)
+        if inside(a) != inside(b):
+            out.append([edge, a[1] + (b[1] - a[1]) * (edge - a[0]) / (b[0] - a[0])])
+    if out and out[0] != out[-1]:
+        out.append(list(out[0]))
+    return out

@@ -238,7 +238,7 @@ class Verification(_Doc):
 
 
 class Geometry(TypedDict):
-    type: Literal["Point", "LineString", "Polygon"]
+    type: Literal["Point", "LineString", "Polygon", "MultiLineString", "MultiPolygon"]
     coordinates: list[Any]
 
 
@@ -249,7 +249,9 @@ class Feature(TypedDict):
 
 
 class FeatureCollection(TypedDict):
-    """GeoJSON (RFC 7946): pursuer, target, airspace, intercept, exit and start features by `properties.role`."""
+    """GeoJSON (RFC 7946): pursuer, target, airspace, intercept, exit and start features by `properties.role`.
+
+    Lines and polygons that cross the antimeridian are cut there (MultiLineString, MultiPolygon)."""
 
     type: Literal["FeatureCollection"]
     features: list[Feature]

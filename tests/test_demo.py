@@ -17,7 +17,7 @@ from pymavlink import mavwp
 
 from gcs.commands.demo import FILES, DemoOptions, ProgressBar, latlon_text, miss_distance, run_demo, target_at
 from gcs.frame import Frame
-from gcs.outputs.export import qgc_mission_items
+from gcs.outputs.export import qgc_frame, qgc_mission_items
 from gcs.mavlink.mission import build_mission
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
@@ -79,7 +79,8 @@ def test_demo_plan_verifies_and_exports_match_the_mission(demo_dir):
     assert loader.load(str(out / "mission.waypoints")) == len(mission.items)
     for it in mission.items:
         wp = loader.wp(it.seq)
-        assert (wp.command, wp.frame, round(wp.x * 1e7), round(wp.y * 1e7)) == (it.command, it.frame, it.x, it.y)
+        assert (wp.command, wp.frame, round(wp.x * 1e7), round(wp.y * 1e7)) == \
+            (it.command, qgc_frame(it.frame), it.x, it.y)  # the plain frame (3) in .waypoints
         assert wp.param1 == pytest.approx(it.param1) and wp.z == pytest.approx(it.z)
 
 

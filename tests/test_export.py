@@ -151,11 +151,14 @@ def test_waypoints_file_loads_in_pymavlink_as_the_same_items(tmp_path, arc_mode)
     mission = build_mission(plan, arc_mode=arc_mode)
     path = tmp_path / "m.waypoints"
     path.write_text(export_plan(plan, "waypoints", arc_mode=arc_mode))
+    frames = {line.split("\t")[2] for line in path.read_text().splitlines()[2:]}
+    assert "3" in frames and "6" not in frames
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == len(mission.items)
     for it, wp in zip(mission.items, (loader.wp(i) for i in range(loader.count()))):
+        # Written in the plain frame ArduPilot and MAVProxy use (3, not 6; 0 stays 0).
         assert (wp.seq, wp.current, wp.frame, wp.command, wp.autocontinue) == \
-            (it.seq, it.current, it.frame, it.command, it.autocontinue)
+            (it.seq, it.current, {5: 0, 6: 3}.get(it.frame, it.frame), it.command, it.autocontinue)
         for name in ("param1", "param2", "param3", "param4", "z"):
             a, b = getattr(wp, name), getattr(it, name)
             assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-9, abs=1e-9), name

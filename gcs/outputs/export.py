@@ -17,6 +17,7 @@ from typing import Any
 
 
 from gcs.errors import ExportError
+from gcs.frame import split_antimeridian
 from gcs.plan import ArcSegment, Plan
 
 FORMATS = ("qgc", "waypoints", "geojson", "csv")
@@ -141,7 +142,8 @@ def to_geojson(plan: Plan) -> str:
     _require_ok(plan)
     if not plan.geojson:
         raise ExportError("plan has no geojson FeatureCollection to export")
-    return json.dumps(plan.geojson, indent=1) + "\n"
+    # Plans stored before lines were cut at the antimeridian are cut here (no-op otherwise).
+    return json.dumps(split_antimeridian(plan.geojson), indent=1) + "\n"
 
 
 def _require_ok(plan: Plan) -> None:
@@ -177,6 +179,8 @@ def _alt_mode(frame: int) -> int:
 # QGroundControl stores positions as degrees and writes the plain frames in a .plan
 # (GLOBAL 0, GLOBAL_RELATIVE_ALT 3, GLOBAL_TERRAIN_ALT 10); it switches to the _INT
 # twins itself when it sends MISSION_ITEM_INT. Same meaning, so map ours on export.
+# ArduPilot reads missions back in the plain frames too, and MAVProxy and Mission Planner
+# write them in .waypoints files; every reader accepts either.
 QGC_FRAME = {5: 0, 6: 3, 11: 10}
 
 
@@ -266,12 +270,13 @@ def to_waypoints(mission) -> str:
     """QGC WPL 110 text, as Mission Planner and MAVProxy (pymavlink.mavwp) load it.
 
     Tab-separated: seq, current, frame, command, param1-4, lat, lon, alt, autocontinue.
-    Eight decimals of a degree keep the 1e-7 integer MAVLink sends exactly.
+    Eight decimals of a degree keep the 1e-7 integer MAVLink sends exactly. Frames are the
+    plain ones (3 GLOBAL_RELATIVE_ALT, not 6), as ArduPilot reads back and MAVProxy saves.
     """
     lines = ["QGC WPL 110"]
     for it in mission.items:
         lines.append("\t".join([
-            str(it.seq), str(it.current), str(it.frame), str(it.command),
+            str(it.seq), str(it.current), str(qgc_frame(it.frame)), str(it.command),
             _num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4),
             f"{it.x / 1e7:.8f}", f"{it.y / 1e7:.8f}", _num(it.z), str(it.autocontinue)]))
     return "\n".join(lines) + "\n"

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.frame import GEOD, Frame, compass_from_angle, target_position
+from gcs.frame import GEOD, Frame, compass_from_angle, split_antimeridian, target_position
 from gcs.planning.exit_leg import ExitLeg as PlannedExit
 from gcs.planning.geometry import Arc, Line
 from gcs.planning.graph import Problem
@@ -285,7 +285,8 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
     return Plan(
         status="ok", mode=pl.mode, route=route_string(pl), intercept=p.intercept,
         pursuer_length=pursuer_length, target_length=target_length, f=pursuer_length + target_length,
-        lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(), geojson=p.geojson,
+        lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(),
+        geojson=split_antimeridian(p.geojson),  # cut for maps only after the verifier read the whole track
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
         scenario=pl.scenario.model_dump(mode="json"),

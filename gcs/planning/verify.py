@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from gcs.frame import line_vertices
 from gcs.plan import AirspaceDoc, Loiter, PursuerDoc, Segment, TargetDoc, Verification
 
 STEPS_PER_SEGMENT = 64
@@ -157,11 +158,11 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
 
     geod = Geod(ellps="WGS84")
     feats = doc.geojson["features"]
-    track = next(f for f in feats if f["properties"].get("role") == "pursuer")["geometry"]["coordinates"]
+    track = line_vertices(next(f for f in feats if f["properties"].get("role") == "pursuer")["geometry"])
     lon = [c[0] for c in track]
     lat = [c[1] for c in track]
     # the exit leg must stay clear too
-    both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in f["geometry"]["coordinates"]]
+    both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in line_vertices(f["geometry"])]
     failures, clearance = [], {}
     for a in doc.airspaces:
         n = len(both)
