@@ -18,7 +18,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from gcs.errors import (AuthFileError, DemoError, ExportError, ForbiddenError, GcsError, InfeasibleError,
                         InputError, LinkError, LogError, NotFoundError, OverloadedError, PlanningTimeout,
                         PlotError, ScenarioError, SessionBusyError, SolverError, TransferError,
-                        TransferFailure, UnauthorizedError, UploadBusyError, VerificationError, lookup)
+                        TransferFailure, UnauthorizedError, UploadBusyError, UsageError, VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
@@ -26,6 +26,7 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     GcsError: 500,
     ScenarioError: 422,  # issues per field
     InputError: 422,
+    UsageError: 422,  # raised by the CLI only; listed so that every class has a status
     InfeasibleError: 422,  # the planner's reason
     SolverError: 422,
     VerificationError: 422,

@@ -99,4 +99,7 @@ class PlanRunner:
         raise _ERRORS[kind](payload)
 
     def close(self) -> None:
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        # Wait for the workers to exit (a running plan is bounded by its time budget):
+        # without it the server exits first, the workers die of PR_SET_PDEATHSIG holding
+        # the pool's semaphores, and multiprocessing warns about leaked semaphores.
+        self.pool.shutdown(wait=True, cancel_futures=True)

@@ -15,13 +15,24 @@ import traceback
 
 from gcs.errors import GcsError, exit_code
 
+DESCRIPTION = """\
+Plan the minimum-time interception of a moving target by a fixed-wing aircraft around
+restricted airspaces, upload the plan to the aircraft as a MAVLink mission (ArduPlane,
+or the bundled mock vehicle `python -m sitl_mock`), record every session in an MCAP log,
+and export plans for QGroundControl, Mission Planner and map tools. Start with `gcs demo`;
+`gcs COMMAND --help` describes each command."""
+EPILOG = """\
+exit codes: 0 ok, 1 other error, 2 invalid scenario or usage, 3 infeasible, 4 planning
+timeout, 5 solver or verification failed, 6 vehicle link or transfer failed, 7 replay drift"""
+
 # Add a command by adding its module name here.
 COMMANDS = ("plan", "plot", "export", "serve", "token", "replay", "upload", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:
     from gcs import __version__
-    parser = argparse.ArgumentParser(prog="gcs", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="gcs", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"gcs {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="print the traceback of an error (also with GCS_DEBUG=1)")

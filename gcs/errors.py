@@ -38,6 +38,13 @@ class InputError(ScenarioError):
     code = "invalid_input"
 
 
+class UsageError(GcsError):
+    """A command line that cannot work as given (an option without the one it needs, a bad
+    connection string); the CLI's usage errors, exit 2 like argparse's own."""
+
+    code = "usage"
+
+
 class InfeasibleError(GcsError):
     """The scenario is well formed but no admissible intercept exists."""
 
@@ -175,6 +182,7 @@ EXIT_CODES: dict[type[GcsError], int] = {
     GcsError: 1,
     ScenarioError: 2,
     InputError: 2,
+    UsageError: 2,
     InfeasibleError: 3,
     PlanningTimeout: 4,
     SolverError: 5,

@@ -112,7 +112,7 @@ def test_replay_of_the_demo_session_reports_the_upload(demo_dir):
     assert up["retries"] >= 0
     r = subprocess.run([sys.executable, "-m", "gcs.cli", "replay", str(out / "session.mcap")], cwd=out,
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and f"items_acked={n}" in r.stdout and "verified=True" in r.stdout, r.stdout
+    assert r.returncode == 0 and f"{n} items acked, {up['retries']} retries, verified, started" in r.stdout, r.stdout
 
 
 def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path, monkeypatch):

@@ -76,7 +76,12 @@ def test_summary_of_an_uploaded_session_has_outcome_and_telemetry():
     report = replay(DATA / "bangladesh-upload.mcap")
     s = report.summary
     assert s["uploads"] and s["uploads"][-1]["state"] == "done" and s["uploads"][-1]["verified"] is True
-    assert s["telemetry"]["fixes"] > 10 and s["telemetry"]["duration_s"] > 0
+    t = s["telemetry"]
+    assert t["fixes"] > 10 and t["log_s"] > 0
+    # the vehicle's clock, not the log's: the mock flew at a speed-up, so far longer than the log lasts
+    boot = [m["fields"]["time_boot_ms"] for m in read_session(DATA / "bangladesh-upload.mcap").all("/mavlink/rx")
+            if m["name"] == "GLOBAL_POSITION_INT"]
+    assert t["flight_s"] == pytest.approx((max(boot) - min(boot)) / 1000) and t["flight_s"] > 10 * t["log_s"]
     lat_lo, lat_hi = s["telemetry"]["lat"]
     assert 20 < lat_lo <= lat_hi < 26  # the flight is over Bangladesh
     assert s["messages"]["/mavlink/tx"] > 0 and s["messages"]["/mission"] == 1
@@ -101,4 +106,5 @@ def test_replay_of_a_file_that_is_not_a_session_fails_cleanly(tmp_path, capsys):
     assert cli_main(["replay", str(empty)]) == 1
     assert "no /scenario or /plan" in capsys.readouterr().err
     shutil.copy(DATA / "ex1a.mcap", tmp_path / "ok.mcap")
-    assert cli_main(["replay", str(tmp_path / "ok.mcap"), "--resend"]) == 6  # --resend needs --connect
+    assert cli_main(["replay", str(tmp_path / "ok.mcap"), "--resend"]) == 2  # --resend needs --connect
+    assert "gcs replay: usage: --resend needs --connect URL" in capsys.readouterr().err

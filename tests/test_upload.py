@@ -43,7 +43,11 @@ def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_pa
     assert r.returncode == 0, r.stderr
     assert f"uploaded {n} mission items + {n_fence} fence items" in r.stdout
     assert "verified yes" in r.stdout and "retries 0" in r.stdout
-    assert "upload mission" in r.stderr and f"{n}/{n}" in r.stderr
+    # stderr is a pipe: one whole line per stage, each at its total, no carriage returns
+    assert "\r" not in r.stderr
+    assert r.stderr.splitlines() == [f"{'connect':<16} {1:>4}/1", f"{'upload mission':<16} {n:>4}/{n}",
+                                     f"{'upload fence':<16} {n_fence:>4}/{n_fence}",
+                                     f"{'verify mission':<16} {n:>4}/{n}", f"{'verify fence':<16} {n_fence:>4}/{n_fence}"]
     assert "session log" not in r.stdout and list(tmp_path.iterdir()) == []  # --no-log
 
 
@@ -108,9 +112,24 @@ def test_no_vehicle_is_a_link_error_exit_recorded_in_the_log(tmp_path):
     assert (failed["state"], failed["failure"]) == ("failed", "no_heartbeat")
 
 
-def test_bad_connection_string_is_a_link_error_exit(tmp_path):
+def test_bad_connection_string_is_a_usage_error_before_planning(tmp_path):
     r = gcs(EX2A, "--connect", "udpout:nowhere", cwd=tmp_path)
-    assert r.returncode == 6 and "expected udpout:HOST:PORT" in r.stderr
+    assert r.returncode == 2 and "argument --connect" in r.stderr and "expected udpout:HOST:PORT" in r.stderr
+    r = gcs(EX2A, "--connect", "http://127.0.0.1:80", cwd=tmp_path)
+    assert r.returncode == 2 and "unknown scheme 'http'" in r.stderr
+    assert not list(tmp_path.iterdir())  # nothing planned, no session log
+
+
+def test_connect_is_required_and_help_says_what_it_is(tmp_path):
+    r = gcs(EX2A, cwd=tmp_path)
+    assert r.returncode == 2 and "the following arguments are required: --connect" in r.stderr
+    help_text = gcs("--help", cwd=tmp_path).stdout
+    assert "--connect URL" in help_text and "udpout:HOST:PORT" in help_text
+
+
+def test_track_without_start_is_a_usage_error(tmp_path):
+    r = gcs(EX2A, "--connect", "udpout:127.0.0.1:9", "--track", "30", cwd=tmp_path)
+    assert r.returncode == 2 and "gcs upload: usage: --track records the flight after --start" in r.stderr
 
 
 def test_bad_plan_document_names_the_field(tmp_path):
@@ -122,5 +141,5 @@ def test_bad_plan_document_names_the_field(tmp_path):
 
 
 def test_missing_file_is_a_scenario_error(tmp_path):
-    r = gcs(str(tmp_path / "nope.json"), cwd=tmp_path)
+    r = gcs(str(tmp_path / "nope.json"), "--connect", "udpout:127.0.0.1:9", cwd=tmp_path)
     assert r.returncode == 2 and "cannot read" in r.stderr

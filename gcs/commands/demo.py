@@ -344,7 +344,7 @@ def register(subparsers) -> None:
                    help="output directory (default ./gcs-demo)")
     p.add_argument("--scenario", type=Path, metavar="FILE",
                    help="scenario JSON (default: the embedded Bangladesh case)")
-    p.add_argument("--speedup", type=options.positive, default=DEFAULT_SPEEDUP, metavar="K",
+    p.add_argument("--speedup", type=options.bounded(1, 1000), default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
     p.set_defaults(func=run)

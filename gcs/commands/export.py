@@ -32,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out == "-":
         sys.stdout.write(text)
         return 0
-    out = Path(args.out) if args.out else Path(default_stem(args.input) + SUFFIX[args.format])
+    name = (plan.scenario or {}).get("name")
+    out = Path(args.out) if args.out else Path(default_stem(args.input, name) + SUFFIX[args.format])
     write_output(out, text)
     print(f"wrote {out}", file=sys.stderr)
     return 0

@@ -19,6 +19,18 @@ def write_output(path: str | Path, data: str | bytes) -> None:
         raise GcsError(f"cannot write {path}: {err.strerror or err}") from None
 
 
-def default_stem(input_path: str) -> str:
-    """The default output name's stem for an input file ("stdin" for -)."""
-    return "stdin" if input_path == "-" else Path(input_path).stem
+# Input suffixes dropped from a default output name, longest first: `gcs plan --out`
+# writes NAME.plan.json, and `gcs export NAME.plan.json -f qgc` should give NAME.plan.
+INPUT_SUFFIXES = (".plan.json", ".json", ".mcap")
+
+
+def default_stem(input_path: str, name: str | None = None) -> str:
+    """The default output name's stem: the input file's name without its suffix, or for
+    stdin (-) the plan's own `name` (the scenario's), else "stdin"."""
+    if input_path == "-":
+        return Path(name).name if name else "stdin"  # a name is not a path
+    base = Path(input_path).name
+    for suffix in INPUT_SUFFIXES:
+        if base.lower().endswith(suffix) and len(base) > len(suffix):
+            return base[: -len(suffix)]
+    return Path(base).stem or base

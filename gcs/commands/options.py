@@ -1,5 +1,6 @@
 """argparse types for the numbers commands take: a bad value is argparse's one-line
-usage error (exit 2), never a traceback or a silently ignored option."""
+usage error (exit 2), never a traceback or a silently ignored option. Rules between
+options (one needing another) raise gcs.errors.UsageError, exit 2 too."""
 from __future__ import annotations
 
 import argparse
@@ -49,3 +50,14 @@ def integer(low: int, high: int):
             raise argparse.ArgumentTypeError(f"{text!r} is outside {low}..{high}")
         return value
     return parse
+
+
+def connection(text: str) -> str:
+    """A MAVLink connection string gcs can open (its syntax only: no socket is opened)."""
+    from gcs.errors import LinkError
+    from gcs.mavlink.link import parse_url
+    try:
+        parse_url(text)
+    except LinkError as err:
+        raise argparse.ArgumentTypeError(err.reason) from None
+    return text

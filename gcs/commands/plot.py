@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         flown = load_input(args.track).flown
         if not flown:
             raise InputError([(args.track, "session log has no /vehicle/fix positions")])
-    out = Path(args.out) if args.out else Path(default_stem(args.input) + ".png")
+    out = Path(args.out) if args.out else Path(default_stem(args.input, (src.plan.scenario or {}).get("name")) + ".png")
     fmt = out.suffix.lower().lstrip(".")
     if fmt not in ("png", "svg"):
         raise InputError([("--out", f"must end in .png or .svg, not {out.suffix or 'no suffix'!r}")])

@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from gcs.errors import LinkError
+from gcs.commands import options
+from gcs.errors import UsageError
 
 DRIFT_EXIT = 7  # the current planner's output differs from the logged plan
 
@@ -17,7 +18,8 @@ def register(subparsers) -> None:
     p.add_argument("session", help="session file (.mcap)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--resend", action="store_true", help="upload the logged mission again (needs --connect)")
-    p.add_argument("--connect", help="vehicle connection string for --resend, e.g. udpout:127.0.0.1:14550")
+    p.add_argument("--connect", type=options.connection, metavar="URL",
+                   help="the vehicle to --resend to, e.g. udpout:127.0.0.1:5760")
     p.set_defaults(func=run)
 
 
@@ -25,7 +27,9 @@ def run(args: argparse.Namespace) -> int:
     from gcs.session.replay import replay, resend
 
     if args.resend and not args.connect:
-        raise LinkError("--resend needs --connect URL")
+        raise UsageError("--resend needs --connect URL (the vehicle to upload to)")
+    if args.connect and not args.resend:
+        raise UsageError("--connect is only used with --resend")
     report = replay(args.session)
     resent = resend(args.session, args.connect) if args.resend else None
     if args.json:
@@ -37,19 +41,49 @@ def run(args: argparse.Namespace) -> int:
     return 0 if report.ok else DRIFT_EXIT
 
 
+def length_text(value: float | None, frame: str | None) -> str:
+    """A plan length for people: km for wgs84 plans (metres inside), plane units for local ones."""
+    if value is None:
+        return "-"
+    return f"{value / 1000:.2f} km" if frame == "projected" else f"{value:.3f} units"
+
+
+def upload_text(u: dict) -> str:
+    if u.get("state") == "failed":
+        how = f" ({u['failure']}" + (f", {u['mission_result']}" if u.get("mission_result") else "") + ")" \
+            if u.get("failure") else ""
+        return f"failed to {u.get('connect')}: {u.get('code')}{how}: {u.get('error')}"
+    verified = {True: "verified", False: "read-back DIFFERED", None: "not verified"}[u.get("verified")]
+    return (f"done to {u.get('connect')}: {u.get('items_acked')} items acked, {u.get('retries')} retries, "
+            f"{verified}, {'started' if u.get('started') else 'not started'}")
+
+
+def resend_text(resent: dict) -> str:
+    return "; ".join(f"{kind} {r['result']}, {r['items_acked']} items acked, {r['retries']} retries "
+                     f"in {r['duration_s']:.2f} s" + (" (final ACK lost; read-back confirms)"
+                                                      if r.get("confirmed_by_download") else "")
+                     for kind, r in resent.items())
+
+
 def _print(report, resent) -> None:
     s = report.summary
+    frame = s.get("frame")
     print(f"session   {s['file']}  ({s.get('scenario') or 'unnamed'})")
-    print(f"plan      {s['status']}  route {s['route']}  f {s['f']}")
+    line = f"plan      {s['status']}  route {s['route']}  f {length_text(s['f'], frame)}"
+    if s.get("pursuer_length") is not None:
+        line += (f" (pursuer {length_text(s['pursuer_length'], frame)}"
+                 f" + target {length_text(s['target_length'], frame)})")
+    print(line)
     if s.get("intercept"):
         i = s["intercept"]
-        print(f"intercept t={i['time_s']:.3f} s at {i['lat']:.6f}, {i['lon']:.6f}")
+        print(f"intercept at {i['time_s']:.1f} s, {i['lat']:.6f}, {i['lon']:.6f}")
     for u in s["uploads"]:
-        print("upload    " + "  ".join(f"{k}={v}" for k, v in u.items()))
+        print("upload    " + upload_text(u))
     if "telemetry" in s:
         t = s["telemetry"]
-        print(f"telemetry {t['fixes']} fixes over {t['duration_s']:.1f} s, lat {t['lat'][0]:.6f}..{t['lat'][1]:.6f},"
-              f" lon {t['lon'][0]:.6f}..{t['lon'][1]:.6f}")
+        flight = f"{t['flight_s']:.1f} s of flight" if t.get("flight_s") is not None else "an unknown flight time"
+        print(f"telemetry {t['fixes']} fixes over {flight} ({t['log_s']:.1f} s of log time), "
+              f"lat {t['lat'][0]:.6f}..{t['lat'][1]:.6f}, lon {t['lon'][0]:.6f}..{t['lon'][1]:.6f}")
     print("messages  " + ", ".join(f"{k} {v}" for k, v in s["messages"].items()))
     if report.ok:
         print("replay    no drift: the planner reproduces the logged plan")
@@ -60,4 +94,4 @@ def _print(report, resent) -> None:
         if len(report.drift) > 50:
             print(f"  ... and {len(report.drift) - 50} more")
     if resent:
-        print("resend    " + json.dumps(resent, default=str))
+        print("resend    " + resend_text(resent))

@@ -15,8 +15,8 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from gcs.commands import options
-from gcs.errors import ScenarioError
-from gcs.mavlink.link import GCS_COMPONENT, parse_url
+from gcs.errors import ScenarioError, UsageError
+from gcs.mavlink.link import GCS_COMPONENT
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
 from gcs.mavlink.profiles import PROFILE_NAMES
@@ -28,8 +28,11 @@ def register(sub):
     p = sub.add_parser("upload", help="upload a plan's mission (and fence) to a vehicle")
     p.add_argument("input", metavar="SCENARIO_OR_PLAN.json",
                    help="a plan document (has 'segments') or a scenario to plan first")
-    p.add_argument("--connect", default="udpout:127.0.0.1:14550", metavar="URL",
-                   help="pymavlink connection string: udpout:H:P, udpin:H:P, tcp:H:P, serial:DEV[:BAUD]")
+    # Required: an upload changes what an aircraft will fly, so the aircraft is named, never
+    # assumed (udpout:127.0.0.1:14550 is where ground stations, not vehicles, usually listen).
+    p.add_argument("--connect", required=True, type=options.connection, metavar="URL",
+                   help="the vehicle: udpout:HOST:PORT (e.g. udpout:127.0.0.1:5760 for sitl_mock --listen "
+                        "udpin:127.0.0.1:5760), udpin:HOST:PORT, tcp:HOST:PORT or serial:DEV[:BAUD]")
     p.add_argument("--arc-mode", choices=ARC_MODES, default="loiter",
                    help="arcs as LOITER_TURNS with tangent exit (default) or as waypoints")
     p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane")
@@ -44,7 +47,7 @@ def register(sub):
                    help="home elevation above sea level, for the loiter radius scaling")
     p.add_argument("--source-component", type=options.integer(1, 255), default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
-    p.add_argument("--track", type=float, default=0.0, metavar="S",
+    p.add_argument("--track", type=options.bounded(0, 86400), default=0.0, metavar="S",
                    help="with --start: record the flight this long (or until the last item)")
     log = p.add_mutually_exclusive_group()
     log.add_argument("--log", type=Path, metavar="FILE",
@@ -67,25 +70,39 @@ def load_plan(path: str) -> Plan:
 
 
 class ProgressLine:
-    """One self-overwriting stderr line per stage."""
+    """Upload progress on stderr: one line per stage ("verify mission   10/10").
+
+    On a terminal the line counts up in place; anywhere else (a pipe, a log file) each
+    stage is written once, as a whole line, when it ends, with the count it reached.
+    """
 
     def __init__(self, stream=sys.stderr):
         self.stream = stream
-        self.last: tuple[str, int] | None = None
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.last: tuple[str, int, int] | None = None
 
     def __call__(self, stage: str, done: int, total: int) -> None:
-        if self.last == (stage, done):
+        if self.last == (stage, done, total):
             return
         if self.last and self.last[0] != stage:
-            self.stream.write("\n")
-        self.last = (stage, done)
-        self.stream.write(f"\r{stage:<16} {done:>4}/{total}")
+            self._end()
+        self.last = (stage, done, total)
+        if self.tty:
+            self.stream.write(f"\r{self._text()}")
+            self.stream.flush()
+
+    def _text(self) -> str:
+        stage, done, total = self.last
+        return f"{stage:<16} {done:>4}/{total}"
+
+    def _end(self) -> None:
+        self.stream.write("\n" if self.tty else self._text() + "\n")
         self.stream.flush()
 
     def close(self) -> None:
         if self.last:
-            self.stream.write("\n")
-            self.stream.flush()
+            self._end()
+            self.last = None
 
 
 def default_log(input_path: str, directory: Path = Path(".")) -> Path:
@@ -99,7 +116,8 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 
 def run(args) -> int:
-    parse_url(args.connect)  # a bad connection string fails before planning
+    if args.track and not args.start:
+        raise UsageError("--track records the flight after --start; add --start or drop --track")
     plan = load_plan(args.input)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""

@@ -288,15 +288,24 @@ class Vehicle:
             raise op.error()
         return TransferResult(op.result.value, len(items), op.retries, self.clock() - t0, confirmed)
 
-    def download(self, mission_type: int = MISSION) -> list[MissionItem]:
-        op = self._run(tr.Download(self.clock, self.timing, mission_type))
+    def download(self, mission_type: int = MISSION, progress: Progress | None = None,
+                 stage: str = "download") -> list[MissionItem]:
+        """The vehicle's items; `progress(stage, received, count)` as they come."""
+        def report(op: tr.Download) -> None:
+            if progress and op.expected is not None:
+                progress(stage, len(op.items), op.expected)
+
+        op = self._run(tr.Download(self.clock, self.timing, mission_type), report if progress else None)
         if op.result is not tr.Result.SUCCESS:
             raise op.error()
         return op.items
 
-    def verify(self, items: list[MissionItem], mission_type: int = MISSION) -> None:
+    def verify(self, items: list[MissionItem], mission_type: int = MISSION,
+               progress: Progress | None = None) -> None:
         """Download and compare with what was uploaded; TransferError if the vehicle holds other items."""
-        diffs = differences(items, self.download(mission_type), self.profile, mission_type)
+        kind = tr.MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
+        back = self.download(mission_type, progress, f"verify {kind}")
+        diffs = differences(items, back, self.profile, mission_type)
         if diffs:
             # The vehicle accepted the upload but stores something else: it refused our items
             # in effect, though no MISSION_ACK said so (hence no mission_result).

@@ -80,6 +80,7 @@ class VehicleSession:
         self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, timing=timing,
                                        profile=self.mission.profile, source_system=source_system,
                                        source_component=source_component)
+        self._progress("connect", 1, 1)
         return self
 
     def close(self) -> None:
@@ -124,7 +125,7 @@ class VehicleSession:
         v = self._vehicle()
         for items, mt in self._transfers():
             self._progress(f"verify {tr.MISSION_TYPE_NAMES[mt]}", 0, len(items))
-            v.verify(items, mt)
+            v.verify(items, mt, self._progress)  # counts up to the vehicle's MISSION_COUNT
         self.verified = True
         return True
 

@@ -376,6 +376,11 @@ class Download(Operation):
         self._last = self.clock()
         return [RequestList(self.mission_type)]
 
+    @property
+    def expected(self) -> int | None:
+        """The vehicle's MISSION_COUNT, once it has answered."""
+        return self._count
+
     def _request_next(self) -> list[Message]:
         self._last = self.clock()
         return [Request(len(self.items), self.mission_type)]

@@ -28,7 +28,7 @@ def format_table(plan: Plan) -> str:
     i = plan.intercept
     lines = [
         f"route {plan.route}   mode {plan.mode}   lengths in {unit}"
-        + (f"   (target speed {vt:.6g}/s, pursuer {vp:.6g}/s)" if not geo else ""),
+        + (f"   (target speed {vt:.6g} units/s, pursuer {vp:.6g} units/s)" if not geo else ""),
         head1, head2, row_l, row_t,
         f"intercept at t = {i.time_s:.6g} s, plane ({i.x:.6g}, {i.y:.6g}), lat {i.lat:.7f} lon {i.lon:.7f}",
         f"pursuer {plan.pursuer_length / div:.6g} {unit}, target {plan.target_length / div:.6g} {unit}, "
@@ -36,11 +36,8 @@ def format_table(plan: Plan) -> str:
     ]
     ver = plan.verification
     if ver is not None:
-        clearance = ver.min_clearance or 0.0
-        if abs(clearance) <= ver.tolerance:
-            clearance = 0.0  # rounding of a path that hugs the boundary
-        lines.append(f"verified: {'yes' if ver.ok else 'NO'}; min clearance "
-                     f"{clearance / div:.3g} {unit}; intercept miss {ver.intercept_miss:.2g}")
+        lines.append(f"verified: {'yes' if ver.ok else 'NO'}; {clearance_text(plan, div, unit)}; "
+                     f"intercept miss {ver.intercept_miss:.2g}")
         geo_v = ver.geodesic
         if geo_v is not None:
             lines.append(f"on the ellipsoid: end point {geo_v.endpoint_miss_m:.3g} m from the target, timing "
@@ -52,3 +49,21 @@ def format_table(plan: Plan) -> str:
         lines.append(f"IPOPT: {nlp.status} in {nlp.iterations} iterations, "
                      f"agreement {nlp.max_relative_difference:.1e} relative")
     return "\n".join(lines)
+
+
+def clearance_text(plan: Plan, div: float = 1.0, unit: str = "units") -> str:
+    """How far the path keeps from the airspaces. The verifier measures to the margin circle
+    (radius + safety margin), so a path that hugs it reads 0 there: say so, and give the
+    distance to the nearest airspace itself as well."""
+    ver = plan.verification
+    if not ver.clearance:
+        return "no airspaces"
+    clearance = ver.min_clearance or 0.0
+    if abs(clearance) <= ver.tolerance:
+        clearance = 0.0  # rounding of a path that hugs the margin circle
+    margins = {a.name: a.clearance_radius - a.radius for a in plan.airspaces}
+    name, to_airspace = min(((n, c + margins.get(n, 0.0)) for n, c in ver.clearance.items()), key=lambda p: p[1])
+    if abs(to_airspace) <= ver.tolerance:
+        to_airspace = 0.0
+    return (f"clear of the safety margin by {clearance / div:.3g} {unit}; "
+            f"{to_airspace / div:.3g} {unit} from the nearest airspace ({name}) itself")

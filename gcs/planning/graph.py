@@ -53,6 +53,15 @@ class Problem:
     obstacles: list[Obstacle]
     mode: str = "avoid"
     horizon: float | None = None
+    # For messages: the pursuer's and target's speeds as the scenario gave them, and their
+    # unit (wgs84 plans scale speeds by the projection's k; a user never saw those numbers).
+    given_speeds: tuple[float, float] | None = None
+    speed_unit: str = "units/s"
+
+    def speed_text(self, which: int) -> str:
+        """Pursuer (0) or target (1) speed in the scenario's own numbers and unit."""
+        v = self.given_speeds[which] if self.given_speeds else (self.vp, self.vt)[which]
+        return f"{v:.6g} {self.speed_unit}"
 
     @property
     def vt(self) -> float:

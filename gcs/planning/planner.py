@@ -145,7 +145,8 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
     obstacles = [Obstacle(a.x, a.y, max(a.radius + margin, p.min_turn_radius), a.radius + margin, a.name,
                           a.radius) for a in scn.airspaces]
     prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
-                   t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s)
+                   t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
+                   given_speeds=(p.speed, t.speed), speed_unit="units/s")
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
     graph = Graph(prob)
@@ -214,7 +215,8 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
     obs = [Obstacle(cx, cy, max(rc, rmin), rc, name, r) for cx, cy, rc, name, r in obstacles]
     vt_plane = t.speed_mps * k_t
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
-                   vt_plane * math.sin(tth), obs, mode, scn.horizon_s)
+                   vt_plane * math.sin(tth), obs, mode, scn.horizon_s,
+                   given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s")
     _check_start(prob, radii)
     t_search = time.perf_counter()
     graph = Graph(prob)

@@ -169,6 +169,6 @@ def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
         if (np.hypot(gx - o.cx, gy - o.cy) < o.rc).all():
             return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
     if prob.vp <= prob.vt:
-        return (f"the target ({prob.vt:.6g}/s) is at least as fast as the pursuer ({prob.vp:.6g}/s) "
+        return (f"the target ({prob.speed_text(1)}) is at least as fast as the pursuer ({prob.speed_text(0)}) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")
     return f"no admissible intercept within the {horizon:.6g} s horizon (every meeting point is blocked)"

@@ -116,6 +116,9 @@ def summarise(log: SessionLog) -> dict[str, Any]:
         "route": plan.route if plan else None,
         "intercept": plan.intercept.model_dump(mode="json") if plan and plan.intercept else None,
         "f": plan.f if plan else None,
+        "pursuer_length": plan.pursuer_length if plan else None,
+        "target_length": plan.target_length if plan else None,
+        "frame": plan.frame.kind if plan and plan.frame else None,  # "projected": lengths in metres
         "messages": {t: counts[t] for t in log.channels},
     }
     finals = [s for s in map(upload_status, log.all("/upload/status")) if isinstance(s, (UploadDone, UploadFailed))]
@@ -124,7 +127,12 @@ def summarise(log: SessionLog) -> dict[str, Any]:
     if fixes:
         lats = [m["latitude"] for _, m in fixes]
         lons = [m["longitude"] for _, m in fixes]
-        out["telemetry"] = {"fixes": len(fixes), "duration_s": (fixes[-1][0] - fixes[0][0]) / 1e9,
+        # flight_s is the vehicle's own clock (GLOBAL_POSITION_INT.time_boot_ms): simulated
+        # time on a sped-up SITL or mock; log_s is the wall-clock time the log spans.
+        boot_ms = [m["fields"]["time_boot_ms"] for m in log.all("/mavlink/rx")
+                   if m.get("name") == "GLOBAL_POSITION_INT" and "time_boot_ms" in m.get("fields", {})]
+        out["telemetry"] = {"fixes": len(fixes), "flight_s": (max(boot_ms) - min(boot_ms)) / 1e3 if boot_ms else None,
+                            "log_s": (fixes[-1][0] - fixes[0][0]) / 1e9,
                             "lat": [min(lats), max(lats)], "lon": [min(lons), max(lons)]}
     return out
 
