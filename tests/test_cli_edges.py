@@ -177,3 +177,14 @@ def test_serve_stops_cleanly_on_sigterm(tmp_path):
     # uvicorn shuts down (the lifespan closes the planning pool), then re-raises SIGTERM
     assert proc.returncode in (0, -signal.SIGTERM), err
     assert "leaked" not in err and "Traceback" not in err, err
+
+
+def test_verifier_failures_name_their_unit():
+    from gcs.planning.verify import verify
+    from gcs.scenario import load_scenario
+    plan = plan_scenario(load_scenario(EXAMPLES / "ex2c.json"))
+    grown = [a.model_copy(update={"clearance_radius": a.clearance_radius + 0.5}) for a in plan.airspaces]
+    rep = verify(plan.segments, plan.pursuer, plan.target, grown, plan.intercept.time_s)
+    assert not rep.ok and any(re.fullmatch(r"path enters airspace \S+ by [\d.]+ units", f) for f in rep.failures)
+    rep = verify(plan.segments, plan.pursuer, plan.target, grown, plan.intercept.time_s, unit="m")
+    assert any(re.fullmatch(r"path enters airspace \S+ by [\d.]+ m", f) for f in rep.failures), rep.failures

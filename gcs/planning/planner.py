@@ -106,7 +106,7 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
 def _verify(parts: document.Parts, geo: dict | None) -> Verification:
     """Run the independent checks on the document's parts; raise unless they all pass."""
     rep = verify(parts.segments, parts.pursuer, parts.target, parts.airspaces, parts.intercept.time_s,
-                 loiter=parts.exit.loiter)
+                 loiter=parts.exit.loiter, unit="units" if geo is None else "m")
     geodesic = None if geo is None else GeodesicCheck(**{**geo, **verify_geodesic(parts)})
     if not rep.ok:
         raise VerificationError("computed path failed verification: " + "; ".join(rep.failures))

@@ -56,8 +56,10 @@ def _dist_segment(px, py, seg) -> float:
 
 
 def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
-           intercept_time: float, *, loiter: Loiter | None = None, tol: float | None = None) -> Verification:
-    """Check a path. Plane units throughout; airspaces carry `clearance_radius`.
+           intercept_time: float, *, loiter: Loiter | None = None, tol: float | None = None,
+           unit: str = "units") -> Verification:
+    """Check a path. Plane units throughout (`unit` names them in failures: "m" for wgs84
+    plans); airspaces carry `clearance_radius`.
 
     Segments with role "exit" (after the intercept) are checked for continuity, turn
     radius and clearance but not timing; `loiter` ({center, radius}) is the circle the
@@ -92,19 +94,19 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         rep["max_position_gap"] = max(rep["max_position_gap"], gap)
         rep["max_heading_gap"] = max(rep["max_heading_gap"], hgap)
         if gap > tol:
-            fail(f"segment {i} starts {gap:.3g} away from where the previous one ended")
+            fail(f"segment {i} starts {gap:.3g} {unit} away from where the previous one ended")
         if hgap > ang_tol:
             fail(f"segment {i} starts with a heading jump of {hgap:.3g} rad")
         if s.type == "arc":
             r = s.radius
             rep["min_turn_radius"] = r if rep["min_turn_radius"] is None else min(rep["min_turn_radius"], r)
             if r < rmin * (1 - 1e-9):
-                fail(f"segment {i} turns with radius {r:.6g} < minimum {rmin:.6g}")
+                fail(f"segment {i} turns with radius {r:.6g} {unit} < minimum {rmin:.6g} {unit}")
             c = s.center
             for name, p in (("start", start), ("end", end)):
                 off = abs(math.hypot(p[0] - c[0], p[1] - c[1]) - r)
                 if off > tol:
-                    fail(f"segment {i} {name} is {off:.3g} off its circle")
+                    fail(f"segment {i} {name} is {off:.3g} {unit} off its circle")
         # integrate from our own pose, not the declared start
         x, y, th = _integrate(x, y, th, s)
         if s.type == "line" and s.length <= tol:
@@ -112,7 +114,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         err = math.hypot(x - end[0], y - end[1])
         rep["max_integration_error"] = max(rep["max_integration_error"], err)
         if err > tol or abs(_ang(th - h1)) > ang_tol:
-            fail(f"segment {i}: integrating its kind and length ends {err:.3g} from its declared end")
+            fail(f"segment {i}: integrating its kind and length ends {err:.3g} {unit} from its declared end")
         prev_end, prev_heading = end, h1
 
     for a in airspaces:
@@ -120,16 +122,16 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         rep["clearance"][a.name] = cl
         rep["min_clearance"] = cl if rep["min_clearance"] is None else min(rep["min_clearance"], cl)
         if cl < -tol:
-            fail(f"path enters airspace {a.name} by {-cl:.3g}")
+            fail(f"path enters airspace {a.name} by {-cl:.3g} {unit}")
 
     if loiter:
         (lx, ly), lr = loiter.center, loiter.radius
         if lr < rmin * (1 - 1e-9):
-            fail(f"exit loiter radius {lr:.6g} < minimum {rmin:.6g}")
+            fail(f"exit loiter radius {lr:.6g} {unit} < minimum {rmin:.6g} {unit}")
         for a in airspaces:
             cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
             if cl < -tol:
-                fail(f"exit loiter enters airspace {a.name} by {-cl:.3g}")
+                fail(f"exit loiter enters airspace {a.name} by {-cl:.3g} {unit}")
     rep["pursuer_length"] = sum(s.length for s in path)
     t_arrive = rep["pursuer_length"] / vp
     rep["timing_error_s"] = abs(t_arrive - intercept_time)
@@ -140,7 +142,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
     ty = target.y + target.speed * math.sin(target.theta) * intercept_time
     miss = rep["intercept_miss"] = math.hypot(end[0] - tx, end[1] - ty)
     if miss > tol:
-        fail(f"path ends {miss:.3g} from the target at the intercept time")
+        fail(f"path ends {miss:.3g} {unit} from the target at the intercept time")
     return Verification(ok=not failures, failures=failures, tolerance=tol, **rep)
 
 
