@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--profile", choices=("ardupilot-plane", "generic"), default="ardupilot-plane",
                    help="vehicle profile the mission is built for (qgc, waypoints)")
     p.add_argument("--out", "-o", metavar="FILE",
-                   help="output file (default: INPUT's name with the format's suffix; '-' for stdout)")
+                   help="output file (default: INPUT's name without .plan.json, .json or .mcap, or the "
+                        "plan's name when INPUT is -, plus the format's suffix, here; '-' for stdout)")
     p.set_defaults(func=run)
 
 
