@@ -18,7 +18,7 @@ from pymavlink import mavwp
 from gcs.commands.demo import (FILES, DemoOptions, ProgressBar, latlon_text, miss_distance, mission_start_ms,
                                run_demo, target_at)
 from gcs.frame import Frame
-from gcs.outputs.export import qgc_mission_items
+from gcs.outputs.export import qgc_frame, qgc_mission_items
 from gcs.mavlink.mission import build_mission
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
@@ -80,7 +80,8 @@ def test_demo_plan_verifies_and_exports_match_the_mission(demo_dir):
     assert loader.load(str(out / "mission.waypoints")) == len(mission.items)
     for it in mission.items:
         wp = loader.wp(it.seq)
-        assert (wp.command, wp.frame, round(wp.x * 1e7), round(wp.y * 1e7)) == (it.command, it.frame, it.x, it.y)
+        assert (wp.command, wp.frame, round(wp.x * 1e7), round(wp.y * 1e7)) == \
+            (it.command, qgc_frame(it.frame), it.x, it.y)  # the plain frame (3) in .waypoints
         assert wp.param1 == pytest.approx(it.param1) and wp.z == pytest.approx(it.z)
 
 
@@ -112,7 +113,7 @@ def test_replay_of_the_demo_session_reports_the_upload(demo_dir):
     assert up["retries"] >= 0
     r = subprocess.run([sys.executable, "-m", "gcs.cli", "replay", str(out / "session.mcap")], cwd=out,
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and f"items_acked={n}" in r.stdout and "verified=True" in r.stdout, r.stdout
+    assert r.returncode == 0 and f"{n} items acked, {up['retries']} retries, verified, started" in r.stdout, r.stdout
 
 
 def test_demo_in_process_leaves_no_thread_and_measures_the_miss(tmp_path, monkeypatch):

@@ -85,6 +85,7 @@ class VehicleSession:
                                        profile=self.mission.profile, source_system=source_system,
                                        source_component=source_component, connect_timeout_s=connect_timeout_s,
                                        deadline_s=deadline_s, label=label)
+        self._progress("connect", 1, 1)
         return self
 
     def close(self) -> None:
@@ -129,7 +130,7 @@ class VehicleSession:
         v = self._vehicle()
         for items, mt in self._transfers():
             self._progress(f"verify {tr.MISSION_TYPE_NAMES[mt]}", 0, len(items))
-            v.verify(items, mt)
+            v.verify(items, mt, self._progress)  # counts up to the vehicle's MISSION_COUNT
         self.verified = True
         return True
 
