@@ -24,7 +24,7 @@ scenario = st.fixed_dictionaries({
 })
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)  # a plan may take up to its time budget
 @given(scenario)
 def test_every_ok_plan_passes_the_verifier(data):
     scn = parse_scenario(data)

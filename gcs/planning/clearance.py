@@ -110,6 +110,25 @@ class Clearance:
         dist = np.hypot(wx - t * vx, wy - t * vy)
         return (dist >= self.orc - self.eps).all(axis=-1)
 
+    def arcs_clear(self, cx, cy, r, lo, sweep) -> np.ndarray:
+        """Arcs on circles that are not known in advance (centre cx, cy, radius r; CCW start
+        `lo`, `sweep`; arrays broadcasting to one shape): the blocked intervals of
+        `_intervals`, computed on the fly for every circle at once."""
+        cx, cy, r, lo, sweep = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (cx, cy, r, lo, sweep)))
+        if not self.circles:
+            return np.ones(cx.shape, dtype=bool)
+        eps, r_ = self.eps, r[..., None]
+        dist = np.hypot(self.ox - cx[..., None], self.oy - cy[..., None])
+        meet = (dist < r_ + self.orc - eps) & (dist + self.orc > r_ + eps)
+        whole = meet & (dist + r_ <= self.orc + eps)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_a = (r_ * r_ + dist * dist - self.orc * self.orc) / (2 * r_ * dist)
+        half = np.arccos(np.clip(np.nan_to_num(cos_a, nan=1.0), -1.0, 1.0)) - eps / r_
+        psi = np.arctan2(self.oy - cy[..., None], self.ox - cx[..., None])
+        b_len = np.where(whole, TWO_PI, np.where(meet & (half > 0), 2 * half, 0.0))
+        b_lo = np.mod(psi - np.maximum(half, 0.0), TWO_PI)
+        return arcs_free(b_lo, b_len, lo, sweep)
+
     def blocked_table(self, circles: list[Circle]) -> tuple[np.ndarray, np.ndarray]:
         """Blocked intervals of many circles as (lo, length) arrays, padded with length 0."""
         bl = [self.blocked(c) for c in circles]

@@ -76,8 +76,9 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
             x, y = c.point(phi0 + d * alpha)
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
             g2 = Graph(sub)
-            length, node, circle = g2.lengths_to(np.array([gx]), np.array([gy]))
-            return c.r * alpha + float(length[0]), (sub, g2, int(node[0]), int(circle[0]))
+            reach = g2.lengths_to(np.array([gx]), np.array([gy]))
+            return c.r * alpha + float(reach.length[0]), (sub, g2, g2.route_to(
+                int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0])))
 
         alphas = np.linspace(0.0, extent * (1 - 1e-9), GRID + 1)
         vals = [total(a)[0] - want for a in alphas]
@@ -92,18 +93,17 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
                     lo = mid
                 else:
                     hi = mid
-            value, (sub, g2, node, circle) = total(hi)
+            value, (sub, g2, route2) = total(hi)
             if abs(value - want) > tol:
                 continue  # the bracket straddles a jump of L, not a root
-            return _assemble(prob, sol, c, ci, phi0, d, k, hi, sub, g2, node, circle, total_needed)
+            return _assemble(prob, sol, c, ci, phi0, d, k, hi, sub, g2, route2, total_needed)
     raise InfeasibleError(
         f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
         "that cannot be flown clear of the airspaces from the start turn")
 
 
-def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, total_needed) -> Solution:
+def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, route2, total_needed) -> Solution:
     gx, gy = prob.target_at(sol.time)
-    route2 = g2.route_to(node, circle)
     rest = build_path(sub, g2, route2, gx, gy)
     first = rest[0]
     merged = first.circle.d == d  # same direction at the same pose: the same circle
@@ -115,7 +115,7 @@ def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, total_
     length = sum(p.length for p in pieces)
     hold = Hold(d, k, alpha, merged, first.circle.d, sol.length,
                 (total_needed - sol.length) / prob.vp, c.r * sweep)
-    out = Solution(sol.time, Route((ci,) + route2.circles[1:]), pieces, length,
+    out = Solution(sol.time, Route((ci,) + route2.circles[1:], route2.ending), pieces, length,
                    total_needed - length, sol.grid_points, sol.evaluations, sol.notes + [
                        f"delay of {hold.delay_s:.6g} s absorbed by {k} whole turn(s) and "
                        f"{math.degrees(alpha):.6g} degrees more on the start turn"])

@@ -166,3 +166,25 @@ def point_arc_distance(px, py, arc: Arc) -> float:
         return abs(math.hypot(px - c.cx, py - c.cy) - c.r)
     (sx, sy), (ex, ey) = arc.start, arc.end
     return min(math.hypot(px - sx, py - sy), math.hypot(px - ex, py - ey))
+
+
+def turn_to_point(a: Circle, r: float, x: float, y: float, branch: int) -> tuple[float, Circle, float] | None:
+    """The C C ending: leave directed circle a at angular position phi onto the circle of
+    radius r turning the other way (tangent to a there, outside it), and reach (x, y) on it.
+
+    The second circle's centre q lies on the circle of radius a.r + r about a's centre
+    and at distance r from the point; `branch` (+1/-1) picks which of the two
+    intersections. Returns (phi, second circle, sweep on it) or None when the point is
+    not within the annulus a.r <= |p - c| <= a.r + 2r.
+    """
+    big = a.r + r
+    dx, dy = x - a.cx, y - a.cy
+    dist = math.hypot(dx, dy)
+    if dist == 0.0:
+        return None
+    cos_g = (big * big + dist * dist - r * r) / (2 * big * dist)
+    if abs(cos_g) > 1.0 + 1e-12:
+        return None
+    phi = math.atan2(dy, dx) + branch * math.acos(max(-1.0, min(1.0, cos_g)))
+    q = Circle(a.cx + big * math.cos(phi), a.cy + big * math.sin(phi), r, -a.d)
+    return phi, q, q.sweep(phi + math.pi, q.angle_of(x, y))

@@ -20,11 +20,13 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from gcs.planning.clearance import Clearance, arcs_free
-from gcs.planning.geometry import TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turning_circle
+from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turn_to_point,
+                                  turning_circle)
 
 
 @dataclass(frozen=True)
@@ -77,9 +79,21 @@ class Edge:
 
 @dataclass
 class Route:
-    """Directed circles visited, in order: the start circle, then obstacle circles."""
+    """Directed circles visited, in order: the start circle, then obstacle circles, and
+    how the path ends: 0 a tangent line to the meeting point (C S), +1/-1 a turn the
+    other way on an R_min circle through it (C C, the branch of `turn_to_point`)."""
 
     circles: tuple[int, ...]
+    ending: int = 0
+
+
+class Reach(NamedTuple):
+    """Shortest admissible lengths to many points, and how each is reached."""
+
+    length: np.ndarray
+    node: np.ndarray
+    circle: np.ndarray
+    ending: np.ndarray
 
 
 def snap_sweep(sw: float) -> float:
@@ -202,11 +216,16 @@ class Graph:
 
     # --- lengths to many meeting points at once --------------------------------
 
-    def lengths_to(self, gx: np.ndarray, gy: np.ndarray):
-        """Shortest admissible length to each point, with the node it is reached from.
+    def lengths_to(self, gx: np.ndarray, gy: np.ndarray) -> Reach:
+        """Shortest admissible length to each point, with the node, circle and ending.
 
-        Returns (length, node, circle); length is inf where no admissible path exists
-        or the point itself lies inside an airspace's clearance circle.
+        Two endings leave each node's circle: a tangent line (C S), or, where the point
+        is within R_min-turning reach of the circle, a turn the other way on an R_min
+        circle through it (C C). For a point at a fixed time the shortest path with a
+        free final heading is C S or C C with a second arc of at least pi (Bui, Soueres,
+        Boissonnat, Laumond 1994), so C C endings are kept only with that range.
+        length is inf where no admissible path exists or the point itself lies inside
+        an airspace's clearance circle.
         """
         gx, gy = np.atleast_1d(gx), np.atleast_1d(gy)
         cx, cy, r, d = (v[:, None] for v in (self.cx, self.cy, self.cr, self.cd))
@@ -222,49 +241,118 @@ class Graph:
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
 
         nodes = self.gnodes
+        if nodes.size == 0:
+            none = np.full(gx.shape, -1)
+            return Reach(np.full(gx.shape, np.inf), none, none, np.zeros(gx.shape, dtype=int))
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
+        first = self._first_arcs(nc, nphi, phi_exit, ok)
+        total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
+        ending = np.zeros(total.shape, dtype=int)
+        cc = self._turn_endings(gx, gy, dist, dx, dy)
+        if cc is not None:  # only the nodes on circles some point is within reach of
+            near, phi, second, branch, reach = cc
+            sel = np.flatnonzero(np.isin(nc, near))
+            slot = np.searchsorted(near, nc[sel])
+            arc, valid = self._first_arcs(nc[sel], nphi[sel], phi, reach, slot)
+            alt = np.where(valid, self.dist[nodes[sel]][:, None] + arc + second[slot], np.inf)
+            better = alt < total[sel]
+            total[sel] = np.where(better, alt, total[sel])
+            ending[sel] = np.where(better, branch[slot], 0)
+        best = np.argmin(total, axis=0)
+        cols = np.arange(gx.size)
+        length = np.where(self.clear.points_clear(gx, gy), total[best, cols], np.inf)
+        return Reach(length, nodes[best], nc[best], ending[best, cols])
+
+    def _first_arcs(self, nc, nphi, phi, ok, slot=None):
+        """Arc lengths from each node along its circle to the angular positions phi
+        (per circle x point, or per `slot` of the node's circle), and whether that arc is
+        clear (and `ok` holds)."""
+        slot = nc if slot is None else slot
         ndir = self.cd[nc][:, None]
-        pe = phi_exit[nc]
+        pe = phi[slot]
         sw = np.mod(ndir * (pe - nphi), TWO_PI)
         sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
         lo = np.where(ndir > 0, nphi, np.mod(pe, TWO_PI))
-        valid = ok[nc] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
-        total = np.where(valid, self.dist[nodes][:, None] + self.cr[nc][:, None] * sw + line[nc], np.inf)
-        if total.shape[0] == 0:
-            inf = np.full(gx.shape, np.inf)
-            return inf, np.full(gx.shape, -1), np.full(gx.shape, -1)
-        best = np.argmin(total, axis=0)
-        length = total[best, np.arange(gx.size)]
-        length = np.where(self.clear.points_clear(gx, gy), length, np.inf)
-        return length, nodes[best], nc[best]
+        valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
+        return self.cr[nc][:, None] * sw, valid
 
-    def route_to(self, node: int, circle: int) -> Route:
+    def _turn_endings(self, gx, gy, dist, dx, dy):
+        """The C C endings of the circles some point is within reach of: those circles,
+        and per circle x point the switch angle, second arc length, branch and
+        admissibility; None when no point is within reach of any circle."""
+        rmin = self.prob.rmin
+        inside = (dist >= self.cr[:, None] * (1 - 1e-12)) & (dist <= self.cr[:, None] + 2 * rmin)
+        near = np.flatnonzero(inside.any(axis=1))
+        if near.size == 0:
+            return None
+        inside, dist, dx, dy = inside[near], dist[near], dx[near], dy[near]
+        cx, cy, r, d = (v[near][:, None] for v in (self.cx, self.cy, self.cr, self.cd))
+        big = r + rmin
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_g = (big * big + dist * dist - rmin * rmin) / (2 * big * dist)
+        gamma = np.arccos(np.clip(np.nan_to_num(cos_g, nan=1.0), -1.0, 1.0))
+        beta = np.arctan2(dy, dx)
+        phi = second = branch = reach = None
+        for b in (1, -1):
+            ph = beta + b * gamma
+            qx, qy = cx + big * np.cos(ph), cy + big * np.sin(ph)
+            psi = np.arctan2(gy[None, :] - qy, gx[None, :] - qx)
+            v = np.mod(-d * (psi - ph - math.pi), TWO_PI)  # the second circle turns the other way
+            ok = inside & (v >= math.pi * (1 - 1e-12))
+            lo = np.where(d > 0, np.mod(psi, TWO_PI), np.mod(ph + math.pi, TWO_PI))
+            if ok.any():
+                ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
+            if phi is None:
+                phi, second, reach = np.mod(ph, TWO_PI), rmin * v, ok
+                branch = np.full(ok.shape, b)
+            else:
+                use = ok & (~reach | (rmin * v < second))
+                phi = np.where(use, np.mod(ph, TWO_PI), phi)
+                second = np.where(use, rmin * v, second)
+                branch = np.where(use, b, branch)
+                reach = reach | ok
+        return near, phi, second, branch, reach
+
+    def route_to(self, node: int, circle: int, ending: int = 0) -> Route:
         chain = []
         u = node
         while u >= 0:
             chain.append(int(self.node_circle[u]))
             u = self.pred[u]
         chain.reverse()
-        return Route(tuple(chain))
+        return Route(tuple(chain), int(ending))
 
 
 # --- one fixed structure ---------------------------------------------------------
 
 def build_path(prob: Problem, graph: Graph, route: Route, gx: float, gy: float) -> list[Piece] | None:
-    """The path along a fixed sequence of directed circles to the point (gx, gy)."""
+    """The path along a fixed sequence of directed circles to the point (gx, gy).
+
+    A C C ending (route.ending != 0) is the last arc, the second arc, and a line of
+    length zero at the meeting point, so every path is a sequence of (arcs, line) pairs.
+    """
     pieces: list[Piece] = []
     cur_k = route.circles[0]
     cur = graph.circles[cur_k]
     phi = cur.angle_of(prob.x0, prob.y0)
     for nxt_k in route.circles[1:] + (None,):
+        role = "start-turn" if graph.obstacle_of[cur_k] is None else "airspace"
+        if nxt_k is None and route.ending:
+            turn = turn_to_point(cur, prob.rmin, gx, gy, route.ending)
+            if turn is None:
+                return None
+            phi_s, second, v = turn
+            pieces.append(Arc(cur, phi, snap_sweep(cur.sweep(phi, phi_s)), role, graph.obstacle_of[cur_k]))
+            pieces.append(Arc(second, phi_s + math.pi, snap_sweep(v), "end-turn"))
+            pieces.append(Line((gx, gy), (gx, gy)))
+            return pieces
         if nxt_k is None:  # the final line, to the meeting point
             t = tangent_to_point(cur, gx, gy)
         else:
             t = tangent_circles(cur, graph.circles[nxt_k])
         if t is None:
             return None
-        role = "start-turn" if graph.obstacle_of[cur_k] is None else "airspace"
         sweep = snap_sweep(cur.sweep(phi, cur.angle_of(*t.start)))
         pieces.append(Arc(cur, phi, sweep, role, graph.obstacle_of[cur_k]))
         pieces.append(Line(t.start, t.end))
@@ -272,4 +360,3 @@ def build_path(prob: Problem, graph: Graph, route: Route, gx: float, gy: float) 
             cur_k, cur = nxt_k, graph.circles[nxt_k]
             phi = cur.angle_of(*t.end)
     return pieces
-

@@ -44,29 +44,33 @@ class NlpResult:
     target_length: float
     solve_s: float
     hold: float = 0.0
+    turn: float = 0.0  # the second arc of a C C ending
     constraint_violation: float = 0.0  # max |g| at the returned point, normalised units
 
 
 _LOCAL = threading.local()
 
 
-def _solver(k: int, hold: bool):
+def _solver(k: int, hold: bool, turn: bool):
     """The solver for a shape, built once per thread: CasADi/IPOPT function objects must
     not be called from two threads at once."""
     cache = _LOCAL.__dict__.setdefault("solvers", {})
-    if (k, hold) not in cache:
-        cache[(k, hold)] = _build(k, hold)
-    return cache[(k, hold)]
+    if (k, hold, turn) not in cache:
+        cache[(k, hold, turn)] = _build(k, hold, turn)
+    return cache[(k, hold, turn)]
 
 
-def _build(k: int, hold: bool):
-    """Solver for a route wrapping k airspaces; `hold` adds a second start-circle arc.
+def _build(k: int, hold: bool, turn: bool):
+    """Solver for a route wrapping k airspaces; `hold` adds a second start-circle arc,
+    `turn` a C C ending.
 
     With a hold (a delayed intercept, see delay.py) the first CS pair is C C S: the
     start turn, then the turn the shortest path leaves from. The caller fixes l_T,
-    which keeps the system square.
+    which keeps the system square. With a C C ending the last pair is C C S: after its
+    arc the path turns the other way with radius R_min (one more variable, the last
+    variable) and the caller fixes that pair's line at zero, which keeps it square.
     """
-    n_var = 2 * (k + 1) + 1 + (1 if hold else 0)
+    n_var = 2 * (k + 1) + 1 + (1 if hold else 0) + (1 if turn else 0)
     x = ca.SX.sym("l", n_var)
     p = ca.SX.sym("p", 5 + 4 * k + 4 + (1 if hold else 0))
     arcs, lines, lt = x[0:k + 1], x[k + 1:2 * k + 2], x[2 * k + 2]
@@ -82,25 +86,31 @@ def _build(k: int, hold: bool):
         th1 = th + d * arcs[j] / rad
         px = px + d * rad * (ca.sin(th1) - ca.sin(th))
         py = py - d * rad * (ca.cos(th1) - ca.cos(th))
+        if turn and j == k:  # the ending's second arc: radius r0, the other way
+            th2 = th1 - d * x[n_var - 1] / r0
+            px = px - d * r0 * (ca.sin(th2) - ca.sin(th1))
+            py = py + d * r0 * (ca.cos(th2) - ca.cos(th1))
+            th1 = th2
         px, py, th = px + lines[j] * ca.cos(th1), py + lines[j] * ca.sin(th1), th1
         if j < k:
             cx, cy, rad, d = p[5 + 4 * j], p[6 + 4 * j], p[7 + 4 * j], p[8 + 4 * j]
             g += [px - (cx + d * rad * ca.sin(th)), py - (cy - d * rad * ca.cos(th))]
     tx, ty, tth, ratio = p[5 + 4 * k], p[6 + 4 * k], p[7 + 4 * k], p[8 + 4 * k]
     g += [px - (tx + lt * ca.cos(tth)), py - (ty + lt * ca.sin(tth))]
-    pursuer = ca.sum1(arcs) + ca.sum1(lines) + (x[2 * k + 3] if hold else 0)
+    pursuer = ca.sum1(arcs) + ca.sum1(lines) + (x[2 * k + 3] if hold else 0) + (x[n_var - 1] if turn else 0)
     g += [ratio * pursuer - lt]  # ratio = V_T / V_P
     nlp = {"x": x, "p": p, "f": ca.sum1(x), "g": ca.vertcat(*g)}
-    return ca.nlpsol(f"intercept_{k}{'_hold' if hold else ''}", "ipopt", nlp, IPOPT_OPTIONS)
+    return ca.nlpsol(f"intercept_{k}{'_hold' if hold else ''}{'_turn' if turn else ''}", "ipopt", nlp, IPOPT_OPTIONS)
 
 
 def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess,
-          hold: tuple[float, int] | None = None) -> NlpResult:
+          hold: tuple[float, int] | None = None, turn: float | None = None) -> NlpResult:
     """Solve the model for one structure.
 
     start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
     guess: (arcs, lines, target_length) from the geometric solution; hold: (length of
-    the hold arc on the start circle, direction of the turn after it), with l_T fixed.
+    the hold arc on the start circle, direction of the turn after it), with l_T fixed;
+    turn: the length of a C C ending's second arc (the last line is then fixed at 0).
     """
     k = len(wrapped)
     s = rmin  # length unit
@@ -116,7 +126,11 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
         x0 = np.append(x0, hold[0] / s)
         lbx, ubx = np.append(lbx, 0.0), np.append(ubx, np.inf)
         lbx[2 * k + 2] = ubx[2 * k + 2] = lt / s  # the intercept time is fixed by the delay
-    solver = _solver(k, hold is not None)
+    if turn is not None:
+        x0 = np.append(x0, turn / s)
+        lbx, ubx = np.append(lbx, 0.0), np.append(ubx, np.inf)
+        lbx[2 * k + 1] = ubx[2 * k + 1] = 0.0  # the C C ending has no line
+    solver = _solver(k, hold is not None, turn is not None)
     t0 = time.perf_counter()
     out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
     dt = time.perf_counter() - t0
@@ -124,5 +138,5 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
     xs = np.asarray(out["x"]).ravel() * s
     return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
                      xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[2 * k + 2]), dt,
-                     float(xs[2 * k + 3]) if hold else 0.0,
+                     float(xs[2 * k + 3]) if hold else 0.0, float(xs[-1]) if turn is not None else 0.0,
                      float(np.max(np.abs(np.asarray(out["g"])))) if out["g"].numel() else 0.0)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,7 +33,7 @@ from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
-from gcs.planning.search import Solution, earliest_intercept
+from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import plan_exit
 from gcs.planning.verify import verify, verify_geodesic
@@ -46,6 +46,7 @@ NLP_AGREEMENT = 1e-6
 # constraints and agree with the geometric solution. The status is reported as is.
 NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
 CIRCLE_SAMPLES = 72
+BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
 
 @dataclass(frozen=True)
@@ -159,8 +160,41 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
 def _solve(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
     sol = earliest_intercept(prob, graph, clock.check)
     if sol.slack > 1e-10 * max(prob.scale, prob.vp * sol.time):
-        sol = absorb(prob, graph, sol, clock.check)
+        try:
+            sol = absorb(prob, graph, sol, clock.check)
+        except InfeasibleError:
+            sol = _later_delay(prob, graph, sol, clock)
     return sol
+
+
+def _later_delay(prob: Problem, graph: Graph, sol: Solution, clock: "_Clock") -> Solution:
+    """The shortest path is early at its earliest time but no hold flies exactly V_P T
+    (L jumps at a start circle, so the hold's total length skips V_P T): the intercept
+    is the first later time a hold can be flown, stepped on the search grid
+    and bisected on whether the hold exists."""
+    step, horizon = time_step(prob), prob.horizon or default_horizon(prob)
+
+    def held(t):
+        at = at_time(prob, graph, t)
+        if at is None or at.slack < 0:
+            return None
+        try:
+            return absorb(prob, graph, at, clock.check)
+        except InfeasibleError:
+            return None
+
+    lo, t = sol.time, sol.time + step
+    while t <= horizon:
+        found = held(t)
+        if found is not None:
+            for _ in range(BISECT_HOLD):
+                mid = 0.5 * (lo + t)
+                alt = held(mid)
+                lo, t, found = (lo, mid, alt) if alt is not None else (mid, t, found)
+            return replace(found, notes=found.notes + ["no hold fits at the first admissible time; met later"])
+        lo, t = t, t + step
+    raise InfeasibleError(f"the earliest intercept (t = {sol.time:.6g} s) needs a delay that cannot be flown "
+                          "clear of the airspaces at any later time either")
 
 
 def _check_start(prob: Problem, radii: list[float]):
@@ -310,15 +344,18 @@ def _cross_check(pl: Planned) -> NlpCheck:
     if h is not None and not h.merged:
         hold_arc = pieces.pop(0)
         hold = (hold_arc.length, h.next_direction)
+    turn = pieces.pop(-2).length if sol.route.ending else None  # the C C ending's second arc
     arcs = [p.length for p in pieces[0::2]]
     lines = [p.length for p in pieces[1::2]]
     lt = prob.vt * sol.time
     res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
-                    (arcs, lines, lt), hold)
-    geo_x = np.array(arcs + lines + [lt] + ([hold[0]] if hold else []))
-    nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else []))
+                    (arcs, lines, lt), hold, turn)
+    extra = ([hold[0]] if hold else []) + ([turn] if turn is not None else [])
+    geo_x = np.array(arcs + lines + [lt] + extra)
+    nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else [])
+                     + ([res.turn] if turn is not None else []))
     scale = max(1.0, float(geo_x.sum()))
     diff = float(np.max(np.abs(nlp_x - geo_x)) / scale)
     if res.constraint_violation > NLP_MAX_VIOLATION or diff > NLP_AGREEMENT:
@@ -327,5 +364,7 @@ def _cross_check(pl: Planned) -> NlpCheck:
     return NlpCheck(status=res.status, success=res.success, iterations=res.iterations, solve_s=res.solve_s,
                     max_relative_difference=diff, constraint_violation=res.constraint_violation,
                     f_nlp=float(nlp_x.sum()), f_geometric=float(geo_x.sum()),
-                    note="delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
-                    if hold else None)
+                    note="; ".join(n for n in (
+                        "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
+                        if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
+                        if turn is not None else "") if n) or None)

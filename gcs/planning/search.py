@@ -51,7 +51,7 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
     to enforce a time budget."""
     graph = graph or Graph(prob)
     horizon = prob.horizon or default_horizon(prob)
-    step = min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
+    step = time_step(prob)
     if not (math.isfinite(horizon) and math.isfinite(horizon / step)):
         raise InfeasibleError("the scenario's lengths and speeds are too far apart in magnitude to plan "
                               f"(horizon {horizon:.3g} s with a {step:.3g} s resolution)")
@@ -62,8 +62,8 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
         nonlocal evals
         evals += len(ts)
         gx, gy = prob.target_at(ts)
-        length, node, circle = graph.lengths_to(gx, gy)
-        return length - prob.vp * ts, length, node, circle
+        reach = graph.lengths_to(gx, gy)
+        return reach.length - prob.vp * ts, reach
 
     ts = np.linspace(0.0, horizon, m)
     k = None
@@ -100,8 +100,8 @@ def _solve_at(prob, graph, t, g, m, evals) -> Solution:
 
 def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> Solution:
     """Root of L(T) - V_P T on the structure found at `hi` (regula falsi, Illinois)."""
-    _, _, node, circle = g(np.array([hi]))
-    route = graph.route_to(int(node[0]), int(circle[0]))
+    _, reach = g(np.array([hi]))
+    route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
 
     def f(t):
         gx, gy = prob.target_at(t)
@@ -145,7 +145,7 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
     def admissible(t):
         val, pieces = f(t)
         return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and \
-            math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t)))[0][0])
+            math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
 
     a, b = lo, hi
     for _ in range(200):
@@ -160,6 +160,23 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
     length = sum(p.length for p in pieces)
     return Solution(b, route, pieces, length, prob.vp * b - length, m, evals,
                     notes=["shortest admissible path is shorter than V_P T at the earliest intercept"])
+
+
+def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
+    """The shortest admissible path to the target's position at time t (slack V_P t - L),
+    or None when there is none."""
+    reach = graph.lengths_to(*map(np.atleast_1d, prob.target_at(t)))
+    if not math.isfinite(reach.length[0]):
+        return None
+    route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
+    pieces = build_path(prob, graph, route, *prob.target_at(t))
+    length = sum(p.length for p in pieces)
+    return Solution(t, route, pieces, length, prob.vp * t - length)
+
+
+def time_step(prob: Problem) -> float:
+    """The search grid's spacing: half the smallest radius over the closing speed."""
+    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
 
 
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
