@@ -67,6 +67,8 @@ class Settings(BaseSettings):
     max_time_budget_s: float = Field(10.0, gt=0, le=60, description="cap on a scenario's time_budget_s")
     plan_grace_s: float = Field(5.0, ge=0, description="wait this long past the budget before 503")
     max_uploads: int = Field(8, ge=1, le=256, description="uploads in progress at once; more get 503")
+    max_event_streams: int = Field(16, ge=1, le=1024, description="upload event streams open at once; more get 503")
+    max_stream_s: float = Field(900.0, gt=0, description="an event stream ends after this long (reconnect to resume)")
     max_track_s: float = Field(600.0, ge=0, description="cap on an upload's flight-tracking time")
     link_timeout_s: float = Field(10.0, gt=0, le=120, description="heartbeat wait when connecting")
     # Bounds on what one request or one client can cost (docs/api.md "Bounds").

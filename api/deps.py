@@ -8,7 +8,7 @@ from fastapi import Depends, Path, Request
 from .config import Settings
 from .planning import PlanRunner
 from .store import PlanRow, Store
-from .uploading import UploadRunner
+from .uploading import BackgroundUploads, UploadRunner
 
 
 def settings_dep(request: Request) -> Settings:
@@ -23,7 +23,7 @@ def runner_dep(request: Request) -> PlanRunner:
     return request.app.state.runner
 
 
-def uploads_dep(request: Request) -> UploadRunner:
+def uploads_dep(request: Request) -> BackgroundUploads:
     return request.app.state.uploads
 
 
@@ -44,7 +44,7 @@ def client_dep(request: Request) -> str:
 SettingsDep = Annotated[Settings, Depends(settings_dep)]
 StoreDep = Annotated[Store, Depends(store_dep)]
 RunnerDep = Annotated[PlanRunner, Depends(runner_dep)]
-UploadsDep = Annotated[UploadRunner, Depends(uploads_dep)]
+UploadsDep = Annotated[BackgroundUploads, Depends(uploads_dep)]
 RendersDep = Annotated[UploadRunner, Depends(renders_dep)]
 ClientDep = Annotated[str, Depends(client_dep)]
 PlanId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="plan id (32 hex digits)")]

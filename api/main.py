@@ -16,7 +16,7 @@ from .hosts import AllowedHosts
 from .limits import BodyLimit
 from .planning import PlanRunner
 from .store import Store
-from .uploading import UploadRunner
+from .uploading import BackgroundUploads, UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
 ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema")
@@ -30,7 +30,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.store = Store(settings.data_dir)
         app.state.runner = PlanRunner(settings.plan_executor, settings.plan_workers,
                                       per_client=settings.client_plans, max_queued=settings.max_plans_queued)
-        app.state.uploads = UploadRunner(settings.max_uploads)
+        app.state.uploads = BackgroundUploads(settings.max_uploads, settings.max_event_streams)
         app.state.renders = UploadRunner(settings.max_renders, "renders", settings.render_workers)
         try:
             yield

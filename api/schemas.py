@@ -80,8 +80,8 @@ class UploadPublic(BaseModel):
     created: float
     ok: bool
     state: Literal["started", "interrupted", "done", "failed"] = Field(
-        description="started: in progress; interrupted: the service stopped before it ended (the "
-                    "vehicle may hold the mission, or be flying it)")
+        description="started: in progress (ok is false until it ends); interrupted: the service stopped "
+                    "before it ended (the vehicle may hold the mission, or be flying it)")
     vehicle: str | None = None
     items_acked: int | None = None
     retries: int | None = None

@@ -170,21 +170,31 @@ class Store:
                              (int(ok), json.dumps({**kept, **result, "state": "done" if ok else "failed"}),
                               upload_id))
 
-    def list_uploads(self, plan_id: str) -> list[dict[str, Any]]:
-        """Every upload of a plan; a "started" one that is not running here or in another process
-        (none writes its session) was interrupted: the service stopped before it ended."""
+    def _upload_doc(self, r: tuple, running: bool) -> dict[str, Any]:
+        doc = {"id": r[0], "plan_id": r[1], "created": r[2], "ok": bool(r[3]), **json.loads(r[4])}
+        doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
+        # A "started" one that is not running here or in another process (none writes its
+        # session) was interrupted: the service stopped before it ended.
+        if doc["state"] == "started" and not (running or being_written(self.session_path(doc["plan_id"]))):
+            doc["state"] = "interrupted"
+        return doc
+
+    def get_upload(self, upload_id: int) -> dict[str, Any]:
         with self._lock:
-            rows = self._db.execute("SELECT id, created, ok, result FROM uploads WHERE plan_id = ? "
+            r = self._db.execute("SELECT id, plan_id, created, ok, result FROM uploads WHERE id = ?",
+                                 (upload_id,)).fetchone()
+            running = r is not None and r[1] in self._uploading
+        if r is None:
+            raise NotFoundError(f"no upload with id {upload_id}")
+        return self._upload_doc(r, running)
+
+    def list_uploads(self, plan_id: str) -> list[dict[str, Any]]:
+        """Every upload of a plan, oldest first."""
+        with self._lock:
+            rows = self._db.execute("SELECT id, plan_id, created, ok, result FROM uploads WHERE plan_id = ? "
                                     "ORDER BY id", (plan_id,)).fetchall()
             running = plan_id in self._uploading
-        out = []
-        for r in rows:
-            doc = {"id": r[0], "created": r[1], "ok": bool(r[2]), **json.loads(r[3])}
-            doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
-            if doc["state"] == "started" and not (running or being_written(self.session_path(plan_id))):
-                doc["state"] = "interrupted"
-            out.append(doc)
-        return out
+        return [self._upload_doc(r, running) for r in rows]
 
     def claim_upload(self, plan_id: str) -> None:
         """One upload per session at a time: the session file is rewritten while it runs."""

@@ -13,7 +13,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -22,6 +21,7 @@ import httpx
 from mcap.reader import make_reader
 
 from gcs.session.log import TOPICS, read_session
+from upload_wait import events, finished, sse
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -113,11 +113,21 @@ def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
     with mock_vehicle("--speedup", "50", "--home", BANGLADESH_HOME) as port, \
             server(tmp_path / "data", GCS_VEHICLES=vehicles(mock=f"udpout:127.0.0.1:{port}")) as srv:
         plan = httpx.post(f"{srv.url}/v1/plans", json=scenario("bangladesh"), timeout=30).json()
-        r = httpx.post(f"{srv.url}/v1/plans/{plan['id']}/uploads", timeout=90,
+        r = httpx.post(f"{srv.url}/v1/plans/{plan['id']}/uploads", timeout=30,
                        json={"vehicle": "mock", "start": True, "fence": True, "track_s": 4})
-        assert r.status_code == 201, r.text
-        up = r.json()
-        assert up["verified"] is True and up["started"] is True and up["ok"] is True
+        assert r.status_code == 202, r.text
+        assert r.json()["state"] == "started" and r.json()["ok"] is False and r.json()["vehicle"] == "mock"
+        assert r.headers["location"] == f"/v1/uploads/{r.json()['id']}"
+        seen = events(srv.url, r.json()["id"])
+        kinds = [k for k, _ in seen]
+        assert kinds[-1] == "done" and kinds.count("done") == 1 and "position" in kinds, kinds
+        stages = [d["stage"] for k, d in seen if k == "progress"]
+        assert stages[0] == "connect" and {"upload mission", "upload fence", "verify mission"} <= set(stages)
+        fixes = [d for k, d in seen if k == "position"]
+        assert all(20 < f["lat"] < 26 and 86 < f["lon"] < 93 for f in fixes)  # around the Bangladesh home
+        up = httpx.get(f"{srv.url}{r.headers['location']}").json()
+        assert seen[-1][1].items() <= up.items() and up["mission"]["items"]  # the event leaves the mission out
+        assert up["state"] == "done" and up["verified"] is True and up["started"] is True and up["ok"] is True
         assert [u["id"] for u in httpx.get(f"{srv.url}/v1/plans/{plan['id']}/uploads").json()] == [up["id"]]
         log_bytes = httpx.get(f"{srv.url}/v1/plans/{plan['id']}/log.mcap", timeout=30).content
     path = tmp_path / "session.mcap"
@@ -155,10 +165,9 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
         with server(data, GCS_VEHICLES=vehicles(mock=f"udpout:127.0.0.1:{port}")) as srv:
             ids = [httpx.post(f"{srv.url}/v1/plans", json=scenario(n), timeout=30).json()["id"]
                    for n in ("ex1a", "ex2c", "bangladesh")]
-            upload = threading.Thread(target=lambda: _quiet_post(
-                f"{srv.url}/v1/plans/{ids[2]}/uploads", {"vehicle": "mock", "start": True, "track_s": 60}),
-                daemon=True)
-            upload.start()
+            upload = httpx.post(f"{srv.url}/v1/plans/{ids[2]}/uploads", timeout=30,
+                                json={"vehicle": "mock", "start": True, "track_s": 60})
+            assert upload.status_code == 202, upload.text
             part = data / "sessions" / f"{ids[2]}.mcap.part"
             deadline = time.monotonic() + 30
             while not part.exists() and time.monotonic() < deadline:
@@ -168,7 +177,6 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
             workers = _children(srv.proc.pid)
             assert workers, "the server should plan in worker processes"
             srv.kill()
-            upload.join(timeout=30)
             deadline = time.monotonic() + 10
             while any(_alive(p) for p in workers) and time.monotonic() < deadline:
                 time.sleep(0.1)
@@ -190,6 +198,7 @@ def test_sigkill_during_an_upload_loses_no_acknowledged_plan(tmp_path):
             uploads = httpx.get(f"{srv.url}/v1/plans/{ids[2]}/uploads", timeout=10).json()
             assert [(u["state"], u["ok"], u["vehicle"]) for u in uploads] == [("interrupted", False, "mock")]
             assert "udpout" not in json.dumps(uploads)
+            assert httpx.get(f"{srv.url}/v1/uploads/{upload.json()['id']}", timeout=10).json() == uploads[0]
 
 
 def _children(pid: int) -> list[int]:
@@ -205,13 +214,6 @@ def _alive(pid: int) -> bool:
     except (FileNotFoundError, ProcessLookupError):
         return False
     return state != "Z"  # a zombie has exited; only its parent's wait is missing
-
-
-def _quiet_post(url: str, body: dict) -> None:
-    try:
-        httpx.post(url, json=body, timeout=60)
-    except httpx.HTTPError:
-        pass  # the server is killed mid-request
 
 
 def _perturbed(rng: random.Random, name: str) -> dict:
@@ -252,9 +254,15 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
                     GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
             pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
             r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30, json={"vehicle": "silent"})
-            assert r.status_code == 504 and r.json()["error"] == "transfer_failed"
+            assert r.status_code == 202, r.text
+            up = finished(lambda path: httpx.get(f"{srv.url}{path}", timeout=10).json(), r.json()["id"], 30)
+            assert up["state"] == "failed" and up["status"] == 504 and up["error"] == "transfer_failed"
             failed = httpx.get(f"{srv.url}/v1/plans/{pid}/uploads").json()
-            assert failed[0]["ok"] is False and failed[0]["status"] == 504
+            assert failed == [up]
+            # A stream opened after the end replays the upload, then ends.
+            seen = events(srv.url, up["id"])
+            assert seen[0] == ("progress", {"stage": "connect", "done": 0, "total": 1})
+            assert [k for k, _ in seen] == ["progress", "failed"] and seen[1][1].items() <= up.items()
             log = httpx.get(f"{srv.url}/v1/plans/{pid}/log.mcap").content
         path = tmp_path / "s.mcap"
         path.write_bytes(log)
@@ -322,16 +330,17 @@ def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
     async def go(base: str) -> list[int]:
         async with httpx.AsyncClient(base_url=base, timeout=60) as client:
             ids = [(await client.post("/v1/plans", json=scenario(n))).json()["id"] for n in ("ex1a", "ex1b")]
-            first = asyncio.create_task(client.post(f"/v1/plans/{ids[0]}/uploads", json={"vehicle": "silent"}))
-            await asyncio.sleep(0.5)  # the first one is waiting for a heartbeat now
+            first = await client.post(f"/v1/plans/{ids[0]}/uploads", json={"vehicle": "silent"})
+            # The first one holds the only slot, waiting for a heartbeat, until it times out.
             second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"vehicle": "silent"})
             health = await client.get("/healthz")  # other routes are not starved meanwhile
-            return [(await first).status_code, second.status_code, health.status_code]
+            state = (await client.get(f"/v1/uploads/{first.json()['id']}")).json()["state"]
+            return [first.status_code, second.status_code, health.status_code, state]
 
     try:
         with server(tmp_path / "data", GCS_MAX_UPLOADS="1", GCS_LINK_TIMEOUT_S="3",
                     GCS_VEHICLES=vehicles(silent=url)) as srv:
-            assert asyncio.run(go(srv.url)) == [504, 503, 200]
+            assert asyncio.run(go(srv.url)) == [202, 503, 200, "started"]
     finally:
         silent.close()
 

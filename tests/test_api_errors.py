@@ -17,6 +17,7 @@ from api.config import Settings
 from api.deps import runner_dep
 from api.errors import STATUS, TRANSFER_STATUS, status_of
 from api.main import create_app
+from upload_wait import finished
 from gcs.errors import (EXIT_CODES, DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError,
                         LogError, NotFoundError, OverloadedError, PlanningTimeout, PlotError, ScenarioError,
                         SessionBusyError, SolverError, TransferError, TransferFailure, UploadBusyError,
@@ -169,9 +170,11 @@ def test_a_corrupt_session_log_is_a_clean_error_without_server_paths(app, tmp_pa
             assert doc["error"] == "log_error" and "session log" in doc["detail"]
         assert client.get(f"/v1/plans/{pid}/plot.svg", params={"flown": False}).status_code == 200
 
-        # The upload is refused before the vehicle is contacted, and the damaged file kept:
+        # The upload fails before the vehicle is contacted, and the damaged file is kept:
         # appending would rewrite it from its readable part.
-        doc = clean(client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "silent"}), 409)
+        started = clean(client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "silent"}), 202)
+        doc = finished(lambda path: clean(client.get(path), 200), started["id"])
+        assert doc["state"] == "failed" and doc["status"] == 409
         assert doc["error"] == "session_damaged" and "truncated or corrupt" in doc["detail"]
         assert log.read_bytes() == good[: len(good) // 2]
         assert not log.with_name(log.name + ".part").exists()

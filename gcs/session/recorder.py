@@ -169,15 +169,18 @@ def record_plan(path: str | Path, plan: Plan) -> Path:
 
 
 def record_upload(path: str | Path | None, plan: Plan, opts: UploadOptions,
-                  progress: Progress | None = None) -> RecordedUpload:
+                  progress: Progress | None = None, on_position: Callable[[dict], None] | None = None,
+                  built: tuple[Any, list] | None = None) -> RecordedUpload:
     """Upload `plan` to the vehicle at `opts.connect` on one connection, recording it.
 
     The upload is appended to the session file at `path`; where there is none, a new
     session starts there with the plan. None records nothing. The "started" record is
     written ahead (the file finished and renamed) before the vehicle is contacted, so a
     process killed during the upload leaves it. A session file that cannot be read whole
-    is kept and refused (SessionDamagedError) before anything is written. Raises LinkError
-    or TransferError after recording the failure.
+    is kept and refused (SessionDamagedError) before anything is written. `progress` and
+    `on_position` see the steps and the vehicle's positions as they happen; `built` is the
+    (mission, fence) when the caller has built them already. Raises LinkError or
+    TransferError after recording the failure.
     """
     path = Path(path) if path is not None else None
     if path is not None:
@@ -192,10 +195,10 @@ def record_upload(path: str | Path | None, plan: Plan, opts: UploadOptions,
                 rec.plan(plan)
             rec.started(plan, opts)
     with (SessionWriter(path) if path is not None else nullcontext()) as log:
-        rec = SessionRecorder(log)
+        rec = SessionRecorder(log, on_position)
         if path is not None:
             log.copy_from(path)
-        with rec.upload(plan, opts, progress, announced=path is not None) as session:
+        with rec.upload(plan, opts, progress, built, announced=path is not None) as session:
             result = session.run(verify=opts.verify, start=opts.start)
             track = _track(session, opts.track_s) if opts.start and opts.track_s > 0 else None
         rec.done(result, track)
