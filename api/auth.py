@@ -37,8 +37,10 @@ ROLES = ("viewer", "planner", "operator")
 Role = Literal["viewer", "planner", "operator"]
 TOKEN_PREFIX = "gcs_"
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
-# Routes anyone may call: liveness and the API's own description (no data in either).
-PUBLIC_PATHS = frozenset({"/healthz", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
+# Routes anyone may call: liveness, the API's own description and the map page with its
+# static files (no data in any of them; the page calls the API with the operator's token).
+PUBLIC_PATHS = frozenset({"/healthz", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json",
+                          "/", "/static"})
 
 
 class TokenRecord(BaseModel):

@@ -15,11 +15,12 @@ from .config import Settings, get_settings
 from .hosts import AllowedHosts
 from .limits import BodyLimit
 from .planning import PlanRunner
+from .routes.page import mount_static
 from .store import Store
 from .uploading import BackgroundUploads, UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema")
+ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "page")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -48,6 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     for name in ROUTERS:
         app.include_router(importlib.import_module(f"api.routes.{name}").router)
+    mount_static(app)
     missing = undeclared_routes(app)
     if missing:  # every route declares its role (api.auth.require) or is public
         raise RuntimeError(f"routes without a role: {', '.join(missing)}")
