@@ -378,3 +378,39 @@ def test_tokens_roles_and_host_names_on_a_real_server(tmp_path):
         _gcs("token", "revoke", "--auth-file", auth, "viewer-1")
         assert httpx.get(plan, headers=as_("viewer"), timeout=10).status_code == 401
         assert httpx.get(plan, headers=as_("operator"), timeout=10).status_code == 200
+
+
+def test_upload_event_streams_are_bounded_and_resume(tmp_path):
+    auth = str(tmp_path / "auth.json")
+    token = {role: _gcs("token", "add", "--role", role, "--auth-file", auth).splitlines()[-1]
+             for role in ("viewer", "operator")}
+    viewer, operator = ({"Authorization": f"Bearer {token[r]}"} for r in ("viewer", "operator"))
+    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    silent.bind(("127.0.0.1", 0))  # the upload waits for a heartbeat until the link timeout
+    try:
+        with server(tmp_path / "data", args=("--auth-file", auth), GCS_MAX_EVENT_STREAMS="1",
+                    GCS_MAX_STREAM_S="1.5", GCS_LINK_TIMEOUT_S="6") as srv:
+            pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), headers=operator, timeout=30).json()["id"]
+            up = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", headers=operator, timeout=30,
+                            json={"connect": f"udpout:127.0.0.1:{silent.getsockname()[1]}"}).json()
+            url = f"{srv.url}/v1/uploads/{up['id']}/events"
+            assert httpx.get(url, timeout=10).status_code == 401
+            assert httpx.get(f"{srv.url}/v1/uploads/999/events", headers=viewer, timeout=10).status_code == 404
+            seen: list[tuple[str, dict, str]] = []
+            with httpx.stream("GET", url, headers=viewer, timeout=10) as first:
+                assert first.status_code == 200
+                second = httpx.get(url, headers=viewer, timeout=10)  # one stream at a time here
+                assert second.status_code == 503 and second.json()["error"] == "overloaded"
+                seen += sse(first.iter_lines())  # ends by itself at the stream's lifetime
+            assert [k for k, _, _ in seen] == ["progress", "expired"]
+            deadline = time.monotonic() + 30
+            while seen[-1][0] == "expired":  # resume where it stopped until the upload ends
+                assert time.monotonic() < deadline
+                with httpx.stream("GET", url, headers={**viewer, "Last-Event-ID": seen[-1][2]}, timeout=10) as r:
+                    assert r.status_code == 200  # the slot came back when the last stream ended
+                    seen += sse(r.iter_lines())
+            kinds = [k for k, _, _ in seen if k != "expired"]
+            assert kinds == ["progress", "failed"]  # nothing repeated across the reconnects
+            assert seen[-1][1]["status"] == 504 and seen[-1][1]["failure"] == "no_heartbeat"
+    finally:
+        silent.close()

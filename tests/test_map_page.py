@@ -90,7 +90,7 @@ def test_map_page_draws_the_plan_and_the_live_track(tmp_path, browser):
         seg = next(s for s in with_latlon if s["type"] == "line" and s["length"] > 50_000)
         index = with_latlon.index(seg)
         ActionChains(browser).move_to_element(css("path.gcs-segment")[index]).perform()
-        tooltip = wait_for("the segment's tooltip", lambda: css(".leaflet-tooltip"))[0].text
+        tooltip = wait_for("the segment's tooltip", lambda: css(".leaflet-tooltip:not(.gcs-label)"))[0].text
         assert f"ℓ{seg['ell']} = {seg['length'] / 1000:.1f} km" in tooltip, tooltip
 
         # An upload with start from the page's form; the track grows while the mock flies.

@@ -72,10 +72,11 @@ function drawGraticule() {
     L.marker([lat, w], { interactive: false, icon: L.divIcon({ className: "gcs-label", html: "", iconSize: null }) })
       .addTo(graticule).getElement().textContent = `${Math.abs(lat).toFixed(digits)}°${lat >= 0 ? "N" : "S"}`;
   }
+  const labelLat = n - (n - s) * 0.004; // along the top edge (the scale bar has the bottom)
   for (let lon = Math.ceil(w / step) * step; lon <= e; lon += step) {
     L.polyline([[s, lon], [n, lon]], style).addTo(graticule);
     const l = ((lon + 540) % 360) - 180;
-    L.marker([s, lon], { interactive: false, icon: L.divIcon({ className: "gcs-label", html: "", iconSize: null }) })
+    L.marker([labelLat, lon], { interactive: false, icon: L.divIcon({ className: "gcs-label", html: "", iconSize: null }) })
       .addTo(graticule).getElement().textContent = `${Math.abs(l).toFixed(digits)}°${l >= 0 ? "E" : "W"}`;
   }
 }
@@ -119,6 +120,11 @@ function segmentLatLngs(s) {
   return out;
 }
 
+function label(latlng, text) {
+  L.tooltip({ permanent: true, direction: "right", offset: [8, 0], className: "gcs-label", interactive: false })
+    .setLatLng(latlng).setContent(el("span", text)).addTo(planLayer);
+}
+
 function tip(layer, lines, options = {}) {
   const d = el("div");
   lines.forEach((line, i) => d.append(i ? el("div", line) : el("b", line)));
@@ -135,11 +141,16 @@ function drawPlan(plan) {
       dashArray: "4 4", fill: false, className: "gcs-margin" }), [a.name, `margin ${km(a.margin_m)}`]).addTo(planLayer);
     tip(L.circle([a.lat, a.lon], { radius: a.radius_m, color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
       className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`]).addTo(planLayer);
+    label([a.lat, a.lon], a.name);
   }
   for (const f of features) {
     const role = f.properties.role;
     const ll = (c) => [c[1], c[0]];
     if (role === "target") {
+      const first = ll(f.geometry.coordinates[0]);
+      L.circleMarker(first, { radius: 5, color: "#fff", weight: 2, fillColor: COLORS.target, fillOpacity: 1,
+        interactive: false, className: "gcs-target-start" }).addTo(planLayer);
+      label(first, (plan.scenario && plan.scenario.target && plan.scenario.target.name) || "target");
       tip(L.polyline(f.geometry.coordinates.map(ll), { color: COLORS.target, weight: 2.5, dashArray: "6 5",
         className: "gcs-target" }), ["target", plan.target ? `${plan.target.speed_mps.toFixed(0)} m/s, heading ${plan.target.heading_deg.toFixed(0)}°` : ""]).addTo(planLayer);
     } else if (role === "pursuer") {
@@ -154,9 +165,11 @@ function drawPlan(plan) {
     } else if (role === "intercept") {
       tip(L.circleMarker(ll(f.geometry.coordinates), { radius: 7, color: "#fff", weight: 2, fillColor: COLORS.airspace,
         fillOpacity: 1, className: "gcs-intercept" }), ["intercept", `t = ${clock(f.properties.time_s)}`]).addTo(planLayer);
+      label(ll(f.geometry.coordinates), `intercept ${clock(f.properties.time_s)}`);
     } else if (role === "pursuer-start") {
       tip(L.circleMarker(ll(f.geometry.coordinates), { radius: 6, color: "#fff", weight: 2, fillColor: COLORS.path,
         fillOpacity: 1, className: "gcs-start" }), ["start", plan.pursuer ? `${plan.pursuer.speed_mps.toFixed(0)} m/s, heading ${plan.pursuer.heading_deg.toFixed(0)}°` : ""]).addTo(planLayer);
+      label(ll(f.geometry.coordinates), (plan.scenario && plan.scenario.pursuer && plan.scenario.pursuer.name) || "start");
     }
   }
   // The segments of the path, wide and nearly transparent: hovering one names its ℓ.
@@ -261,6 +274,8 @@ function onEvent(ev, planId) {
       ? `done: ${d.items_acked} items${d.verified ? ", verified" : ""}${d.started ? ", started" : ""}`
       : `failed (${d.status}): ${d.detail}`;
     $("stage").className = `state-${ev.kind}`;
+    if (ev.kind === "done") $("bar").value = $("bar").max;
+    say(`upload #${d.id} ${ev.kind === "done" ? "done" : "failed"}`, ev.kind !== "done");
     showUploads(planId);
     return true;
   }
