@@ -21,7 +21,8 @@ def scenario(name: str) -> dict:
 
 
 def _declared(app) -> list[tuple[str, str, str | None]]:
-    return [(m, r.path, route_role(r)) for r in app_routes(app) for m in sorted(r.methods - {"HEAD"})]
+    # The static files' mount has no methods: it is public, and checked by undeclared_routes.
+    return [(m, r.path, route_role(r)) for r in app_routes(app) for m in sorted((r.methods or set()) - {"HEAD"})]
 
 
 # Built once at collection (no lifespan runs, nothing touches disk) to parametrize over.
@@ -59,7 +60,7 @@ def test_every_route_declares_a_role_or_is_public():
     assert undeclared_routes(app) == []
     declared = _declared(app)
     public = {p for _, p, role in declared if role is None}
-    assert public == {"/healthz", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"}
+    assert public == {"/healthz", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json", "/"}
     for method, path, role in declared:
         if role is None:
             continue
@@ -68,6 +69,19 @@ def test_every_route_declares_a_role_or_is_public():
         if path.endswith("/uploads") and method == "POST":
             assert role == "operator"
     assert ("POST", "/v1/plans", "planner") in declared
+
+
+def test_the_map_page_and_its_files_are_public_and_load_only_from_here(client):
+    r = client.get("/")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    policy = dict(d.strip().split(" ", 1) for d in r.headers["content-security-policy"].split(";"))
+    assert policy["default-src"] == "'none'" and policy["script-src"] == "'self'"
+    assert policy["connect-src"] == "'self'" and policy["frame-ancestors"] == "'none'"
+    for path in ("/static/map.js", "/static/vendor/leaflet/leaflet.js", "/static/vendor/leaflet/LICENSE",
+                 "/static/vendor/natural-earth/land-110m.geojson"):
+        assert client.get(path).status_code == 200, path
+    assert client.get("/static/../auth.py").status_code == 404
+    assert client.get("/v1/plans").status_code == 401  # the data still needs a token
 
 
 def test_a_route_added_without_a_role_is_found_and_refused():
