@@ -52,7 +52,7 @@ class LiveUpload:
         self._seq = 0
         self._changed = asyncio.Event()  # touched on the loop only
         self._last_stage: tuple[str, int] | None = None
-        self._last_position = 0.0
+        self._last_position = float("-inf")  # the first position always goes out
 
     # --- the upload's thread ---------------------------------------------------------
     def publish(self, kind: str, data: dict[str, Any]) -> None:
