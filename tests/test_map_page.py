@@ -5,6 +5,7 @@ The screenshot is kept under the test's tmp dir (docs/img/map.png is one of thes
 """
 from __future__ import annotations
 
+import json
 import shutil
 import time
 from pathlib import Path
@@ -120,3 +121,22 @@ def test_map_page_draws_the_plan_and_the_live_track(tmp_path, browser):
         browser.save_screenshot(str(shot))
         assert shot.stat().st_size > 20_000 and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         print(f"screenshot: {shot}")
+
+        # The form plans a pasted scenario; a bad one is refused with the field named.
+        browser.find_element(By.CSS_SELECTOR, "#new-box summary").click()
+        bad = scenario("bangladesh")
+        bad["pursuer"]["lat"] = 100
+        for doc in (bad, scenario("bangladesh")):
+            browser.execute_script("document.getElementById('scenario').value = arguments[0]", json.dumps(doc))
+            browser.find_element(By.ID, "mode").send_keys("avoid")
+            browser.find_element(By.CSS_SELECTOR, "#plan-form button").click()
+            if doc is bad:
+                msg = wait_for("the 422", lambda: "422" in browser.find_element(By.ID, "message").text
+                               and browser.find_element(By.ID, "message").text)
+                assert "pursuer.lat" in msg, msg
+        wait_for("the new plan in the list", lambda: len(css("#plans li")) == 2)
+        wait_for("the new plan selected", lambda: "selected" in css("#plans li")[0].get_attribute("class"))
+        assert "planned" in browser.find_element(By.ID, "message").text
+        total = httpx.get(f"{srv.url}/v1/plans", headers=bearer, timeout=10).json()["items"]
+        assert len(total) == 2 and total[1]["id"] == css("#plans li")[0].get_attribute("data-id")
+        assert total[1]["route"] in browser.find_element(By.ID, "plan-facts").text
