@@ -171,7 +171,7 @@ class Store:
                               upload_id))
 
     def _upload_doc(self, r: tuple, running: bool) -> dict[str, Any]:
-        doc = {"id": r[0], "plan_id": r[1], "created": r[2], "ok": bool(r[3]), **json.loads(r[4])}
+        doc = {**json.loads(r[4]), "id": r[0], "plan_id": r[1], "created": r[2], "ok": bool(r[3])}
         doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
         # A "started" one that is not running here or in another process (none writes its
         # session) was interrupted: the service stopped before it ended.

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import sqlite3
 import threading
 from types import SimpleNamespace
 
@@ -11,33 +10,33 @@ import pytest
 
 from api import uploading
 from api.store import Store
-from api.uploading import LiveUpload, UploadRunner
-from gcs.errors import OverloadedError
+from api.uploading import BackgroundUploads, LiveUpload
+from gcs.errors import NotFoundError, OverloadedError
 
 
-def test_upload_rows_run_then_end_and_old_indexes_are_migrated(tmp_path):
+def test_upload_rows_are_read_one_by_one_as_the_plan_lists_them(tmp_path):
     # An index written before uploads had a state: one ok and one failed row.
-    db = sqlite3.connect(tmp_path / "index.sqlite3")
-    db.executescript("""CREATE TABLE uploads (id INTEGER PRIMARY KEY AUTOINCREMENT, plan_id TEXT NOT NULL,
-                        created REAL NOT NULL, ok INTEGER NOT NULL, result TEXT NOT NULL);""")
-    db.execute("INSERT INTO uploads (plan_id, created, ok, result) VALUES ('p', 1.0, 1, ?)",
-               (json.dumps({"items_acked": 3}),))
-    db.execute("INSERT INTO uploads (plan_id, created, ok, result) VALUES ('p', 2.0, 0, ?)",
-               (json.dumps({"error": "link_error", "status": 504}),))
-    db.commit()
-    db.close()
     store = Store(tmp_path)
-    assert [(u["state"], u["ok"]) for u in store.list_uploads("p")] == [("done", True), ("failed", False)]
-    uid, _ = store.add_upload("p")
-    assert store.get_upload(uid)["state"] == "running" and store.get_upload(uid)["ok"] is None
-    store.close()
-    # The process that ran it is gone: the next one says so.
-    store = Store(tmp_path)
+    with store._lock:
+        store._db.execute("INSERT INTO uploads (plan_id, created, ok, result) VALUES ('p', 1.0, 1, ?)",
+                          (json.dumps({"items_acked": 3}),))
+        store._db.execute("INSERT INTO uploads (plan_id, created, ok, result) VALUES ('p', 2.0, 0, ?)",
+                          (json.dumps({"error": "link_error", "status": 504}),))
+    listed = store.list_uploads("p")
+    assert [(u["state"], u["ok"]) for u in listed] == [("done", True), ("failed", False)]
+    assert [store.get_upload(u["id"]) for u in listed] == listed
+    # Written ahead: "started" while this process runs it, "interrupted" once nothing does.
+    store.claim_upload("p")
+    uid, _ = store.begin_upload("p", {"vehicle": "mock"})
+    assert (store.get_upload(uid)["state"], store.get_upload(uid)["vehicle"]) == ("started", "mock")
+    store.release_upload("p")
     assert store.get_upload(uid)["state"] == "interrupted"
-    uid2, _ = store.add_upload("p")
-    store.finish_upload(uid2, True, {"items_acked": 5, "id": "ignored", "state": "ignored"})
-    got = store.get_upload(uid2)
-    assert (got["id"], got["state"], got["ok"], got["items_acked"]) == (uid2, "done", True, 5)
+    store.finish_upload(uid, True, {"items_acked": 5, "id": "ignored"})
+    got = store.get_upload(uid)
+    assert (got["id"], got["plan_id"], got["state"], got["ok"], got["items_acked"], got["vehicle"]) == \
+        (uid, "p", "done", True, 5, "mock")
+    with pytest.raises(NotFoundError, match="no upload with id 99"):
+        store.get_upload(99)
     store.close()
 
 
@@ -77,7 +76,7 @@ def test_positions_are_thinned_and_the_history_is_bounded(monkeypatch):
 
 
 def test_stream_slots_are_counted():
-    runner = UploadRunner(1, max_streams=2)
+    runner = BackgroundUploads(1, max_streams=2)
     runner.open_stream()
     runner.open_stream()
     with pytest.raises(OverloadedError, match="2 event streams are already open"):
