@@ -389,10 +389,11 @@ def test_upload_event_streams_are_bounded_and_resume(tmp_path):
     silent.bind(("127.0.0.1", 0))  # the upload waits for a heartbeat until the link timeout
     try:
         with server(tmp_path / "data", args=("--auth-file", auth), GCS_MAX_EVENT_STREAMS="1",
-                    GCS_MAX_STREAM_S="1.5", GCS_LINK_TIMEOUT_S="6") as srv:
+                    GCS_MAX_STREAM_S="1.5", GCS_LINK_TIMEOUT_S="6",
+                    GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
             pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), headers=operator, timeout=30).json()["id"]
             up = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", headers=operator, timeout=30,
-                            json={"connect": f"udpout:127.0.0.1:{silent.getsockname()[1]}"}).json()
+                            json={"vehicle": "silent"}).json()
             url = f"{srv.url}/v1/uploads/{up['id']}/events"
             assert httpx.get(url, timeout=10).status_code == 401
             assert httpx.get(f"{srv.url}/v1/uploads/999/events", headers=viewer, timeout=10).status_code == 404

@@ -48,7 +48,7 @@ def finished(get: Callable[[str], dict], upload_id: int, timeout: float = 120) -
     deadline = time.monotonic() + timeout
     while True:
         doc = get(f"/v1/uploads/{upload_id}")
-        if doc["state"] != "running":
+        if doc["state"] != "started":
             return doc
         assert time.monotonic() < deadline, f"upload {upload_id} still running after {timeout} s"
         time.sleep(0.1)
