@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from sitl_mock import MockVehicle
-from test_api_e2e import BANGLADESH_HOME, _gcs, scenario, server
+from test_api_e2e import BANGLADESH_HOME, _gcs, scenario, server, vehicles
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
@@ -58,8 +58,9 @@ def test_map_page_draws_the_plan_and_the_live_track(tmp_path, browser):
     token = _gcs("token", "add", "--role", "operator", "--auth-file", auth).splitlines()[-1]
     bearer = {"Authorization": f"Bearer {token}"}
     lat, lon, alt = map(float, BANGLADESH_HOME.split(","))
-    with server(tmp_path / "data", args=("--auth-file", auth)) as srv, \
-            MockVehicle("udpin:127.0.0.1:0", home=(lat, lon, alt), speedup=40) as vehicle:
+    with MockVehicle("udpin:127.0.0.1:0", home=(lat, lon, alt), speedup=40) as vehicle, \
+            server(tmp_path / "data", args=("--auth-file", auth),
+                   GCS_VEHICLES=vehicles(mock=f"udpout:127.0.0.1:{vehicle.port}")) as srv:
         plan = httpx.post(f"{srv.url}/v1/plans", json=scenario("bangladesh"), headers=bearer, timeout=60).json()
         assert plan["status"] == "ok"
         assert httpx.get(f"{srv.url}/static/map.js", timeout=10).status_code == 200  # public, no token
@@ -95,7 +96,7 @@ def test_map_page_draws_the_plan_and_the_live_track(tmp_path, browser):
         assert f"ℓ{seg['ell']} = {seg['length'] / 1000:.1f} km" in tooltip, tooltip
 
         # An upload with start from the page's form; the track grows while the mock flies.
-        browser.find_element(By.ID, "connect").send_keys(f"udpout:127.0.0.1:{vehicle.port}")
+        assert browser.find_element(By.ID, "vehicle").get_attribute("value") == "mock"  # from GET /v1/vehicles
         browser.find_element(By.ID, "start").click()
         track = browser.find_element(By.ID, "track")
         track.clear()

@@ -285,6 +285,22 @@ function onEvent(ev, planId) {
 // --- plans and uploads --------------------------------------------------------------
 let selected = null;
 
+// The vehicles the service is configured with (names only; their addresses stay on the server).
+async function loadVehicles() {
+  const vehicles = await getJSON("/v1/vehicles");
+  const select = $("vehicle");
+  const was = select.value;
+  select.replaceChildren();
+  for (const v of vehicles) {
+    const o = el("option", v.description ? `${v.name} — ${v.description}` : v.name);
+    o.value = v.name;
+    select.append(o);
+  }
+  if (!vehicles.length) select.append(el("option", "no vehicle configured (gcs serve --vehicle NAME=URL)"));
+  select.disabled = !vehicles.length;
+  if (vehicles.some((v) => v.name === was)) select.value = was;
+}
+
 async function loadPlans(pick) {
   const first = await getJSON("/v1/plans?limit=1");
   const offset = Math.max(0, first.total - 100);
@@ -305,6 +321,7 @@ async function loadPlans(pick) {
   }
   if (!items.length) ul.append(el("li", "no plans yet", "note"));
   $("auth-state").textContent = `${first.total} plan${first.total === 1 ? "" : "s"} on this service`;
+  await loadVehicles();
   const id = pick || (selected && items.some((p) => p.id === selected) ? selected : items[0] && items[0].id);
   if (id) await selectPlan(id);
 }
@@ -331,7 +348,7 @@ async function selectPlan(id) {
   resetTrack();
   $("progress").hidden = true;
   const uploads = await showUploads(id);
-  const running = uploads.filter((u) => u.state === "running").pop();
+  const running = uploads.filter((u) => u.state === "started").pop();
   const last = uploads[uploads.length - 1];
   if (running || last) follow((running || last).id, id); // replays a recent upload's track
 }
@@ -346,7 +363,7 @@ async function showUploads(planId) {
     li.dataset.id = u.id;
     const info = u.state === "failed" ? `${u.status} ${u.error}` : u.state === "done"
       ? `${u.items_acked} items${u.started ? ", started" : ""}` : u.state;
-    li.append(el("span", `#${u.id} ${when(u.created)}`), el("span", info, `sub state-${u.state}`));
+    li.append(el("span", `#${u.id} ${u.vehicle || ""} · ${when(u.created)}`), el("span", info, `sub state-${u.state}`));
     if (u.detail) li.title = u.detail;
     li.addEventListener("click", () => follow(u.id, planId));
     ul.append(li);
@@ -385,7 +402,7 @@ $("plan-form").addEventListener("submit", guarded(async () => {
 }));
 
 $("upload-form").addEventListener("submit", guarded(async () => {
-  const body = { connect: $("connect").value.trim(), start: $("start").checked, fence: $("fence").checked,
+  const body = { vehicle: $("vehicle").value, start: $("start").checked, fence: $("fence").checked,
     track_s: Number($("track").value) || 0 };
   const r = await api(`/v1/plans/${selected}/uploads`, {
     method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
