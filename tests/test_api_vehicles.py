@@ -17,6 +17,7 @@ from gcs.mavlink import session as vehicle_session
 from gcs.mavlink.link import Vehicle
 from gcs.session.log import read_session
 from sitl_mock.vehicle import MockVehicle
+from upload_wait import finished
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SECRET_URL = "udpout:127.0.0.1:1"  # configured, never shown
@@ -94,8 +95,10 @@ def test_an_upload_names_the_vehicle_and_neither_the_index_nor_the_log_holds_its
     with make_client(tmp_path, mock=url) as c:
         pid = c.post("/v1/plans", json=scenario()).json()["id"]
         r = c.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "mock"})
-        assert r.status_code == 201, r.text
-        assert (r.json()["state"], r.json()["vehicle"], r.json()["verified"]) == ("done", "mock", True)
+        assert r.status_code == 202, r.text
+        assert (r.json()["state"], r.json()["vehicle"]) == ("started", "mock")
+        up = finished(lambda path: c.get(path).json(), r.json()["id"])
+        assert (up["state"], up["vehicle"], up["verified"]) == ("done", "mock", True)
         listed = c.get(f"/v1/plans/{pid}/uploads").json()
         assert [(u["state"], u["ok"], u["vehicle"]) for u in listed] == [("done", True, "mock")]
         log = c.get(f"/v1/plans/{pid}/log.mcap").content
@@ -115,8 +118,9 @@ def test_a_link_error_names_the_vehicle_not_its_url(tmp_path):
         with make_client(tmp_path, quiet=url) as c:
             pid = c.post("/v1/plans", json=scenario()).json()["id"]
             r = c.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "quiet"})
-            assert r.status_code == 504
-            assert r.json()["detail"] == "no HEARTBEAT from vehicle 'quiet' within 2 s"
+            assert r.status_code == 202, r.text
+            up = finished(lambda path: c.get(path).json(), r.json()["id"])
+            assert up["status"] == 504 and up["detail"] == "no HEARTBEAT from vehicle 'quiet' within 2 s"
             assert url not in c.get(f"/v1/plans/{pid}/uploads").text
     finally:
         silent.close()
@@ -137,7 +141,8 @@ def test_the_upload_is_recorded_before_the_vehicle_is_contacted(tmp_path, monkey
     with make_client(tmp_path, plane1=SECRET_URL) as c:
         pid = c.post("/v1/plans", json=scenario()).json()["id"]
         r = c.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "plane1"})
-        assert r.status_code == 504
+        assert r.status_code == 202, r.text
+        assert finished(lambda path: c.get(path).json(), r.json()["id"])["status"] == 504
         after = c.get(f"/v1/plans/{pid}/uploads").json()
     # At the moment of contact: the index row and the session's finished "started" record.
     # (It reads as running from another connection because this process still holds the upload.)
@@ -157,7 +162,9 @@ def test_an_unexpected_exception_is_a_500_that_leaves_both_records(tmp_path, moc
     with make_client(tmp_path, mock=f"udpout:127.0.0.1:{mock.port}") as c:
         pid = c.post("/v1/plans", json=scenario()).json()["id"]
         r = c.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "mock"})
-        assert r.status_code == 500 and r.json()["error"] == "internal"
+        assert r.status_code == 202, r.text
+        up = finished(lambda path: c.get(path).json(), r.json()["id"])
+        assert up["status"] == 500 and up["error"] == "internal"
         listed = c.get(f"/v1/plans/{pid}/uploads").json()
     assert [(u["state"], u["error"], u["status"]) for u in listed] == [("failed", "internal", 500)]
     statuses = read_session(tmp_path / "sessions" / f"{pid}.mcap").all("/upload/status")
