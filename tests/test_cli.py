@@ -55,7 +55,7 @@ def test_real_failures_exit_with_the_documented_codes(tmp_path, capsys):
     bad.write_bytes(b"nope")
     assert main(["replay", str(bad)]) == 1
     assert "gcs replay: log_error:" in capsys.readouterr().err
-    assert main(["upload", str(EX1A), "--connect", "tcp:nowhere:1"]) == 6  # no such host
+    assert main(["upload", str(EX1A), "--connect", "tcp:nowhere:1", "--no-log"]) == 6  # no such host
     assert "gcs upload: link_error:" in capsys.readouterr().err
 
 
