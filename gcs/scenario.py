@@ -23,6 +23,7 @@ from pydantic import (
     TypeAdapter,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -161,11 +162,17 @@ class GeoOrigin(_Model):
     alt_m: float = Field(100.0, ge=0, le=20000)
 
 
+OMITTED_WHEN_UNSET = frozenset({"allow_no_exit"})
+
+
 class _Common(_Model):
     name: Name | None = None
     mode: Mode = "avoid"
     time_budget_s: float = Field(2.0, gt=0, le=60, description="planning time budget")
     horizon_s: float | None = Field(None, gt=0, le=1e7, description="latest intercept time considered")
+    allow_no_exit: bool | None = Field(
+        None, description="plan even when no continuation after the intercept is clear of the airspaces "
+        "(the plan then says so); by default such a plan is refused")
 
     @model_validator(mode="before")
     @classmethod
@@ -178,6 +185,12 @@ class _Common(_Model):
                                      f"String should have at most {MAX_NAME} characters", note))
             _raise("Scenario", errors)
         return data
+
+    @model_serializer(mode="wrap")
+    def _omit_new_unset(self, handler):
+        # Fields added after documents were first recorded are left out while unset, so
+        # the scenario a plan echoes is unchanged for every scenario that does not use them.
+        return {k: v for k, v in handler(self).items() if not (k in OMITTED_WHEN_UNSET and v is None)}
 
     @model_validator(mode="after")
     def _names(self):

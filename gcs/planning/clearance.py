@@ -97,6 +97,11 @@ class Clearance:
     def points_clear(self, x, y) -> np.ndarray:
         return ~self.inside(x, y).any(axis=-1)
 
+    def circles_clear(self, cx, cy, r: float) -> np.ndarray:
+        """Whole circles of radius r about (cx, cy) (arrays of any shape) clear? (circle_clear)"""
+        cx, cy = np.asarray(cx, dtype=float), np.asarray(cy, dtype=float)
+        return (np.hypot(cx[..., None] - self.ox, cy[..., None] - self.oy) >= self.orc + r - self.eps).all(axis=-1)
+
     def segments_clear(self, px, py, qx, qy) -> np.ndarray:
         """Segments p->q (arrays broadcasting to one shape) clear of every clearance circle?"""
         px, py, qx, qy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (px, py, qx, qy)))

@@ -24,8 +24,17 @@ from gcs.planning.geometry import TWO_PI, Arc
 from gcs.planning.graph import Graph, Problem, Route, build_path
 from gcs.planning.search import Solution
 
-GRID = 64
-BISECTIONS = 80
+# Grids over the clear part of the start turn: a coarse one first (the total grows
+# nearly monotonically with alpha), the fine one only when the coarse one's brackets
+# all straddle jumps of L.
+GRIDS = (16, 64)
+ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
+# The meeting point of a delayed intercept is where it first becomes admissible: on a
+# clearance circle the target leaves. The time search stops within eps (1e-9 of the
+# scale) inside it, where every clearance test of the delay search would be decided by
+# rounding; the crossing itself, solved exactly, is searched instead when it lies this
+# close (relative to the scale) to the found time.
+SNAP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -55,9 +64,38 @@ def _clear_extent(graph: Graph, ci: int, phi0: float) -> float:
     return lo
 
 
-def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
-    T = sol.time
+def exit_crossing(prob: Problem, graph: Graph, T: float) -> float:
+    """The exact time at or just after T when the target leaves a clearance circle it is
+    (within SNAP of the scale) on, if its meeting point is admissible then; else T."""
+    vx, vy = prob.tvx, prob.tvy
+    vv = vx * vx + vy * vy
+    if vv == 0:
+        return T
     gx, gy = prob.target_at(T)
+    best = T
+    for o in prob.obstacles:
+        if abs(math.hypot(gx - o.cx, gy - o.cy) - o.rc) > SNAP * prob.scale:
+            continue
+        # |p0 + v t - c| = rc: the later root is where the target leaves the circle
+        wx, wy = prob.tx - o.cx, prob.ty - o.cy
+        b = wx * vx + wy * vy
+        disc = b * b - vv * (wx * wx + wy * wy - o.rc * o.rc)
+        if disc < 0:
+            continue
+        t_out = (-b + math.sqrt(disc)) / vv
+        if T <= t_out <= T + SNAP * prob.scale / math.sqrt(vv):
+            best = max(best, t_out)
+    if best > T and not math.isfinite(graph.lengths_to(*(np.atleast_1d(v) for v in prob.target_at(best)))[0][0]):
+        return T
+    return best
+
+
+def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
+    T = exit_crossing(prob, graph, sol.time)
+    gx, gy = prob.target_at(T)
+    if T != sol.time:
+        length = float(graph.lengths_to(np.array([gx]), np.array([gy]))[0][0])
+        sol = replace(sol, time=T, length=length, slack=prob.vp * T - length)
     total_needed = prob.vp * T
     tol = 1e-10 * max(prob.scale, total_needed)
     first = graph.circles[sol.route.circles[0]].d
@@ -75,30 +113,53 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
                 check("absorbing the delay")
             x, y = c.point(phi0 + d * alpha)
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
-            g2 = Graph(sub)
+            g2 = Graph(sub, base=graph)
             length, node, circle = g2.lengths_to(np.array([gx]), np.array([gy]))
             return c.r * alpha + float(length[0]), (sub, g2, int(node[0]), int(circle[0]))
 
-        alphas = np.linspace(0.0, extent * (1 - 1e-9), GRID + 1)
-        vals = [total(a)[0] - want for a in alphas]
-        for i in range(GRID):
-            f0, f1 = vals[i], vals[i + 1]
-            if not (math.isfinite(f0) and math.isfinite(f1)) or not (f0 < 0 <= f1):
-                continue
-            lo, hi = alphas[i], alphas[i + 1]
-            for _ in range(BISECTIONS):
-                mid = 0.5 * (lo + hi)
-                if total(mid)[0] - want < 0:
-                    lo = mid
-                else:
-                    hi = mid
-            value, (sub, g2, node, circle) = total(hi)
-            if abs(value - want) > tol:
-                continue  # the bracket straddles a jump of L, not a root
-            return _assemble(prob, sol, c, ci, phi0, d, k, hi, sub, g2, node, circle, total_needed)
+        for n in GRIDS:
+            # scanned in order and stopped at the first root: the least extra turning
+            alphas = np.linspace(0.0, extent * (1 - 1e-9), n + 1)
+            f1 = total(alphas[0])[0] - want
+            for i in range(n):
+                f0, f1 = f1, total(alphas[i + 1])[0] - want
+                if not (math.isfinite(f0) and math.isfinite(f1)) or not (f0 < 0 <= f1):
+                    continue
+                hi = _root(lambda a: total(a)[0] - want, alphas[i], alphas[i + 1], f0, f1)
+                value, (sub, g2, node, circle) = total(hi)
+                if abs(value - want) > tol:
+                    continue  # the bracket straddles a jump of L, not a root
+                return _assemble(prob, sol, c, ci, phi0, d, k, hi, sub, g2, node, circle, total_needed)
     raise InfeasibleError(
         f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
         "that cannot be flown clear of the airspaces from the start turn")
+
+
+def _root(f, lo: float, hi: float, f_lo: float, f_hi: float) -> float:
+    """Where f crosses zero in [lo, hi] (f(lo) < 0 <= f(hi)): Illinois regula falsi, which
+    keeps the bracket; returns the end with f >= 0. A jump of f is converged on too and
+    is told apart by its value."""
+    side = 0
+    for _ in range(ROOT_STEPS):
+        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if math.isfinite(f_hi) else 0.5 * (lo + hi)
+        if not lo < c < hi:
+            c = 0.5 * (lo + hi)
+            if not lo < c < hi:
+                break
+        fc = f(c)
+        if fc < 0:
+            lo, f_lo = c, fc
+            if side == -1:
+                f_hi /= 2
+            side = -1
+        else:
+            hi, f_hi = c, fc
+            if side == 1:
+                f_lo /= 2
+            side = 1
+        if fc == 0 or hi - lo < 1e-15 * max(1.0, hi):
+            break
+    return hi
 
 
 def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, total_needed) -> Solution:

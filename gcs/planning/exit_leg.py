@@ -5,8 +5,11 @@ cross an airspace. Every plan therefore continues past the intercept on a leg cl
 of every airspace: straight on for `distance`, then a loiter circle of radius R_min
 tangent to the leg's end. When straight on is blocked, the leg first turns on the
 final turning circle (15-degree steps, up to a half turn, either side) and may be
-shortened; the least turning, longest leg that is clear wins. Leg and loiter are
-checked against every clearance circle.
+shortened; the least turning, longest leg that is clear wins. Failing those, the
+aircraft turns away at R_min straight from the intercept, onto a turning circle that is
+clear as a whole, and loiters on it (half a turn is the leg). Leg and loiter are
+checked against every clearance circle. None means no clear continuation exists; the
+planner then searches for an intercept that has one (graph.Problem.exit_turn).
 """
 from __future__ import annotations
 
@@ -59,5 +62,10 @@ def plan_exit(prob: Problem, end: tuple[float, float], heading: float, distance:
                 if clear.circle_clear(centre, r):
                     pieces.append(Line((x, y), q, "exit"))
                     return ExitLeg(pieces, centre, r, side, float(deg), sum(p.length for p in pieces))
+    for d in (1, -1):  # a loiter reached by turning at once: the turning circle itself
+        c = turning_circle(end[0], end[1], heading, r, d)
+        if clear.circle_clear((c.cx, c.cy), r):
+            arc = Arc(c, c.angle_of(*end), math.pi, "exit")
+            return ExitLeg([arc], (c.cx, c.cy), r, d, 180.0 * d, arc.length)
     return None
 

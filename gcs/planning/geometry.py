@@ -88,9 +88,10 @@ def tangent_to_point(a: Circle, x: float, y: float) -> Tangent | None:
     dist = math.hypot(dx, dy)
     if dist < a.r * (1 - 1e-12):
         return None
-    s = a.d * a.r / dist if dist > 0 else 0.0
-    theta = math.atan2(dy, dx) + math.asin(min(1.0, max(-1.0, s)))
-    return Tangent(wrap(theta), a.tangent_point(theta), (x, y), math.sqrt(max(0.0, dist * dist - a.r * a.r)))
+    # atan2 of the legs rather than asin(r / dist), which loses half the digits near tangency
+    line = math.sqrt(max(0.0, (dist - a.r) * (dist + a.r)))
+    theta = math.atan2(dy, dx) + math.atan2(a.d * a.r, line)
+    return Tangent(wrap(theta), a.tangent_point(theta), (x, y), line)
 
 
 # --- path pieces ------------------------------------------------------------------

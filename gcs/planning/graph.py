@@ -53,6 +53,10 @@ class Problem:
     obstacles: list[Obstacle]
     mode: str = "avoid"
     horizon: float | None = None
+    # A meeting point counts only where the pursuer can go on turning at R_min, on one
+    # side or the other, clear of every airspace (a loiter reachable from the intercept).
+    # Set when the first plan found no clear exit after the intercept.
+    exit_turn: bool = False
 
     @property
     def vt(self) -> float:
@@ -88,9 +92,14 @@ def snap_sweep(sw: float) -> float:
 
 
 class Graph:
-    """Tangent graph of a problem, with Dijkstra distances from the start pose."""
+    """Tangent graph of a problem, with Dijkstra distances from the start pose.
 
-    def __init__(self, prob: Problem):
+    `base`, a graph of the same airspaces from another start pose, lends its
+    airspace-to-airspace edges and blocked intervals: only the start circles' tangents
+    are built again (the delay search moves the start along a turn many times).
+    """
+
+    def __init__(self, prob: Problem, base: "Graph | None" = None):
         self.prob = prob
         self.eps = 1e-9 * prob.scale
         obs = prob.obstacles
@@ -102,10 +111,10 @@ class Graph:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
                 self.obstacle_of.append(i)
-        self.clear = Clearance(obs, self.eps)
+        self.clear = base.clear if base is not None else Clearance(obs, self.eps)
         tour = prob.mode == "tour"
-        self._vectorise()
-        self._build_edges(tour)
+        self._vectorise(base)
+        self._build_edges(tour, base)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -113,11 +122,11 @@ class Graph:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
 
-    def _build_edges(self, tour: bool):
+    def _build_edges(self, tour: bool, base: "Graph | None" = None):
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
-        a, b = (v.ravel() for v in np.meshgrid(np.arange(n_c), np.arange(n_c), indexing="ij"))
+        a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
         keep = (obs_of[b] >= 0) & (obs_of[b] != obs_of[a])
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
@@ -140,6 +149,8 @@ class Graph:
         phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
         self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
                       for i in idx]
+        if base is not None:  # the airspace-to-airspace edges do not depend on the start
+            self.edges += [e for e in base.edges if e.a >= 2]
         self.out = [[] for _ in self.circles]
         for e, edge in enumerate(self.edges):
             self.out[edge.a].append(e)
@@ -190,8 +201,22 @@ class Graph:
         goal[self.goal_circles] = True
         self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
 
-    def _vectorise(self):
+    def _vectorise(self, base: "Graph | None" = None):
         c = self.circles
+        if base is not None:  # only the start circles are new
+            for name in ("cx", "cy", "cr"):
+                setattr(self, name, getattr(base, name).copy())
+            self.cd = base.cd
+            for k in (0, 1):
+                self.cx[k], self.cy[k], self.cr[k] = c[k].cx, c[k].cy, c[k].r
+            lo, ln = self.clear.blocked_table(c[:2])
+            width = max(lo.shape[1], base.b_lo.shape[1])
+            self.b_lo, self.b_len = (np.pad(m, ((0, 0), (0, width - m.shape[1]))) for m in (base.b_lo, base.b_len))
+            self.b_lo[:2, :lo.shape[1]], self.b_len[:2, :lo.shape[1]] = lo, ln
+            self.b_lo[:2, lo.shape[1]:] = self.b_len[:2, lo.shape[1]:] = 0.0
+            self._blocked = [(lo_[ln_ > 0], ln_[ln_ > 0]) for lo_, ln_ in zip(self.b_lo[:2], self.b_len[:2])] + \
+                base._blocked[2:]
+            return
         self.cx = np.array([k.cx for k in c])
         self.cy = np.array([k.cy for k in c])
         self.cr = np.array([k.r for k in c])
@@ -213,12 +238,14 @@ class Graph:
         dx, dy = gx[None, :] - cx, gy[None, :] - cy
         dist = np.hypot(dx, dy)
         ok = dist >= r * (1 - 1e-12)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.clip(np.where(dist > 0, d * r / dist, 0.0), -1.0, 1.0)
-        theta = np.arctan2(dy, dx) + np.arcsin(s)
+        # atan2 of the tangent's legs, not asin(r / dist): near tangency (a meeting point
+        # on a circle) asin loses half the digits, atan2 with (dist - r)(dist + r) none.
+        line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
+        theta = np.arctan2(dy, dx) + np.arctan2(d * r, line)
         px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
-        line = np.sqrt(np.maximum(dist * dist - r * r, 0.0))
         ok &= self.clear.segments_clear(px, py, gx[None, :], gy[None, :])
+        if self.prob.exit_turn:
+            ok &= self.turn_clear(gx[None, :], gy[None, :], theta)
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
 
         nodes = self.gnodes
@@ -238,6 +265,23 @@ class Graph:
         length = total[best, np.arange(gx.size)]
         length = np.where(self.clear.points_clear(gx, gy), length, np.inf)
         return length, nodes[best], nc[best]
+
+    def turn_clear(self, x, y, heading) -> np.ndarray:
+        """Is a turning circle of radius R_min, left or right, at the pose clear? (exit_turn)"""
+        r = self.prob.rmin
+        s, c = np.sin(heading), np.cos(heading)
+        return self.clear.circles_clear(x - r * s, y + r * c, r) | self.clear.circles_clear(x + r * s, y - r * c, r)
+
+    def end_turn_clear(self, pieces: list[Piece]) -> bool:
+        """turn_clear at the end of a path, when the problem asks for it (exit_turn)."""
+        if not self.prob.exit_turn or not pieces:
+            return True
+        last = pieces[-1]
+        if isinstance(last, Line) and last.length > 1e-9 * self.prob.scale:
+            heading = last.heading
+        else:
+            heading = next(p.end_heading for p in reversed(pieces) if isinstance(p, Arc))
+        return bool(self.turn_clear(*last.end, heading))
 
     def route_to(self, node: int, circle: int) -> Route:
         chain = []

@@ -35,7 +35,7 @@ from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.search import Solution, earliest_intercept
 from gcs.planning.delay import absorb
-from gcs.planning.exit_leg import plan_exit
+from gcs.planning.exit_leg import ExitLeg, plan_exit
 from gcs.planning.verify import verify, verify_geodesic
 
 MAX_GEO_ITERATIONS = 8
@@ -60,6 +60,7 @@ class Planned:
     sol: Solution
     names: list[str]
     timings: dict
+    exit: ExitLeg | None = None  # the clear continuation after the intercept
     geo: dict | None = None  # the ellipsoid correction's residuals (wgs84 scenarios)
 
 
@@ -95,7 +96,7 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     else:
         planned = _plan_geo(scn, mode, clock)
     clock.check("search")
-    exit_leg = _exit(planned)
+    exit_leg = planned.exit
     nlp_check = _cross_check(planned)
     solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
                              nlp_check, {**planned.timings, "total_s": clock.elapsed()})
@@ -127,15 +128,14 @@ def _check_limits(scn: GeoScenario | LocalScenario, limits: VehicleLimits) -> No
         raise ScenarioError([(field, f"{issue} ({limits.profile})")])
 
 
-def _exit(pl: Planned):
-    sol = pl.sol
-    heading = pl.prob.theta0
+def _exit(prob: Problem, sol: Solution, distance: float) -> ExitLeg | None:
+    """The exit leg after the solution's intercept; `distance` in plane units."""
+    heading = prob.theta0
     for piece in sol.pieces:
         heading = piece.end_heading if isinstance(piece, Arc) else (
-            piece.heading if piece.length > 1e-9 * pl.prob.scale else heading)
-    end = sol.pieces[-1].end if sol.pieces else (pl.prob.x0, pl.prob.y0)
-    distance = pl.scenario.exit_distance()  # plane units: metres (wgs84) or local units
-    return plan_exit(pl.prob, end, heading, distance)
+            piece.heading if piece.length > 1e-9 * prob.scale else heading)
+    end = sol.pieces[-1].end if sol.pieces else (prob.x0, prob.y0)
+    return plan_exit(prob, end, heading, distance)
 
 
 # --- local scenarios --------------------------------------------------------------
@@ -149,14 +149,45 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s)
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
-    graph = Graph(prob)
-    sol = _solve(prob, graph, clock)
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t0})
+                   {"search_s": time.perf_counter() - t0}, exit_leg)
 
 
-def _solve(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
+def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
+           allow_no_exit: bool) -> tuple[Graph, Solution, ExitLeg | None]:
+    """The earliest intercept, delayed if need be, and the clear continuation after it.
+
+    When nothing after the intercept is clear (the pursuer meets the target heading into
+    an airspace the target has just left), the search runs again admitting only meeting
+    points with a clear turn at R_min after them (Problem.exit_turn). If there is none,
+    the plan is refused unless the scenario allows a plan without an exit.
+    """
+    sol = _earliest(prob, graph, clock)
+    exit_leg = _exit(prob, sol, exit_distance)
+    if exit_leg is None and not prob.exit_turn:
+        first = sol
+        prob.exit_turn = True  # kept for the ellipsoid iterations that follow
+        try:
+            graph = Graph(prob)
+            sol = _earliest(prob, graph, clock)
+            exit_leg = _exit(prob, sol, exit_distance)
+            sol.notes.append(f"met at t = {sol.time:.6g} s, not {first.time:.6g} s: nothing after the earlier "
+                             "meeting point is clear of the airspaces")
+        except InfeasibleError as err:
+            if not allow_no_exit:
+                raise InfeasibleError(f"no continuation after the intercept is clear of the airspaces, and "
+                                      f"no intercept with one was found ({err.reason})") from None
+            prob.exit_turn = False
+            graph, sol = Graph(prob), first
+    if exit_leg is None and not allow_no_exit:
+        raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
+                              "airspaces; set allow_no_exit to plan without one")
+    return graph, sol, exit_leg
+
+
+def _earliest(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
     sol = earliest_intercept(prob, graph, clock.check)
     if sol.slack > 1e-10 * max(prob.scale, prob.vp * sol.time):
         sol = absorb(prob, graph, sol, clock.check)
@@ -217,8 +248,8 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s)
     _check_start(prob, radii)
     t_search = time.perf_counter()
-    graph = Graph(prob)
-    sol = _solve(prob, graph, clock)
+    distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -237,14 +268,13 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         if T > 0:
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
-        graph = Graph(prob)
-        sol = _solve(prob, graph, clock)
+        graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"],
            **_projection_accuracy(frame, sol, margin)}
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t_search}, geo)
+                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo)
 
 
 def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:

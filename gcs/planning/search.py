@@ -135,7 +135,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
             break
     t = b if abs(fb) <= abs(fa) else a
     _, pieces = f(t)
-    if pieces is None or not graph.clear.path_clear(pieces):
+    if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
     length = sum(p.length for p in pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length, m, evals)
@@ -144,7 +144,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
 def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
     def admissible(t):
         val, pieces = f(t)
-        return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and \
+        return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and graph.end_turn_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t)))[0][0])
 
     a, b = lo, hi
