@@ -35,12 +35,20 @@ _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.Planning
                                          errors.SolverError, errors.VerificationError, errors.GcsError)}
 
 
-def plan_job(data: dict[str, Any]) -> tuple[str, Any]:
-    """Validate and plan one scenario; never raises a gcs error (returns it instead)."""
+def plan_job(data: dict[str, Any], vehicle: dict[str, Any] | None = None) -> tuple[str, Any]:
+    """Validate and plan one scenario; never raises a gcs error (returns it instead).
+
+    `vehicle` ({profile, lim_bank_deg, home_amsl_m}) plans for that vehicle's limits.
+    """
+    from gcs.mavlink.profiles import get_profile
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import parse_scenario
     try:
-        plan = plan_scenario(parse_scenario(data))
+        scn = parse_scenario(data)
+        limits = None if vehicle is None else get_profile(
+            vehicle["profile"], lim_bank_deg=vehicle["lim_bank_deg"],
+            home_amsl_m=vehicle["home_amsl_m"]).limits(scn.altitude_m())
+        plan = plan_scenario(scn, limits=limits)
     except errors.ScenarioError as err:
         return "ScenarioError", err.issues
     except errors.GcsError as err:
@@ -107,10 +115,11 @@ class PlanRunner:
         if self.in_flight[client] <= 0:
             del self.in_flight[client]
 
-    async def plan(self, data: dict[str, Any], timeout_s: float, client: str = "") -> Plan:
+    async def plan(self, data: dict[str, Any], timeout_s: float, client: str = "",
+                   vehicle: dict[str, Any] | None = None) -> Plan:
         loop = asyncio.get_running_loop()
         self._admit(client)
-        fut = loop.run_in_executor(self.pool, self.job, data)
+        fut = loop.run_in_executor(self.pool, self.job, *((data,) if vehicle is None else (data, vehicle)))
         fut.add_done_callback(lambda _: self._release(client))
         try:
             kind, payload = await asyncio.wait_for(asyncio.shield(fut), timeout_s)

@@ -19,6 +19,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_serializer
 from typing_extensions import TypedDict
 
+from gcs.vehicle import VehicleLimits
+
 Point = tuple[float, float]
 LatLon = tuple[float, float]
 Turn = Literal["L", "R"]
@@ -277,6 +279,8 @@ class Plan(_Doc):
     delay: Delay | None = Field(None, description="present when the intercept needed a delay")
     exit: ExitLeg | None = Field(None, description="exit leg past the intercept and the loiter it ends on")
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")
+    limits: VehicleLimits | None = Field(
+        None, description="the vehicle limits the plan was made for (airspace arcs on storable loiter radii)")
 
     @property
     def ok(self) -> bool:

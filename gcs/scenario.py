@@ -216,6 +216,10 @@ class GeoScenario(_Common):
             return self.exit_leg_m
         return max(1000.0, 4 * self.pursuer.min_turn_radius_m)
 
+    def altitude_m(self) -> float:
+        """Mission altitude above home, metres (what a vehicle's limits depend on)."""
+        return self.pursuer.alt_m
+
     def margin(self) -> float:
         if self.safety_margin_m is not None:
             return self.safety_margin_m
@@ -237,6 +241,10 @@ class LocalScenario(_Common):
 
     def margin(self) -> float:
         return self.safety_margin
+
+    def altitude_m(self) -> float:
+        """Mission altitude above home, metres (what a vehicle's limits depend on)."""
+        return self.origin.alt_m
 
     @model_validator(mode="after")
     def _earth_sized(self):

@@ -49,6 +49,24 @@ class VehicleLimits(BaseModel):
                 return math.isclose(r / s.step_m, round(r / s.step_m), rel_tol=0, abs_tol=1e-9)
         return False
 
+    def planned_radius(self, radius_m: float) -> float | None:
+        """The smallest radius >= radius_m (metres, flown) that the vehicle flies as a stored loiter.
+
+        The vehicle flies a commanded radius times `loiter_radius_scale`, so the flown radius is
+        scale x (a storable radius). None when even the largest storable radius is too small;
+        radius_m itself when any radius is stored as sent.
+        """
+        if self.loiter_radius_steps is None:
+            return radius_m
+        k = self.loiter_radius_scale
+        commanded = radius_m / k
+        for s in self.loiter_radius_steps:
+            # a hair below a step counts as on it: 150.0000000001 m must not become 151 m
+            n = math.ceil(commanded / s.step_m - 1e-9)
+            if n * s.step_m <= s.up_to_m + 1e-9:
+                return max(radius_m, n * s.step_m * k)
+        return None
+
     def airspeed_issue(self, speed_mps: float) -> str | None:
         """Why the vehicle would not hold this airspeed, or None if it would."""
         lo, hi = self.airspeed_min_mps, self.airspeed_max_mps

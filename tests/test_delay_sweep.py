@@ -148,3 +148,19 @@ def test_allow_no_exit_plans_it_and_says_there_is_no_exit():
 
 def test_allow_no_exit_is_omitted_from_the_plan_when_unset():
     assert "allow_no_exit" not in plan_scenario(shifted(CASE, 0.0)).scenario
+
+
+def test_a_geographic_plan_matches_the_planar_solve_of_the_same_geometry():
+    # The delayed case 2.5 km east of 47 N 8 E: its intercept time is set by the airspace's
+    # radius (the target comes out at (500 + 10) / 4 s), so an enlarged circle shows at once.
+    from gcs.frame import GEOD
+    lon, lat, _ = GEOD.fwd(8.0, 47.0, 90.0, 2500.0)
+    geo = plan_scenario({
+        "pursuer": {"lat": 47.0, "lon": 8.0, "heading_deg": 90, "speed_mps": 22, "min_turn_radius_m": 150},
+        "target": {"lat": lat, "lon": lon, "heading_deg": 0, "speed_mps": 4},
+        "airspaces": [{"lat": lat, "lon": lon, "radius_m": 500}], "safety_margin_m": 10, "time_budget_s": 60})
+    planar = plan_scenario(shifted(CASE, 0.0))
+    assert geo.verification.geodesic.ok
+    assert geo.route == planar.route
+    assert geo.intercept.time_s / planar.intercept.time_s == pytest.approx(1.0, abs=1e-5)
+    assert geo.pursuer_length / planar.pursuer_length == pytest.approx(1.0, abs=1e-5)

@@ -28,6 +28,11 @@ async def create_plan(
     store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response, client: ClientDep,
     mode: Annotated[Literal["avoid", "tour"] | None, Query(description="override the scenario's mode")] = None,
     time_budget_s: Annotated[float | None, Query(gt=0, le=60, description="override the time budget")] = None,
+    profile: Annotated[Literal["ardupilot-plane", "generic"] | None, Query(
+        description="plan for this vehicle: arcs around airspaces on radii it stores as loiters")] = None,
+    lim_bank_deg: Annotated[float, Query(ge=0, le=89, description="the vehicle's NAVL1_LIM_BANK")] = 0.0,
+    home_amsl_m: Annotated[float, Query(ge=-500, le=9000, description="home elevation, for the loiter "
+                                        "radius scaling")] = 0.0,
 ) -> PlanPublic:
     data: dict[str, Any] = scenario.model_dump(mode="json")
     if mode is not None:
@@ -38,7 +43,9 @@ async def create_plan(
         data["time_budget_s"] = min(data["time_budget_s"], settings.max_time_budget_s)  # the default
     if data["time_budget_s"] > settings.max_time_budget_s:
         raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
-    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client)
+    vehicle = None if profile is None else {"profile": profile, "lim_bank_deg": lim_bank_deg,
+                                            "home_amsl_m": home_amsl_m}
+    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client, vehicle=vehicle)
     plan_id = store.new_id()
     # Session file first, then the index row: a plan is listed only once its log exists,
     # and both are on disk before the 201 goes out.

@@ -49,3 +49,24 @@ def integer(low: int, high: int):
             raise argparse.ArgumentTypeError(f"{text!r} is outside {low}..{high}")
         return value
     return parse
+
+
+def vehicle_limits(p: argparse.ArgumentParser, default: str | None) -> None:
+    """--profile, --lim-bank and --home-amsl: the vehicle a plan is made for (as `gcs upload` takes them)."""
+    from gcs.mavlink.profiles import PROFILE_NAMES
+    p.add_argument("--profile", choices=PROFILE_NAMES, default=default,
+                   help="plan for this vehicle: arcs around airspaces on radii it stores as loiters "
+                        "(default: no vehicle, any radius)")
+    p.add_argument("--lim-bank", type=bounded(0, 89), default=0.0, metavar="DEG",
+                   help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
+    p.add_argument("--home-amsl", type=finite, default=0.0, metavar="M",
+                   help="home elevation above sea level, for the loiter radius scaling")
+
+
+def limits_for(args, scenario):
+    """The VehicleLimits of args.profile at the scenario's altitude, or None without a profile."""
+    if getattr(args, "profile", None) is None:
+        return None
+    from gcs.mavlink.profiles import get_profile
+    prof = get_profile(args.profile, lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl)
+    return prof.limits(scenario.altitude_m())

@@ -20,6 +20,7 @@ def register(sub):
     p.add_argument("--format", choices=["json", "table"], default="json")
     p.add_argument("--time-budget", type=options.positive, metavar="S", help="planning time budget in seconds")
     p.add_argument("--out", metavar="FILE", help="write the plan JSON here as well")
+    options.vehicle_limits(p, default=None)
     p.set_defaults(func=run)
 
 
@@ -39,7 +40,7 @@ def _stdin_is_terminal() -> bool:
 
 def run(args) -> int:
     scn = _scenario(args.scenario)
-    plan = plan_scenario(scn, mode=args.mode, time_budget_s=args.time_budget)
+    plan = plan_scenario(scn, mode=args.mode, time_budget_s=args.time_budget, limits=options.limits_for(args, scn))
     text = json.dumps(plan.model_dump(mode="json"), indent=1)
     if args.out:
         write_output(args.out, text + "\n")

@@ -59,7 +59,8 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def load_plan(path: str) -> Plan:
+def load_plan(path: str, args=None) -> Plan:
+    """A plan document as is, or a scenario planned for the vehicle of args (--profile etc.)."""
     data = read_json(path)
     if isinstance(data, dict) and "segments" in data:
         try:
@@ -67,7 +68,8 @@ def load_plan(path: str) -> Plan:
         except ValidationError as err:
             raise ScenarioError(issues_from(err)) from None
     from gcs.planning.planner import plan_scenario
-    return plan_scenario(parse_scenario(data))
+    scn = parse_scenario(data)
+    return plan_scenario(scn, limits=options.limits_for(args, scn))
 
 
 class ProgressLine:
@@ -104,7 +106,7 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 def run(args) -> int:
     parse_url(args.connect)  # a bad connection string fails before planning
-    plan = load_plan(args.input)
+    plan = load_plan(args.input, args)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""
     if log is not None and args.log is None and log.name != f"{Path(args.input).stem}-upload.mcap":

@@ -20,6 +20,7 @@ from gcs.planning.search import Solution
 from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
                       NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification)
 from gcs.scenario import GeoScenario, LocalScenario
+from gcs.vehicle import VehicleLimits
 
 TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
 LINE_PIECES = 16  # and lines into 16 pieces, so the track shows how a straight maps to the ground
@@ -39,6 +40,7 @@ class Solved:
     exit: PlannedExit | None  # None when no clear exit exists
     nlp: NlpCheck
     timings: dict[str, float]
+    limits: VehicleLimits | None = None  # the vehicle's, when planned for one
 
 
 @dataclass(frozen=True)
@@ -283,5 +285,5 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
         lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(), geojson=p.geojson,
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
-        scenario=pl.scenario.model_dump(mode="json"),
+        scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits,
     )

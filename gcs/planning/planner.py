@@ -45,7 +45,7 @@ NLP_AGREEMENT = 1e-6
 # the solution. What decides is the returned point: it must satisfy the model's
 # constraints and agree with the geometric solution. The status is reported as is.
 NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
-CIRCLE_SAMPLES = 72
+CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,8 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     """Plan a scenario (a validated model or a dict). Raises GcsError subclasses.
 
     `limits` (from a vehicle profile, `Profile.limits`) are the aircraft's: a pursuer
-    speed it would not hold as its airspeed is refused before planning.
+    speed it would not hold as its airspeed is refused before planning, and the arcs
+    around airspaces are planned on radii it flies as stored loiters (`_hug`).
     """
     scn = scenario if isinstance(scenario, (GeoScenario, LocalScenario)) else parse_scenario(scenario)
     mode = mode or scn.mode
@@ -92,14 +93,14 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
         _check_limits(scn, limits)
     clock = _Clock(time_budget_s or scn.time_budget_s)
     if isinstance(scn, LocalScenario):
-        planned = _plan_local(scn, mode, clock)
+        planned = _plan_local(scn, mode, clock, limits)
     else:
-        planned = _plan_geo(scn, mode, clock)
+        planned = _plan_geo(scn, mode, clock, limits)
     clock.check("search")
     exit_leg = planned.exit
     nlp_check = _cross_check(planned)
     solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
-                             nlp_check, {**planned.timings, "total_s": clock.elapsed()})
+                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits)
     parts = document.parts(solved)
     verification = _verify(parts, planned.geo)
     return document.build(solved, parts, verification)
@@ -140,11 +141,21 @@ def _exit(prob: Problem, sol: Solution, distance: float) -> ExitLeg | None:
 
 # --- local scenarios --------------------------------------------------------------
 
-def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
+def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) -> float:
+    """The radius (plane units) of the arcs around an airspace whose clearance circle, or the
+    turn radius if larger, is `radius`: with vehicle limits the next radius at or above it
+    that the vehicle flies as a stored loiter (its radius scaling included); else itself."""
+    if limits is None:
+        return radius
+    flown = limits.planned_radius(radius * metres_per_unit)
+    return radius if flown is None else max(radius, flown / metres_per_unit)
+
+
+def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
-    obstacles = [Obstacle(a.x, a.y, max(a.radius + margin, p.min_turn_radius), a.radius + margin, a.name,
-                          a.radius) for a in scn.airspaces]
+    obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, p.min_turn_radius), scn.unit_m, limits),
+                          a.radius + margin, a.name, a.radius) for a in scn.airspaces]
     prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s)
     _check_start(prob, [a.radius for a in scn.airspaces])
@@ -213,17 +224,32 @@ def _centre(scn: GeoScenario) -> tuple[float, float]:
 
 
 def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, float]:
-    """Projected centre and the planar radius enclosing the projected geodesic circle."""
+    """Projected centre and a planar radius enclosing the projected geodesic circle.
+
+    The projected circle is sampled at CIRCLE_SAMPLES azimuths; between two samples the
+    curve leaves its chord by at most the sagitta c^2 kappa / 8 of a chord c at curvature
+    kappa (exact for a circle to first order, c kappa << 1). kappa is bounded by twice the
+    largest curvature of the circles through three consecutive samples (the projected
+    circle is round to r/R: a conformal map keeps its curvature within 1e-3 of 1/r), so
+    the radius is the largest sampled distance plus that bound: 1.2e-6 r at 2,048
+    samples, where the polygon's cos(pi/72) enlarged every circle by 9.5e-4.
+    """
     cx, cy = frame.forward(lat, lon)
     az = np.linspace(0.0, 360.0, CIRCLE_SAMPLES, endpoint=False)
     lons, lats, _ = GEOD.fwd(np.full(az.size, lon), np.full(az.size, lat), az, np.full(az.size, radius_m))
     x, y = frame.forward(lats, lons)
-    # Between samples the boundary bulges by at most r(1 - cos(pi/N)) beyond the chords.
-    r = float(np.max(np.hypot(x - cx, y - cy))) / math.cos(math.pi / CIRCLE_SAMPLES)
+    px, py = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ax, ay, bx, by = np.roll(px, 1), np.roll(py, 1), np.roll(px, -1), np.roll(py, -1)
+    chord = np.hypot(bx - px, by - py)
+    # curvature of the circle through (a, p, b): 2 |cross| / (|pa| |pb| |ab|)
+    cross = (px - ax) * (by - ay) - (py - ay) * (bx - ax)
+    kappa = 2 * np.abs(cross) / (np.hypot(px - ax, py - ay) * chord * np.hypot(bx - ax, by - ay))
+    bulge = float(np.max(chord) ** 2 * 2 * np.max(kappa) / 8)
+    r = float(np.max(np.hypot(px - cx, py - cy))) + bulge
     return float(cx), float(cy), r
 
 
-def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
+def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     lat0, lon0 = _centre(scn)
     frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
     p, t = scn.pursuer, scn.target
@@ -239,10 +265,12 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         cx, cy, rc = _circumscribed(frame, a.lat, a.lon, a.radius_m + margin)
         _, _, r_true = _circumscribed(frame, a.lat, a.lon, a.radius_m)
         ks.append(frame.scale(a.lat, a.lon))
-        obstacles.append([cx, cy, rc, a.name, r_true])
+        obstacles.append([cx, cy, rc, a.name, r_true, ks[-1]])
         radii.append(r_true)
     rmin = p.min_turn_radius_m * max(ks)  # planar radius never below R_min on the ground
-    obs = [Obstacle(cx, cy, max(rc, rmin), rc, name, r) for cx, cy, rc, name, r in obstacles]
+    # a planar length is k times the ground length at the airspace (k: its scale factor)
+    obs = [Obstacle(cx, cy, _hug(max(rc, rmin), 1.0 / k, limits), rc, name, r)
+           for cx, cy, rc, name, r, k in obstacles]
     vt_plane = t.speed_mps * k_t
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s)

@@ -129,14 +129,19 @@ def summarise(log: SessionLog) -> dict[str, Any]:
     return out
 
 
-def replan(scenario: dict) -> dict:
-    """The plan document the current planner makes for `scenario`, or its error as a document."""
+def replan(scenario: dict, limits: dict | None = None) -> dict:
+    """The plan document the current planner makes for `scenario` (for the vehicle limits the
+    logged plan was made for, if any), or its error as a document."""
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import parse_scenario
+    from gcs.vehicle import VehicleLimits
     try:
-        return plan_scenario(parse_scenario(scenario)).model_dump(mode="json")
+        vehicle = None if limits is None else VehicleLimits.model_validate(limits)
+        return plan_scenario(parse_scenario(scenario), limits=vehicle).model_dump(mode="json")
     except GcsError as err:
         return {"status": err.code, "reason": err.reason}
+    except ValidationError as err:  # the logged plan's limits are not VehicleLimits
+        return {"status": "bad_limits", "reason": f"the logged plan's limits: {err.errors()[0]['msg']}"}
 
 
 def replay(path: str | Path) -> ReplayReport:
@@ -145,7 +150,7 @@ def replay(path: str | Path) -> ReplayReport:
     if scenario is None or logged is None:
         raise LogError(f"{path} has no /scenario or /plan message: not a plan session")
     report = ReplayReport(Path(path), summarise(log))
-    replayed = replan(scenario)
+    replayed = replan(scenario, logged.get("limits"))
     if replayed.get("status") != logged.get("status"):
         report.drift = [Drift("status", logged.get("status"), f"{replayed.get('status')}: {replayed.get('reason')}")]
     else:
