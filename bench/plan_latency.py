@@ -1,11 +1,13 @@
 """Planning latency: per-case medians of the whole plan_scenario() call and its NLP share,
-and how avoid mode scales with the number of airspaces.
+delayed plans against undelayed plans of the same size, and how avoid mode scales with the
+number of airspaces.
 
     python bench/plan_latency.py [--repeat N]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import random
 import statistics
@@ -43,6 +45,28 @@ def scaling_scenario(n: int, seed: int) -> dict:
             "target": {"x": 110, "y": 40, "theta": -2.0, "speed": 2}, "airspaces": air}
 
 
+DELAYED = json.loads((Path(__file__).resolve().parent.parent / "tests" / "data" / "delayed-sweep.json").read_text())
+
+
+def delayed_pairs():
+    """(name, delayed scenario, undelayed scenario of the same size): the target starts inside
+    an airspace and leaves it, or starts outside where it would have left it, heading on."""
+    base = {**DELAYED, "time_budget_s": 60}
+    t = base["target"]
+    outside = {**t, "y": t["y"] + 600.0}
+    yield "local", base, {**base, "target": outside}
+    from gcs.frame import GEOD
+    lon, lat, _ = GEOD.fwd(8.0, 47.0, 90.0, 2500.0)
+    lon2, lat2, _ = GEOD.fwd(lon, lat, 0.0, 600.0)
+    geo = {"pursuer": {"lat": 47.0, "lon": 8.0, "heading_deg": 90, "speed_mps": 22, "min_turn_radius_m": 150},
+           "target": {"lat": lat, "lon": lon, "heading_deg": 0, "speed_mps": 4},
+           "airspaces": [{"lat": lat, "lon": lon, "radius_m": 500}], "safety_margin_m": 10, "time_budget_s": 60}
+    yield "wgs84", geo, {**geo, "target": {**geo["target"], "lat": lat2, "lon": lon2}}
+    three = {**base, "airspaces": base["airspaces"] + [{"x": 1200, "y": 700, "radius": 250},
+                                                       {"x": 1300, "y": -800, "radius": 300}]}
+    yield "local, 3 air", three, {**three, "target": outside}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=50)
@@ -53,6 +77,13 @@ def main():
         for mode in ("tour", "avoid"):
             t, n, plan = timed(scn, mode, args.repeat)
             print(f"{path.stem:12} {mode:6} {plan.route:16} {t * 1e3:10.2f} {n * 1e3:8.2f} {100 * n / t:6.1f}")
+    print()
+    print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6}")
+    for name, slow, plain in delayed_pairs():
+        t_d, _, plan = timed(parse_scenario(slow), "avoid", args.repeat)
+        t_u, _, _ = timed(parse_scenario(plain), "avoid", args.repeat)
+        assert plan.delay is not None, name
+        print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f}")
     print()
     print(f"{'airspaces':>9} {'wrapped':>8} {'median ms':>10} {'NLP ms':>8}   (avoid mode, 5 seeds each)")
     for n in range(0, 13):

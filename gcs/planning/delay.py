@@ -14,13 +14,14 @@ at the earliest T and leaves the rest of the structure as the search found it.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from gcs.errors import InfeasibleError
-from gcs.planning.geometry import TWO_PI, Arc
+from gcs.planning.geometry import TWO_PI, Arc, turning_circle
 from gcs.planning.graph import Graph, Problem, Route, build_path
 from gcs.planning.search import Solution
 
@@ -28,7 +29,8 @@ from gcs.planning.search import Solution
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
 # all straddle jumps of L.
 GRIDS = (16, 64)
-ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
+ROOT_STEPS = 100
+FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself  # Illinois steps on a bracket; it converges in a few dozen
 # The meeting point of a delayed intercept is where it first becomes admissible: on a
 # clearance circle the target leaves. The time search stops within eps (1e-9 of the
 # scale) inside it, where every clearance test of the delay search would be decided by
@@ -108,6 +110,7 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
         k = int((total_needed - sol.length) // turn) if extent >= TWO_PI else 0
         want = total_needed - k * turn
 
+        @functools.lru_cache(maxsize=64)  # the root finders ask for bracket ends again
         def total(alpha):
             if check:
                 check("absorbing the delay")
@@ -120,19 +123,65 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
         for n in GRIDS:
             # scanned in order and stopped at the first root: the least extra turning
             alphas = np.linspace(0.0, extent * (1 - 1e-9), n + 1)
-            f1 = total(alphas[0])[0] - want
+            f1 = total(float(alphas[0]))[0] - want
             for i in range(n):
-                f0, f1 = f1, total(alphas[i + 1])[0] - want
+                f0, f1 = f1, total(float(alphas[i + 1]))[0] - want
                 if not (math.isfinite(f0) and math.isfinite(f1)) or not (f0 < 0 <= f1):
                     continue
-                hi = _root(lambda a: total(a)[0] - want, alphas[i], alphas[i + 1], f0, f1)
-                value, (sub, g2, node, circle) = total(hi)
+                lo, hi = float(alphas[i]), float(alphas[i + 1])
+                for _ in range(FIXED_ROUNDS):
+                    # the root on the structure at a bracket end; if the shortest path there
+                    # has another, that root still narrows the bracket for the next round
+                    root = next(_fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, (gx, gy)), None)
+                    if root is None:
+                        break
+                    value, found = total(root)
+                    if abs(value - want) <= tol:
+                        return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
+                    if not (lo < root < hi and math.isfinite(value)):
+                        break
+                    if value < want:
+                        lo, f0 = root, value - want
+                    else:
+                        hi, f1 = root, value - want
+                root = _root(lambda a: total(a)[0] - want, lo, hi, f0, f1)
+                value, found = total(root)
                 if abs(value - want) > tol:
                     continue  # the bracket straddles a jump of L, not a root
-                return _assemble(prob, sol, c, ci, phi0, d, k, hi, sub, g2, node, circle, total_needed)
+                return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
     raise InfeasibleError(
         f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
         "that cannot be flown clear of the airspaces from the start turn")
+
+
+class _Circles:
+    """The circles of paths from another start pose: its two turning circles, then the
+    airspaces' of `base` (the indices of a graph built from that pose), for build_path."""
+
+    def __init__(self, base: Graph, prob: Problem):
+        self.circles = [turning_circle(prob.x0, prob.y0, prob.theta0, prob.rmin, d) for d in (1, -1)] + \
+            base.circles[2:]
+        self.obstacle_of = base.obstacle_of
+
+
+def _fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, goal):
+    """Roots on the structures the shortest path has at either end of [lo, hi]: each trial
+    builds one path instead of a graph. The caller checks each against the graph."""
+    gx, gy = goal
+    for end in (hi, lo):
+        _, (_, g2, node, circle) = total(end)
+        route = g2.route_to(node, circle)
+
+        def f(alpha):
+            phi = phi0 + d * alpha
+            x, y = c.point(phi)
+            sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi))
+            pieces = build_path(sub, _Circles(graph, sub), route, gx, gy)
+            return math.inf if pieces is None else c.r * alpha + sum(p.length for p in pieces) - want
+
+        f_lo, f_hi = f(lo), f(hi)
+        if math.isfinite(f_lo) and math.isfinite(f_hi) and f_lo < 0 <= f_hi:
+            yield _root(f, lo, hi, f_lo, f_hi)
 
 
 def _root(f, lo: float, hi: float, f_lo: float, f_hi: float) -> float:

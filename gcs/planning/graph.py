@@ -211,9 +211,10 @@ class Graph:
                 self.cx[k], self.cy[k], self.cr[k] = c[k].cx, c[k].cy, c[k].r
             lo, ln = self.clear.blocked_table(c[:2])
             width = max(lo.shape[1], base.b_lo.shape[1])
-            self.b_lo, self.b_len = (np.pad(m, ((0, 0), (0, width - m.shape[1]))) for m in (base.b_lo, base.b_len))
-            self.b_lo[:2, :lo.shape[1]], self.b_len[:2, :lo.shape[1]] = lo, ln
-            self.b_lo[:2, lo.shape[1]:] = self.b_len[:2, lo.shape[1]:] = 0.0
+            self.b_lo, self.b_len = np.zeros((len(c), width)), np.zeros((len(c), width))
+            for mine, start, theirs in ((self.b_lo, lo, base.b_lo), (self.b_len, ln, base.b_len)):
+                mine[2:, :theirs.shape[1]] = theirs[2:]
+                mine[:2, :start.shape[1]] = start
             self._blocked = [(lo_[ln_ > 0], ln_[ln_ > 0]) for lo_, ln_ in zip(self.b_lo[:2], self.b_len[:2])] + \
                 base._blocked[2:]
             return
