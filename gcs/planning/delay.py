@@ -5,12 +5,14 @@ When the meeting point only becomes admissible at the earliest intercept time T*
 path to it is shorter than V_P T*, and a fixed-wing pursuer cannot wait. The delay is
 absorbed by extending the start turn, where it is clear: turn k whole circles plus an
 angle alpha on a start turning circle, then fly the shortest admissible path from
-there. The total R (2 pi k + alpha) + L(alpha) is continuous in alpha (almost
-everywhere) and runs from L* at alpha = 0 to L* + 2 pi R at alpha = 2 pi, so every
-delay has a solution; alpha is found by bracketing on a grid and bisection, and a
-bracket across a jump of L is rejected. Whole circles are used only when the whole
-start circle is clear of airspaces. Keeping the hold at the start keeps the intercept
-at the earliest T and leaves the rest of the structure as the search found it.
+there. The total R (2 pi k + alpha) + L(alpha) is continuous in alpha except where L
+jumps, and grows from L* at alpha = 0 towards L* + 2 pi R; alpha is bracketed on a
+grid, the root solved on a fixed structure where the graph agrees (else by regula
+falsi on the graph), and a bracket across a jump of L is rejected. Whole circles are
+used only when the whole start circle is clear of airspaces. Keeping the hold at the
+start keeps the intercept at the earliest T and the rest of the structure as the
+search found it. The meeting point is first put exactly on the clearance circle the
+target leaves (exit_crossing), so rounding decides none of this (docs/planner.md).
 """
 from __future__ import annotations
 
@@ -29,8 +31,8 @@ from gcs.planning.search import Solution
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
 # all straddle jumps of L.
 GRIDS = (16, 64)
-ROOT_STEPS = 100
-FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself  # Illinois steps on a bracket; it converges in a few dozen
+ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
+FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself
 # The meeting point of a delayed intercept is where it first becomes admissible: on a
 # clearance circle the target leaves. The time search stops within eps (1e-9 of the
 # scale) inside it, where every clearance test of the delay search would be decided by

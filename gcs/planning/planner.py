@@ -13,7 +13,7 @@ projected geodesic position at the intercept time, and (2) sets the pursuer's
 planar speed to V_P times the path's mean scale factor (planar length over geodesic
 length of the same densified track). At the fixed point the planar intercept is the
 true geodesic target position and the planar timing is the ground timing; the
-residuals are reported. Airspaces are planned as the circle that circumscribes the
+residuals are reported. Airspaces are planned as a circle that encloses the
 projected geodesic circle, so planar clearance implies geodesic clearance.
 """
 from __future__ import annotations
