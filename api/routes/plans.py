@@ -43,9 +43,9 @@ async def create_plan(
         data["time_budget_s"] = min(data["time_budget_s"], settings.max_time_budget_s)  # the default
     if data["time_budget_s"] > settings.max_time_budget_s:
         raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
-    vehicle = None if profile is None else {"profile": profile, "lim_bank_deg": lim_bank_deg,
-                                            "home_amsl_m": home_amsl_m}
-    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client, vehicle=vehicle)
+    vehicle = {} if profile is None else {"vehicle": {"profile": profile, "lim_bank_deg": lim_bank_deg,
+                                                      "home_amsl_m": home_amsl_m}}
+    plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client, **vehicle)
     plan_id = store.new_id()
     # Session file first, then the index row: a plan is listed only once its log exists,
     # and both are on disk before the 201 goes out.

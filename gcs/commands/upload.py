@@ -59,8 +59,7 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def load_plan(path: str, args=None) -> Plan:
-    """A plan document as is, or a scenario planned for the vehicle of args (--profile etc.)."""
+def load_plan(path: str) -> Plan:
     data = read_json(path)
     if isinstance(data, dict) and "segments" in data:
         try:
@@ -68,8 +67,7 @@ def load_plan(path: str, args=None) -> Plan:
         except ValidationError as err:
             raise ScenarioError(issues_from(err)) from None
     from gcs.planning.planner import plan_scenario
-    scn = parse_scenario(data)
-    return plan_scenario(scn, limits=options.limits_for(args, scn))
+    return plan_scenario(parse_scenario(data))
 
 
 class ProgressLine:
@@ -106,7 +104,7 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 
 def run(args) -> int:
     parse_url(args.connect)  # a bad connection string fails before planning
-    plan = load_plan(args.input, args)
+    plan = load_plan(args.input)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""
     if log is not None and args.log is None and log.name != f"{Path(args.input).stem}-upload.mcap":

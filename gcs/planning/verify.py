@@ -147,8 +147,9 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     """Check a wgs84 plan on the ellipsoid, from its lat/lon track alone.
 
     `doc` is the plan document, or its parts before it is assembled (geojson,
-    airspaces, target, intercept). Every vertex of the pursuer's GeoJSON track must be
-    at geodesic distance >= the airspace radius from its centre, and the track's end
+    airspaces, target, intercept). Every vertex of the pursuer's GeoJSON track (exit leg
+    included) must be at geodesic distance >= the airspace radius from its centre, the
+    whole exit loiter ring outside every airspace, and the track's end
     within `max_miss_m` of the target's geodesic position at the intercept time.
     Returns the fields of `GeodesicCheck` this check owns (its `endpoint_miss_m`, measured
     on the track, replaces the correction loop's).
@@ -162,14 +163,23 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     lat = [c[1] for c in track]
     # the exit leg must stay clear too
     both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in f["geometry"]["coordinates"]]
+    loiter = next((f for f in feats if f["properties"].get("role") == "exit-loiter"), None)
     failures, clearance = [], {}
     for a in doc.airspaces:
         n = len(both)
         _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
         cl = float(min(d)) - a.radius_m
-        clearance[a.name] = cl
         if cl < 0:
             failures.append(f"track vertex {-cl:.3f} m inside airspace {a.name}")
+        if loiter is not None:
+            # every point of the loiter ring is at least (centre distance - its radius) from
+            # the airspace's centre: the triangle inequality of geodesic distance
+            (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
+            ring = float(geod.inv(a.lon, a.lat, llon, llat)[2]) - r - a.radius_m
+            if ring < 0:
+                failures.append(f"exit loiter {-ring:.3f} m inside airspace {a.name}")
+            cl = min(cl, ring)
+        clearance[a.name] = cl
     t = doc.target
     tlon, tlat, _ = geod.fwd(t.lon, t.lat, t.heading_deg, t.speed_mps * doc.intercept.time_s)
     _, _, miss = geod.inv(tlon, tlat, lon[-1], lat[-1])
