@@ -79,8 +79,9 @@ class ProgressLine:
     stage is written once, as a whole line, when it ends, with the count it reached.
     """
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=None):
+        # sys.stderr looked up now, not when the module was imported (it may have been replaced since)
+        self.stream = stream = stream if stream is not None else sys.stderr
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.last: tuple[str, int, int] | None = None
 
