@@ -16,7 +16,7 @@ class AircraftState:
     n: float  # metres north of home
     alt: float  # metres above mean sea level
     psi: float  # course, maths angle (CCW from east), radians
-    speed: float  # ground speed, m/s (no wind: equal to true airspeed)
+    speed: float  # ground speed, m/s (no wind: equal to true airspeed, EAS x EAS2TAS)
     accel: float = 0.0  # lateral acceleration achieved, m/s^2, positive = right turn
     climb: float = 0.0  # m/s
 

@@ -11,12 +11,15 @@ verify_loiter_turns, verify_loiter_heading, do_change_speed), ArduPlane/navigati
   once the aircraft is on the circle; with the tangent-exit flag (param4) the loiter
   ends when the turns are done and the course is within 10 degrees of the bearing to
   the next waypoint (10 degrees wider for every further full circle).
-- DO_CHANGE_SPEED: speed type 0 (airspeed) sets the speed; type 1 (ground speed)
-  only sets a minimum. With no wind, ground speed = airspeed.
+- Airspeed is equivalent airspeed (EAS), as ArduPlane's is: DO_CHANGE_SPEED type 0 and
+  AIRSPEED_CRUISE set it, and the aircraft flies the true airspeed EAS x EAS2TAS of the
+  ISA atmosphere at its altitude above sea level (the physical ratio a real airspeed
+  sensor gives; not ArduPlane SITL's doubled one). Type 1 (ground speed) only sets a
+  minimum ground speed. With no wind, ground speed = true airspeed.
 - When the last item is done the mission is complete and the aircraft flies home
   in RTL and circles there.
 Until it is armed the aircraft is held at its start state (position, course,
-height), so a mission is flown from a known start.
+height, cruise speed), so a mission is flown from a known start.
 """
 from __future__ import annotations
 
@@ -86,7 +89,7 @@ class Autopilot:
     def reset(self) -> None:
         """Back to the start state, disarmed (after boot or a restart)."""
         s = self._start
-        self.state = aircraft.AircraftState(s.e, s.n, s.alt, s.psi, self.nav.airspeed)
+        self.state = aircraft.AircraftState(s.e, s.n, s.alt, s.psi, self.nav.airspeed * guidance.eas2tas(s.alt))
         self.t = 0.0
         self.armed = False
         self.mode = MODES["MANUAL"]
@@ -201,7 +204,7 @@ class Autopilot:
         if not self.armed:
             return  # held at the start state
         s = self.state
-        s.speed = max(self.airspeed, self.min_groundspeed)
+        s.speed = max(self.airspeed * self._eas2tas(), self.min_groundspeed)
         accel = self._guidance()
         lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s)
         aircraft.step(s, lim, dt, accel, self.target_alt)
@@ -451,6 +454,11 @@ class Autopilot:
 
     def _eas2tas(self) -> float:
         return guidance.eas2tas(self.state.alt)
+
+    @property
+    def eas(self) -> float:
+        """Equivalent airspeed now (VFR_HUD.airspeed): true airspeed / EAS2TAS, no wind."""
+        return self.state.speed / self._eas2tas()
 
     def _home_en(self):
         return self.plane.to_en(self.home[0], self.home[1])

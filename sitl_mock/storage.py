@@ -18,9 +18,11 @@ PROFILES = ("ardupilot-plane", "generic")
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 
-# Capacity, home included: 724 commands of 15 bytes each (ArduPilot's packed
-# Mission_Command) fill a 10,864-byte mission area behind a 4-byte header.
-MISSION_CAPACITY = 724
+# Capacity, home included: commands of 15 bytes each (ArduPilot's packed Mission_Command)
+# behind a 4-byte header in the mission area. On 16 KiB-storage boards StorageManager.cpp's
+# plane layout gives the mission 2506 + 2132 + 5204 = 9,842 bytes: 655 commands
+# (AP_Mission::num_commands_max; that file's comment says 724, from an older layout).
+MISSION_CAPACITY = (2506 + 2132 + 5204 - 4) // 15  # 655
 FENCE_CAPACITY = 100
 
 # Location.alt is a 24-bit field in centimetres (AP_Mission LOCATION_ALT_MAX_M).

@@ -1,6 +1,8 @@
 """The vehicle's periodic and event messages, built from the autopilot state."""
 from __future__ import annotations
 
+import math
+
 from .autopilot import MODES, Autopilot
 from .geo import LocalPlane, compass_deg
 from .wire import mavlink as C
@@ -61,3 +63,27 @@ def position(ap: Autopilot, plane: LocalPlane, home_alt: float):
 
 def _ms(t: float) -> int:
     return int(t * 1000) & 0xFFFFFFFF
+
+
+def vfr_hud(ap: Autopilot):
+    """VFR_HUD as ArduPlane fills it: airspeed is the EAS estimate, alt AMSL (GCS_Common.cpp send_vfr_hud)."""
+    s = ap.state
+    return C.MAVLink_vfr_hud_message(ap.eas, s.speed, int(round(compass_deg(s.psi))) % 360, 50 if ap.armed else 0,
+                                     s.alt, s.climb)
+
+
+def wind(ap: Autopilot):
+    """WIND (ardupilotmega 168): direction the wind comes from (degrees), speed, vertical speed.
+
+    No wind is modelled: the vector is zero, and the direction is ArduPilot's
+    degrees(atan2(-wind.y, -wind.x)) of it (GCS_Common.cpp send_wind).
+    """
+    we, wn, wd = 0.0, 0.0, 0.0
+    return C.MAVLink_wind_message(math.degrees(math.atan2(-we, -wn)), math.hypot(we, wn), wd)
+
+
+def home_position(ap: Autopilot):
+    lat, lon, alt = ap.home
+    return C.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+                                           0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                           int(ap.t * 1e6))

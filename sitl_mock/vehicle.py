@@ -57,12 +57,13 @@ class VehicleConfig:
     upload_timeout_s: float = 8.0  # cancel an upload after this long without an item (wall s)
     sim_step_s: float = 0.02
     position_rate_hz: float = 10.0  # simulated-time rate of GLOBAL_POSITION_INT ...
+    air_data_rate_hz: float = 4.0  # ... of VFR_HUD and WIND (ArduPlane's SRn_EXTRA2 / _EXTRA3 streams) ...
     max_wall_rate_hz: float = 100.0  # ... but never more often than this in wall time
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
             raise ValueError(f"profile: {self.profile!r} is not one of {', '.join(PROFILES)}")
-        for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz",
+        for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz", "air_data_rate_hz",
                      "max_wall_rate_hz", "request_resend_s", "upload_timeout_s", "l1_period_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
@@ -109,8 +110,13 @@ class MockVehicle:
         self._outbox: list[tuple[bytes, tuple]] = []
         self._boot_wall = time.monotonic()
         self._next_hb = 0.0
-        self._next_pos_sim = 0.0
         self._sim_debt = 0.0
+        # Streamed messages: id -> simulated-time rate (Hz; 0 = not streamed), and when each is next due.
+        self._rates = {C.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: cfg.position_rate_hz,
+                       C.MAVLINK_MSG_ID_VFR_HUD: cfg.air_data_rate_hz, C.MAVLINK_MSG_ID_WIND: cfg.air_data_rate_hz,
+                       C.MAVLINK_MSG_ID_HOME_POSITION: 0.0}
+        self._default_rates = dict(self._rates)
+        self._next_due = dict.fromkeys(self._rates, 0.0)
 
     # -- lifecycle ----------------------------------------------------------------------
 
@@ -159,7 +165,7 @@ class MockVehicle:
             self.server.restart()
             self.autopilot.reset()
             self._sim_debt = 0.0
-            self._next_pos_sim = 0.0
+            self._next_due = dict.fromkeys(self._rates, 0.0)
 
     # -- in-process inspection (tests) --------------------------------------------------
 
@@ -233,17 +239,12 @@ class MockVehicle:
         # Never owe more than 0.25 s of wall time: a slow host slows the simulation
         # instead of making it jump.
         self._sim_debt = min(self._sim_debt + sim_seconds, 0.25 * cfg.speedup + cfg.sim_step_s)
-        # Position reports: evenly spaced in simulated time, at position_rate_hz or as
-        # often as max_wall_rate_hz of wall time allows, whichever is sparser.
-        interval = max(1.0 / cfg.position_rate_hz, cfg.speedup / cfg.max_wall_rate_hz)
         deadline = now + 0.02
         while self._sim_debt >= cfg.sim_step_s:
             self._sim_debt -= cfg.sim_step_s
             self.autopilot.step(cfg.sim_step_s)
             self._sim_events()
-            if self.autopilot.t >= self._next_pos_sim:
-                self._next_pos_sim = self.autopilot.t + interval
-                self._broadcast(self._position_msg())
+            self._streams()
             if time.monotonic() > deadline:
                 break  # keep answering the socket
         self.server.refuse_uploads = self._initialising
@@ -251,6 +252,38 @@ class MockVehicle:
     @property
     def _initialising(self) -> bool:
         return self.autopilot.t < self.config.boot_delay_s
+
+    def _streams(self) -> None:
+        """Streamed messages, evenly spaced in simulated time at their rate or as often as
+        max_wall_rate_hz of wall time allows, whichever is sparser."""
+        cfg, t = self.config, self.autopilot.t
+        for msg_id, rate in self._rates.items():
+            if rate > 0 and t >= self._next_due[msg_id]:
+                self._next_due[msg_id] = t + max(1.0 / rate, cfg.speedup / cfg.max_wall_rate_hz)
+                self._broadcast(self._stream_msg(msg_id))
+
+    def _stream_msg(self, msg_id: int):
+        ap = self.autopilot
+        if msg_id == C.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self._position_msg()
+        if msg_id == C.MAVLINK_MSG_ID_VFR_HUD:
+            return telemetry.vfr_hud(ap)
+        if msg_id == C.MAVLINK_MSG_ID_WIND:
+            return telemetry.wind(ap)
+        return telemetry.home_position(ap)
+
+    def _message_interval(self, msg_id: int, interval_us: float) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: -1 stops a stream, 0 restores its default rate."""
+        if msg_id not in self._rates:
+            return False
+        if interval_us < 0:
+            self._rates[msg_id] = 0.0
+        elif interval_us == 0:
+            self._rates[msg_id] = self._default_rates[msg_id]
+        else:
+            self._rates[msg_id] = 1e6 / interval_us
+        self._next_due[msg_id] = self.autopilot.t
+        return True
 
     # -- messages in ----------------------------------------------------------------------
 
@@ -306,8 +339,14 @@ class MockVehicle:
             self._reply(C.MAVLink_command_ack_message(cmd, result, 0, 0, peer.sysid, peer.compid), peer)
             self.restart()
             return
-        elif cmd in (C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAV_CMD_REQUEST_MESSAGE):
-            pass  # streams are fixed; accept so clients do not retry
+        elif cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not self._message_interval(int(msg.param1), msg.param2):
+                result = C.MAV_RESULT_UNSUPPORTED
+        elif cmd == C.MAV_CMD_REQUEST_MESSAGE:
+            if int(msg.param1) in self._rates:
+                self._reply(self._stream_msg(int(msg.param1)), peer)
+            else:
+                result = C.MAV_RESULT_UNSUPPORTED
         else:
             result = C.MAV_RESULT_UNSUPPORTED
         self._reply(C.MAVLink_command_ack_message(cmd, result, 0, 0, peer.sysid, peer.compid), peer)

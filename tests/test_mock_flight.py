@@ -17,7 +17,8 @@ from sitl_mock.wire import mavlink as C
 GEOD = Geod(ellps="WGS84")
 HOME = (47.397742, 8.545594, 488.0)
 ALT = 100.0
-SPEED = 22.0
+SPEED = 22.0  # AIRSPEED_CRUISE: equivalent airspeed
+TAS = SPEED * eas2tas(HOME[2] + ALT)  # what the aircraft flies at 588 m above sea level
 R_MIN = 60.0
 REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
@@ -111,7 +112,7 @@ def test_turn_rate_never_exceeds_speed_over_min_radius(square_flight):
     keep = np.concatenate(([True], np.diff(t) > 0))  # a report repeats with each item reached
     t, hdg = t[keep], hdg[keep]
     rates = np.abs((np.diff(hdg) + 180.0) % 360.0 - 180.0) / np.diff(t)
-    limit = math.degrees(SPEED / R_MIN)
+    limit = math.degrees(TAS / R_MIN)
     assert rates.max() <= limit * 1.01
     assert rates.max() >= limit * 0.9  # the square's corners do need the full rate
 
@@ -159,7 +160,8 @@ def test_positive_lim_bank_keeps_the_commanded_radius_counter_clockwise():
     assert bearing[-1] - bearing[0] > math.pi  # counter-clockwise
 
 
-@pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0), (1, 15.0, SPEED), (1, 27.0, 27.0)])
+@pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0 * TAS / SPEED), (1, 15.0, TAS),
+                                                          (1, 27.0, 27.0)])
 def test_change_speed_airspeed_holds_and_ground_speed_is_only_a_minimum(speed_type, value, expected):
     mission = [_home(), Item(1, C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, param1=speed_type, param2=value),
                _wp(2, 1500, 0), _unlim(3, 2000, 0)]
@@ -186,7 +188,7 @@ def test_default_acceptance_is_wp_radius_for_a_full_turn():
     accept = 50.0 * eas2tas(HOME[2] + ALT) ** 2
     # The vehicle reports its position with each MISSION_ITEM_REACHED (the sample just
     # before the message), one simulation step after the check that found it in range.
-    step_m = SPEED * 0.02
+    step_m = TAS * 0.02
     assert to_go[at - 1] <= accept < to_go[at - 2] + step_m
 
 
