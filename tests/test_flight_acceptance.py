@@ -25,33 +25,27 @@ import numpy as np
 import pytest
 from pyproj import Geod, Transformer
 
-from gcs.mavlink.link import Vehicle, differences
-from gcs.mavlink.items import MISSION
+from test_mission_plans import PAPER_MARGIN_M, scaled_example
+
 from gcs.mavlink.mission import build_mission
+from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from sitl_mock import MockVehicle
+from sitl_mock.guidance import eas2tas
 
 GEOD = Geod(ellps="WGS84")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PAPER_CASES = ("ex1a", "ex1a-fit", "ex1b", "ex1c", "ex2a", "ex2b", "ex2c", "ex2d")
-LENGTH_SCALE, SPEED_SCALE, PAPER_MARGIN_M, PAPER_L1_PERIOD_S = 100.0, 5.0, 15.0, 8.0
+PAPER_L1_PERIOD_S = 8.0
 MISS_LIMIT_M, TIME_TOLERANCE = 100.0, 0.02
+AT_PLANNED_LIMIT_M = 10.0  # loiter encoding: distance to the target at the planned time
+HOME_ELEVATIONS_M = (0.0, 1500.0)
 RESULTS: dict[str, dict] = {}
 
 
 def scaled_paper_case(name: str) -> dict:
-    d = json.loads((EXAMPLES / f"{name}.json").read_text())
-    for body in (d["pursuer"], d["target"]):
-        body["x"] *= LENGTH_SCALE
-        body["y"] *= LENGTH_SCALE
-        body["speed"] *= SPEED_SCALE
-    d["pursuer"]["min_turn_radius"] *= LENGTH_SCALE
-    for a in d["airspaces"]:
-        for k in ("x", "y", "radius"):
-            a[k] *= LENGTH_SCALE
-    d.update(unit_m=1.0, safety_margin=PAPER_MARGIN_M, origin={"lat": 47.0, "lon": 8.0, "alt_m": 100.0})
-    return d
+    return scaled_example(name)
 
 
 @pytest.fixture(scope="module")
@@ -64,19 +58,25 @@ def summary():
               f"clearance {r['clearance_m']:7.1f} m")
 
 
-def _fly(scenario: dict, arc_mode: str, speedup: float, **mock) -> dict:
+def _fly(scenario: dict, arc_mode: str, speedup: float, home_amsl_m: float = 0.0, **mock) -> dict:
+    """Fly a mission built on the link: the session measures the mock's EAS2TAS before building.
+
+    The mock flies EAS (true airspeed = EAS x the ISA EAS2TAS at its altitude), held at the
+    start state at its cruise airspeed until armed, so the ratio is measured there.
+    """
     plan = plan_scenario(parse_scenario(scenario))
-    mission = build_mission(plan, arc_mode=arc_mode)
     p = plan.pursuer
-    alt = next(it.z for it in mission.items[1:] if it.command == 16)
-    home = (p.lat, p.lon, 0.0)  # the builder's default: home at sea level
-    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p.heading_deg, start_alt_m=alt,
+    home = (p.lat, p.lon, home_amsl_m)
+    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p.heading_deg, start_alt_m=p.alt_m,
                      airspeed_mps=p.speed_mps, turn_radius_m=0.8 * p.min_turn_radius_m,
                      speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
-        with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
-            link.upload(mission.items)
-            assert differences(mission.items, link.download(), link.profile, MISSION) == []
-            link.start()
+        with VehicleSession.for_plan(plan, arc_mode=arc_mode).connect(f"udpout:127.0.0.1:{v.port}",
+                                                                      timeout_s=5) as session:
+            mission = session.mission
+            assert mission.eas2tas.source == "measured", mission.report
+            assert mission.eas2tas.ratio == pytest.approx(eas2tas(home_amsl_m + p.alt_m), abs=2e-4)
+            session.run(verify=True, start=True)
+            link = session.vehicle
             wall = 3.0 * plan.intercept.time_s / speedup + 10.0
             track = link.track(until_seq=mission.intercept_seq, timeout_s=wall)
             track += link.track(until_seq=10 ** 6, timeout_s=10.0 / speedup + 0.2)  # a little past it
@@ -139,6 +139,16 @@ def test_scaled_paper_case_intercepts_the_target(case, arc_mode, summary):
     _check(r)
 
 
+@pytest.mark.parametrize("home_amsl_m", HOME_ELEVATIONS_M)
+@pytest.mark.parametrize("case", PAPER_CASES)
+def test_scaled_paper_case_flown_as_eas_meets_the_target_at_the_planned_time(case, home_amsl_m, summary):
+    r = _fly(scaled_paper_case(case), "loiter", speedup=100.0, home_amsl_m=home_amsl_m,
+             l1_period_s=PAPER_L1_PERIOD_S)
+    summary[f"{case}/loiter@{home_amsl_m:.0f}m"] = r
+    _check(r)
+    assert r["at_planned_m"] <= AT_PLANNED_LIMIT_M, r
+
+
 def _fly_exit(scenario: dict, speedup: float, **mock) -> tuple[float, int, list[int]]:
     """Fly a whole mission, exit leg and a full circle of the final loiter included.
 
@@ -179,3 +189,40 @@ def test_flown_exit_leg_and_final_loiter_stay_clear_of_airspaces(case):
     clearance, after, reached = _fly_exit(scaled_paper_case(case), speedup=100.0, l1_period_s=PAPER_L1_PERIOD_S)
     assert after > 20  # the aircraft really flew on past the intercept
     assert clearance >= 0.0, f"{case}: the flown track entered an airspace by {-clearance:.1f} m"
+
+
+def delayed_case(name: str) -> dict:
+    """Delayed geometries at an aircraft's size: the target leaves an airspace later than the
+    pursuer could first reach the meeting point, so the plan holds on its start circle."""
+    pursuer, target, airspace = {
+        # 0.1 turn short of the shortest path: an angle on the start circle, then the other way.
+        "leaves": ({"x": 0, "y": 0, "theta": 0, "speed": 30, "min_turn_radius": 100},
+                   {"x": 1200, "y": 0, "theta": math.pi / 2, "speed": 5}, {"x": 1200, "y": 0, "radius": 300}),
+        # Whole holding turns and an angle.
+        "turns": ({"x": 0, "y": 0, "theta": 0, "speed": 30, "min_turn_radius": 100},
+                  {"x": 600, "y": 0, "theta": math.pi / 2, "speed": 5}, {"x": 600, "y": 0, "radius": 400}),
+    }[name]
+    return {"frame": "local", "mode": "avoid", "pursuer": pursuer, "target": target, "airspaces": [airspace],
+            "time_budget_s": 60, "unit_m": 1.0, "safety_margin": PAPER_MARGIN_M,
+            "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
+
+
+@pytest.mark.parametrize("case, home_amsl_m", [
+    ("leaves", 0.0), ("leaves", 1500.0), ("turns", 0.0),
+    pytest.param("turns", 1500.0, marks=pytest.mark.xfail(strict=True, reason=(
+        "15.8 m, 0.5 s late: the 2.5-turn hold's 100 m circle is commanded 86 m (flies 99.57 m, the nearest "
+        "storable radius at x1.158 scaling); starting 0.43 m outside it, the loiter counts its turns only "
+        "after the L1 capture, and the first item ends 0.2 s later than at sea level")))])
+def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(case, home_amsl_m, summary):
+    scenario = delayed_case(case)
+    plan = plan_scenario(parse_scenario(scenario))
+    assert plan.delay is not None and plan.delay.needed and plan.segments[0].role == "hold"
+    mission = build_mission(plan)
+    hold = [it for it in mission.items[2:] if it.command == 18 and it.param3 < 0]  # left turns: the hold
+    assert mission.items[2] is hold[0] and sum(it.param1 for it in hold) == pytest.approx(
+        plan.segments[0].length / (2 * math.pi * plan.segments[0].radius), abs=1 / 512)
+    assert not any(line.startswith("arc 0") and "waypoints" in line for line in mission.report)
+    r = _fly(scenario, "loiter", speedup=100.0, home_amsl_m=home_amsl_m, l1_period_s=PAPER_L1_PERIOD_S)
+    summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r
+    _check(r)
+    assert r["at_planned_m"] <= AT_PLANNED_LIMIT_M, r

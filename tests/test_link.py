@@ -1,13 +1,12 @@
 """Link acceptance: real UDP on 127.0.0.1 against the in-process mock vehicle."""
 from __future__ import annotations
 
-import glob
 import socket
 import threading
 from pathlib import Path
 
 import pytest
-from test_mission_plans import HOME, hand_plan, notes_plan
+from test_mission_plans import HOME, example_names, hand_plan, notes_plan, scaled_example
 
 from gcs.mavlink import transfer as tr
 from gcs.errors import LinkError, TransferError, TransferFailure
@@ -17,16 +16,16 @@ from gcs.mavlink.items import FENCE, MISSION, f32, same_frame
 from gcs.mavlink.mission import build_fence, build_mission
 from gcs.planning.planner import plan_scenario
 from gcs.mavlink.profiles import get_profile
-from gcs.scenario import load_scenario
+from gcs.scenario import parse_scenario
 from sitl_mock import MockVehicle
 
-EXAMPLES = sorted(glob.glob(str(Path(__file__).resolve().parent.parent / "examples" / "*.json")))
 FAST = tr.Timing(timeout_s=0.4, count_retries=4, item_retries=4, busy_window_s=5.0)
 
 
 @pytest.fixture(scope="module")
 def plans():
-    return {Path(p).stem: plan_scenario(load_scenario(p)) for p in EXAMPLES}
+    # At an aircraft's size: the unit-scale examples' 1 m turns cannot be commanded.
+    return {name: plan_scenario(parse_scenario(scaled_example(name))) for name in example_names()}
 
 
 @pytest.fixture
@@ -352,7 +351,7 @@ def test_a_slow_vehicle_claiming_more_items_than_the_profile_holds_is_refused_at
     slow.start()
     try:
         with Vehicle.connect(f"udpout:127.0.0.1:{slow.port}", timeout_s=10) as v:
-            with pytest.raises(TransferError, match="reports 65535 items, more than the 724") as err:
+            with pytest.raises(TransferError, match="reports 65535 items, more than the 655") as err:
                 v.download()
             assert err.value.failure is TransferFailure.SEQUENCE and slow.asked == 0
     finally:

@@ -8,13 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from test_mission_plans import hand_plan, notes_plan
+from test_mission_plans import example_names, hand_plan, notes_plan, scaled_example
 
 from gcs.errors import ScenarioError
 from gcs.frame import GEOD, Frame
-from gcs.mavlink.items import FENCE, MissionItem, same_frame
+from gcs.mavlink.items import FENCE, MissionItem, f32, same_frame
 from gcs.mavlink.mission import build_fence, build_mission
 from gcs.plan import Plan
+from gcs.mavlink.airdata import AirspeedRatio, isa_eas2tas
 from gcs.mavlink.profiles import eas2tas_sq, get_profile
 
 DO_CHANGE_SPEED, NAV_LOITER_UNLIM = mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_LOITER_UNLIM
@@ -41,11 +42,14 @@ def test_layout_home_speed_path_and_final_loiter():
     home, speed = m.items[0], m.items[1]
     assert (home.seq, home.command) == (0, WAYPOINT)
     assert abs(home.x * 1e-7 - plan.pursuer.lat) < 1e-7 and abs(home.y * 1e-7 - plan.pursuer.lon) < 1e-7
-    assert speed.command == DO_CHANGE_SPEED and speed.param1 == 0.0 and speed.param2 == 22.0
+    # 22 m/s true airspeed at 100 m over a home assumed at sea level, commanded as EAS.
+    assert speed.command == DO_CHANGE_SPEED and speed.param1 == 0.0
+    assert speed.param2 == f32(22.0 / isa_eas2tas(100.0)) and 21.88 < speed.param2 < 21.9
     assert [i.seq for i in m.items] == list(range(len(m.items)))
     assert all(i.frame == 6 and i.z == 100.0 for i in m.items[2:])
     assert m.items[-1].command == NAV_LOITER_UNLIM
-    assert any("airspeed" in line and "still air" in line for line in m.report)
+    assert m.eas2tas.source == "assumed sea level" and m.to_dict()["eas2tas"]["ratio"] == round(isa_eas2tas(100.0), 6)
+    assert any("equivalent airspeed 21.89" in line and "assumed sea level" in line for line in m.report)
 
 
 def test_loiters_are_centred_signed_and_exit_tangentially():
@@ -84,7 +88,9 @@ def test_ardupilot_storage_alters_nothing_the_builder_emits():
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import load_scenario
     assert len(EXAMPLES) >= 9, EXAMPLES
-    plans = [notes_plan(), notes_plan(alt_m=350.0)] + [plan_scenario(load_scenario(p)) for p in EXAMPLES]
+    from gcs.scenario import parse_scenario
+    plans = [notes_plan(), notes_plan(alt_m=350.0)] + [plan_scenario(parse_scenario(scaled_example(n)))
+                                                       for n in example_names()]
     for plan in plans:
         for mode in ("loiter", "waypoints"):
             for item in build_mission(plan, arc_mode=mode).items:
@@ -190,11 +196,64 @@ def test_etas_never_decrease():
         assert all(b >= a for a, b in zip(etas, etas[1:]))
 
 
-def test_arc_followed_by_arc_uses_waypoints():
+def test_arc_followed_by_arc_is_a_loiter_ending_on_its_turn_count():
     plan = hand_plan([("L", 150.0, 60.0), ("R", 150.0, 60.0), ("S", 300.0)])
     m = build_mission(plan, lim_bank_deg=45.0)
-    assert [i.param3 for i in m.items if i.command == LOITER] == [150.0]
-    assert any("arc 0: no straight follows" in line for line in m.report)
+    loiters = [i for i in m.items if i.command == LOITER]
+    assert [(i.param3, i.param4) for i in loiters] == [(-150.0, 0.0), (150.0, 1.0)]
+    # 60 deg = 42.67/256 turn: to the nearest 1/256 where no heading check finishes it, rounded down before
+    # the straight (the tangent exit waits for the heading).
+    assert [i.param1 * 256 for i in loiters] == [43.0, 42.0]
+    assert any("arc 0" in line and "ends on the turn count" in line for line in m.report)
+    assert m.fallbacks == 0
+
+
+def test_a_hold_of_whole_turns_and_an_angle_flies_as_loiters():
+    # A delayed plan's hold: 2 turns and 100 deg on the start circle, then the same circle on to the
+    # path's first turn (merged with it), then a turn the other way and a straight.
+    plan = hand_plan([("L", 150.0, 2 * 360.0 + 100.0, "hold"), ("L", 150.0, 20.0, "start-turn"),
+                      ("R", 150.0, 45.0), ("S", 400.0)])
+    m = build_mission(plan, lim_bank_deg=45.0)
+    loiters = [i for i in m.items if i.command == LOITER]
+    assert [(i.param1, i.param3, i.param4) for i in loiters] == [(2.0, -150.0, 0.0), (85 / 256, -150.0, 0.0),
+                                                                  (32 / 256, 150.0, 1.0)]
+    assert m.fallbacks == 0 and m.items[2].command == LOITER  # straight after DO_CHANGE_SPEED
+
+
+def test_loiter_radius_of_a_metre_or_less_is_refused_suggesting_unit_m():
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import load_scenario
+    plan = plan_scenario(load_scenario(EXAMPLES[[p.stem for p in EXAMPLES].index("ex1a")]))
+    for mode in ("loiter", "waypoints"):  # waypoints too: the final loiter would be 1 m
+        with pytest.raises(ScenarioError, match="1 m or less means 'use WP_LOITER_RAD'.*unit_m"):
+            build_mission(plan, arc_mode=mode)
+
+
+def test_airspeed_outside_the_profile_limits_is_warned_about():
+    slow = build_mission(notes_plan(speed=8.0))
+    assert any(line.startswith("WARNING") and "below the vehicle's AIRSPEED_MIN of 9" in line for line in slow.report)
+    assert not any(line.startswith("WARNING") for line in build_mission(notes_plan()).report)
+    fast = build_mission(notes_plan(speed=26.0))
+    assert any("above the vehicle's AIRSPEED_MAX of 22" in line for line in fast.report)
+
+
+@pytest.mark.parametrize("home, source", [(None, "assumed sea level"), (1400.0, "--home-amsl")])
+def test_speed_is_commanded_as_eas_with_isa_at_home_plus_altitude(home, source):
+    m = build_mission(notes_plan(), home_amsl_m=home)
+    k = isa_eas2tas((home or 0.0) + 100.0)
+    assert m.items[1].param2 == f32(22.0 / k) and m.eas2tas.source == source
+    if home:
+        assert k == pytest.approx(1.0760, abs=1e-4)  # ISA at 1,500 m: rho/rho0 = 0.8638 (standard table)
+
+
+def test_a_given_ratio_sets_both_the_speed_and_the_loiter_scaling():
+    given = AirspeedRatio(1.05, "measured", "test")
+    m = build_mission(notes_plan(), eas2tas=given)
+    assert m.items[1].param2 == f32(22.0 / 1.05) and m.eas2tas == given
+    loiter = next(i for i in m.items if i.command == LOITER)
+    assert abs(loiter.param3) == round(150.0 / 1.05 ** 2)  # ArduPlane scales loiters by its own EAS2TAS^2
+    with pytest.raises(ScenarioError, match="eas2tas"):
+        build_mission(notes_plan(), eas2tas=AirspeedRatio(3.0, "measured", "broken"))
 
 
 def test_fence_uses_true_airspace_radius():
@@ -252,8 +311,9 @@ def test_every_planned_example_ends_with_its_exit_loiter():
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import load_scenario
     assert len(EXAMPLES) >= 9, EXAMPLES
-    for path in EXAMPLES:
-        plan = plan_scenario(load_scenario(path))
+    from gcs.scenario import parse_scenario
+    for name in example_names():
+        plan = plan_scenario(parse_scenario(scaled_example(name)))
         m = build_mission(plan)
         assert m.items[m.intercept_seq].eta_s == pytest.approx(plan.intercept.time_s)
         loiter = plan.exit.loiter if plan.exit and plan.exit.available else None
@@ -261,7 +321,7 @@ def test_every_planned_example_ends_with_its_exit_loiter():
             assert ground(latlon(m.items[-1]), loiter.center_latlon) < 0.05
 
 
-@given(radius=st.floats(1.0, 3000.0), sweep=st.floats(2.0, 700.0), alt=st.floats(50.0, 3000.0),
+@given(radius=st.floats(2.0, 3000.0), sweep=st.floats(2.0, 700.0), alt=st.floats(50.0, 3000.0),
        lim_bank=st.sampled_from([0.0, 45.0]))
 @settings(max_examples=60)
 def test_property_loiters_are_stored_unchanged_and_fly_the_planned_circle(radius, sweep, alt, lim_bank):

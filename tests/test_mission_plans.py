@@ -2,16 +2,45 @@
 
 `hand_plan` walks a pose through arcs ("L"/"R", radius m, degrees) and straights
 ("S", length m) on the stereographic plane of a wgs84 plan, so tests control every
-radius, sweep and role exactly.
+radius, sweep and role exactly. `scaled_example` gives the paper's unit-scale examples
+an aircraft's size (their 1 m turns cannot be commanded: a loiter radius of 1 m or less
+means WP_LOITER_RAD to ArduPlane).
 """
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, Intercept, LineSegment, Plan
 
 HOME = (-35.363262, 149.165237)
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+# Paper cases are in abstract units (speed 6-7, turn radius 0.5-1): lengths x 100 (metres) and
+# speeds x 5 (m/s) keep the geometry and multiply every time by 20 (30 m/s at a 100 m turn radius).
+LENGTH_SCALE, SPEED_SCALE, PAPER_MARGIN_M = 100.0, 5.0, 15.0
+
+
+def scaled_example(name: str, margin_m: float = PAPER_MARGIN_M) -> dict:
+    """A local example at an aircraft's size; geographic ones (bangladesh) as they are."""
+    d = json.loads((EXAMPLES / f"{name}.json").read_text())
+    if d.get("frame", "local") != "local":
+        return d
+    for body in (d["pursuer"], d["target"]):
+        body["x"] *= LENGTH_SCALE
+        body["y"] *= LENGTH_SCALE
+        body["speed"] *= SPEED_SCALE
+    d["pursuer"]["min_turn_radius"] *= LENGTH_SCALE
+    for a in d["airspaces"]:
+        for k in ("x", "y", "radius"):
+            a[k] *= LENGTH_SCALE
+    d.update(unit_m=1.0, safety_margin=margin_m, origin={"lat": 47.0, "lon": 8.0, "alt_m": 100.0})
+    return d
+
+
+def example_names() -> list[str]:
+    return sorted(p.stem for p in EXAMPLES.glob("*.json"))
 
 
 def hand_plan(pieces, *, exit_pieces=(), lat0=HOME[0], lon0=HOME[1], alt_m=100.0, speed=22.0,

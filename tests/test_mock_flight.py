@@ -242,3 +242,45 @@ def test_vehicle_is_held_at_its_start_state_until_armed():
     assert (later.lat, later.lon) == (first.lat, first.lon) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
     assert later.time_boot_ms > first.time_boot_ms
     assert later.hdg == 13500 and later.relative_alt == int(ALT * 1000)
+
+
+def _collect(g: GroundClient, seconds: float) -> list:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        g.poll()
+    return g.drain()
+
+
+@pytest.mark.parametrize("home_alt", [0.0, 1500.0])
+def test_airspeed_is_flown_as_eas_and_reported_with_wind_and_home(home_alt):
+    home = (HOME[0], HOME[1], home_alt)
+    mission = [_home(), Item(1, C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, param1=0, param2=20.0),
+               _wp(2, 3000, 0), _unlim(3, 3500, 0)]
+    with _vehicle(home=home, speedup=50.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_HOME_POSITION) == C.MAV_RESULT_ACCEPTED
+        got = g.recv("HOME_POSITION", timeout=3)
+        assert got is not None and got.altitude == round(home_alt * 1000) and got.latitude == round(HOME[0] * 1e7)
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_VFR_HUD, 50_000) == C.MAV_RESULT_ACCEPTED
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 50_000) == C.MAV_RESULT_UNSUPPORTED
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        for cmd, *params in ((C.MAV_CMD_DO_SET_MODE, 1, 10), (C.MAV_CMD_COMPONENT_ARM_DISARM, 1),
+                             (C.MAV_CMD_MISSION_START,)):
+            assert g.command(cmd, *params) == C.MAV_RESULT_ACCEPTED
+        _collect(g, 0.1)  # the start: DO_CHANGE_SPEED runs at once
+        msgs = _collect(g, 0.4)  # 20 s on the straight leg
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_WIND, -1) == C.MAV_RESULT_ACCEPTED
+        _collect(g, 0.05)
+        after = [m for m in _collect(g, 0.2) if m.get_type() == "WIND"]
+    huds = [m for m in msgs if m.get_type() == "VFR_HUD"]
+    pos = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
+    winds = [m for m in msgs if m.get_type() == "WIND"]
+    assert len(pos) > 50 and winds and after == []
+    # 20 Hz of VFR_HUD as asked, against 10 Hz of positions, both in simulated time.
+    assert 1.7 < len(huds) / len(pos) < 2.3
+    k = eas2tas(home_alt + ALT)  # the physical ratio, not SITL's squared one
+    assert all(m.airspeed == pytest.approx(20.0, abs=1e-4) for m in huds)
+    assert all(math.hypot(m.vx, m.vy) * 0.01 == pytest.approx(20.0 * k, abs=0.01) for m in pos)
+    assert all(m.groundspeed == pytest.approx(20.0 * k, abs=1e-4) and m.alt == pytest.approx(home_alt + ALT)
+               for m in huds)
+    assert all(m.speed == 0.0 and m.speed_z == 0.0 for m in winds)

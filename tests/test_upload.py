@@ -8,12 +8,21 @@ from pathlib import Path
 
 import pytest
 
+from test_mission_plans import scaled_example
+
 from gcs.mavlink.mission import build_fence, build_mission
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
-EX2A = str(ROOT / "examples" / "ex2a.json")
+
+
+@pytest.fixture(scope="module")
+def ex2a(tmp_path_factory) -> str:
+    """The paper's ex2a at an aircraft's size (its unit-scale 1 m turns cannot be commanded)."""
+    path = tmp_path_factory.mktemp("scenarios") / "ex2a.json"
+    path.write_text(json.dumps(scaled_example("ex2a")))
+    return str(path)
 
 
 def gcs(*args, cwd: Path, timeout=60, command="upload"):
@@ -36,10 +45,10 @@ def mock_url():
         proc.wait(timeout=10)
 
 
-def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_path):
-    plan = plan_scenario(load_scenario(EX2A))
+def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_path, ex2a):
+    plan = plan_scenario(load_scenario(ex2a))
     n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
-    r = gcs(EX2A, "--connect", mock_url, "--fence", "--no-log", cwd=tmp_path)
+    r = gcs(ex2a, "--connect", mock_url, "--fence", "--no-log", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert f"uploaded {n} mission items + {n_fence} fence items" in r.stdout
     assert "verified yes" in r.stdout and "retries 0" in r.stdout
@@ -47,13 +56,13 @@ def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_pa
     assert "session log" not in r.stdout and list(tmp_path.iterdir()) == []  # --no-log
 
 
-def test_upload_writes_a_session_log_named_after_the_input_never_over_another(mock_url, tmp_path):
-    plan = plan_scenario(load_scenario(EX2A))
+def test_upload_writes_a_session_log_named_after_the_input_never_over_another(mock_url, tmp_path, ex2a):
+    plan = plan_scenario(load_scenario(ex2a))
     n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
-    first = gcs(EX2A, "--connect", mock_url, "--fence", cwd=tmp_path)
+    first = gcs(ex2a, "--connect", mock_url, "--fence", cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert "session log: ex2a-upload.mcap\n" in first.stdout
-    second = gcs(EX2A, "--connect", mock_url, cwd=tmp_path)
+    second = gcs(ex2a, "--connect", mock_url, cwd=tmp_path)
     assert second.returncode == 0, second.stderr
     assert "session log: ex2a-upload-2.mcap (ex2a-upload.mcap exists)" in second.stdout
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ex2a-upload-2.mcap", "ex2a-upload.mcap"]
@@ -66,10 +75,10 @@ def test_upload_writes_a_session_log_named_after_the_input_never_over_another(mo
     assert (up["state"], up["items_acked"], up["verified"], up["retries"]) == ("done", n + n_fence, True, 0)
 
 
-def test_explicit_log_file_is_appended_to(mock_url, tmp_path):
+def test_explicit_log_file_is_appended_to(mock_url, tmp_path, ex2a):
     log = tmp_path / "mine.mcap"
     for _ in range(2):
-        r = gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
+        r = gcs(ex2a, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
         assert r.returncode == 0, r.stderr
     from gcs.session.log import read_session
     session = read_session(log)
@@ -78,8 +87,8 @@ def test_explicit_log_file_is_appended_to(mock_url, tmp_path):
         ["started", "done", "started", "done"]
 
 
-def test_upload_plan_document_as_waypoints_with_json_result(mock_url, tmp_path):
-    plan = plan_scenario(load_scenario(EX2A))
+def test_upload_plan_document_as_waypoints_with_json_result(mock_url, tmp_path, ex2a):
+    plan = plan_scenario(load_scenario(ex2a))
     path = tmp_path / "plan.json"
     path.write_text(json.dumps(plan.model_dump(mode="json")))
     r = gcs(str(path), "--connect", mock_url, "--arc-mode", "waypoints", "--json", "--no-verify", cwd=tmp_path)
@@ -98,8 +107,8 @@ def test_bangladesh_upload_reports_its_fallbacks(mock_url, tmp_path):
     assert r.stdout.count("cannot be stored") == 3
 
 
-def test_no_vehicle_is_a_link_error_exit_recorded_in_the_log(tmp_path):
-    r = gcs(EX2A, "--connect", "udpout:127.0.0.1:9", "--timeout", "1", cwd=tmp_path)
+def test_no_vehicle_is_a_link_error_exit_recorded_in_the_log(tmp_path, ex2a):
+    r = gcs(ex2a, "--connect", "udpout:127.0.0.1:9", "--timeout", "1", cwd=tmp_path)
     assert r.returncode == 6
     assert "transfer_failed: no HEARTBEAT" in r.stderr and "Traceback" not in r.stderr
     assert "session log: ex2a-upload.mcap" in r.stderr
@@ -108,17 +117,17 @@ def test_no_vehicle_is_a_link_error_exit_recorded_in_the_log(tmp_path):
     assert (failed["state"], failed["failure"]) == ("failed", "no_heartbeat")
 
 
-def test_bad_connection_string_is_a_link_error_exit(tmp_path):
-    r = gcs(EX2A, "--connect", "udpout:nowhere", cwd=tmp_path)
+def test_bad_connection_string_is_a_link_error_exit(tmp_path, ex2a):
+    r = gcs(ex2a, "--connect", "udpout:nowhere", cwd=tmp_path)
     assert r.returncode == 6 and "expected udpout:HOST:PORT" in r.stderr
 
 
-def test_a_damaged_log_is_kept_and_the_upload_refused_before_the_vehicle(mock_url, tmp_path):
+def test_a_damaged_log_is_kept_and_the_upload_refused_before_the_vehicle(mock_url, tmp_path, ex2a):
     log = tmp_path / "mine.mcap"
-    assert gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path).returncode == 0
+    assert gcs(ex2a, "--connect", mock_url, "--log", str(log), cwd=tmp_path).returncode == 0
     cut = log.read_bytes()[:-200]  # truncated, as by a full disk
     log.write_bytes(cut)
-    r = gcs(EX2A, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
+    r = gcs(ex2a, "--connect", mock_url, "--log", str(log), cwd=tmp_path)
     err = r.stderr.strip().splitlines()
     assert r.returncode == 1 and err == [f"session log: {log} (damaged: not changed)", err[1]]
     assert err[1].startswith("gcs upload: session_damaged: the session log cannot be read (truncated or corrupt")
@@ -136,3 +145,23 @@ def test_bad_plan_document_names_the_field(tmp_path):
 def test_missing_file_is_a_scenario_error(tmp_path):
     r = gcs(str(tmp_path / "nope.json"), cwd=tmp_path)
     assert r.returncode == 2 and "cannot read" in r.stderr
+
+
+def test_the_session_record_says_which_airspeed_ratio_was_commanded(mock_url, tmp_path, ex2a):
+    from gcs.session.log import read_session
+    log = tmp_path / "k.mcap"
+    r = gcs(ex2a, "--connect", mock_url, "--log", str(log), "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    k = result["mission"]["eas2tas"]
+    assert k["source"] == "measured" and k["ratio"] > 1.0  # the mock's home is 584 m above sea level
+    recorded = read_session(log).last("/mission")
+    assert recorded["eas2tas"] == k and any("EAS2TAS" in line for line in recorded["report"])
+    assert any("measured" in line for line in read_session(log).last("/upload/status")["report"])
+
+
+def test_a_unit_scale_example_is_refused_before_any_vehicle_suggesting_unit_m(tmp_path):
+    r = gcs(str(ROOT / "examples" / "ex1a.json"), "--connect", "udpout:127.0.0.1:9", "--timeout", "1",
+            "--no-log", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "WP_LOITER_RAD" in r.stderr and "unit_m" in r.stderr and "HEARTBEAT" not in r.stderr

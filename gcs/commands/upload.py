@@ -44,8 +44,10 @@ def register(sub):
                         "(default 300; --track comes after it)")
     p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
-    p.add_argument("--home-amsl", type=options.finite, default=0.0, metavar="M",
-                   help="home elevation above sea level, for the loiter radius scaling")
+    p.add_argument("--home-amsl", type=options.finite, default=None, metavar="M",
+                   help="home elevation above sea level, for the airspeed (EAS) and loiter radius scaling "
+                        "when the vehicle reports neither its HOME_POSITION nor a measurable airspeed ratio "
+                        "(default: sea level)")
     p.add_argument("--source-component", type=options.integer(1, 255), default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
     p.add_argument("--track", type=float, default=0.0, metavar="S",

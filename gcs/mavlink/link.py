@@ -16,6 +16,7 @@ from typing import Any, Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
+from gcs.mavlink.airdata import STEADY_SAMPLES, AirSample, Measurement, measure, MIN_AIRSPEED_MPS
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
@@ -29,8 +30,20 @@ GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
 HEARTBEAT_PERIOD_S = 1.0
 POLL_S = 0.05
 CONNECT_TIMEOUT_S = 5.0  # a TCP connect (a host that drops SYNs would otherwise hold us ~2 min)
+AIR_DATA_INTERVAL_US = 100_000  # 10 Hz of GLOBAL_POSITION_INT, VFR_HUD and WIND while measuring
+AIR_DATA_MESSAGES = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_VFR_HUD,
+                     mavlink.MAVLINK_MSG_ID_WIND)
 
 __all__ = ["Endpoint", "TransferResult", "Vehicle", "differences", "parse_url"]
+
+@dataclass
+class AirData:
+    """What `Vehicle.air_data` saw: home elevation and the measured TAS / EAS ratio, each None if not."""
+
+    home_amsl_m: float | None
+    measured: Measurement | None
+    samples: int  # GLOBAL_POSITION_INT samples with VFR_HUD and WIND to pair them with
+
 
 @dataclass
 class TransferResult:
@@ -302,6 +315,48 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
 
+    def air_data(self, window_s: float) -> AirData:
+        """Ask for HOME_POSITION and the air-data streams, and listen up to `window_s` (wall time).
+
+        Stops early once home is known and either the ratio is measured (airdata.measure) or
+        the aircraft is evidently not flying (STEADY_SAMPLES samples below flying speed).
+        The streams stay at 10 Hz afterwards (tracking benefits); nothing here fails: a vehicle
+        that does not answer leaves both figures None.
+        """
+        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
+        for msg_id in AIR_DATA_MESSAGES:
+            self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
+                                               AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
+        self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                           mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
+        end = self.clock() + window_s
+        if self.deadline is not None:
+            end = min(end, self.deadline)
+        home: float | None = None
+        hud = wind = None
+        samples: list[AirSample] = []
+        found: Measurement | None = None
+        slow = 0
+        while self.clock() < end:
+            self._heartbeat_if_due()
+            msg = self._recv(POLL_S)
+            if msg is None or (self.target_system and msg.get_srcSystem() != self.target_system):
+                continue
+            kind = msg.get_type()
+            if kind == "HOME_POSITION":
+                home = msg.altitude * 1e-3
+            elif kind == "VFR_HUD":
+                hud = msg
+            elif kind == "WIND":
+                wind = msg
+            elif kind == "GLOBAL_POSITION_INT" and hud is not None and wind is not None:
+                samples.append(_air_sample(msg, hud, wind))
+                slow = slow + 1 if hud.airspeed < MIN_AIRSPEED_MPS else 0
+                found = measure(samples) if len(samples) >= STEADY_SAMPLES else None
+            if home is not None and (found is not None or slow >= STEADY_SAMPLES):
+                break
+        return AirData(home, found, len(samples))
+
     def track(self, until_seq: int, timeout_s: float,
               on_position: Callable[[dict], None] | None = None) -> list[dict]:
         """GLOBAL_POSITION_INT samples until MISSION_ITEM_REACHED >= until_seq, or timeout."""
@@ -326,3 +381,11 @@ class Vehicle:
                 if msg.seq >= until_seq:
                     break
         return out
+
+
+def _air_sample(pos, hud, wind) -> AirSample:
+    # WIND.direction is where the wind comes from (degrees); the vector blows the other way.
+    d = math.radians(wind.direction)
+    return AirSample(time_s=pos.time_boot_ms * 1e-3, vn=pos.vx * 0.01, ve=pos.vy * 0.01, vd=pos.vz * 0.01,
+                     alt_amsl_m=pos.alt * 1e-3, alt_rel_m=pos.relative_alt * 1e-3, eas=hud.airspeed,
+                     wind_n=-wind.speed * math.cos(d), wind_e=-wind.speed * math.sin(d), wind_d=wind.speed_z)

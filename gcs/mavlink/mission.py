@@ -2,11 +2,13 @@
 
 Layout of a mission: item 0 = home (the pursuer's start), item 1 = DO_CHANGE_SPEED to
 the planned airspeed, then the path, the exit leg (segments with role "exit") and a
-final NAV_LOITER_UNLIM. Arcs are encoded either as LOITER_TURNS with tangent exit
-(`arc_mode="loiter"`) or densified into waypoints (`arc_mode="waypoints"`); the profile
+final NAV_LOITER_UNLIM. Arcs are encoded either as LOITER_TURNS (`arc_mode="loiter"`:
+tangent exit before a straight, exit on the turn count before another arc, so holds fly
+as loiters too) or densified into waypoints (`arc_mode="waypoints"`); the profile
 (gcs/mavlink/profiles.py) decides what the vehicle can store, and every arc it cannot store
-exactly falls back to waypoints with a line in `Mission.report`. The rules and the
-ArduPilot sources behind them are in docs/mavlink.md.
+exactly falls back to waypoints with a line in `Mission.report`. The planned (true)
+airspeed is commanded as equivalent airspeed, TAS / k (gcs/mavlink/airdata.py). The rules
+and the ArduPilot sources behind them are in docs/mavlink.md.
 """
 from __future__ import annotations
 
@@ -20,11 +22,14 @@ from gcs import densify
 from gcs.errors import ScenarioError
 from gcs.frame import Frame
 from gcs.plan import ArcSegment, LineSegment, Plan
+from gcs.mavlink.airdata import AirspeedRatio, resolve
 from gcs.mavlink.items import FENCE, MissionItem, f32
 from gcs.mavlink.profiles import Profile, get_profile
 
 ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
+# ArduPlane (navigation.cpp update_loiter) flies a loiter radius of 1 m or less as WP_LOITER_RAD.
+SMALLEST_RADIUS_M = 1.0
 
 
 @dataclass
@@ -37,12 +42,16 @@ class Mission:
     ground_speed_mps: float | None = None
     airspeed_mps: float | None = None
     fallbacks: int = 0  # arcs that could not be loiters
+    eas2tas: AirspeedRatio | None = None  # k: airspeed_mps = ground_speed_mps / k
 
     def to_dict(self) -> dict[str, Any]:
-        return {"arc_mode": self.arc_mode, "profile": self.profile,
-                "intercept_seq": self.intercept_seq, "ground_speed_mps": self.ground_speed_mps,
-                "airspeed_mps": self.airspeed_mps, "fallbacks": self.fallbacks,
-                "items": [i.to_dict() for i in self.items], "report": list(self.report)}
+        out = {"arc_mode": self.arc_mode, "profile": self.profile,
+               "intercept_seq": self.intercept_seq, "ground_speed_mps": self.ground_speed_mps,
+               "airspeed_mps": self.airspeed_mps, "fallbacks": self.fallbacks,
+               "items": [i.to_dict() for i in self.items], "report": list(self.report)}
+        if self.eas2tas is not None:
+            out["eas2tas"] = self.eas2tas.to_dict()
+        return out
 
 
 @dataclass(frozen=True)
@@ -52,7 +61,8 @@ class BuildOptions:
     max_sag_m: float = 2.0  # ...and chords no more than this inside the arc
     radius_tolerance_m: float = 0.6  # flown loiter radius vs plan, when the vehicle scales radii
     lim_bank_deg: float = 0.0  # the vehicle's NAVL1_LIM_BANK
-    home_amsl_m: float = 0.0  # home elevation above sea level (for the radius scaling)
+    home_amsl_m: float | None = None  # home elevation above sea level (None: unknown, sea level assumed)
+    eas2tas: AirspeedRatio | None = None  # the ratio to command with (default: ISA at home + alt)
     max_items: int | None = None  # at most this many items (and never more than the profile stores)
 
 
@@ -68,6 +78,13 @@ def _options(options: dict[str, Any]) -> BuildOptions:
             raise ScenarioError([(name, "must be a positive number")])
     if opts.max_items is not None and not (isinstance(opts.max_items, int) and opts.max_items > 0):
         raise ScenarioError([("max_items", "must be a positive integer")])
+    if opts.home_amsl_m is not None and not (isinstance(opts.home_amsl_m, (int, float))
+                                             and -500.0 <= opts.home_amsl_m <= 11000.0):
+        raise ScenarioError([("home_amsl_m", "must be a number of metres within -500..11,000 (the ISA "
+                                             "troposphere ArduPilot's EAS2TAS model covers)")])
+    if opts.eas2tas is not None and not (isinstance(opts.eas2tas, AirspeedRatio)
+                                         and 0.9 <= opts.eas2tas.ratio <= 1.5):
+        raise ScenarioError([("eas2tas", "must be an AirspeedRatio within 0.9..1.5")])
     return opts
 
 
@@ -88,7 +105,10 @@ class _Context:
             raise ScenarioError([("pursuer.speed_mps", "the plan's pursuer speed must be positive")])
         if not r_min > 0:
             raise ScenarioError([("pursuer.min_turn_radius_m", "the plan's turn radius must be positive")])
-        self.speed = float(speed)
+        self.speed = float(speed)  # true airspeed (= ground speed in still air)
+        # The commanded (equivalent) airspeed: AP_L1_Control::loiter_radius takes TECS's target
+        # airspeed, which is EAS.
+        self.airspeed = self.speed / (profile.eas2tas if profile.eas2tas is not None else 1.0)
         self.r_min = float(r_min)
         self.profile = profile
         self.opts = opts
@@ -157,12 +177,13 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
 def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
     """Commanded radius whose stored and flown radius equals the plan, or (None, why)."""
     prof = ctx.profile
-    scale = prof.flown_radius(planned_m, ctx.alt, ctx.speed) / planned_m  # flown / commanded
+    scale = prof.flown_radius(planned_m, ctx.alt, ctx.airspeed) / planned_m  # flown / commanded
     candidates = set(prof.candidate_radii(planned_m / scale)) | set(prof.candidate_radii(planned_m))
     if not candidates:
         return None, f"radius {planned_m:.1f} m cannot be stored (LOITER_TURNS radius is at most 2,550 m)"
-    best = min(candidates, key=lambda c: abs(prof.flown_radius(c, ctx.alt, ctx.speed) - planned_m))
-    flown = prof.flown_radius(best, ctx.alt, ctx.speed)
+    best = min(candidates, key=lambda c: abs(prof.flown_radius(c, ctx.alt, ctx.airspeed) - planned_m))
+    _refuse_tiny(ctx, best, f"a loiter of {planned_m:.2f} m")
+    flown = prof.flown_radius(best, ctx.alt, ctx.airspeed)
     if abs(scale - 1.0) < 1e-12:
         if abs(best - planned_m) > 1e-3:
             return None, (f"radius {planned_m:.2f} m is not storable exactly (whole metres up to "
@@ -175,13 +196,29 @@ def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
                       f"as {flown:.2f} m (x{scale:.4f} scaling), more than "
                       f"{tolerance:.2f} m off")
     note = (f"radius {planned_m:.2f} m commanded as {best:.0f} m: the vehicle enlarges loiters "
-            f"x{scale:.4f} (EAS2TAS^2 at {prof.home_amsl_m + ctx.alt:.0f} m AMSL, NAVL1_LIM_BANK="
+            f"x{scale:.4f} (EAS2TAS^2, k = {prof.eas2tas_at(ctx.alt):.4f}, NAVL1_LIM_BANK="
             f"{prof.lim_bank_deg:g}) and flies {flown:.2f} m")
     return best, note
 
 
-def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list[MissionItem] | None:
-    """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable."""
+def _refuse_tiny(ctx: _Context, commanded_m: float, what: str) -> None:
+    if abs(commanded_m) <= SMALLEST_RADIUS_M:
+        raise ScenarioError([("pursuer.min_turn_radius", (
+            f"{what} would be commanded as {abs(commanded_m):g} m, and a loiter radius of "
+            f"{SMALLEST_RADIUS_M:g} m or less means 'use WP_LOITER_RAD' to ArduPlane: the plan's lengths "
+            f"look like abstract units (unit_m = {ctx.unit:g}); set the scenario's unit_m to the metres "
+            "per unit (e.g. \"unit_m\": 100)"))])
+
+
+def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
+            tangent_exit: bool = True) -> list[MissionItem] | None:
+    """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable.
+
+    With `tangent_exit` (a straight follows) the last item waits for the heading to the next
+    waypoint (param4 = 1) and its fraction is rounded down, the heading check finishing it;
+    without (another arc follows, tangent to this one) it ends on the turn count, rounded to
+    the nearest 1/256 turn, where the next loiter takes over.
+    """
     prof = ctx.profile
     planned_m = _radius_m(ctx, arc)
     turns = _sweep(arc) / (2.0 * math.pi)
@@ -200,12 +237,18 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
         return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                            f32(n_turns), 0.0, f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
+    last_flag = 1.0 if tangent_exit else 0.0
     if not prof.quantised:
         ctx.reserve(1, f"{label} as a loiter")
-        return [item(turns, 1.0, arc.t_end)]
+        return [item(turns, last_flag, arc.t_end)]
     whole = math.floor(turns + 1e-9)
-    # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
-    frac = math.floor((turns - whole) * 256.0 + 1e-6) / 256.0
+    if tangent_exit:
+        # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
+        frac = math.floor((turns - whole) * 256.0 + 1e-6) / 256.0
+    else:
+        frac = round((turns - whole) * 256.0) / 256.0
+        if frac >= 1.0:
+            whole, frac = whole + 1, 0.0
     if whole > 255:
         report.append(f"{label}: {whole} turns exceed ArduPlane's 255; encoded as waypoints")
         return None
@@ -215,16 +258,39 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str]) -> list
     out = []
     ctx.reserve(bool(whole) + bool(frac), f"{label} as a loiter")
     if whole:
-        out.append(item(whole, 0.0 if frac else 1.0,
+        out.append(item(whole, 0.0 if frac else last_flag,
                         arc.t_start + duration * min(1.0, whole / turns)))
     if frac:
-        out.append(item(frac, 1.0, arc.t_end))
+        out.append(item(frac, last_flag, arc.t_end))
+    if not tangent_exit:
+        report.append(f"{label}: another arc follows, so it ends on the turn count (no tangent exit)")
+    return out
+
+
+def _same_circle(a: ArcSegment, b: ArcSegment) -> bool:
+    tol = 1e-9 * max(1.0, a.radius)
+    return (a.turn == b.turn and abs(a.radius - b.radius) <= tol
+            and math.dist(a.center, b.center) <= tol and math.dist(a.end, b.start) <= 1e-6 * max(1.0, a.radius))
+
+
+def _merge_arcs(segments: list) -> list:
+    """Consecutive arcs on one circle (a hold and the turn it extends) as one arc."""
+    out: list = []
+    for seg in segments:
+        prev = out[-1] if out else None
+        if isinstance(seg, ArcSegment) and isinstance(prev, ArcSegment) and _same_circle(prev, seg):
+            out[-1] = prev.model_copy(update={"end": seg.end, "end_latlon": seg.end_latlon,
+                                              "length": prev.length + seg.length, "end_heading": seg.end_heading,
+                                              "t_end": seg.t_end})
+        else:
+            out.append(seg)
     return out
 
 
 def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
             counts: dict[str, int]) -> list[MissionItem]:
     out: list[MissionItem] = []
+    segments = _merge_arcs(segments) if arc_mode == "loiter" else segments
     for i, seg in enumerate(segments):
         if isinstance(seg, LineSegment):
             ctx.reserve(1, "a straight segment")
@@ -233,11 +299,13 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
         items = None
         if arc_mode == "loiter":
             nxt = segments[i + 1] if i + 1 < len(segments) else None
-            if isinstance(nxt, LineSegment):
-                items = _loiter(ctx, seg, i, report)
+            if nxt is not None:
+                items = _loiter(ctx, seg, i, report, tangent_exit=isinstance(nxt, LineSegment))
             else:
-                report.append(f"arc {i}: no straight follows it for a tangent exit; "
-                              "encoded as waypoints")
+                # The last arc ends at a point that must be a waypoint (the intercept, or
+                # the end of the exit leg before the final loiter).
+                report.append(f"arc {i}: it ends the {'exit leg' if seg.role == 'exit' else 'path'}, "
+                              "whose end is a waypoint; encoded as waypoints")
             counts["fallbacks"] += items is None
         out.extend(items if items is not None else _densify(ctx, seg))
     return out
@@ -250,7 +318,13 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     if not plan.ok:
         raise ScenarioError([("status", f"plan is not ok ({plan.status}: {plan.reason})")])
     opts = _options(options)
-    prof = get_profile(profile, lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m)
+    if plan.pursuer is None:
+        raise ScenarioError([("pursuer", "the plan has no pursuer: no speed, altitude or turn radius")])
+    air = opts.eas2tas
+    if air is None:
+        air, _ = resolve(float(plan.pursuer.alt_m), home_amsl_m=opts.home_amsl_m)
+    prof = get_profile(profile, lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m or 0.0,
+                       eas2tas=air.ratio)
     ctx = _Context(plan, prof, opts)
     segs = [s for s in plan.segments if s.length * ctx.unit > MIN_SEGMENT_M]
     if not segs:
@@ -258,18 +332,16 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     path = [s for s in segs if s.role != "exit"]
     exit_leg = [s for s in segs if s.role == "exit"]
 
+    eas = ctx.airspeed
     hx, hy = ctx.latlon_ints(None, (plan.pursuer.lat, plan.pursuer.lon))
     items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0.0, 0.0, 0.0, 0.0,
                          hx, hy, f32(prof.home_amsl_m), eta_s=0.0),
              # Speed type 0 (airspeed): ArduPlane holds it; type 1 only sets a minimum.
              # Frame GLOBAL: a command without a position ignores it, and ArduPilot
              # stores and returns it that way, so the read-back compares equal.
-             MissionItem(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_GLOBAL, 0.0, f32(ctx.speed),
+             MissionItem(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_GLOBAL, 0.0, f32(eas),
                          -1.0, 0.0, 0, 0, 0.0, eta_s=0.0)]
-    report = [f"speed: plan ground speed {ctx.speed:.2f} m/s, commanded airspeed {f32(ctx.speed):.2f} "
-              "m/s (DO_CHANGE_SPEED type 0, which ArduPlane holds; it ignores a value outside "
-              "its AIRSPEED_MIN..AIRSPEED_MAX); equal in still air only, wind makes the ground "
-              "speed differ"]
+    report = _speed_report(ctx, air, eas)
     counts = {"fallbacks": 0}
     items += _encode(ctx, path, arc_mode, report, counts)
     intercept_index = len(items) - 1
@@ -282,8 +354,20 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     if counts["fallbacks"] and arc_mode == "loiter":
         report.append(f"{counts['fallbacks']} arc(s) encoded as waypoints instead of loiters")
     return Mission(items, report, arc_mode, prof.name, intercept_seq=intercept_index,
-                   ground_speed_mps=ctx.speed, airspeed_mps=f32(ctx.speed),
-                   fallbacks=counts["fallbacks"])
+                   ground_speed_mps=ctx.speed, airspeed_mps=f32(eas),
+                   fallbacks=counts["fallbacks"], eas2tas=air)
+
+
+def _speed_report(ctx: _Context, air: AirspeedRatio, eas: float) -> list[str]:
+    out = [f"speed: plan true airspeed {ctx.speed:.2f} m/s (its ground speed in still air), commanded as "
+           f"equivalent airspeed {f32(eas):.2f} m/s = TAS / k with k = EAS2TAS {air.ratio:.4f} ({air.source}: "
+           f"{air.detail}); DO_CHANGE_SPEED type 0, which ArduPlane holds; wind makes the ground speed differ"]
+    issue = ctx.profile.limits(ctx.alt).airspeed_issue(round(f32(eas), 2))
+    if issue:
+        out.append(f"WARNING: commanded airspeed {issue} (the profile's defaults unless the vehicle's are "
+                   "given): ArduPlane ignores a DO_CHANGE_SPEED outside AIRSPEED_MIN..AIRSPEED_MAX and "
+                   "keeps its current speed, so the plan's timing will not be flown")
+    return out
 
 
 def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str]) -> MissionItem:
@@ -296,9 +380,10 @@ def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str
     else:
         radius_m, sign, x, y = ctx.r_min, 1.0, last.x, last.y
         where = "the last path point"
-    scale = ctx.profile.flown_radius(radius_m, ctx.alt, ctx.speed) / radius_m
+    scale = ctx.profile.flown_radius(radius_m, ctx.alt, ctx.airspeed) / radius_m
     # Whole metres (stored so), compensated for the vehicle's radius scaling.
-    commanded = float(min(65535, max(1, round(radius_m / scale))))
+    commanded = float(min(65535, round(radius_m / scale)))
+    _refuse_tiny(ctx, commanded, f"the final loiter of {radius_m:.2f} m")
     report.append(f"mission ends in NAV_LOITER_UNLIM on {where}: radius {radius_m:.1f} m, "
                   f"commanded {commanded:.0f} m {'counter-clockwise' if sign < 0 else 'clockwise'}")
     return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0, 0.0,

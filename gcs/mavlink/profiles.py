@@ -62,6 +62,9 @@ class Profile:
     quantised: bool  # stores items the ArduPlane way
     lim_bank_deg: float = 0.0  # NAVL1_LIM_BANK; 0 (default) = radius scaled with altitude
     home_amsl_m: float = 0.0  # home ground elevation: mission altitudes are relative to it
+    # The vehicle's EAS2TAS at the mission altitude when known (measured on the link, see
+    # gcs/mavlink/airdata.py); None: ISA at home_amsl_m + the altitude.
+    eas2tas: float | None = None
     auto_mode: int = 10  # custom_mode of AUTO (ArduPlane)
     item_capacity: int = MAVLINK_ITEM_CAPACITY  # mission items it stores, home included
 
@@ -69,12 +72,15 @@ class Profile:
     def scales_radius(self) -> bool:
         return self.quantised
 
+    def eas2tas_at(self, alt_rel_m: float) -> float:
+        return self.eas2tas if self.eas2tas is not None else math.sqrt(eas2tas_sq(self.home_amsl_m + alt_rel_m))
+
     def flown_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float) -> float:
         """Radius flown for a commanded loiter radius (AP_L1_Control::loiter_radius)."""
         r = abs(commanded_m)
         if not self.scales_radius():
             return r
-        e2 = eas2tas_sq(self.home_amsl_m + alt_rel_m)
+        e2 = self.eas2tas_at(alt_rel_m) ** 2  # AP_L1_Control uses the AHRS's own EAS2TAS
         bank = min(max(self.lim_bank_deg, 0.0), 89.0)
         lat_acc = math.tan(math.radians(bank)) * GRAVITY
         if bank == 0.0 or airspeed_mps <= 0.0 or lat_acc == 0.0:
@@ -94,7 +100,7 @@ class Profile:
         if not self.quantised:
             return VehicleLimits(profile=self.name, airspeed_min_mps=airspeed_min_mps,
                                  airspeed_max_mps=airspeed_max_mps)
-        scale = eas2tas_sq(self.home_amsl_m + alt_rel_m) if self.lim_bank_deg == 0.0 else 1.0
+        scale = self.eas2tas_at(alt_rel_m) ** 2 if self.lim_bank_deg == 0.0 else 1.0
         return VehicleLimits(
             profile=self.name, loiter_radius_steps=ARDUPLANE_RADIUS_STEPS, loiter_radius_scale=scale,
             mission_items=ARDUPLANE_MISSION_ITEMS, fence_items=ARDUPLANE_FENCE_ITEMS,
@@ -164,7 +170,7 @@ def _u8(v: float) -> int:
 
 
 def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
-                home_amsl_m: float = 0.0) -> Profile:
+                home_amsl_m: float = 0.0, eas2tas: float | None = None) -> Profile:
     from gcs.errors import ScenarioError
     if name not in PROFILE_NAMES:
         raise ScenarioError([("profile", f"unknown vehicle profile {name!r}; "
@@ -172,5 +178,5 @@ def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
     if not 0.0 <= lim_bank_deg <= 89.0:
         raise ScenarioError([("lim_bank_deg", "NAVL1_LIM_BANK must be within 0..89 degrees")])
     plane = name == "ardupilot-plane"
-    return Profile(name, quantised=plane, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m,
+    return Profile(name, quantised=plane, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas,
                    item_capacity=ARDUPLANE_MISSION_ITEMS if plane else MAVLINK_ITEM_CAPACITY)

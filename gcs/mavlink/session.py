@@ -1,9 +1,15 @@
 """One vehicle session: a mission (and fence) built once, one connection, and everything done on it.
 
-    session = VehicleSession.for_plan(plan, fence=True)      # builds; no connection yet
-    with session.connect("udpout:127.0.0.1:14550"):          # the one Vehicle
+    session = VehicleSession.for_plan(plan, fence=True)      # the fence is built; the mission waits
+    with session.connect("udpout:127.0.0.1:14550"):          # the one Vehicle; the mission is built
         result = session.run(verify=True, start=True)         # upload, verify, start
         session.track(session.mission.intercept_seq, 60.0)    # telemetry, same socket
+
+The mission's commanded airspeed depends on the vehicle's EAS2TAS (gcs/mavlink/airdata.py),
+so a session made `for_plan` builds its mission once, on connecting: after the HEARTBEAT
+it asks for HOME_POSITION and the air-data streams for up to `air_window_s` and builds
+with the measured ratio (or ISA at the vehicle's home). Reading `session.mission` before
+connecting builds it from the options alone (`home_amsl_m`, else sea level assumed).
 
 The `gcs upload` command, the HTTP upload route (through gcs/session/recorder.py), the
 demo and `gcs replay --resend` all upload this way: a second connection would be a
@@ -13,14 +19,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, Callable
 
 from gcs.errors import LinkError
+from gcs.mavlink import airdata
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.link import CONNECT_TIMEOUT_S, GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
 from gcs.mavlink.items import FENCE, MISSION, MissionItem
 from gcs.mavlink.mission import Mission, build_fence, build_mission
 from gcs.plan import Plan
+
+AIR_WINDOW_S = 3.0  # at 10 Hz, 20 steady samples (2 s) and the replies' latency
 
 
 @dataclass
@@ -48,14 +58,23 @@ class VehicleSession:
     `progress` (stage, done, total) every step; both may be changed between steps.
     """
 
-    def __init__(self, mission: Mission, fence: list[MissionItem] | None = None, *,
-                 on_message: OnMessage | None = None, progress: Progress | None = None):
-        self.mission = mission
+    def __init__(self, mission: Mission | None, fence: list[MissionItem] | None = None, *,
+                 on_message: OnMessage | None = None, progress: Progress | None = None,
+                 build: Callable[..., Mission] | None = None, alt_rel_m: float = 0.0,
+                 home_amsl_m: float | None = None, profile: str = "ardupilot-plane"):
+        if mission is None and build is None:
+            raise ValueError("a session needs a mission or a way to build one")
+        self._mission = mission
+        self._profile = mission.profile if mission is not None else profile
+        self._build = build  # build(**options) -> Mission, called once
+        self._alt_rel_m = alt_rel_m
+        self._home_amsl_m = home_amsl_m
         self.fence = list(fence or [])
         self.on_message = on_message
         self.progress = progress
         self.vehicle: Vehicle | None = None
-        self.report = list(mission.report)
+        self.air: airdata.AirspeedRatio | None = None
+        self.report = list(mission.report) if mission is not None else []
         self.results: list[TransferResult] = []
         self.verified: bool | None = None
         self.started = False
@@ -68,23 +87,77 @@ class VehicleSession:
         """Build the mission (and, with `fence`, the fence) for a plan."""
         if isinstance(plan, dict):
             plan = Plan.model_validate(plan)
-        mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **mission_options)
-        return cls(mission, build_fence(plan) if fence else [], on_message=on_message, progress=progress)
+        build = partial(build_mission, plan, arc_mode=arc_mode, profile=profile, **mission_options)
+        alt = float(plan.pursuer.alt_m) if plan.pursuer is not None else 0.0
+        if mission_options.get("eas2tas") is not None:
+            mission = build()  # the ratio is given: nothing to learn from the vehicle
+            return cls(mission, build_fence(plan) if fence else [], on_message=on_message, progress=progress)
+        fence_items = build_fence(plan) if fence else []
+        session = cls(None, fence_items, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
+                      home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
+        session._build_from_options_check()
+        return session
+
+    # --- the mission ----------------------------------------------------------------------
+    @property
+    def mission(self) -> Mission:
+        """The mission, built now if it has not been (from the options: no vehicle has been asked)."""
+        if self._mission is None:
+            self._finish_build(self._build(home_amsl_m=self._home_amsl_m))
+        return self._mission
+
+    def _build_from_options_check(self) -> None:
+        # A plan the builder refuses (tiny radii, too many items) is refused before any
+        # vehicle is contacted, with the builder's own error; the items uploaded are built
+        # once, on connecting. (Refusals do not depend on the ratio: radii of a metre or less
+        # and item counts do not change with a few per cent of loiter scaling.)
+        self._build(home_amsl_m=self._home_amsl_m)
+
+    def _finish_build(self, mission: Mission) -> None:
+        self._mission = mission
+        self.air = mission.eas2tas
+        self.report = list(mission.report) + self.report
+
+    def _build_with_link(self, window_s: float) -> None:
+        seen = self._vehicle().air_data(window_s)
+        air, home = airdata.resolve(self._alt_rel_m, measured=seen.measured,
+                                    home_position_amsl_m=seen.home_amsl_m, home_amsl_m=self._home_amsl_m)
+        if seen.home_amsl_m is not None and self._home_amsl_m is not None \
+                and abs(seen.home_amsl_m - self._home_amsl_m) > 5.0:
+            self.report.append(f"home elevation: the vehicle's HOME_POSITION says {seen.home_amsl_m:.0f} m, "
+                               f"--home-amsl {self._home_amsl_m:.0f} m; the vehicle's is used")
+        if seen.measured is None:
+            self.report.append(f"airspeed ratio not measured on the link ({seen.samples} samples in "
+                               f"{window_s:g} s, none {airdata.STEADY_SAMPLES} in steady flight)")
+        self._finish_build(self._build(home_amsl_m=home, eas2tas=air))
 
     # --- the connection -----------------------------------------------------------------
     def connect(self, url: str, *, timeout_s: float = 10.0, timing: tr.Timing | None = None,
                 source_system: int = GCS_SYSTEM, source_component: int = GCS_COMPONENT,
                 connect_timeout_s: float = CONNECT_TIMEOUT_S, deadline_s: float | None = None,
-                label: str = "") -> "VehicleSession":
-        """One Vehicle (see Vehicle.connect: `deadline_s` bounds everything but tracking)."""
+                label: str = "", air_window_s: float = AIR_WINDOW_S) -> "VehicleSession":
+        """One Vehicle (see Vehicle.connect: `deadline_s` bounds everything but tracking).
+
+        A mission not yet built is built now, from what the vehicle reports within
+        `air_window_s` (0: from the options alone).
+        """
         if self.vehicle is not None:
             raise LinkError("this session is already connected")
         self._t0 = time.monotonic()
         self._progress("connect", 0, 1)
         self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, timing=timing,
-                                       profile=self.mission.profile, source_system=source_system,
+                                       profile=self._profile, source_system=source_system,
                                        source_component=source_component, connect_timeout_s=connect_timeout_s,
                                        deadline_s=deadline_s, label=label)
+        if self._mission is None:
+            try:
+                if air_window_s > 0:
+                    self._build_with_link(air_window_s)
+                else:
+                    _ = self.mission
+            except BaseException:
+                self.close()
+                raise
         return self
 
     def close(self) -> None:

@@ -114,12 +114,13 @@ class SessionRecorder:
             else:
                 session = VehicleSession(*built)
             session.on_message, session.progress = self, _Progress(self, progress)
-            self.write("/mission", MissionRecord.of(session.mission))
-            if session.fence:
-                self.write("/fence", FenceRecord(items=session.fence))
+            # The mission is built on connecting (with the vehicle's EAS2TAS), so recorded after.
             with session.connect(opts.connect, timeout_s=opts.timeout_s, source_component=opts.source_component,
                                  connect_timeout_s=opts.connect_timeout_s, deadline_s=opts.deadline_s,
                                  label=f"vehicle {opts.vehicle!r}" if opts.vehicle else ""):
+                self.write("/mission", MissionRecord.of(session.mission))
+                if session.fence:
+                    self.write("/fence", FenceRecord(items=session.fence))
                 yield session
         except GcsError as err:
             self._failed(err.code, err.reason, getattr(err, "failure", None), getattr(err, "mission_result", None))

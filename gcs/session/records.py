@@ -42,12 +42,15 @@ class MissionRecord(Record):
     fallbacks: int = 0
     items: list[MissionItem]
     report: list[str] = Field(default_factory=list, description="the mission builder's report")
+    eas2tas: dict[str, Any] | None = Field(None, description="k = TAS / EAS the airspeed was commanded with: "
+                                           "ratio, source (measured / home position / --home-amsl / assumed "
+                                           "sea level), detail")
 
     @classmethod
     def of(cls, m: Mission) -> "MissionRecord":
         return cls(arc_mode=m.arc_mode, profile=m.profile, intercept_seq=m.intercept_seq,
                    ground_speed_mps=m.ground_speed_mps, airspeed_mps=m.airspeed_mps, fallbacks=m.fallbacks,
-                   items=m.items, report=m.report)
+                   items=m.items, report=m.report, eas2tas=m.eas2tas.to_dict() if m.eas2tas else None)
 
 
 class FenceRecord(Record):
@@ -105,7 +108,8 @@ class UploadOptions(Record):
     connect_timeout_s: float = Field(5.0, description="TCP connect")
     deadline_s: float | None = Field(None, description="connect, transfers, verify and start end within this")
     lim_bank_deg: float = Field(0.0, description="the vehicle's NAVL1_LIM_BANK (mission builder)")
-    home_amsl_m: float = Field(0.0, description="home elevation above sea level (mission builder)")
+    home_amsl_m: float | None = Field(None, description="home elevation above sea level (mission builder; "
+                                      "the vehicle's HOME_POSITION wins; unset: sea level unless the vehicle says)")
     source_component: int = Field(190, description="our MAVLink component id")
 
 
