@@ -8,9 +8,11 @@ verify_loiter_turns, verify_loiter_heading, do_change_speed), ArduPlane/navigati
   acceptance radius (param2 if > 0, else WP_RADIUS scaled like turn_distance()), or
   once past the line through the waypoint perpendicular to the track.
 - Loiters: L1 circle tracking at the (altitude-scaled) radius; the turn count starts
-  once the aircraft is on the circle; with the tangent-exit flag (param4) the loiter
-  ends when the turns are done and the course is within 10 degrees of the bearing to
-  the next waypoint (10 degrees wider for every further full circle).
+  once the aircraft is on the circle; the loiter ends when the turns are done and the
+  course is within 10 degrees of the bearing to the next waypoint (10 degrees wider for
+  every further full circle), or at once when that waypoint is within WP_LOITER_RAD of
+  the centre; the tangent-exit flag (param4) only makes the next leg start at the exit
+  point instead of the centre.
 - Airspeed is equivalent airspeed (EAS), as ArduPlane's is: DO_CHANGE_SPEED type 0 and
   AIRSPEED_CRUISE set it, and the aircraft flies the true airspeed EAS x EAS2TAS of the
   ISA atmosphere at its altitude above sea level (the physical ratio a real airspeed
@@ -403,9 +405,11 @@ class Autopilot:
         return self._loiter_heading(lo, init=False)
 
     def _loiter_heading(self, lo: _Loiter, init: bool) -> bool:
-        """verify_loiter_heading(): leave once pointing at the next waypoint (tangent exit)."""
-        if not lo.xtrack:
-            return True
+        """verify_loiter_heading(): leave once pointing at the next waypoint.
+
+        Every loiter waits for the heading, whatever param4 says; the flag (loiter_xtrack)
+        only decides where the next leg is tracked from: the exit point, or the loiter's centre.
+        """
         nxt = self._next_nav_location(self.current_seq + 1)
         if nxt is None or dist(self.next_wp, nxt) < abs(self.nav.loiter_radius):
             return True
@@ -417,7 +421,8 @@ class Autopilot:
             lo.sum_cd = 0.0
         widened = 1000.0 * (lo.sum_cd // 36000.0)
         if abs(err) <= 1000.0 + widened:
-            self.next_wp = s.pos  # the next leg is tracked from the exit point
+            if lo.xtrack:
+                self.next_wp = s.pos  # the next leg is tracked from the exit point
             return True
         return False
 

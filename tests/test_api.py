@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from test_mission_plans import scaled_example
 from mcap.reader import make_reader
 
 from api.config import Settings
@@ -60,7 +61,7 @@ def test_created_plan_is_returned_listed_and_logged(client, data_dir):
 
 
 def test_mission_endpoint_builds_items_for_each_arc_mode(client):
-    pid = client.post("/v1/plans", json=scenario("ex2d")).json()["id"]
+    pid = client.post("/v1/plans", json=scaled_example("ex2d")).json()["id"]
     loiter = client.get(f"/v1/plans/{pid}/mission").json()
     wps = client.get(f"/v1/plans/{pid}/mission", params={"arc_mode": "waypoints", "profile": "generic"}).json()
     assert loiter["arc_mode"] == "loiter" and wps["arc_mode"] == "waypoints" and wps["profile"] == "generic"

@@ -22,6 +22,7 @@ import httpx
 from mcap.reader import make_reader
 
 from gcs.session.log import TOPICS, read_session
+from test_mission_plans import scaled_example
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -250,7 +251,7 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
     try:
         with server(tmp_path / "data", GCS_LINK_TIMEOUT_S="1",
                     GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
-            pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
+            pid = httpx.post(f"{srv.url}/v1/plans", json=scaled_example("ex1a"), timeout=30).json()["id"]
             r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30, json={"vehicle": "silent"})
             assert r.status_code == 504 and r.json()["error"] == "transfer_failed"
             failed = httpx.get(f"{srv.url}/v1/plans/{pid}/uploads").json()
@@ -321,7 +322,7 @@ def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
 
     async def go(base: str) -> list[int]:
         async with httpx.AsyncClient(base_url=base, timeout=60) as client:
-            ids = [(await client.post("/v1/plans", json=scenario(n))).json()["id"] for n in ("ex1a", "ex1b")]
+            ids = [(await client.post("/v1/plans", json=scaled_example(n))).json()["id"] for n in ("ex1a", "ex1b")]
             first = asyncio.create_task(client.post(f"/v1/plans/{ids[0]}/uploads", json={"vehicle": "silent"}))
             await asyncio.sleep(0.5)  # the first one is waiting for a heartbeat now
             second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"vehicle": "silent"})

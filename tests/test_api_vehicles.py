@@ -17,13 +17,14 @@ from gcs.mavlink import session as vehicle_session
 from gcs.mavlink.link import Vehicle
 from gcs.session.log import read_session
 from sitl_mock.vehicle import MockVehicle
+from test_mission_plans import scaled_example
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SECRET_URL = "udpout:127.0.0.1:1"  # configured, never shown
 
 
 def scenario(name: str = "ex1a") -> dict:
-    return json.loads((EXAMPLES / f"{name}.json").read_text())
+    return scaled_example(name)  # an aircraft's size: unit-scale turns of 1 m cannot be commanded
 
 
 @pytest.fixture

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from test_mission_plans import scaled_example
+
 from gcs.cli import main
 from gcs.scenario import MAX_INPUT_BYTES
 
@@ -164,7 +166,9 @@ def test_a_terminal_stdin_plans_the_builtin_scenario_and_says_so():
 def test_demo_with_an_unwritable_out_dir_is_one_line(capsys, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    code = main(["demo", "--scenario", str(EXAMPLES / "ex1a.json"), "--out", str(blocker / "demo")])
+    scaled = tmp_path / "ex1a.json"
+    scaled.write_text(json.dumps(scaled_example("ex1a")))
+    code = main(["demo", "--scenario", str(scaled), "--out", str(blocker / "demo")])
     err = capsys.readouterr().err
     assert code == 1 and "Traceback" not in err
     assert err.strip().splitlines()[-1] == f"gcs demo: error: cannot write {blocker / 'demo' / 'plan.json'}: Not a directory"

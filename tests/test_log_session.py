@@ -13,11 +13,14 @@ from mcap.reader import make_reader
 from gcs.errors import TransferError, TransferFailure
 from gcs.mavlink import link
 from gcs.plan import Plan
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import parse_scenario
 from gcs.session.log import read_session
 from gcs.session.records import TOPICS, UploadDone, upload_status
 from gcs.session.recorder import UploadOptions, record_upload
 from gcs.session.replay import summarise
 from sitl_mock import MockVehicle
+from test_mission_plans import scaled_example
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -33,7 +36,8 @@ def silent_url():
 
 
 def _plan() -> Plan:
-    return Plan.model_validate(read_session(DATA / "ex2d.mcap").last("/plan"))
+    # ex2d at an aircraft's size: the recorded unit-scale plan's 1 m turns cannot be commanded.
+    return plan_scenario(parse_scenario(scaled_example("ex2d")))
 
 
 def test_failed_upload_is_recorded_with_its_typed_failure_then_raised(tmp_path, silent_url):
@@ -46,7 +50,8 @@ def test_failed_upload_is_recorded_with_its_typed_failure_then_raised(tmp_path, 
     failed = log.last("/upload/status")
     assert (failed["code"], failed["failure"]) == ("transfer_failed", "no_heartbeat")
     assert "mission_result" not in failed  # only a NACK has one
-    assert log.counts()["/plan"] == 1 and log.counts()["/mission"] == 1  # built before the link failed
+    # The mission is built on connecting (with the vehicle's EAS2TAS): no HEARTBEAT, no mission.
+    assert log.counts()["/plan"] == 1 and log.counts()["/mission"] == 0
     assert log.counts()["/mavlink/tx"] >= 1  # the heartbeats sent while waiting are logged too
     assert summarise(log)["uploads"] == [{k: failed[k] for k in ("state", "connect", "code", "error", "failure")}]
 

@@ -284,3 +284,18 @@ def test_airspeed_is_flown_as_eas_and_reported_with_wind_and_home(home_alt):
     assert all(m.groundspeed == pytest.approx(20.0 * k, abs=1e-4) and m.alt == pytest.approx(home_alt + ALT)
                for m in huds)
     assert all(m.speed == 0.0 and m.speed_z == 0.0 for m in winds)
+
+
+def test_a_loiter_without_the_tangent_flag_still_waits_for_the_heading():
+    # As ArduPlane's verify_loiter_heading: param4 only says where the next leg starts. A quarter
+    # turn clockwise round (400 N, 0 E), then a waypoint far to the south-west: the loiter goes on
+    # until the course points there, well past the quarter turn.
+    mission = [_home(), _loiter(1, 400, 0, 0.25, 150.0, xtrack=0.0), _wp(2, -2000, -2000), _unlim(3, -2500, -2500)]
+    with _vehicle(lim_bank_deg=45.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        track, reached, _ = _fly(v, g, until_seq=1)
+    en = _en(track)
+    t, e, n, hdg = en[dict(reached)[1]]
+    bearing = math.degrees(math.atan2(-2000 - e, -2000 - n)) % 360
+    assert abs((hdg - bearing + 180) % 360 - 180) < 13.0

@@ -30,6 +30,10 @@ ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
 # ArduPlane (navigation.cpp update_loiter) flies a loiter radius of 1 m or less as WP_LOITER_RAD.
 SMALLEST_RADIUS_M = 1.0
+JUNCTION_AHEAD = 0.05  # where a loiter followed by another arc exits toward, in radii (_junction)
+# Arc a loiter entered from a junction waypoint leaves uncounted: the straight to the waypoint
+# and the circle's capture (tuned on the mock: 10-40 deg all fly the delayed cases alike).
+JUNCTION_LEAD = math.radians(20.0)
 
 
 @dataclass
@@ -211,17 +215,20 @@ def _refuse_tiny(ctx: _Context, commanded_m: float, what: str) -> None:
 
 
 def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
-            tangent_exit: bool = True) -> list[MissionItem] | None:
+            after_junction: bool = False) -> list[MissionItem] | None:
     """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable.
 
-    With `tangent_exit` (a straight follows) the last item waits for the heading to the next
-    waypoint (param4 = 1) and its fraction is rounded down, the heading check finishing it;
-    without (another arc follows, tangent to this one) it ends on the turn count, rounded to
-    the nearest 1/256 turn, where the next loiter takes over.
+    The last item exits on the tangent (param4 = 1): once its turns are done ArduPlane waits
+    for the heading to line up with the next waypoint, so the fraction is rounded down and
+    the heading check finishes it at the tangent point. An arc entered from a junction
+    waypoint (`_junction`) starts counting only after that waypoint and the circle's
+    capture, so its count is shortened by JUNCTION_LEAD of arc (to 0 turns at least: then
+    the heading check alone ends it, at the first tangent point).
     """
     prof = ctx.profile
     planned_m = _radius_m(ctx, arc)
-    turns = _sweep(arc) / (2.0 * math.pi)
+    lead = JUNCTION_LEAD if after_junction else 0.0
+    turns = max(0.0, _sweep(arc) - lead) / (2.0 * math.pi)
     label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
     radius, note = _loiter_radius(ctx, planned_m)
     if radius is None:
@@ -237,18 +244,12 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
         return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                            f32(n_turns), 0.0, f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
-    last_flag = 1.0 if tangent_exit else 0.0
-    if not prof.quantised:
+    if not prof.quantised or (after_junction and turns < 1.0 / 256.0):
         ctx.reserve(1, f"{label} as a loiter")
-        return [item(turns, last_flag, arc.t_end)]
+        return [item(turns if not prof.quantised else 0.0, 1.0, arc.t_end)]
     whole = math.floor(turns + 1e-9)
-    if tangent_exit:
-        # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
-        frac = math.floor((turns - whole) * 256.0 + 1e-6) / 256.0
-    else:
-        frac = round((turns - whole) * 256.0) / 256.0
-        if frac >= 1.0:
-            whole, frac = whole + 1, 0.0
+    # Short of the plan, never past it (the 1e-6 step absorbs float noise on exact values).
+    frac = math.floor((turns - whole) * 256.0 + 1e-6) / 256.0
     if whole > 255:
         report.append(f"{label}: {whole} turns exceed ArduPlane's 255; encoded as waypoints")
         return None
@@ -258,13 +259,29 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
     out = []
     ctx.reserve(bool(whole) + bool(frac), f"{label} as a loiter")
     if whole:
-        out.append(item(whole, 0.0 if frac else last_flag,
-                        arc.t_start + duration * min(1.0, whole / turns)))
+        # The next item has the same centre (closer than WP_LOITER_RAD): ArduPlane goes on to
+        # it as soon as the whole turns are done (verify_loiter_heading).
+        out.append(item(whole, 0.0 if frac else 1.0, arc.t_start + duration * min(1.0, 2 * math.pi * whole
+                                                                                  / _sweep(arc))))
     if frac:
-        out.append(item(frac, last_flag, arc.t_end))
-    if not tangent_exit:
-        report.append(f"{label}: another arc follows, so it ends on the turn count (no tangent exit)")
+        out.append(item(frac, 1.0, arc.t_end))
     return out
+
+
+def _junction(ctx: _Context, arc: ArcSegment, idx: int) -> MissionItem:
+    """The waypoint an arc's loiter exits toward when another arc follows.
+
+    ArduPlane leaves a loiter only once heading for the next waypoint (verify_loiter_heading),
+    and the next arc's centre lies across the turn. A waypoint on the tangent, JUNCTION_AHEAD
+    radii past the point where the arcs meet, lines the heading up at that point, and still
+    does when the turn count finishes a little late (it starts after the circle is captured).
+    The straight to it strays JUNCTION_AHEAD^2 / 2 radii (0.1 %) from the next arc; farther
+    ahead (0.25 radii) the mock's delayed cases arrived 0.4-1.3 s late instead of 0.2-0.7 s.
+    """
+    d = JUNCTION_AHEAD * arc.radius
+    ahead = (arc.end[0] + d * math.cos(arc.end_heading), arc.end[1] + d * math.sin(arc.end_heading))
+    ctx.reserve(1, f"the waypoint joining arc {idx} to the next arc")
+    return ctx.waypoint(ahead, None, arc.t_end + d * ctx.unit / ctx.speed, d * ctx.unit)
 
 
 def _same_circle(a: ArcSegment, b: ArcSegment) -> bool:
@@ -291,16 +308,23 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
             counts: dict[str, int]) -> list[MissionItem]:
     out: list[MissionItem] = []
     segments = _merge_arcs(segments) if arc_mode == "loiter" else segments
+    junction = False  # the previous arc's loiter ended at a junction waypoint
     for i, seg in enumerate(segments):
         if isinstance(seg, LineSegment):
             ctx.reserve(1, "a straight segment")
             out.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end, seg.length * ctx.unit))
+            junction = False
             continue
         items = None
         if arc_mode == "loiter":
             nxt = segments[i + 1] if i + 1 < len(segments) else None
             if nxt is not None:
-                items = _loiter(ctx, seg, i, report, tangent_exit=isinstance(nxt, LineSegment))
+                items = _loiter(ctx, seg, i, report, after_junction=junction)
+                junction = items is not None and not isinstance(nxt, LineSegment)
+                if junction:
+                    items.append(_junction(ctx, seg, i))
+                    report.append(f"arc {i}: another arc follows; its loiter exits on the tangent toward a "
+                                  f"waypoint {JUNCTION_AHEAD:g} x its radius ahead of the point where the arcs meet")
             else:
                 # The last arc ends at a point that must be a waypoint (the intercept, or
                 # the end of the exit leg before the final loiter).
