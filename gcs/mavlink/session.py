@@ -73,7 +73,6 @@ class VehicleSession:
         self.on_message = on_message
         self.progress = progress
         self.vehicle: Vehicle | None = None
-        self.air: airdata.AirspeedRatio | None = None
         self.report = list(mission.report) if mission is not None else []
         self.results: list[TransferResult] = []
         self.verified: bool | None = None
@@ -84,7 +83,8 @@ class VehicleSession:
     def for_plan(cls, plan: Plan | dict, *, arc_mode: str = "loiter", fence: bool = False,
                  profile: str = "ardupilot-plane", on_message: OnMessage | None = None,
                  progress: Progress | None = None, **mission_options: Any) -> "VehicleSession":
-        """Build the mission (and, with `fence`, the fence) for a plan."""
+        """A session for a plan: the fence is built now, the mission on connecting (module docstring),
+        unless `eas2tas` is given among the mission options."""
         if isinstance(plan, dict):
             plan = Plan.model_validate(plan)
         build = partial(build_mission, plan, arc_mode=arc_mode, profile=profile, **mission_options)
@@ -115,7 +115,6 @@ class VehicleSession:
 
     def _finish_build(self, mission: Mission) -> None:
         self._mission = mission
-        self.air = mission.eas2tas
         self.report = list(mission.report) + self.report
 
     def _build_with_link(self, window_s: float) -> None:
@@ -128,7 +127,7 @@ class VehicleSession:
                                f"--home-amsl {self._home_amsl_m:.0f} m; the vehicle's is used")
         if seen.measured is None:
             self.report.append(f"airspeed ratio not measured on the link ({seen.samples} samples in "
-                               f"{window_s:g} s, none {airdata.STEADY_SAMPLES} in steady flight)")
+                               f"{window_s:g} s, not {airdata.STEADY_SAMPLES} in a row in steady flight)")
         self._finish_build(self._build(home_amsl_m=home, eas2tas=air))
 
     # --- the connection -----------------------------------------------------------------
