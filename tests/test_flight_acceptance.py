@@ -156,17 +156,16 @@ def _fly_exit(scenario: dict, speedup: float, **mock) -> tuple[float, int, list[
     positions after the intercept, and the item sequence numbers reached.
     """
     plan = plan_scenario(parse_scenario(scenario))
-    mission = build_mission(plan, arc_mode="loiter")
     p = plan.pursuer
-    alt = next(it.z for it in mission.items[1:] if it.command == 16)
     loiter = plan.exit.loiter
     circle_s = 2 * math.pi * loiter.radius_m / p.speed_mps
     with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg,
-                     start_alt_m=alt, airspeed_mps=p.speed_mps, turn_radius_m=0.8 * p.min_turn_radius_m,
+                     start_alt_m=p.alt_m, airspeed_mps=p.speed_mps, turn_radius_m=0.8 * p.min_turn_radius_m,
                      speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **mock) as v:
-        with Vehicle.connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as link:
-            link.upload(mission.items)
-            link.start()
+        with VehicleSession.for_plan(plan).connect(f"udpout:127.0.0.1:{v.port}", timeout_s=5) as session:
+            mission = session.mission
+            session.run(verify=False, start=True)
+            link = session.vehicle
             # NAV_LOITER_UNLIM never completes (ArduPlane sends no MISSION_ITEM_REACHED for it):
             # fly to the end of the exit leg, then a circle and a half of the loiter.
             exit_end = mission.items[-2].seq
