@@ -22,7 +22,7 @@ from gcs.errors import (AuthFileError, ConfigError, DemoError, ExportError, Forb
                         InfeasibleError, InputError, LinkError, LogError, NotFoundError, OverloadedError,
                         PlanningTimeout, PlotError, ScenarioError, SessionBusyError, SessionDamagedError,
                         SolverError, StorageError, TooManyRequestsError, TransferError, TransferFailure,
-                        UnauthorizedError, UploadBusyError, VerificationError, lookup)
+                        UnauthorizedError, UploadBusyError, UsageError, VerificationError, lookup)
 
 log = logging.getLogger("gcs.api")
 
@@ -30,6 +30,7 @@ STATUS: dict[type[GcsError], int] = {  # the most specific class along the error
     GcsError: 500,
     ScenarioError: 422,  # issues per field
     InputError: 422,
+    UsageError: 422,  # raised by the CLI only; listed so that every class has a status
     InfeasibleError: 422,  # the planner's reason
     SolverError: 422,
     VerificationError: 422,

@@ -24,6 +24,8 @@ from gcs.errors import NotFoundError, StorageError, UploadBusyError
 from gcs.session.log import being_written, remove_stale_parts
 from gcs.plan import Plan
 
+from .schemas import PlanSummary
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS plans (
     id TEXT PRIMARY KEY,
@@ -87,16 +89,6 @@ def open_index(data_dir: Path) -> sqlite3.Connection:
 
 
 @dataclass(frozen=True)
-class Summary:
-    id: str
-    created: float
-    name: str | None
-    status: str
-    route: str | None
-    intercept_time_s: float | None
-
-
-@dataclass(frozen=True)
 class PlanRow:
     id: str
     created: float
@@ -152,13 +144,14 @@ class Store:
             raise NotFoundError(f"no plan with id {plan_id!r}")
         return PlanRow(r[0], r[1], r[2], r[3], r[4], Plan.model_validate_json(r[5]))
 
-    def list_plans(self, offset: int, limit: int) -> tuple[int, list[Summary]]:
+    def list_plans(self, offset: int, limit: int) -> tuple[int, list[PlanSummary]]:
         with self._lock:
             total = self._db.execute("SELECT COUNT(*) FROM plans").fetchone()[0]
             rows = self._db.execute(
                 "SELECT id, created, name, status, route, intercept_time_s FROM plans "
                 "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
-        return total, [Summary(*r) for r in rows]
+        return total, [PlanSummary(id=r[0], created=r[1], name=r[2], status=r[3], route=r[4], intercept_time_s=r[5])
+                       for r in rows]
 
     def begin_upload(self, plan_id: str, started: dict[str, Any]) -> tuple[int, float]:
         """The write-ahead row of an upload (state "started"), committed before the vehicle is contacted."""
@@ -177,21 +170,31 @@ class Store:
                              (int(ok), json.dumps({**kept, **result, "state": "done" if ok else "failed"}),
                               upload_id))
 
-    def list_uploads(self, plan_id: str) -> list[dict[str, Any]]:
-        """Every upload of a plan; a "started" one that is not running here or in another process
-        (none writes its session) was interrupted: the service stopped before it ended."""
+    def _upload_doc(self, r: tuple, running: bool) -> dict[str, Any]:
+        doc = {**json.loads(r[4]), "id": r[0], "plan_id": r[1], "created": r[2], "ok": bool(r[3])}
+        doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
+        # A "started" one that is not running here or in another process (none writes its
+        # session) was interrupted: the service stopped before it ended.
+        if doc["state"] == "started" and not (running or being_written(self.session_path(doc["plan_id"]))):
+            doc["state"] = "interrupted"
+        return doc
+
+    def get_upload(self, upload_id: int) -> dict[str, Any]:
         with self._lock:
-            rows = self._db.execute("SELECT id, created, ok, result FROM uploads WHERE plan_id = ? "
+            r = self._db.execute("SELECT id, plan_id, created, ok, result FROM uploads WHERE id = ?",
+                                 (upload_id,)).fetchone()
+            running = r is not None and r[1] in self._uploading
+        if r is None:
+            raise NotFoundError(f"no upload with id {upload_id}")
+        return self._upload_doc(r, running)
+
+    def list_uploads(self, plan_id: str) -> list[dict[str, Any]]:
+        """Every upload of a plan, oldest first."""
+        with self._lock:
+            rows = self._db.execute("SELECT id, plan_id, created, ok, result FROM uploads WHERE plan_id = ? "
                                     "ORDER BY id", (plan_id,)).fetchall()
             running = plan_id in self._uploading
-        out = []
-        for r in rows:
-            doc = {"id": r[0], "created": r[1], "ok": bool(r[2]), **json.loads(r[3])}
-            doc.setdefault("state", "done" if doc["ok"] else "failed")  # rows written before states
-            if doc["state"] == "started" and not (running or being_written(self.session_path(plan_id))):
-                doc["state"] = "interrupted"
-            out.append(doc)
-        return out
+        return [self._upload_doc(r, running) for r in rows]
 
     def claim_upload(self, plan_id: str) -> None:
         """One upload per session at a time: the session file is rewritten while it runs."""

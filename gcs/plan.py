@@ -19,6 +19,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_serializer
 from typing_extensions import TypedDict
 
+from gcs.vehicle import VehicleLimits
+
 Point = tuple[float, float]
 LatLon = tuple[float, float]
 Turn = Literal["L", "R"]
@@ -45,7 +47,7 @@ class ArcSegment(_Doc):
     end_heading: float
     t_start: float = Field(description="planned time at the segment start, s")
     t_end: float
-    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'hold' (a delay, at the start) or 'exit'")
+    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay, at the start) or 'exit'")
     airspace: str | None = Field(None, description="name of the airspace this arc wraps")
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
@@ -238,7 +240,7 @@ class Verification(_Doc):
 
 
 class Geometry(TypedDict):
-    type: Literal["Point", "LineString", "Polygon"]
+    type: Literal["Point", "LineString", "Polygon", "MultiLineString", "MultiPolygon"]
     coordinates: list[Any]
 
 
@@ -249,7 +251,9 @@ class Feature(TypedDict):
 
 
 class FeatureCollection(TypedDict):
-    """GeoJSON (RFC 7946): pursuer, target, airspace, intercept, exit and start features by `properties.role`."""
+    """GeoJSON (RFC 7946): pursuer, target, airspace, intercept, exit and start features by `properties.role`.
+
+    Lines and polygons that cross the antimeridian are cut there (MultiLineString, MultiPolygon)."""
 
     type: Literal["FeatureCollection"]
     features: list[Feature]
@@ -277,6 +281,8 @@ class Plan(_Doc):
     delay: Delay | None = Field(None, description="present when the intercept needed a delay")
     exit: ExitLeg | None = Field(None, description="exit leg past the intercept and the loiter it ends on")
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")
+    limits: VehicleLimits | None = Field(
+        None, description="the vehicle limits the plan was made for (airspace arcs on storable loiter radii)")
 
     @property
     def ok(self) -> bool:

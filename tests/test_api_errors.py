@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from test_mission_plans import scaled_example
 
 import api
 import gcs
@@ -17,6 +18,7 @@ from api.config import Settings
 from api.deps import runner_dep
 from api.errors import STATUS, TRANSFER_STATUS, status_of
 from api.main import create_app
+from upload_wait import finished
 from gcs.errors import (EXIT_CODES, DemoError, ExportError, GcsError, InfeasibleError, InputError, LinkError,
                         LogError, NotFoundError, OverloadedError, PlanningTimeout, PlotError, ScenarioError,
                         SessionBusyError, SolverError, TransferError, TransferFailure, UploadBusyError,
@@ -153,7 +155,7 @@ def test_scenario_error_issues_are_listed_field_by_field(app):
 
 def test_a_corrupt_session_log_is_a_clean_error_without_server_paths(app, tmp_path):
     with TestClient(app) as client:
-        pid = client.post("/v1/plans", json=_ex1a()).json()["id"]
+        pid = client.post("/v1/plans", json=scaled_example("ex1a")).json()["id"]
         log = tmp_path / "sessions" / f"{pid}.mcap"
         good = log.read_bytes()
         log.write_bytes(good[: len(good) // 2])  # cut short, as by a full disk or a crash mid-copy
@@ -169,9 +171,11 @@ def test_a_corrupt_session_log_is_a_clean_error_without_server_paths(app, tmp_pa
             assert doc["error"] == "log_error" and "session log" in doc["detail"]
         assert client.get(f"/v1/plans/{pid}/plot.svg", params={"flown": False}).status_code == 200
 
-        # The upload is refused before the vehicle is contacted, and the damaged file kept:
+        # The upload fails before the vehicle is contacted, and the damaged file is kept:
         # appending would rewrite it from its readable part.
-        doc = clean(client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "silent"}), 409)
+        started = clean(client.post(f"/v1/plans/{pid}/uploads", json={"vehicle": "silent"}), 202)
+        doc = finished(lambda path: clean(client.get(path), 200), started["id"])
+        assert doc["state"] == "failed" and doc["status"] == 409
         assert doc["error"] == "session_damaged" and "truncated or corrupt" in doc["detail"]
         assert log.read_bytes() == good[: len(good) // 2]
         assert not log.with_name(log.name + ".part").exists()

@@ -109,13 +109,19 @@ def test_no_spelling_of_a_script_path_runs_it(evil):
     assert not marker.exists()
 
 
-def test_gcs_upload_refuses_script_paths_with_one_line(evil, capsys):
+def test_gcs_upload_refuses_script_paths_as_usage_errors(evil, capsys):
+    """`--connect` is checked by argparse before anything is read or opened: exit 2, usage and
+    one error line naming the connection string, never a traceback."""
     marker, paths = evil
     for url in spellings(paths[0])[:6]:
-        code = cli(["upload", "plan.json", "--connect", url, "--no-log"])
-        err = capsys.readouterr().err.strip().splitlines()
-        assert code == 6 and len(err) == 1, err
-        assert "connection string" in err[0] or "serial device" in err[0]
+        with pytest.raises(SystemExit) as stop:
+            cli(["upload", "plan.json", "--connect", url, "--no-log"])
+        err = capsys.readouterr().err
+        assert stop.value.code == 2, err
+        assert "Traceback" not in err
+        last = err.strip().splitlines()[-1]
+        assert last.startswith("gcs upload: error: argument --connect:"), last
+        assert "connection string" in last or "serial device" in last
     assert not marker.exists()
 
 

@@ -34,6 +34,11 @@ JUNCTION_AHEAD = 0.05  # where a loiter followed by another arc exits toward, in
 # Arc a loiter entered from a junction waypoint leaves uncounted: the straight to the waypoint
 # and the circle's capture (tuned on the mock: 10-40 deg all fly the delayed cases alike).
 JUNCTION_LEAD = math.radians(20.0)
+# An arc that ends a path or exit leg exits toward a waypoint at its own end: a count that ran
+# past that point would leave the waypoint behind and circle again, so it stops this much short
+# (more than the few degrees a late start of the count costs) and the heading check, which
+# accepts the bearing to a point 2 x 10 deg ahead, finishes it on a chord of at most this arc.
+END_LEAD = math.radians(5.0)
 
 
 @dataclass
@@ -215,19 +220,19 @@ def _refuse_tiny(ctx: _Context, commanded_m: float, what: str) -> None:
 
 
 def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
-            after_junction: bool = False) -> list[MissionItem] | None:
+            lead: float = 0.0) -> list[MissionItem] | None:
     """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable.
 
     The last item exits on the tangent (param4 = 1): once its turns are done ArduPlane waits
     for the heading to line up with the next waypoint, so the fraction is rounded down and
-    the heading check finishes it at the tangent point. An arc entered from a junction
-    waypoint (`_junction`) starts counting only after that waypoint and the circle's
-    capture, so its count is shortened by JUNCTION_LEAD of arc (to 0 turns at least: then
-    the heading check alone ends it, at the first tangent point).
+    the heading check finishes it at the tangent point. `lead` (radians) shortens the count
+    further (to 0 turns at least: then the heading check alone ends it): JUNCTION_LEAD for an
+    arc entered from a junction waypoint (`_junction`), which starts counting only after that
+    waypoint and the circle's capture; END_LEAD for an arc that ends at its own waypoint.
     """
     prof = ctx.profile
     planned_m = _radius_m(ctx, arc)
-    lead = JUNCTION_LEAD if after_junction else 0.0
+    after_junction = lead > 0.0
     turns = max(0.0, _sweep(arc) - lead) / (2.0 * math.pi)
     label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
     radius, note = _loiter_radius(ctx, planned_m)
@@ -319,7 +324,7 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
         if arc_mode == "loiter":
             nxt = segments[i + 1] if i + 1 < len(segments) else None
             if nxt is not None:
-                items = _loiter(ctx, seg, i, report, after_junction=junction)
+                items = _loiter(ctx, seg, i, report, lead=JUNCTION_LEAD if junction else 0.0)
                 junction = items is not None and not isinstance(nxt, LineSegment)
                 if junction:
                     items.append(_junction(ctx, seg, i))
@@ -328,8 +333,11 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
             else:
                 # The last arc ends at a point that must be a waypoint (the intercept, or
                 # the end of the exit leg before the final loiter).
-                report.append(f"arc {i}: it ends the {'exit leg' if seg.role == 'exit' else 'path'}, "
-                              "whose end is a waypoint; encoded as waypoints")
+                items = _loiter(ctx, seg, i, report, lead=END_LEAD)
+                if items is not None:
+                    ctx.reserve(1, f"the waypoint ending arc {i}")
+                    items.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end,
+                                              _radius_m(ctx, seg) * END_LEAD))
             counts["fallbacks"] += items is None
         out.extend(items if items is not None else _densify(ctx, seg))
     return out

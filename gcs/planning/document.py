@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs import densify
-from gcs.frame import GEOD, Frame, compass_from_angle, target_position
+from gcs.frame import GEOD, Frame, compass_from_angle, split_antimeridian, target_position
 from gcs.planning.exit_leg import ExitLeg as PlannedExit
 from gcs.planning.geometry import Arc, Line
 from gcs.planning.graph import Problem
@@ -20,6 +20,7 @@ from gcs.planning.search import Solution
 from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
                       NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification)
 from gcs.scenario import GeoScenario, LocalScenario
+from gcs.vehicle import VehicleLimits
 
 TRACK_STEP_DEG = 2.0  # densify arcs every 2 degrees for the GeoJSON track
 LINE_PIECES = 16  # and lines into 16 pieces, so the track shows how a straight maps to the ground
@@ -39,6 +40,7 @@ class Solved:
     exit: PlannedExit | None  # None when no clear exit exists
     nlp: NlpCheck
     timings: dict[str, float]
+    limits: VehicleLimits | None = None  # the vehicle's, when planned for one
 
 
 @dataclass(frozen=True)
@@ -280,8 +282,9 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
     return Plan(
         status="ok", mode=pl.mode, route=route_string(pl), intercept=p.intercept,
         pursuer_length=pursuer_length, target_length=target_length, f=pursuer_length + target_length,
-        lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(), geojson=p.geojson,
+        lengths=lengths_vector(pl), segments=p.segments, frame=pl.frame.doc(),
+        geojson=split_antimeridian(p.geojson),  # cut for maps only after the verifier read the whole track
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
-        scenario=pl.scenario.model_dump(mode="json"),
+        scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits,
     )
