@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from test_mission_plans import scaled_example
+
 from gcs.cli import main
 from gcs.commands.upload import ProgressLine
 from gcs.errors import InfeasibleError
@@ -130,8 +132,10 @@ def test_export_names_come_from_the_input_without_its_suffixes(tmp_path, monkeyp
     src = tmp_path / name
     if name.endswith(".mcap"):
         src.write_bytes((DATA / "ex2c.mcap").read_bytes())
-    elif name.endswith(".plan.json"):
-        assert main(["plan", str(EXAMPLES / "ex2c.json"), "--out", str(src)]) == 0
+    elif name.endswith(".plan.json"):  # a mission is built: at an aircraft's size (1 m turns are refused)
+        scaled = tmp_path / "ex2c-m.json"
+        scaled.write_text(json.dumps(scaled_example("ex2c")))
+        assert main(["plan", str(scaled), "--out", str(src)]) == 0
     else:
         src.write_text((EXAMPLES / "ex2c.json").read_text())
     monkeypatch.chdir(tmp_path)
