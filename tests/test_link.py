@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import socket
 import threading
-from pathlib import Path
 
 import pytest
 from test_mission_plans import HOME, example_names, hand_plan, notes_plan, scaled_example

@@ -86,7 +86,6 @@ def test_arc_of_more_than_a_turn_splits_into_whole_turns_and_fraction():
 def test_ardupilot_storage_alters_nothing_the_builder_emits():
     prof = get_profile("ardupilot-plane")
     from gcs.planning.planner import plan_scenario
-    from gcs.scenario import load_scenario
     assert len(EXAMPLES) >= 9, EXAMPLES
     from gcs.scenario import parse_scenario
     plans = [notes_plan(), notes_plan(alt_m=350.0)] + [plan_scenario(parse_scenario(scaled_example(n)))
@@ -315,7 +314,6 @@ def test_mission_ends_on_the_planners_clear_exit_loiter():
 
 def test_every_planned_example_ends_with_its_exit_loiter():
     from gcs.planning.planner import plan_scenario
-    from gcs.scenario import load_scenario
     assert len(EXAMPLES) >= 9, EXAMPLES
     from gcs.scenario import parse_scenario
     for name in example_names():

@@ -18,7 +18,7 @@ from pymavlink import mavutil
 
 from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
-from gcs.scenario import load_scenario, parse_scenario
+from gcs.scenario import parse_scenario
 from test_mission_plans import scaled_example
 from sitl_mock import MockVehicle
 from test_mock_thirdparty import _mavproxy, _wait
