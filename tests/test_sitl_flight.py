@@ -34,7 +34,7 @@ AT_PLANNED_LIMIT_M = 15.0
 MISSED = {"tail-chase": "SITL flew 22.07 m/s for the planned 22 (+0.3 %) with k measured 1.0047: 15.6-15.7 m at "
                         "the planned time, 0.70 s early",
           "delayed": "the hold (left) and start turn (right) are loiters joined by a junction waypoint; the "
-                     "airframe swings ~20 m wide reversing its bank there: 35.9-55.6 m, 1.6-2.5 s late"}
+                     "airframe swings ~20 m wide reversing its bank there: 35.9-74.9 m, 1.6-3.4 s late"}
 
 
 class FigureNotMet(AssertionError):
