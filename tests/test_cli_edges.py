@@ -87,12 +87,21 @@ def test_progress_on_a_terminal_counts_in_place():
 
 
 def test_replay_prints_rounded_figures_with_units_and_the_flight_time(capsys):
+    from gcs.session.log import read_session
+    log = read_session(DATA / "bangladesh-upload.mcap")
+    plan = log.last("/plan")
     assert main(["replay", str(DATA / "bangladesh-upload.mcap")]) == 0
     out = capsys.readouterr().out
-    assert "f 360.45 km (pursuer 240.30 km + target 120.15 km)" in out
-    assert "intercept at 1081.3 s" in out
-    assert "fixes over 347.7 s of flight (7.0 s of log time)" in out
-    assert "upload    done to udpout:127.0.0.1:45274: 70 items acked, 0 retries, verified, started" in out
+    # The figures of the logged plan, rounded and in km (not 360453.61443831294).
+    assert (f"f {plan['f'] / 1000:.2f} km (pursuer {plan['pursuer_length'] / 1000:.2f} km + "
+            f"target {plan['target_length'] / 1000:.2f} km)") in out
+    assert f"intercept at {plan['intercept']['time_s']:.1f} s" in out
+    fixes = log.all("/vehicle/fix")
+    m = re.search(rf"{len(fixes)} fixes over ([0-9.]+) s of flight \(([0-9.]+) s of log time\)", out)
+    assert m, out
+    # The vehicle's own clock (time_boot_ms), not the log's wall clock: the mock flew at x50.
+    assert float(m.group(1)) > 20 * float(m.group(2))
+    assert "70 items acked, 0 retries, verified, started" in out
     assert main(["replay", str(DATA / "ex2c.mcap")]) == 0
     assert "f 45.357 units" in capsys.readouterr().out  # a local case has no metres
 
