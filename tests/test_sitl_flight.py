@@ -73,8 +73,13 @@ def flights(tmp_path_factory):
         sitl.stop()
 
 
+# The tail-chase lands on the limit itself (14-16 m from run to run), so its mark is not strict:
+# a run that meets 15 m passes, one that misses is the known miss; the delayed case is far off.
+ON_THE_LIMIT = {"tail-chase"}
+
+
 @pytest.mark.parametrize("case", ["crossing"] + [
-    pytest.param(c, marks=pytest.mark.xfail(strict=True, raises=FigureNotMet, reason=why))
+    pytest.param(c, marks=pytest.mark.xfail(strict=c not in ON_THE_LIMIT, raises=FigureNotMet, reason=why))
     for c, why in MISSED.items()])
 def test_meets_the_target_at_the_planned_time(case, flights):
     r = flights(case).report
