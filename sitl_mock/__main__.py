@@ -5,6 +5,7 @@ import argparse
 import sys
 
 from .storage import PROFILES
+from .traffic import TargetScript
 from .vehicle import MockVehicle
 
 
@@ -16,6 +17,36 @@ def _home(text: str) -> tuple[float, float, float]:
         return tuple(float(p) for p in parts)  # type: ignore[return-value]
     except ValueError:
         raise argparse.ArgumentTypeError(f"--home {text!r}: LAT, LON and ALT must be numbers") from None
+
+
+def _numbers(option: str, text: str, count: int, what: str) -> tuple[float, ...]:
+    parts = text.replace(":", ",").split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{option} {text!r}: {what} must be numbers") from None
+    if len(values) != count:
+        raise argparse.ArgumentTypeError(f"{option} {text!r}: expected {what}")
+    return values
+
+
+def _icao(text: str) -> int:
+    try:
+        return int(text, 0) if text.lower().startswith("0x") else int(text, 16)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--target-icao {text!r}: a 24-bit address in hex (e.g. C0FFEE)") from None
+
+
+def target_script(args) -> TargetScript | None:
+    """The --target* options as a TargetScript (None without --target); ValueError if they do not fit."""
+    if args.target is None:
+        if args.target_turn or args.target_speed:
+            raise ValueError("--target-turn and --target-speed need --target")
+        return None
+    lat, lon, hdg, speed = args.target
+    return TargetScript(lat, lon, hdg, speed, turns=tuple(args.target_turn), speeds=tuple(args.target_speed),
+                        noise_m=args.target_noise, rate_hz=args.target_rate, latency_s=args.target_latency,
+                        icao=args.target_icao, alt_m=args.home[2] + args.start_alt)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,14 +71,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send datagrams twice with probability P")
     p.add_argument("--reorder", type=float, default=0.0, metavar="P", help="swap a datagram with the next one with probability P")
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="D", help="delay every datagram by D ms")
-    p.add_argument("--seed", type=int, default=None, help="seed for the fault injection")
+    p.add_argument("--seed", type=int, default=None, help="seed for the fault injection and the target's noise")
+    t = p.add_argument_group("simulated traffic (sent as ADSB_VEHICLE; times are simulated seconds from boot)")
+    t.add_argument("--target", type=lambda v: _numbers("--target", v, 4, "LAT,LON,HDG,SPEED"), default=None,
+                   metavar="LAT,LON,HDG,SPEED", help="start position, compass course (deg) and speed (m/s)")
+    t.add_argument("--target-turn", type=lambda v: _numbers("--target-turn", v, 2, "T_S:HDG_DEG"), action="append",
+                   default=[], metavar="T_S:HDG_DEG", help="at T_S turn (at 3 deg/s) to course HDG_DEG; repeatable")
+    t.add_argument("--target-speed", type=lambda v: _numbers("--target-speed", v, 2, "T_S:MPS"), action="append",
+                   default=[], metavar="T_S:MPS", help="at T_S change speed (at 1 m/s^2) to MPS; repeatable")
+    t.add_argument("--target-noise", type=float, default=0.0, metavar="SIGMA_M", help="position noise per axis")
+    t.add_argument("--target-rate", type=float, default=1.0, metavar="HZ", help="reports per simulated second")
+    t.add_argument("--target-latency", type=float, default=0.0, metavar="S",
+                   help="each report gives the position S seconds old (tslc says so)")
+    t.add_argument("--target-icao", type=_icao, default=0xC0FFEE, metavar="ADDR", help="ICAO address, hex")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        vehicle = MockVehicle(listen=args.listen, home=args.home, heading_deg=args.heading,
+        target = target_script(args)
+        vehicle = MockVehicle(target=target, listen=args.listen, home=args.home, heading_deg=args.heading,
                               start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
                               boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
                               turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,

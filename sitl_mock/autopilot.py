@@ -172,11 +172,16 @@ class Autopilot:
         self.mode = MODES["AUTO"]
         self._enter_auto()
 
-    def set_current(self, seq: int) -> bool:
+    def set_current(self, seq: int, reset_origin: bool = False) -> bool:
+        """Make `seq` the current item. `reset_origin` (the MISSION_SET_CURRENT message, as
+        ArduPlane handles it): the new leg is tracked from where the aircraft is, not from the
+        waypoint it was flying to, as MAV_CMD_DO_SET_MISSION_CURRENT does."""
         if not 1 <= seq <= len(self.items):
             return False
         self.current_seq = seq
         if self.mode == MODES["AUTO"]:
+            if reset_origin:
+                self.next_wp = self.state.pos
             self._advance(seq)
         else:
             self.events.append(("current", seq))

@@ -28,6 +28,7 @@ from .geo import LocalPlane, maths_rad
 from .guidance import L1Params
 from .protocol import MissionServer, Peer
 from .storage import FENCE, MISSION, PROFILES
+from .traffic import TargetScript, Traffic
 from .wire import Codec, Endpoint, mavlink
 
 C = mavlink
@@ -58,6 +59,7 @@ class VehicleConfig:
     sim_step_s: float = 0.02
     position_rate_hz: float = 10.0  # simulated-time rate of GLOBAL_POSITION_INT ...
     max_wall_rate_hz: float = 100.0  # ... but never more often than this in wall time
+    target: TargetScript | None = None  # simulated traffic, sent as ADSB_VEHICLE
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -99,6 +101,7 @@ class MockVehicle:
         start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
                                        cfg.airspeed_mps)
         self.autopilot = Autopilot(self._plane, cfg.home, start, self.nav)
+        self.traffic = None if cfg.target is None else Traffic(cfg.target, self._plane, random.Random(rng.random()))
         self.server = MissionServer(cfg.profile, lambda: self.config.home, self._on_commit, self._text_info,
                                     cfg.request_resend_s, cfg.upload_timeout_s)
         self._sock: socket.socket | None = None
@@ -158,6 +161,8 @@ class MockVehicle:
         with self._lock:
             self.server.restart()
             self.autopilot.reset()
+            if self.traffic is not None:  # traffic times are from boot
+                self.traffic = Traffic(self.config.target, self._plane, self.traffic.rng)
             self._sim_debt = 0.0
             self._next_pos_sim = 0.0
 
@@ -241,6 +246,10 @@ class MockVehicle:
             self._sim_debt -= cfg.sim_step_s
             self.autopilot.step(cfg.sim_step_s)
             self._sim_events()
+            if self.traffic is not None:
+                ap = self.autopilot
+                for msg in self.traffic.step(cfg.sim_step_s, ap.state.pos if ap.armed else None):
+                    self._broadcast(msg)
             if self.autopilot.t >= self._next_pos_sim:
                 self._next_pos_sim = self.autopilot.t + interval
                 self._broadcast(self._position_msg())
@@ -268,7 +277,7 @@ class MockVehicle:
                 if msg.target_system in (0, 1):
                     self._set_mode(msg.custom_mode)
             elif kind == "MISSION_SET_CURRENT":
-                if self.autopilot.set_current(msg.seq):
+                if self.autopilot.set_current(msg.seq, reset_origin=True):
                     self._sim_events()
             elif kind.startswith("PARAM_"):
                 self._param(msg, peer)
