@@ -16,7 +16,7 @@ import traceback
 from gcs.errors import GcsError, exit_code
 
 # Add a command by adding its module name here.
-COMMANDS = ("plan", "plot", "export", "serve", "token", "replay", "upload", "demo")
+COMMANDS = ("plan", "plot", "export", "serve", "token", "replay", "upload", "intercept", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -67,10 +67,12 @@ class Predicted:
 
 @dataclass
 class FilterOptions:
-    q: float = 0.05  # m^2/s^3: a target flying straight, gusts and small corrections
-    boost: float = 400.0  # process noise multiplier while manoeuvring (q 20 m^2/s^3: a 3 m/s^2 turn)
+    q: float = 0.02  # m^2/s^3: a target flying straight, gusts and small corrections
+    # While manoeuvring q = 2 m^2/s^3: velocity may change by about 1.4 m/s in a second, what a
+    # rate-one turn at 25 m/s (1.3 m/s^2) or a brisk speed change needs.
+    boost: float = 100.0
     hold_s: float = 5.0
-    gate_p: float = 0.99
+    gate_p: float = 0.999  # one false alarm in a thousand fixes per test
     window: int = 3
     initial_speed_sigma_mps: float = 50.0  # velocity uncertainty when the first fix has no velocity
     default_sigma_m: float = 10.0

@@ -302,6 +302,20 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
 
+    def set_current(self, seq: int) -> None:
+        """The MISSION_SET_CURRENT message (no reply; MISSION_CURRENT shows it). ArduPlane in AUTO
+        starts item `seq` from where the aircraft is, unlike MAV_CMD_DO_SET_MISSION_CURRENT."""
+        self._send(self.conn.mav.mission_set_current_encode(self.target_system, self.target_component, seq))
+
+    def listen(self, duration_s: float) -> None:
+        """Receive (each message to `on_message`) and keep the heartbeat going for `duration_s`."""
+        deadline = self.clock() + duration_s
+        while True:
+            self._heartbeat_if_due()
+            self._recv(min(POLL_S, max(0.0, deadline - self.clock())))
+            if self.clock() >= deadline:
+                return
+
     def track(self, until_seq: int, timeout_s: float,
               on_position: Callable[[dict], None] | None = None) -> list[dict]:
         """GLOBAL_POSITION_INT samples until MISSION_ITEM_REACHED >= until_seq, or timeout."""

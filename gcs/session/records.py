@@ -188,6 +188,87 @@ def upload_status(obj: dict) -> UploadStarted | UploadProgress | UploadDone | Up
         return None
 
 
+# --- live interception (gcs/live) ---------------------------------------------------------
+# `t` is the loop's clock (seconds): the vehicle's boot time from its telemetry.
+class TargetObservationRecord(Record):
+    model_config = ConfigDict(title="gcs.TargetObservation")
+    t: float = Field(description="when the loop received it")
+    source: str = Field(description="'adsb' or 'track'")
+    time: float = Field(description="when the target was there")
+    lat: float
+    lon: float
+    alt_m: float | None = None
+    heading_deg: float | None = None
+    speed_mps: float | None = None
+    sigma_m: float | None = None
+    dropped: str | None = Field(None, description="why the gate dropped it; absent when used")
+
+
+class TargetEstimateRecord(Record):
+    model_config = ConfigDict(title="gcs.TargetEstimate")
+    t: float
+    lat: float
+    lon: float
+    heading_deg: float
+    speed_mps: float
+    state: list[float] = Field(description="plane e, n (m), ve, vn (m/s)")
+    covariance: list[float] = Field(description="4x4 row-major, of state")
+    nis: float | None = Field(None, description="normalised innovation squared of the last fix")
+    manoeuvring: bool = False
+
+
+class VehicleStateRecord(Record):
+    model_config = ConfigDict(title="gcs.VehicleState")
+    t: float
+    lat: float
+    lon: float
+    alt_m: float = Field(description="above home")
+    ve_mps: float
+    vn_mps: float
+    heading_deg: float
+    airspeed_mps: float | None = None
+    wind_from_deg: float | None = None
+    wind_mps: float | None = None
+    armed: bool = False
+    mission_seq: int | None = None
+
+
+class DecisionRecord(Record):
+    model_config = ConfigDict(title="gcs.LiveDecision")
+    t: float
+    action: Literal["replan", "skip", "hold", "stop"]
+    reason: str
+    drift_m: float | None = None
+    time_to_intercept_s: float | None = None
+    sigma_m: float | None = None
+
+
+class LiveUploadRecord(Record):
+    model_config = ConfigDict(title="gcs.LiveUpload")
+    t: float
+    index: int = Field(description="0 for the first mission, then one more per re-plan")
+    reason: str
+    plan_s: float = Field(description="loop-clock seconds spent planning")
+    upload_s: float
+    activate_s: float
+    latency_s: float = Field(description="from the observation that caused it to the mission being active")
+    assumed_latency_s: float = Field(description="the latency the plan's start was extrapolated by")
+    first_seq: int
+    intercept_seq: int
+    intercept_lat: float
+    intercept_lon: float
+    intercept_t: float = Field(description="planned intercept on the loop clock")
+
+
+class LiveStatusRecord(Record):
+    model_config = ConfigDict(title="gcs.LiveStatus")
+    t: float
+    phase: Literal["started", "intercept", "aborted", "timeout", "failed"]
+    reason: str | None = None
+    replans: int = 0
+    observations: dict[str, int] = Field(default_factory=dict)
+
+
 def _schema(name: str, model: Any) -> tuple[str, dict]:
     adapter = model if isinstance(model, TypeAdapter) else TypeAdapter(model)
     return name, {**adapter.json_schema(), "title": name}
@@ -204,4 +285,11 @@ TOPICS: dict[str, tuple[str, dict]] = {
     "/mavlink/rx": _schema("gcs.MavlinkMessage", MavlinkRecord),
     "/upload/status": _schema("gcs.UploadStatus", _STATUS),
     "/vehicle/fix": _schema("foxglove.LocationFix", LocationFix),
+    "/vehicle/state": _schema("gcs.VehicleState", VehicleStateRecord),
+    "/target/fix": _schema("foxglove.LocationFix", LocationFix),
+    "/target/observation": _schema("gcs.TargetObservation", TargetObservationRecord),
+    "/target/estimate": _schema("gcs.TargetEstimate", TargetEstimateRecord),
+    "/live/decision": _schema("gcs.LiveDecision", DecisionRecord),
+    "/live/upload": _schema("gcs.LiveUpload", LiveUploadRecord),
+    "/live/status": _schema("gcs.LiveStatus", LiveStatusRecord),
 }

@@ -1,0 +1,110 @@
+"""`gcs intercept --connect URL (--adsb ICAO | --track FILE) --airspaces FILE`: the live interception loop.
+
+Connects to the vehicle, takes the target from ADS-B on the vehicle link (by ICAO
+address) or from a file of timestamped fixes (played as a live feed from its first fix),
+plans, uploads, starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
+(exit 0), on timeout (exit 1) or Ctrl-C. A one-line status goes to stderr; the session
+(every observation, estimate, vehicle state, decision, plan, upload and MAVLink message)
+to `--log FILE`.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from contextlib import nullcontext
+
+from pydantic import TypeAdapter, ValidationError
+
+from gcs.commands import options
+from gcs.errors import ScenarioError
+from gcs.live.link import MavlinkLink, TrackSource
+from gcs.live.loop import InterceptLoop, LoopOptions
+from gcs.live.observations import read_track
+from gcs.mavlink.link import parse_url
+from gcs.scenario import GeoAirspace, issues_from, read_json
+from gcs.session.log import SessionWriter
+from gcs.session.recorder import SessionRecorder
+
+
+def register(sub):
+    p = sub.add_parser("intercept", help="fly a live interception: track, plan, upload, re-plan in flight")
+    p.add_argument("--connect", required=True, metavar="URL", help="the vehicle (as for gcs upload)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--adsb", type=_icao, metavar="ICAO", help="the target's ICAO address (hex) in ADSB_VEHICLE")
+    src.add_argument("--track", metavar="FILE", help="JSON-lines or CSV fixes: time, lat, lon[, alt_m, heading_deg, "
+                                                     "speed_mps, sigma_m]")
+    p.add_argument("--airspaces", required=True, metavar="FILE",
+                   help="JSON list of airspaces in the scenario's format ({lat, lon, radius_m[, name]})")
+    p.add_argument("--log", metavar="FILE", help="session log (MCAP) to write")
+    p.add_argument("--timeout", type=options.positive, default=900.0, metavar="S",
+                   help="give up after S seconds of vehicle time (default 900)")
+    p.add_argument("--turn-radius", type=options.bounded(1.0, 100000.0), default=100.0, metavar="M",
+                   help="the pursuer's minimum turn radius to plan with (default 100 m)")
+    p.add_argument("--speed", type=options.bounded(0.1, 1000.0), default=None, metavar="M/S",
+                   help="planned ground speed (default: the vehicle's airspeed, else ground speed, at the start)")
+    p.add_argument("--threshold", type=options.positive, default=None, metavar="M",
+                   help="re-plan when the predicted intercept drifts further (default turn radius / 4)")
+    p.add_argument("--min-interval", type=options.positive, default=8.0, metavar="S",
+                   help="at least this long between mission replacements (default 8 s)")
+    p.add_argument("--no-fence", action="store_true", help="do not upload the airspaces as a fence")
+    p.set_defaults(func=run)
+
+
+def _icao(text: str) -> int:
+    try:
+        value = int(text, 16)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a hex ICAO address") from None
+    if not 0 <= value <= 0xFFFFFF:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a 24-bit ICAO address")
+    return value
+
+
+def load_airspaces(path: str) -> list[dict]:
+    data = read_json(path)
+    if not isinstance(data, list):
+        raise ScenarioError([("airspaces", f"{path} must hold a JSON list of airspaces")])
+    try:
+        models = TypeAdapter(list[GeoAirspace]).validate_python(data)
+    except ValidationError as err:
+        raise ScenarioError([(f"airspaces{'' if loc.startswith('[') else '.'}{loc}", msg)
+                             for loc, msg in issues_from(err)]) from None
+    return [m.model_dump(exclude_none=True) for m in models]
+
+
+def _line(status, loop) -> None:
+    est = loop.estimate
+    parts = [status.phase, f"re-plans {status.replans}"]
+    if status.drift_m is not None:
+        parts.append(f"drift {status.drift_m:.0f} m")
+    if status.time_to_intercept_s is not None:
+        parts.append(f"intercept in {status.time_to_intercept_s:.0f} s")
+    if est is not None:
+        parts.append(f"target fixes {loop.gate.accepted}" + (" manoeuvring" if est.manoeuvring(est.t) else ""))
+    dropped = sum(loop.gate.dropped.values())
+    if dropped:
+        parts.append(f"dropped {dropped}")
+    sys.stderr.write("\r" + ", ".join(parts)[:110].ljust(110))
+    sys.stderr.flush()
+
+
+def run(args) -> int:
+    parse_url(args.connect)  # a bad URL is a clear error before anything else
+    airspaces = load_airspaces(args.airspaces)
+    source = TrackSource(read_track(args.track)) if args.track else None
+    opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
+                       min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence)
+    with (SessionWriter(args.log) if args.log else nullcontext()) as log:
+        rec = SessionRecorder(log)
+        link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec)
+        try:
+            loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=_line)
+            outcome = loop.run()
+        finally:
+            link.close()
+            sys.stderr.write("\n")
+    lat = sum(loop.status.latencies) / len(loop.status.latencies) if loop.status.latencies else None
+    print(f"{outcome}: {loop.status.reason}; re-plans {loop.status.replans}; observations "
+          + ", ".join(f"{k} {v}" for k, v in loop.gate.counts().items())
+          + (f"; mean observation-to-active latency {lat:.2f} s" if lat is not None else ""))
+    return 0 if outcome == "intercept" else 1

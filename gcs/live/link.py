@@ -1,0 +1,146 @@
+"""The loop's inputs from a real link: one MAVLink Vehicle, its telemetry, ADS-B and missions; and a track file.
+
+The clock is the vehicle's boot time from GLOBAL_POSITION_INT, so a sped-up mock runs
+the loop in simulated seconds. An ADS-B report's time is that clock at receipt minus
+its `tslc`.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from gcs.errors import LinkError, TransferError, TransferFailure
+from gcs.live.loop import VehicleState
+from gcs.live.observations import Observation, from_adsb
+from gcs.mavlink.items import FENCE, MISSION
+from gcs.mavlink.link import Vehicle
+from gcs.mavlink.mission import Mission
+
+NAV_LAST = 95  # MAV_CMD ids up to MAV_CMD_NAV_LAST are navigation commands
+ACTIVATE_RESEND_S = 0.5
+ACTIVATE_TIMEOUT_S = 5.0
+QUIET_S = 10.0  # wall seconds without telemetry before the link counts as lost
+
+
+class MavlinkLink:
+    def __init__(self, url: str, *, adsb_icao: int | None = None, on_message: Callable[[str, Any], None] | None = None,
+                 timeout_s: float = 10.0, verify: bool = True, label: str = "", profile: str = "ardupilot-plane"):
+        self.adsb_icao = adsb_icao
+        self.forward = on_message
+        self.verify = verify
+        self._now: float | None = None
+        self._state: VehicleState | None = None
+        self._armed = False
+        self._airspeed = None
+        self._wind: tuple[float, float] | None = None
+        self._obs: list[tuple[float, Observation]] = []
+        self._reached: list[int] = []
+        self.mission_seq: int | None = None
+        self._last_rx = time.monotonic()
+        self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, label=label,
+                                       profile=profile)
+
+    def close(self) -> None:
+        self.vehicle.close()
+
+    # --- messages ---------------------------------------------------------------------------
+    def _message(self, direction: str, msg: Any) -> None:
+        if self.forward is not None:
+            self.forward(direction, msg)
+        if direction != "rx":
+            return
+        kind = msg.get_type()
+        if kind == "GLOBAL_POSITION_INT":
+            self._now = msg.time_boot_ms / 1000.0
+            self._last_rx = time.monotonic()
+            ws = self._wind
+            self._state = VehicleState(
+                t=self._now, lat=msg.lat / 1e7, lon=msg.lon / 1e7, alt_m=msg.relative_alt / 1000.0,
+                home_amsl_m=(msg.alt - msg.relative_alt) / 1000.0, ve=msg.vy / 100.0, vn=msg.vx / 100.0,
+                heading_deg=0.0 if msg.hdg == 65535 else msg.hdg / 100.0, armed=self._armed,
+                airspeed_mps=self._airspeed, wind_from_deg=ws[0] if ws else None, wind_mps=ws[1] if ws else None)
+        elif kind == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
+            self._armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif kind == "VFR_HUD":
+            self._airspeed = float(msg.airspeed)
+        elif kind == "WIND":
+            self._wind = (float(msg.direction) % 360.0, float(msg.speed))
+        elif kind == "MISSION_CURRENT":
+            self.mission_seq = msg.seq
+        elif kind == "MISSION_ITEM_REACHED":
+            self._reached.append(msg.seq)
+        elif kind == "ADSB_VEHICLE" and self.adsb_icao is not None and self._now is not None:
+            obs = from_adsb(msg, self.adsb_icao, self._now)
+            if obs is not None:
+                self._obs.append((self._now, obs))
+
+    # --- the Link interface --------------------------------------------------------------------
+    def poll(self, duration_s: float) -> None:
+        self.vehicle.listen(duration_s)
+        if time.monotonic() - self._last_rx > QUIET_S:
+            raise LinkError(f"no GLOBAL_POSITION_INT from {self.vehicle.label} for {QUIET_S:g} s")
+
+    def now(self) -> float | None:
+        return self._now
+
+    def state(self) -> VehicleState | None:
+        return self._state
+
+    def observations(self) -> list[tuple[float, Observation]]:
+        out, self._obs = self._obs, []
+        return out
+
+    def reached(self) -> list[int]:
+        return list(self._reached)
+
+    def upload(self, mission: Mission, fence: list | None) -> None:
+        for items, kind in [(mission.items, MISSION)] + ([(fence, FENCE)] if fence else []):
+            self.vehicle.upload(items, kind)
+            if self.verify:
+                self.vehicle.verify(items, kind)
+
+    def activate(self, mission: Mission, first: bool, first_seq: int) -> None:
+        """Start the first mission; later ones by MISSION_SET_CURRENT. Returns once MISSION_CURRENT
+        shows the new path's first navigation item."""
+        nav = next(i.seq for i in mission.items if i.seq >= first_seq and i.command <= NAV_LAST)
+        self.mission_seq = None
+        if first:
+            self.vehicle.start()
+        deadline = time.monotonic() + ACTIVATE_TIMEOUT_S
+        while True:
+            if not first:
+                self.vehicle.set_current(first_seq)
+            resend = time.monotonic() + ACTIVATE_RESEND_S
+            while time.monotonic() < resend:
+                self.vehicle.listen(0.01)
+                if self.mission_seq == nav:
+                    self._reached = []
+                    return
+            if time.monotonic() > deadline:
+                raise TransferError(f"{self.vehicle.label} did not show item {nav} as current within "
+                                    f"{ACTIVATE_TIMEOUT_S:g} s of MISSION_SET_CURRENT", TransferFailure.TIMEOUT)
+
+
+class TrackSource:
+    """A file of fixes played as a live feed: its first fix at the loop's first call, the rest as
+    their times come, all moved onto the loop clock."""
+
+    def __init__(self, fixes: list[Observation]):
+        self._raw = list(fixes)
+        self._offset: float | None = None
+        self._next = 0
+
+    def due(self, now: float) -> list[Observation]:
+        if not self._raw:
+            return []
+        if self._offset is None:
+            self._offset = now - self._raw[0].time
+        out = []
+        # In file order (a file may hold late or repeated fixes: the gate judges them).
+        while self._next < len(self._raw) and self._raw[self._next].time + self._offset <= now:
+            o = self._raw[self._next]
+            out.append(o.model_copy(update={"time": o.time + self._offset}))
+            self._next += 1
+        return out

@@ -1,0 +1,378 @@
+"""The live interception loop: observe, estimate, plan, upload, activate, watch, re-plan.
+
+    loop = InterceptLoop(link, source, airspaces, LoopOptions(...), recorder=...)
+    outcome = loop.run()           # "intercept", "aborted" or "timeout"
+
+Time is the loop's clock: the vehicle's boot time from GLOBAL_POSITION_INT (simulated
+time on a sped-up mock), so plans, latencies and thresholds are in the vehicle's seconds
+whatever the speed-up. Inputs come through `link` (vehicle state, ADS-B, uploads) and
+`source` (observations), so a recorded session can drive the same decisions.
+
+Each plan starts where the vehicle *will be* when the new mission is active: its current
+position moved along the path it is flying (the active plan's, else a straight line) by
+the measured plan + upload + activation time, against the target's predicted state at
+that time. The first mission is started (AUTO, arm, MISSION_START); later ones are
+uploaded while the vehicle flies AUTO and started with the MISSION_SET_CURRENT message at
+the new path's first item (see docs/live.md for why not the command).
+
+Re-plan policy, checked at every accepted observation: the predicted intercept drift is
+the distance between the target's predicted position at the vehicle's predicted arrival
+at the intercept point (from its progress along the path) and that point. Re-plan when
+it exceeds `threshold_m` (default R_min / 4) and twice its own predicted sigma on
+`confirm` checks in a row, or when the
+estimate has sharpened (position sigma at the intercept halved, from above the
+threshold); never within `min_interval_s` of the last activation or when the intercept
+is nearer than `cutoff_s` plus twice the latency; never with a plan that failed
+verification. Every check is recorded with its reason.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+from gcs.errors import GcsError, LinkError
+from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
+from gcs.live.observations import Gate, Observation
+from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
+from gcs.mavlink.mission import Mission, build_fence, build_mission
+from gcs.plan import Plan
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import parse_scenario
+from gcs.session import records as rec_models
+from gcs.session.log import location_fix
+
+
+@dataclass
+class VehicleState:
+    t: float
+    lat: float
+    lon: float
+    alt_m: float  # above home
+    home_amsl_m: float
+    ve: float
+    vn: float
+    heading_deg: float
+    armed: bool = False
+    airspeed_mps: float | None = None
+    wind_from_deg: float | None = None
+    wind_mps: float | None = None
+
+    @property
+    def groundspeed(self) -> float:
+        return math.hypot(self.ve, self.vn)
+
+    @property
+    def course_deg(self) -> float:
+        return math.degrees(math.atan2(self.ve, self.vn)) % 360.0 if self.groundspeed > 0.5 else self.heading_deg
+
+
+class Link(Protocol):
+    """The vehicle as the loop sees it."""
+
+    def poll(self, duration_s: float) -> None: ...  # receive for a while (feeds state and ADS-B)
+    def now(self) -> float | None: ...  # the loop clock, None before the first telemetry
+    def state(self) -> VehicleState | None: ...
+    def observations(self) -> list[tuple[float, Observation]]: ...  # (receipt time, fix) since last call
+    def upload(self, mission: Mission, fence: list | None) -> None: ...
+    def activate(self, mission: Mission, first: bool, first_seq: int) -> None: ...
+    def reached(self) -> list[int]: ...  # MISSION_ITEM_REACHED seqs since the last upload
+
+
+class Source(Protocol):
+    def due(self, now: float) -> list[Observation]: ...
+
+
+@dataclass
+class LoopOptions:
+    min_turn_radius_m: float = 100.0
+    speed_mps: float | None = None  # planned ground speed; default: measured at the start
+    threshold_m: float | None = None  # default R_min / 4
+    confirm: int = 2
+    min_interval_s: float = 8.0
+    cutoff_s: float = 6.0
+    initial_latency_s: float = 2.0
+    timeout_s: float = 900.0
+    time_budget_s: float = 2.0
+    safety_margin_m: float | None = None
+    exit_leg_m: float | None = None
+    fence: bool = True
+    mode: str = "avoid"
+    profile: str = "ardupilot-plane"
+    lim_bank_deg: float = 0.0
+    arc_mode: str = "loiter"
+    filter: FilterOptions = field(default_factory=FilterOptions)
+    max_target_speed_mps: float = 150.0
+    stale_s: float = 30.0
+
+
+@dataclass
+class Active:
+    """The mission the vehicle flies and what it was planned on."""
+
+    plan: Plan
+    mission: Mission
+    path: PlanPath
+    t_active: float
+    s: float = 0.0  # the vehicle's last located progress along the path, metres
+    sigma_m: float = 0.0  # target position sigma at the planned intercept, when planned
+
+
+@dataclass
+class Status:
+    phase: str = "waiting"
+    replans: int = 0
+    drift_m: float | None = None
+    time_to_intercept_s: float | None = None
+    reason: str | None = None
+    latencies: list[float] = field(default_factory=list)
+
+
+class InterceptLoop:
+    def __init__(self, link: Link, source: Source | None, airspaces: list[dict], options: LoopOptions | None = None,
+                 *, recorder: Any = None, planner: Callable[[dict], Plan] | None = None,
+                 on_status: Callable[[Status, "InterceptLoop"], None] | None = None,
+                 abort: Callable[[], bool] | None = None):
+        self.link, self.source, self.airspaces = link, source, list(airspaces)
+        self.opt = options or LoopOptions()
+        self.rec = recorder
+        self.planner = planner or self._plan
+        self.on_status = on_status
+        self.abort = abort or (lambda: False)
+        self.gate = Gate(self.opt.max_target_speed_mps, self.opt.stale_s)
+        self.estimate: TargetEstimate | None = None
+        self.active: Active | None = None
+        self.status = Status()
+        self.latency_s = self.opt.initial_latency_s
+        self.threshold_m = self.opt.threshold_m or self.opt.min_turn_radius_m / 4.0
+        self._over = 0
+        self._trigger_t: float | None = None
+        self._speed = self.opt.speed_mps
+
+    # --- inputs -------------------------------------------------------------------------
+    def take(self, now: float) -> bool:
+        """Feed every new observation through the gate into the estimate; True if one was used."""
+        fresh = [(t, o, "adsb") for t, o in self.link.observations()]
+        if self.source is not None:
+            fresh += [(now, o, "track") for o in self.source.due(now)]
+        used = False
+        for t, obs, kind in fresh:
+            why = self.gate.check(obs, now=t)
+            self._write("/target/observation", _obs_record(t, obs, kind, why))
+            if why is not None:
+                continue
+            if self.estimate is None:
+                self.estimate = TargetEstimate(obs, self.opt.filter)
+            else:
+                self.estimate.update(obs)
+            self._write("/target/fix", _fix(obs.lat, obs.lon, obs.alt_m or 0.0, "target"))
+            self._write_estimate(self.estimate.predict(self.estimate.t))
+            used = True
+            self._trigger_t = t
+        return used
+
+    # --- the decision ----------------------------------------------------------------------
+    def check(self, now: float) -> tuple[str, str]:
+        """("replan" | "skip" | "hold", reason) for the current estimate and vehicle."""
+        state = self.link.state()
+        if self.estimate is None or state is None:
+            return "hold", "waiting for the target and the vehicle"
+        if self.active is None:
+            return "replan", "first plan"
+        a = self.active
+        a.s, off = a.path.locate(state.lat, state.lon, near_s=a.s)
+        tti = a.path.time_to_intercept(a.s)
+        t_arrive = now + tti
+        pred = self.estimate.predict(t_arrive)
+        drift = ground_distance(pred.lat, pred.lon, *_intercept_latlon(a.plan))
+        sigma = pred.position_sigma_m
+        self.status.drift_m, self.status.time_to_intercept_s = drift, tti
+        extra = {"drift_m": round(drift, 2), "time_to_intercept_s": round(tti, 2), "sigma_m": round(sigma, 2)}
+        if tti < self.opt.cutoff_s + 2 * self.latency_s:
+            return self._decided(now, "skip" if drift > self.threshold_m else "hold",
+                                 f"intercept in {tti:.1f} s: too close to replace the mission", extra)
+        why = None
+        # Drift within twice the prediction's own sigma is noise, not news: far from the
+        # intercept the estimate cannot say more, and re-planning on it only shakes the path.
+        bar = max(self.threshold_m, 2.0 * sigma)
+        self._over = self._over + 1 if drift > bar else 0
+        if self._over >= self.opt.confirm:
+            why = f"predicted intercept drifted {drift:.1f} m (threshold {bar:.1f} m)"
+        elif a.sigma_m > self.threshold_m and sigma < a.sigma_m / 2:
+            why = f"estimate sharpened: sigma at intercept {sigma:.1f} m, was {a.sigma_m:.1f} m"
+        if why is None:
+            return self._decided(now, "hold", f"on course (drift {drift:.1f} m within {bar:.1f} m)"
+                                 if drift <= bar else f"drift {drift:.1f} m, waiting for confirmation", extra)
+        if now - a.t_active < self.opt.min_interval_s:
+            return self._decided(now, "skip", f"{why}; last mission active {now - a.t_active:.1f} s ago "
+                                 f"(minimum {self.opt.min_interval_s:g} s)", extra)
+        return self._decided(now, "replan", why, extra)
+
+    def _decided(self, now, action, reason, extra) -> tuple[str, str]:
+        self._write("/live/decision", {"t": now, "action": action, "reason": reason, **extra})
+        return action, reason
+
+    # --- planning ------------------------------------------------------------------------
+    def scenario(self, now: float) -> tuple[dict, float, Predicted]:
+        """The scenario for a mission active at now + latency: the vehicle and target predicted then."""
+        state = self.link.state()
+        lead = self.latency_s
+        t_a = now + lead
+        if self._speed is None:
+            self._speed = round(state.airspeed_mps or state.groundspeed, 2)
+        if not state.armed:
+            lat, lon, hdg = state.lat, state.lon, state.course_deg  # held until started
+        elif self.active is not None:
+            s, _ = self.active.path.locate(state.lat, state.lon, near_s=self.active.s)
+            lat, lon, hdg = self.active.path.at(s + state.groundspeed * lead)
+        else:
+            lat, lon = extrapolate_straight(state.lat, state.lon, state.course_deg, state.groundspeed, lead)
+            hdg = state.course_deg
+        tgt = self.estimate.predict(t_a)
+        scn = {"frame": "wgs84", "mode": self.opt.mode, "time_budget_s": self.opt.time_budget_s,
+               "pursuer": {"lat": lat, "lon": lon, "alt_m": max(0.0, round(state.alt_m, 1)), "heading_deg": hdg,
+                           "speed_mps": self._speed, "min_turn_radius_m": self.opt.min_turn_radius_m},
+               "target": {"lat": tgt.lat, "lon": tgt.lon, "heading_deg": tgt.heading_deg,
+                          "speed_mps": min(tgt.speed_mps, 1000.0)},
+               "airspaces": self.airspaces}
+        for key in ("safety_margin_m", "exit_leg_m"):
+            if getattr(self.opt, key) is not None:
+                scn[key] = getattr(self.opt, key)
+        return scn, t_a, tgt
+
+    def _plan(self, scn: dict) -> Plan:
+        return plan_scenario(parse_scenario(scn))
+
+    def replan(self, now: float, reason: str) -> bool:
+        """Plan, upload and activate; False (recorded) if planning failed and the mission stays."""
+        scn, t_a, _ = self.scenario(now)
+        t0 = now
+        try:
+            plan = self.planner(scn)
+            if not plan.ok or plan.verification is None or not plan.verification.ok:
+                raise GcsError(f"the plan is not verified clear ({plan.status})")
+        except GcsError as err:
+            self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
+            return False
+        state = self.link.state()
+        mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
+                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m)
+        if self.rec is not None:
+            self.rec.plan(plan)
+            self._write("/mission", rec_models.MissionRecord.of(mission))
+        t_planned = self._now(t0)
+        first = self.active is None
+        fence = build_fence(plan) if first and self.opt.fence and plan.airspaces else None
+        self.link.upload(mission, fence)
+        t_uploaded = self._now(t_planned)
+        first_seq = 1
+        self.link.activate(mission, first, first_seq)
+        t_active = self._now(t_uploaded)
+        measured = t_active - t0
+        # The next plan leads by what this one took (the larger of the last two: a slow
+        # host is slow again, and arriving early costs less than a start behind the vehicle).
+        self.latency_s = max(measured, 0.5 * (self.latency_s + measured))
+        latency = t_active - (self._trigger_t if self._trigger_t is not None else t0)
+        self.status.latencies.append(latency)
+        path = PlanPath(plan)
+        pred = self.estimate.predict(t_a + plan.intercept.time_s)
+        self.active = Active(plan, mission, path, t_active, sigma_m=pred.position_sigma_m)
+        self._over = 0
+        index = self.status.replans + (0 if first else 1)
+        if not first:
+            self.status.replans += 1
+        self._write("/live/upload", {
+            "t": t_active, "index": index, "reason": reason, "plan_s": t_planned - t0,
+            "upload_s": t_uploaded - t_planned, "activate_s": t_active - t_uploaded, "latency_s": latency,
+            "assumed_latency_s": t_a - t0, "first_seq": first_seq, "intercept_seq": mission.intercept_seq,
+            "intercept_lat": plan.intercept.lat, "intercept_lon": plan.intercept.lon,
+            "intercept_t": t_a + plan.intercept.time_s})
+        return True
+
+    def _now(self, fallback: float) -> float:
+        t = self.link.now()
+        return fallback if t is None else t
+
+    # --- the loop ------------------------------------------------------------------------
+    def run(self, poll_s: float = 0.05) -> str:
+        """Until intercept, abort or timeout; the outcome. LinkError if the vehicle goes quiet."""
+        t_start = written = None
+        self._status("started", "connected")
+        while True:
+            self.link.poll(poll_s)
+            now = self.link.now()
+            if now is None:
+                continue
+            t_start = now if t_start is None else t_start
+            state = self.link.state()
+            if state is not None and state.t != written:
+                written = state.t
+                self._write("/vehicle/state", _state_record(state, None))
+            if self.abort():
+                return self._finish(now, "aborted", "abort requested")
+            if self.active is not None and self.active.mission.intercept_seq in self.link.reached():
+                return self._finish(now, "intercept", "the vehicle reached the intercept point")
+            if now - t_start > self.opt.timeout_s:
+                return self._finish(now, "timeout", f"no intercept within {self.opt.timeout_s:g} s")
+            if not self.take(now) and self.active is not None:
+                continue
+            action, reason = self.check(now)
+            if action == "replan":
+                self.replan(now, reason)
+            self._status("flying" if self.active else "waiting", reason)
+
+    def _finish(self, now: float, phase: str, reason: str) -> str:
+        self._decided(now, "stop", reason, {})
+        self.status.phase, self.status.reason = phase, reason
+        self._write("/live/status", {"t": now, "phase": phase, "reason": reason, "replans": self.status.replans,
+                                     "observations": self.gate.counts()})
+        if self.on_status:
+            self.on_status(self.status, self)
+        return phase
+
+    def _status(self, phase: str, reason: str) -> None:
+        self.status.phase, self.status.reason = phase, reason
+        if self.on_status:
+            self.on_status(self.status, self)
+
+    # --- records ------------------------------------------------------------------------------
+    def _write(self, topic: str, record: Any) -> None:
+        if self.rec is not None:
+            self.rec.write(topic, _typed(topic, record))
+
+    def _write_estimate(self, p: Predicted) -> None:
+        if self.rec is None:
+            return
+        self._write("/target/estimate", {
+            "t": p.t, "lat": p.lat, "lon": p.lon, "heading_deg": p.heading_deg, "speed_mps": p.speed_mps,
+            "state": [float(v) for v in p.x], "covariance": [float(v) for v in p.P.ravel()],
+            "nis": self.estimate.nis, "manoeuvring": self.estimate.manoeuvring(p.t)})
+
+
+def _intercept_latlon(plan: Plan) -> tuple[float, float]:
+    return plan.intercept.lat, plan.intercept.lon
+
+
+def _obs_record(t: float, obs: Observation, kind: str, dropped: str | None) -> dict:
+    return {"t": t, "source": kind, **obs.model_dump(exclude_none=True), "dropped": dropped}
+
+
+def _state_record(s: VehicleState, seq: int | None) -> dict:
+    return {"t": s.t, "lat": s.lat, "lon": s.lon, "alt_m": s.alt_m, "ve_mps": s.ve, "vn_mps": s.vn,
+            "heading_deg": s.heading_deg, "airspeed_mps": s.airspeed_mps, "wind_from_deg": s.wind_from_deg,
+            "wind_mps": s.wind_mps, "armed": s.armed, "mission_seq": seq}
+
+
+def _fix(lat: float, lon: float, alt: float, frame_id: str):
+    return location_fix(time.time_ns(), lat, lon, alt, frame_id)
+
+
+def _typed(topic: str, record: Any):
+    r = rec_models
+    models = {"/target/observation": r.TargetObservationRecord, "/target/estimate": r.TargetEstimateRecord,
+              "/vehicle/state": r.VehicleStateRecord, "/live/decision": r.DecisionRecord,
+              "/live/upload": r.LiveUploadRecord, "/live/status": r.LiveStatusRecord}
+    if isinstance(record, dict) and topic in models:
+        return models[topic].model_validate({k: v for k, v in record.items() if v is not None})
+    return record

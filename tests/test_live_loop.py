@@ -1,0 +1,178 @@
+"""The live interception loop: its decisions with a scripted link, and acceptance on the mock."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from gcs.cli import main
+from gcs.errors import VerificationError
+from gcs.live.loop import InterceptLoop, LoopOptions, VehicleState
+from gcs.live.observations import Observation
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import parse_scenario
+from gcs.session.log import read_session
+from live_cases import CASES, HOME, ICAO, fly, offset
+from sitl_mock import MockVehicle
+from sitl_mock.traffic import TargetScript
+
+
+class ScriptedLink:
+    """A vehicle flying north at 22 m/s from home, a target flying west: no sockets, its own clock."""
+
+    def __init__(self):
+        self.t = 0.0
+        self.uploads, self.activations = [], []
+        self.pending: list[tuple[float, Observation]] = []
+
+    def advance(self, dt: float) -> None:
+        self.t += dt
+        lat, lon = offset(1100.0 - 10.0 * self.t, 2500.0 - 12.0 * self.t)
+        self.pending.append((self.t, Observation(time=self.t - 1.0, lat=lat, lon=lon, sigma_m=10.0)))
+
+    def poll(self, duration_s):
+        self.advance(1.0)
+
+    def now(self):
+        return self.t
+
+    def state(self):
+        lat, lon = offset(22.0 * self.t, 0.0)
+        return VehicleState(self.t, lat, lon, 100.0, 0.0, 0.0, 22.0, 0.0, armed=bool(self.activations))
+
+    def observations(self):
+        out, self.pending = self.pending, []
+        return out
+
+    def upload(self, mission, fence):
+        self.uploads.append((mission, fence))
+        self.t += 0.3
+
+    def activate(self, mission, first, first_seq):
+        self.activations.append((first, first_seq))
+        self.t += 0.2
+
+    def reached(self):
+        return []
+
+
+def _started(planner=None, fixes=5, **opts):
+    link = ScriptedLink()
+    loop = InterceptLoop(link, None, [], LoopOptions(**opts), planner=planner)
+    for _ in range(fixes):
+        link.advance(1.0)
+        loop.take(link.t)
+    assert loop.check(link.t) == ("replan", "first plan")
+    assert loop.replan(link.t, "first plan")
+    return link, loop
+
+
+def test_first_plan_starts_the_mission_and_later_ones_use_mission_set_current():
+    link, loop = _started()
+    assert link.activations == [(True, 1)]
+    plan = loop.active.plan
+    assert plan.ok and plan.verification.ok
+    # the next plan starts where the vehicle will be after the measured latency, along the
+    # path it is flying: on the path, latency x speed further on than the vehicle
+    scn, t_a, _ = loop.scenario(link.t)
+    assert t_a - link.t == pytest.approx(loop.latency_s) and loop.latency_s < 2.0  # measured: 0.5 s
+    path, here = loop.active.path, link.state()
+    s_vehicle, _ = path.locate(here.lat, here.lon)
+    s_start, off = path.locate(scn["pursuer"]["lat"], scn["pursuer"]["lon"])
+    assert off < 0.5 and s_start - s_vehicle == pytest.approx(22.0 * loop.latency_s, abs=2.5)
+    assert loop.replan(link.t, "test")
+    assert link.activations == [(True, 1), (False, 1)] and loop.status.replans == 1
+
+
+def test_a_plan_that_fails_verification_never_replaces_the_mission():
+    calls = []
+
+    def planner(scn):
+        calls.append(scn)
+        if len(calls) > 1:
+            raise VerificationError("computed path failed verification: crosses airspace a0")
+        return plan_scenario(parse_scenario(scn))
+
+    link, loop = _started(planner)
+    before = loop.active
+    assert not loop.replan(link.t, "drift")
+    assert loop.active is before and len(link.uploads) == 1
+
+
+def test_drift_needs_confirmation_and_the_minimum_interval():
+    link, loop = _started(fixes=30, confirm=2, min_interval_s=1000.0)
+    assert loop.check(link.t)[0] == "hold"
+    loop.estimate.x[2] += 10.0  # the target suddenly seems 10 m/s faster east: a large drift
+    action, reason = loop.check(link.t)
+    assert action == "hold" and "waiting for confirmation" in reason
+    action, reason = loop.check(link.t)
+    assert action == "skip" and "minimum 1000 s" in reason
+
+
+@pytest.mark.parametrize("name", ["turn", "speed", "both"])
+def test_acceptance_on_the_mock(name):
+    """Target turning 60 degrees and/or speeding up 30 % halfway, seen at 1 Hz with 10 m noise
+    and 1 s latency: the vehicle passes within 25 m of the true target, never inside the airspace."""
+    r = fly(CASES[name], speedup=4.0)
+    assert r.outcome == "intercept"
+    assert r.closest_m <= 25.0, (r.closest_m, r.uploads)
+    assert r.breaches == 0
+    assert r.replans >= 1 and any("drift" in u["reason"] for u in r.uploads)
+    assert sum(v for k, v in r.observations.items() if k != "accepted") == 0
+
+
+def _airspaces(tmp_path):
+    lat, lon = offset(-3000.0, -3000.0)
+    path = tmp_path / "airspaces.json"
+    path.write_text(json.dumps([{"lat": lat, "lon": lon, "radius_m": 300.0, "name": "far"}]))
+    return path
+
+
+def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
+    lat, lon = offset(1500.0, 900.0)
+    script = TargetScript(lat, lon, 270.0, 10.0, noise_m=10.0, latency_s=1.0, icao=ICAO, alt_m=100.0)
+    log = tmp_path / "live.mcap"
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=6.0, target=script, seed=3) as v:
+        code = main(["intercept", "--connect", f"udpout:127.0.0.1:{v.port}", "--adsb", f"{ICAO:X}",
+                     "--airspaces", str(_airspaces(tmp_path)), "--log", str(log), "--timeout", "300"])
+        closest = v.traffic.closest_m
+    out = capsys.readouterr()
+    assert code == 0, out
+    assert out.out.startswith("intercept:")
+    assert closest < 40.0
+    s = read_session(log)
+    status = s.last("/live/status")
+    assert status["phase"] == "intercept" and status["observations"]["accepted"] > 10
+    fixes = s.all("/target/fix")
+    assert fixes and all(f["frame_id"] == "target" for f in fixes)
+    assert s.all("/vehicle/fix") and s.all("/vehicle/state") and s.all("/target/estimate")
+    assert s.all("/plan/geojson") and s.all("/live/upload")[0]["reason"] == "first plan"
+    assert {d["action"] for d in s.all("/live/decision")} >= {"replan", "stop"}
+    # every replacement is started by the MISSION_SET_CURRENT message, the first mission by MISSION_START
+    set_current = [m for m in s.all("/mavlink/tx") if m["name"] == "MISSION_SET_CURRENT"]
+    assert (len(set_current) >= 1) == (len(s.all("/live/upload")) > 1)
+
+
+def test_cli_takes_the_target_from_a_track_file(tmp_path, capsys):
+    track = tmp_path / "track.jsonl"
+    lines = []
+    for k in range(400):
+        lat, lon = offset(1500.0, 900.0 - 10.0 * k)
+        lines.append(json.dumps({"time": 1767225600 + k, "lat": lat, "lon": lon, "sigma_m": 3.0}))
+    lines.insert(5, lines[4])  # a repeated fix: dropped and counted
+    track.write_text("\n".join(lines) + "\n")
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=6.0) as v:
+        code = main(["intercept", "--connect", f"udpout:127.0.0.1:{v.port}", "--track", str(track),
+                     "--airspaces", str(_airspaces(tmp_path)), "--timeout", "300"])
+    out = capsys.readouterr()
+    assert code == 0, out
+    assert "duplicate 1" in out.out
+
+
+def test_cli_refuses_bad_airspaces_with_the_field(tmp_path, capsys):
+    bad = tmp_path / "a.json"
+    bad.write_text(json.dumps([{"lat": 0, "lon": 0, "radius_m": -5}]))
+    code = main(["intercept", "--connect", "udpout:127.0.0.1:9", "--adsb", "C0FFEE", "--airspaces", str(bad)])
+    err = capsys.readouterr().err
+    assert code != 0 and "airspaces[0].radius_m" in err
