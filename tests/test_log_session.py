@@ -128,7 +128,9 @@ def test_each_channel_registers_its_record_model_schema(tmp_path):
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     got = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
-    assert set(got) == set(TOPICS) == old
+    # Files recorded before the live-interception channels existed hold all the others.
+    assert set(got) == set(TOPICS) and old <= set(got)
+    assert set(TOPICS) - old <= {t for t in TOPICS if t.startswith(("/live/", "/target/", "/vehicle/state"))}
     for topic, schema in got.items():
         name, want = TOPICS[topic]
         assert schema.name == name and schema.encoding == "jsonschema" and json.loads(schema.data) == want
