@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import math
 import random
+import socket
 import statistics
+import time
 
 import pytest
 
@@ -108,3 +110,26 @@ def test_mission_set_current_message_resets_the_track_origin_and_the_command_doe
     (origin_msg, here_msg), (origin_cmd, _) = outcome[True], outcome[False]
     assert math.dist(origin_msg, here_msg) < 1e-9
     assert math.dist(origin_cmd, PLANE.to_en(*PLANE.to_latlon(0, 3000))) < 0.01
+
+
+def test_traffic_also_goes_to_every_out_ground_station():
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(0.2)
+    mav = C.MAVLink(None)
+    mav.robust_parsing = True
+    script = TargetScript(HOME[0], HOME[1], 90.0, 15.0, icao=0x654321)
+    got = []
+    try:
+        with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=20.0, target=script,
+                         outs=(f"udpout:127.0.0.1:{listener.getsockname()[1]}",)):
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline and len(got) < 2:
+                try:
+                    data = listener.recv(65536)
+                except socket.timeout:
+                    continue
+                got += [m for m in mav.parse_buffer(data) or [] if m.get_type() == "ADSB_VEHICLE"]
+    finally:
+        listener.close()
+    assert len(got) >= 2 and all(m.ICAO_address == 0x654321 for m in got)

@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--profile", choices=("ardupilot-plane", "generic"), default="ardupilot-plane",
                    help="vehicle profile the mission is built for (qgc, waypoints)")
     p.add_argument("--out", "-o", metavar="FILE",
-                   help="output file (default: INPUT's name with the format's suffix; '-' for stdout)")
+                   help="output file (default: INPUT's name without .plan.json, .json or .mcap, or the "
+                        "plan's name when INPUT is -, plus the format's suffix, here; '-' for stdout)")
     p.set_defaults(func=run)
 
 
@@ -32,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out == "-":
         sys.stdout.write(text)
         return 0
-    out = Path(args.out) if args.out else Path(default_stem(args.input) + SUFFIX[args.format])
+    name = (plan.scenario or {}).get("name")
+    out = Path(args.out) if args.out else Path(default_stem(args.input, name) + SUFFIX[args.format])
     write_output(out, text)
     print(f"wrote {out}", file=sys.stderr)
     return 0
