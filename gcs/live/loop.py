@@ -32,7 +32,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
-from gcs.errors import GcsError, LinkError
+from gcs.errors import GcsError, VerificationError
 from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
 from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
@@ -251,7 +251,7 @@ class InterceptLoop:
         try:
             plan = self.planner(scn)
             if not plan.ok or plan.verification is None or not plan.verification.ok:
-                raise GcsError(f"the plan is not verified clear ({plan.status})")
+                raise VerificationError(f"the plan is not verified clear ({plan.status})")
         except GcsError as err:
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
@@ -308,7 +308,7 @@ class InterceptLoop:
             state = self.link.state()
             if state is not None and state.t != written:
                 written = state.t
-                self._write("/vehicle/state", _state_record(state, None))
+                self._write("/vehicle/state", _state_record(state))
             if self.abort():
                 return self._finish(now, "aborted", "abort requested")
             if self.active is not None and self.active.mission.intercept_seq in self.link.reached():
@@ -358,10 +358,10 @@ def _obs_record(t: float, obs: Observation, kind: str, dropped: str | None) -> d
     return {"t": t, "source": kind, **obs.model_dump(exclude_none=True), "dropped": dropped}
 
 
-def _state_record(s: VehicleState, seq: int | None) -> dict:
+def _state_record(s: VehicleState) -> dict:
     return {"t": s.t, "lat": s.lat, "lon": s.lon, "alt_m": s.alt_m, "ve_mps": s.ve, "vn_mps": s.vn,
             "heading_deg": s.heading_deg, "airspeed_mps": s.airspeed_mps, "wind_from_deg": s.wind_from_deg,
-            "wind_mps": s.wind_mps, "armed": s.armed, "mission_seq": seq}
+            "wind_mps": s.wind_mps, "armed": s.armed}
 
 
 def _fix(lat: float, lon: float, alt: float, frame_id: str):

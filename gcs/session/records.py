@@ -230,7 +230,6 @@ class VehicleStateRecord(Record):
     wind_from_deg: float | None = None
     wind_mps: float | None = None
     armed: bool = False
-    mission_seq: int | None = None
 
 
 class DecisionRecord(Record):
