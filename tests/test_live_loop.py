@@ -11,7 +11,7 @@ from gcs.live.loop import InterceptLoop, LoopOptions, VehicleState
 from gcs.live.observations import Observation
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
-from gcs.session.log import read_session
+from gcs.session.log import SessionWriter, iter_messages, read_session
 from live_cases import CASES, HOME, ICAO, fly, offset
 from sitl_mock import MockVehicle
 from sitl_mock.traffic import TargetScript
@@ -151,6 +151,24 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
     # every replacement is started by the MISSION_SET_CURRENT message, the first mission by MISSION_START
     set_current = [m for m in s.all("/mavlink/tx") if m["name"] == "MISSION_SET_CURRENT"]
     assert (len(set_current) >= 1) == (len(s.all("/live/upload")) > 1)
+
+    # The loop re-run from the log makes the same decisions and plans ...
+    capsys.readouterr()
+    assert main(["replay", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "the same decisions and plans" in out
+    assert f"{len(s.all('/live/upload'))} plans re-run" in out
+    # ... and a log whose inputs were changed does not.
+    tampered = tmp_path / "tampered.mcap"
+    with SessionWriter(tampered) as w:
+        moved = False
+        for topic, t_ns, obj in iter_messages(log):
+            if topic == "/target/observation" and not moved and obj.get("dropped") is None and obj["t"] > 20:
+                obj = {**obj, "lat": obj["lat"] + 0.001}  # 111 m north, once
+                moved = True
+            w.write(topic, obj, t_ns)
+    assert main(["replay", str(tampered)]) == 7
+    assert "DIFFERENCES" in capsys.readouterr().out
 
 
 def test_cli_takes_the_target_from_a_track_file(tmp_path, capsys):

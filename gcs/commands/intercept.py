@@ -72,7 +72,30 @@ def load_airspaces(path: str) -> list[dict]:
     return [m.model_dump(exclude_none=True) for m in models]
 
 
-def _line(status, loop) -> None:
+class StatusLine:
+    """The loop's status on stderr: rewritten in place on a terminal; elsewhere (a pipe, a log)
+    one line whenever the phase or the number of re-plans changes."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.last = None
+
+    def __call__(self, status, loop) -> None:
+        text = _text(status, loop)
+        if self.tty:
+            self.stream.write("\r" + text[:110].ljust(110))
+        elif (status.phase, status.replans) != self.last:
+            self.last = (status.phase, status.replans)
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def end(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+
+
+def _text(status, loop) -> str:
     est = loop.estimate
     parts = [status.phase, f"re-plans {status.replans}"]
     if status.drift_m is not None:
@@ -84,8 +107,7 @@ def _line(status, loop) -> None:
     dropped = sum(loop.gate.dropped.values())
     if dropped:
         parts.append(f"dropped {dropped}")
-    sys.stderr.write("\r" + ", ".join(parts)[:110].ljust(110))
-    sys.stderr.flush()
+    return ", ".join(parts)
 
 
 def run(args) -> int:
@@ -97,12 +119,13 @@ def run(args) -> int:
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
         link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec)
+        line = StatusLine()
         try:
-            loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=_line)
+            loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=line)
             outcome = loop.run()
         finally:
             link.close()
-            sys.stderr.write("\n")
+            line.end()
     lat = sum(loop.status.latencies) / len(loop.status.latencies) if loop.status.latencies else None
     print(f"{outcome}: {loop.status.reason}; re-plans {loop.status.replans}; observations "
           + ", ".join(f"{k} {v}" for k, v in loop.gate.counts().items())

@@ -30,6 +30,18 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--resend needs --connect URL (the vehicle to upload to)")
     if args.connect and not args.resend:
         raise UsageError("--connect is only used with --resend")
+    from gcs.live.replay import is_live, replay_live
+
+    if is_live(args.session):
+        if args.resend:
+            raise UsageError("--resend uploads one logged mission; a live session holds many")
+        live = replay_live(args.session)
+        print(f"live session: {live.observations} observations, {live.decisions} decisions and {live.plans} "
+              f"plans re-run; " + ("the same decisions and plans" if live.ok
+                                   else f"{len(live.differences)} DIFFERENCES:"))
+        for d in live.differences[:50]:
+            print(f"  {d}")
+        return 0 if live.ok else DRIFT_EXIT
     report = replay(args.session)
     resent = resend(args.session, args.connect) if args.resend else None
     if args.json:

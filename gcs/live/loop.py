@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Protocol
 
 from gcs.errors import GcsError, VerificationError
@@ -179,7 +179,7 @@ class InterceptLoop:
         if self.estimate is None or state is None:
             return "hold", "waiting for the target and the vehicle"
         if self.active is None:
-            return "replan", "first plan"
+            return self._decided(now, "replan", "first plan", {})
         a = self.active
         a.s, off = a.path.locate(state.lat, state.lon, near_s=a.s)
         tti = a.path.time_to_intercept(a.s)
@@ -283,7 +283,8 @@ class InterceptLoop:
         if not first:
             self.status.replans += 1
         self._write("/live/upload", {
-            "t": t_active, "index": index, "reason": reason, "plan_s": t_planned - t0,
+            "t": t_active, "index": index, "reason": reason, "t_decided": t0, "t_planned": t_planned,
+            "t_uploaded": t_uploaded, "plan_s": t_planned - t0,
             "upload_s": t_uploaded - t_planned, "activate_s": t_active - t_uploaded, "latency_s": latency,
             "assumed_latency_s": t_a - t0, "first_seq": first_seq, "intercept_seq": mission.intercept_seq,
             "intercept_lat": plan.intercept.lat, "intercept_lon": plan.intercept.lon,
@@ -298,6 +299,8 @@ class InterceptLoop:
     def run(self, poll_s: float = 0.05) -> str:
         """Until intercept, abort or timeout; the outcome. LinkError if the vehicle goes quiet."""
         t_start = written = None
+        self._write("/live/status", {"t": 0.0, "phase": "started", "reason": "connected",
+                                     "options": options_record(self.opt), "airspaces": self.airspaces})
         self._status("started", "connected")
         while True:
             self.link.poll(poll_s)
@@ -350,6 +353,22 @@ class InterceptLoop:
             "nis": self.estimate.nis, "manoeuvring": self.estimate.manoeuvring(p.t)})
 
 
+def options_record(opt: LoopOptions) -> dict:
+    """The options as JSON (a non-finite number as its text: "inf" disables re-planning)."""
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        return str(v) if isinstance(v, float) and not math.isfinite(v) else v
+    return clean(asdict(opt))
+
+
+def options_from_record(d: dict) -> LoopOptions:
+    def num(v):
+        return float(v) if v in ("inf", "-inf", "nan") else v
+    d = {k: num(v) for k, v in d.items()}
+    return LoopOptions(**{**d, "filter": FilterOptions(**{k: num(v) for k, v in d["filter"].items()})})
+
+
 def _intercept_latlon(plan: Plan) -> tuple[float, float]:
     return plan.intercept.lat, plan.intercept.lon
 
@@ -359,7 +378,7 @@ def _obs_record(t: float, obs: Observation, kind: str, dropped: str | None) -> d
 
 
 def _state_record(s: VehicleState) -> dict:
-    return {"t": s.t, "lat": s.lat, "lon": s.lon, "alt_m": s.alt_m, "ve_mps": s.ve, "vn_mps": s.vn,
+    return {"t": s.t, "lat": s.lat, "lon": s.lon, "alt_m": s.alt_m, "home_amsl_m": s.home_amsl_m, "ve_mps": s.ve, "vn_mps": s.vn,
             "heading_deg": s.heading_deg, "airspeed_mps": s.airspeed_mps, "wind_from_deg": s.wind_from_deg,
             "wind_mps": s.wind_mps, "armed": s.armed}
 

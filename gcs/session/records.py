@@ -223,6 +223,7 @@ class VehicleStateRecord(Record):
     lat: float
     lon: float
     alt_m: float = Field(description="above home")
+    home_amsl_m: float
     ve_mps: float
     vn_mps: float
     heading_deg: float
@@ -244,9 +245,12 @@ class DecisionRecord(Record):
 
 class LiveUploadRecord(Record):
     model_config = ConfigDict(title="gcs.LiveUpload")
-    t: float
+    t: float = Field(description="when the mission became active")
     index: int = Field(description="0 for the first mission, then one more per re-plan")
     reason: str
+    t_decided: float
+    t_planned: float
+    t_uploaded: float
     plan_s: float = Field(description="loop-clock seconds spent planning")
     upload_s: float
     activate_s: float
@@ -266,6 +270,8 @@ class LiveStatusRecord(Record):
     reason: str | None = None
     replans: int = 0
     observations: dict[str, int] = Field(default_factory=dict)
+    options: dict[str, Any] | None = Field(None, description="the loop's options (on 'started')")
+    airspaces: list[dict[str, Any]] | None = Field(None, description="the airspaces planned around (on 'started')")
 
 
 def _schema(name: str, model: Any) -> tuple[str, dict]:
