@@ -15,11 +15,12 @@ from .config import Settings, get_settings
 from .hosts import AllowedHosts
 from .limits import BodyLimit
 from .planning import PlanRunner
+from .routes.intercepts import Intercepts
 from .store import Store
 from .uploading import UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema")
+ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "intercepts")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -32,9 +33,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                       per_client=settings.client_plans, max_queued=settings.max_plans_queued)
         app.state.uploads = UploadRunner(settings.max_uploads)
         app.state.renders = UploadRunner(settings.max_renders, "renders", settings.render_workers)
+        app.state.intercepts = Intercepts()
         try:
             yield
         finally:
+            app.state.intercepts.close()
             app.state.renders.close()
             app.state.uploads.close()
             app.state.runner.close()

@@ -1,0 +1,147 @@
+"""A live interception running on its own thread, for the service: state, events, observations, abort.
+
+    s = LiveSession("udpout:127.0.0.1:14550", airspaces, LoopOptions(), adsb_icao=0xC0FFEE, log=path)
+    s.start();  s.observe([obs, ...]);  s.state();  s.events_since(0);  s.abort()
+
+Observations posted by HTTP carry UTC times; they are moved onto the loop clock (the
+vehicle's boot time) by the offset between the two measured when they arrive, so they are
+meaningful on a real vehicle (or a mock at speed-up 1).
+"""
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+from collections import deque
+from contextlib import nullcontext
+from pathlib import Path
+from typing import Any
+
+from gcs.errors import GcsError
+from gcs.live.link import MavlinkLink
+from gcs.live.loop import InterceptLoop, LoopOptions, Status
+from gcs.live.observations import Observation
+from gcs.session.log import SessionWriter
+from gcs.session.recorder import SessionRecorder
+
+MAX_EVENTS = 5000
+MAX_PENDING = 1000
+
+
+class PostedSource:
+    """Observations from HTTP, queued until the loop takes them (thread-safe)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._queue: deque[tuple[float, Observation]] = deque(maxlen=MAX_PENDING)
+        self.offset: float | None = None  # loop clock - UTC, at the last poll
+
+    def post(self, obs: list[Observation]) -> int:
+        wall = time.time()
+        with self._lock:
+            self._queue.extend((wall, o) for o in obs)
+        return len(obs)
+
+    def due(self, now: float) -> list[Observation]:
+        self.offset = now - time.time()
+        with self._lock:
+            items, self._queue = list(self._queue), deque(maxlen=MAX_PENDING)
+        return [o.model_copy(update={"time": o.time + self.offset}) for _, o in items]
+
+
+class LiveSession:
+    _ids = itertools.count(1)
+
+    def __init__(self, connect: str, airspaces: list[dict], options: LoopOptions, *, adsb_icao: int | None = None,
+                 first: Observation | None = None, log: Path | None = None, vehicle: str = "",
+                 label: str = ""):
+        self.id = f"i{next(self._ids)}-{int(time.time())}"
+        self.connect, self.airspaces, self.options = connect, airspaces, options
+        self.adsb_icao, self.log, self.vehicle, self.label = adsb_icao, log, vehicle, label
+        self.source = PostedSource()
+        if first is not None:
+            self.source.post([first])
+        self._abort = threading.Event()
+        self._lock = threading.Lock()
+        self._events: deque[dict] = deque(maxlen=MAX_EVENTS)
+        self._seq = 0
+        self._state: dict[str, Any] = {"id": self.id, "vehicle": vehicle, "phase": "connecting", "replans": 0,
+                                       "plan": None, "predicted_intercept": None, "error": None}
+        self._last_key = None
+        self.thread = threading.Thread(target=self._run, name=f"intercept-{self.id}", daemon=True)
+
+    # --- control ------------------------------------------------------------------------
+    def start(self) -> "LiveSession":
+        self.thread.start()
+        return self
+
+    def observe(self, obs: list[Observation]) -> int:
+        return self.source.post(obs)
+
+    def abort(self) -> None:
+        self._abort.set()
+
+    @property
+    def done(self) -> bool:
+        return self.thread.ident is not None and not self.thread.is_alive()
+
+    def state(self) -> dict:
+        with self._lock:
+            return dict(self._state)
+
+    def events_since(self, seq: int) -> list[dict]:
+        with self._lock:
+            return [e for e in self._events if e["seq"] > seq]
+
+    # --- the thread ---------------------------------------------------------------------------
+    def _emit(self, kind: str, data: dict) -> None:
+        with self._lock:
+            self._seq += 1
+            self._events.append({"seq": self._seq, "event": kind, "data": data})
+
+    def _update(self, **changes) -> None:
+        with self._lock:
+            self._state.update(changes)
+            snapshot = dict(self._state)
+        key = (snapshot["phase"], snapshot["replans"], snapshot["error"])
+        if key != self._last_key:
+            self._last_key = key
+            self._emit("state", snapshot)
+
+    def _on_status(self, status: Status, loop: InterceptLoop) -> None:
+        active = loop.active
+        predicted = None
+        if active is not None:
+            i = active.plan.intercept
+            predicted = {"lat": i.lat, "lon": i.lon, "drift_m": status.drift_m,
+                         "time_to_intercept_s": status.time_to_intercept_s}
+        self._update(phase=status.phase, replans=status.replans, reason=status.reason, predicted_intercept=predicted,
+                     plan=None if active is None else {"index": status.replans, "route": active.plan.route},
+                     observations=loop.gate.counts())
+        v, est = loop.link.state(), loop.estimate
+        pos = {}
+        if v is not None:
+            pos["vehicle"] = {"lat": v.lat, "lon": v.lon, "alt_m": v.alt_m}
+        if est is not None:
+            p = est.predict(est.t)
+            pos["target"] = {"lat": p.lat, "lon": p.lon, "heading_deg": p.heading_deg, "speed_mps": p.speed_mps}
+        if pos:
+            self._emit("position", pos)
+
+    def _run(self) -> None:
+        try:
+            with (SessionWriter(self.log) if self.log else nullcontext()) as log:
+                rec = SessionRecorder(log)
+                link = MavlinkLink(self.connect, adsb_icao=self.adsb_icao, on_message=rec, label=self.label)
+                try:
+                    loop = InterceptLoop(link, self.source, self.airspaces, self.options, recorder=rec,
+                                         on_status=self._on_status, abort=self._abort.is_set)
+                    loop.run()
+                finally:
+                    link.close()
+        except GcsError as err:
+            self._update(phase="failed", error={"code": err.code, "reason": err.reason})
+        except Exception as err:  # a bug: the session ends and says so
+            self._update(phase="failed", error={"code": "internal", "reason": f"internal error ({type(err).__name__})"})
+        finally:
+            self._emit("end", self.state())

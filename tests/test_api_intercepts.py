@@ -1,0 +1,89 @@
+"""The service's live interceptions: start on a configured vehicle, watch by SSE, post fixes, abort."""
+from __future__ import annotations
+
+import json
+import time
+
+from fastapi.testclient import TestClient
+
+from api.config import Settings
+from api.main import create_app
+from gcs.cli import main
+from live_cases import HOME, ICAO, offset
+from sitl_mock import MockVehicle
+from sitl_mock.traffic import TargetScript
+
+FAR = [{"lat": offset(-3000.0, -3000.0)[0], "lon": offset(-3000.0, -3000.0)[1], "radius_m": 300.0, "name": "far"}]
+
+
+def _client(tmp_path, port: int) -> TestClient:
+    cfg = [{"name": "plane1", "connect": f"udpout:127.0.0.1:{port}"}]
+    return TestClient(create_app(Settings(data_dir=tmp_path, plan_executor="thread", link_timeout_s=5, vehicles=cfg)),
+                      raise_server_exceptions=False)
+
+
+def _events(c: TestClient, iid: str) -> list[tuple[str, dict]]:
+    out, kind = [], None
+    with c.stream("GET", f"/v1/intercepts/{iid}/events") as r:
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                out.append((kind, json.loads(line[6:])))
+    return out
+
+
+def test_an_adsb_interception_runs_to_the_intercept_and_streams_its_events(tmp_path, capsys):
+    lat, lon = offset(1500.0, 900.0)
+    script = TargetScript(lat, lon, 270.0, 10.0, noise_m=10.0, latency_s=1.0, icao=ICAO, alt_m=100.0)
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=6.0, target=script, seed=5) as v, \
+            _client(tmp_path, v.port) as c:
+        r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"adsb_icao": f"{ICAO:X}"},
+                                           "airspaces": FAR})
+        assert r.status_code == 201, r.text
+        iid = r.json()["id"]
+        events = _events(c, iid)
+        state = c.get(f"/v1/intercepts/{iid}").json()
+        closest = v.traffic.closest_m
+    phases = [d["phase"] for k, d in events if k == "state"]
+    assert phases[-1] == "intercept" and "flying" in phases
+    assert events[-1][0] == "end" and events[-1][1]["phase"] == "intercept"
+    positions = [d for k, d in events if k == "position"]
+    assert positions and "vehicle" in positions[-1] and "target" in positions[-1]
+    assert state["phase"] == "intercept" and state["predicted_intercept"]["lat"] and state["error"] is None
+    assert closest < 40.0
+    log = tmp_path / "intercepts" / f"{iid}.mcap"
+    assert main(["replay", str(log)]) == 0  # the service's session replays like the CLI's
+    assert "the same decisions and plans" in capsys.readouterr().out
+
+
+def test_posted_observations_feed_the_loop_and_abort_stops_it(tmp_path):
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=1.0) as v, _client(tmp_path, v.port) as c:
+        lat, lon = offset(5000.0, 5000.0)
+        first = {"time": time.time(), "lat": lat, "lon": lon, "sigma_m": 5.0}
+        r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"observation": first}})
+        assert r.status_code == 201, r.text
+        iid = r.json()["id"]
+        batch = [{"time": time.time() + 0.5 * k, "lat": lat, "lon": lon - 1e-5 * k, "sigma_m": 5.0} for k in range(1, 3)]
+        assert c.post(f"/v1/intercepts/{iid}/observations", json=batch).json() == {"queued": 2}
+        deadline = time.monotonic() + 20
+        while c.get(f"/v1/intercepts/{iid}").json()["phase"] != "flying" and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert c.get(f"/v1/intercepts/{iid}").json()["phase"] == "flying"  # planned and started
+        assert c.post(f"/v1/intercepts/{iid}/abort").status_code == 202
+        events = _events(c, iid)
+    assert events[-1][1]["phase"] == "aborted"
+    assert events[-1][1]["observations"]["accepted"] >= 1
+
+
+def test_bad_requests_name_the_field(tmp_path):
+    with _client(tmp_path, 9) as c:
+        r = c.post("/v1/intercepts", json={"vehicle": "nope", "target": {"adsb_icao": "C0FFEE"}})
+        assert r.status_code == 422 and "nope" in r.text
+        r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {}})
+        assert r.status_code == 422 and "exactly one of adsb_icao and observation" in r.text
+        r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"adsb_icao": "XYZ"}})
+        assert r.status_code == 422 and "adsb_icao" in r.text
+        assert c.get("/v1/intercepts/none").status_code == 404
+        assert c.post("/v1/intercepts/none/observations", json={"time": 1, "lat": 0, "lon": 0}).status_code == 404
