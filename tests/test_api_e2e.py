@@ -22,6 +22,7 @@ import httpx
 from mcap.reader import make_reader
 
 from gcs.session.log import TOPICS, read_session
+from gcs.session.records import LIVE_TOPICS
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -130,7 +131,7 @@ def test_bangladesh_upload_and_flight_are_in_the_session_log(tmp_path):
         for _, channel, message in reader.iter_messages():
             by_topic[channel.topic].append((message.log_time, json.loads(message.data)))
     assert topics == set(TOPICS)
-    assert all(by_topic[t] for t in TOPICS), {t: len(m) for t, m in by_topic.items()}
+    assert all(by_topic[t] for t in TOPICS if t not in LIVE_TOPICS), {t: len(m) for t, m in by_topic.items()}
     n_items = len(by_topic["/mission"][0][1]["items"])
     n_fence = len(by_topic["/fence"][0][1]["items"])
     tx = [m["name"] for _, m in by_topic["/mavlink/tx"]]

@@ -14,7 +14,7 @@ from gcs.errors import TransferError, TransferFailure
 from gcs.mavlink import link
 from gcs.plan import Plan
 from gcs.session.log import read_session
-from gcs.session.records import TOPICS, UploadDone, upload_status
+from gcs.session.records import LIVE_TOPICS, TOPICS, UploadDone, upload_status
 from gcs.session.recorder import UploadOptions, record_upload
 from gcs.session.replay import summarise
 from sitl_mock import MockVehicle
@@ -130,7 +130,7 @@ def test_each_channel_registers_its_record_model_schema(tmp_path):
     got = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
     # Files recorded before the live-interception channels existed hold all the others.
     assert set(got) == set(TOPICS) and old <= set(got)
-    assert set(TOPICS) - old <= {t for t in TOPICS if t.startswith(("/live/", "/target/", "/vehicle/state"))}
+    assert set(TOPICS) - old <= LIVE_TOPICS
     for topic, schema in got.items():
         name, want = TOPICS[topic]
         assert schema.name == name and schema.encoding == "jsonschema" and json.loads(schema.data) == want

@@ -279,6 +279,10 @@ def _schema(name: str, model: Any) -> tuple[str, dict]:
     return name, {**adapter.json_schema(), "title": name}
 
 
+# The channels only a live interception (gcs/live) writes; empty in other sessions.
+LIVE_TOPICS = frozenset({"/vehicle/state", "/target/fix", "/target/observation", "/target/estimate",
+                         "/live/decision", "/live/upload", "/live/status"})
+
 # topic -> (schema name, JSON Schema): the channels of every session file.
 TOPICS: dict[str, tuple[str, dict]] = {
     "/scenario": _schema("gcs.Scenario", Scenario),
