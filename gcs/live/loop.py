@@ -181,7 +181,7 @@ class InterceptLoop:
         if self.active is None:
             return self._decided(now, "replan", "first plan", {})
         a = self.active
-        a.s, off = a.path.locate(state.lat, state.lon, near_s=a.s)
+        a.s, _ = a.path.locate(state.lat, state.lon, near_s=a.s)
         tti = a.path.time_to_intercept(a.s)
         t_arrive = now + tti
         pred = self.estimate.predict(t_arrive)
