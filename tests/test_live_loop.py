@@ -193,3 +193,26 @@ def test_cli_refuses_bad_airspaces_with_the_field(tmp_path, capsys):
     code = main(["intercept", "--connect", "udpout:127.0.0.1:9", "--adsb", "C0FFEE", "--airspaces", str(bad)])
     err = capsys.readouterr().err
     assert code != 0 and "airspaces[0].radius_m" in err
+
+
+def test_the_upload_deadline_is_per_upload_not_for_the_session():
+    from gcs.errors import TransferError
+    from gcs.live.link import MavlinkLink
+    from gcs.mavlink.mission import build_mission
+
+    lat, lon = offset(1500.0, 900.0)
+    plan = plan_scenario(parse_scenario({
+        "pursuer": {"lat": HOME[0], "lon": HOME[1], "heading_deg": 0, "speed_mps": 22, "min_turn_radius_m": 100},
+        "target": {"lat": lat, "lon": lon, "heading_deg": 270, "speed_mps": 10}}))
+    mission = build_mission(plan)
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=1.0, delay_ms=300.0) as v:
+        link = MavlinkLink(f"udpout:127.0.0.1:{v.port}", upload_deadline_s=1.0)
+        try:
+            link.poll(2.0)  # longer than one upload's deadline: the session itself has none
+            with pytest.raises(TransferError, match="deadline passed"):
+                link.upload(mission, None)  # 0.6 s per item round trip: cannot finish in 1 s
+            link.upload_deadline_s = 30.0
+            link.upload(mission, None)  # the next upload has its own deadline again
+            assert [i.command for i in v.mission()[1:]] == [i.command for i in mission.items[1:]]
+        finally:
+            link.close()

@@ -107,7 +107,8 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
             raise TooManyRequestsError(f"{MAX_SESSIONS} interceptions are running; abort one first")
         s = LiveSession(vehicle.connect, [a.model_dump(exclude_none=True) for a in body.airspaces], opts,
                         adsb_icao=int(body.target.adsb_icao, 16) if body.target.adsb_icao else None,
-                        first=body.target.observation, vehicle=vehicle.name, label=f"vehicle {vehicle.name!r}")
+                        first=body.target.observation, vehicle=vehicle.name, label=f"vehicle {vehicle.name!r}",
+                        upload_deadline_s=settings.upload_deadline_s)
         s.log = settings.data_dir / "intercepts" / f"{s.id}.mcap"
         registry.sessions[s.id] = s.start()
     return s.state()

@@ -46,6 +46,8 @@ def register(sub):
                    help="re-plan when the predicted intercept drifts further (default turn radius / 4)")
     p.add_argument("--min-interval", type=options.positive, default=8.0, metavar="S",
                    help="at least this long between mission replacements (default 8 s)")
+    p.add_argument("--upload-deadline", type=options.positive, default=None, metavar="S",
+                   help="each mission upload (with its read-back) must end within S seconds")
     p.add_argument("--no-fence", action="store_true", help="do not upload the airspaces as a fence")
     p.set_defaults(func=run)
 
@@ -118,7 +120,7 @@ def run(args) -> int:
                        min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence)
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
-        link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec)
+        link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec, upload_deadline_s=args.upload_deadline)
         line = StatusLine()
         try:
             loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=line)

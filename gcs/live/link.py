@@ -26,8 +26,10 @@ QUIET_S = 10.0  # wall seconds without telemetry before the link counts as lost
 
 class MavlinkLink:
     def __init__(self, url: str, *, adsb_icao: int | None = None, on_message: Callable[[str, Any], None] | None = None,
-                 timeout_s: float = 10.0, verify: bool = True, label: str = "", profile: str = "ardupilot-plane"):
+                 timeout_s: float = 10.0, verify: bool = True, label: str = "", profile: str = "ardupilot-plane",
+                 upload_deadline_s: float | None = None):
         self.adsb_icao = adsb_icao
+        self.upload_deadline_s = upload_deadline_s  # per upload (with its read-back), not for the session
         self.forward = on_message
         self.verify = verify
         self._now: float | None = None
@@ -96,10 +98,16 @@ class MavlinkLink:
         return list(self._reached)
 
     def upload(self, mission: Mission, fence: list | None) -> None:
-        for items, kind in [(mission.items, MISSION)] + ([(fence, FENCE)] if fence else []):
-            self.vehicle.upload(items, kind)
-            if self.verify:
-                self.vehicle.verify(items, kind)
+        v = self.vehicle
+        if self.upload_deadline_s is not None:
+            v.deadline = v.clock() + self.upload_deadline_s
+        try:
+            for items, kind in [(mission.items, MISSION)] + ([(fence, FENCE)] if fence else []):
+                v.upload(items, kind)
+                if self.verify:
+                    v.verify(items, kind)
+        finally:
+            v.deadline = None
 
     def activate(self, mission: Mission, first: bool, first_seq: int) -> None:
         """Start the first mission; later ones by MISSION_SET_CURRENT. Returns once MISSION_CURRENT

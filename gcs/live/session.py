@@ -54,10 +54,11 @@ class LiveSession:
 
     def __init__(self, connect: str, airspaces: list[dict], options: LoopOptions, *, adsb_icao: int | None = None,
                  first: Observation | None = None, log: Path | None = None, vehicle: str = "",
-                 label: str = ""):
+                 label: str = "", upload_deadline_s: float | None = None):
         self.id = f"i{next(self._ids)}-{int(time.time())}"
         self.connect, self.airspaces, self.options = connect, airspaces, options
         self.adsb_icao, self.log, self.vehicle, self.label = adsb_icao, log, vehicle, label
+        self.upload_deadline_s = upload_deadline_s
         self.source = PostedSource()
         if first is not None:
             self.source.post([first])
@@ -132,7 +133,8 @@ class LiveSession:
         try:
             with (SessionWriter(self.log) if self.log else nullcontext()) as log:
                 rec = SessionRecorder(log)
-                link = MavlinkLink(self.connect, adsb_icao=self.adsb_icao, on_message=rec, label=self.label)
+                link = MavlinkLink(self.connect, adsb_icao=self.adsb_icao, on_message=rec, label=self.label,
+                                   upload_deadline_s=self.upload_deadline_s)
                 try:
                     loop = InterceptLoop(link, self.source, self.airspaces, self.options, recorder=rec,
                                          on_status=self._on_status, abort=self._abort.is_set)
