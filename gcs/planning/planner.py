@@ -13,7 +13,7 @@ projected geodesic position at the intercept time, and (2) sets the pursuer's
 planar speed to V_P times the path's mean scale factor (planar length over geodesic
 length of the same densified track). At the fixed point the planar intercept is the
 true geodesic target position and the planar timing is the ground timing; the
-residuals are reported. Airspaces are planned as the circle that circumscribes the
+residuals are reported. Airspaces are planned as a circle that encloses the
 projected geodesic circle, so planar clearance implies geodesic clearance.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
-from gcs.planning.exit_leg import plan_exit
+from gcs.planning.exit_leg import ExitLeg, plan_exit
 from gcs.planning.verify import verify, verify_geodesic
 
 MAX_GEO_ITERATIONS = 8
@@ -45,7 +45,7 @@ NLP_AGREEMENT = 1e-6
 # the solution. What decides is the returned point: it must satisfy the model's
 # constraints and agree with the geometric solution. The status is reported as is.
 NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
-CIRCLE_SAMPLES = 72
+CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
 
@@ -61,6 +61,7 @@ class Planned:
     sol: Solution
     names: list[str]
     timings: dict
+    exit: ExitLeg | None = None  # the clear continuation after the intercept
     geo: dict | None = None  # the ellipsoid correction's residuals (wgs84 scenarios)
 
 
@@ -82,7 +83,8 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     """Plan a scenario (a validated model or a dict). Raises GcsError subclasses.
 
     `limits` (from a vehicle profile, `Profile.limits`) are the aircraft's: a pursuer
-    speed it would not hold as its airspeed is refused before planning.
+    speed it would not hold as its airspeed is refused before planning, and the arcs
+    around airspaces are planned on radii it flies as stored loiters (`_hug`).
     """
     scn = scenario if isinstance(scenario, (GeoScenario, LocalScenario)) else parse_scenario(scenario)
     mode = mode or scn.mode
@@ -92,14 +94,14 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
         _check_limits(scn, limits)
     clock = _Clock(time_budget_s or scn.time_budget_s)
     if isinstance(scn, LocalScenario):
-        planned = _plan_local(scn, mode, clock)
+        planned = _plan_local(scn, mode, clock, limits)
     else:
-        planned = _plan_geo(scn, mode, clock)
+        planned = _plan_geo(scn, mode, clock, limits)
     clock.check("search")
-    exit_leg = _exit(planned)
+    exit_leg = planned.exit
     nlp_check = _cross_check(planned)
     solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
-                             nlp_check, {**planned.timings, "total_s": clock.elapsed()})
+                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits)
     parts = document.parts(solved)
     verification = _verify(parts, planned.geo)
     return document.build(solved, parts, verification)
@@ -128,37 +130,77 @@ def _check_limits(scn: GeoScenario | LocalScenario, limits: VehicleLimits) -> No
         raise ScenarioError([(field, f"{issue} ({limits.profile})")])
 
 
-def _exit(pl: Planned):
-    sol = pl.sol
-    heading = pl.prob.theta0
+def _exit(prob: Problem, sol: Solution, distance: float) -> ExitLeg | None:
+    """The exit leg after the solution's intercept; `distance` in plane units."""
+    heading = prob.theta0
     for piece in sol.pieces:
         heading = piece.end_heading if isinstance(piece, Arc) else (
-            piece.heading if piece.length > 1e-9 * pl.prob.scale else heading)
-    end = sol.pieces[-1].end if sol.pieces else (pl.prob.x0, pl.prob.y0)
-    distance = pl.scenario.exit_distance()  # plane units: metres (wgs84) or local units
-    return plan_exit(pl.prob, end, heading, distance)
+            piece.heading if piece.length > 1e-9 * prob.scale else heading)
+    end = sol.pieces[-1].end if sol.pieces else (prob.x0, prob.y0)
+    return plan_exit(prob, end, heading, distance)
 
 
 # --- local scenarios --------------------------------------------------------------
 
-def _plan_local(scn: LocalScenario, mode: str, clock: _Clock) -> Planned:
+def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) -> float:
+    """The radius (plane units) of the arcs around an airspace whose clearance circle, or the
+    turn radius if larger, is `radius`: with vehicle limits the next radius at or above it
+    that the vehicle flies as a stored loiter (its radius scaling included); else itself."""
+    if limits is None:
+        return radius
+    flown = limits.planned_radius(radius * metres_per_unit)
+    return radius if flown is None else max(radius, flown / metres_per_unit)
+
+
+def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
-    obstacles = [Obstacle(a.x, a.y, max(a.radius + margin, p.min_turn_radius), a.radius + margin, a.name,
-                          a.radius) for a in scn.airspaces]
+    obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, p.min_turn_radius), scn.unit_m, limits),
+                          a.radius + margin, a.name, a.radius) for a in scn.airspaces]
     prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
                    given_speeds=(p.speed, t.speed), speed_unit="units/s")
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
-    graph = Graph(prob)
-    sol = _solve(prob, graph, clock)
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t0})
+                   {"search_s": time.perf_counter() - t0}, exit_leg)
 
 
-def _solve(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
+def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
+           allow_no_exit: bool) -> tuple[Graph, Solution, ExitLeg | None]:
+    """The earliest intercept, delayed if need be, and the clear continuation after it.
+
+    When nothing after the intercept is clear (the pursuer meets the target heading into
+    an airspace the target has just left), the search runs again admitting only meeting
+    points with a clear turn at R_min after them (Problem.exit_turn). If there is none,
+    the plan is refused unless the scenario allows a plan without an exit.
+    """
+    sol = _earliest(prob, graph, clock)
+    exit_leg = _exit(prob, sol, exit_distance)
+    if exit_leg is None and not prob.exit_turn:
+        first = sol
+        prob.exit_turn = True  # kept for the ellipsoid iterations that follow
+        try:
+            graph = Graph(prob)
+            sol = _earliest(prob, graph, clock)
+            exit_leg = _exit(prob, sol, exit_distance)
+            sol.notes.append(f"met at t = {sol.time:.6g} s, not {first.time:.6g} s: nothing after the earlier "
+                             "meeting point is clear of the airspaces")
+        except InfeasibleError as err:
+            if not allow_no_exit:
+                raise InfeasibleError(f"no continuation after the intercept is clear of the airspaces, and "
+                                      f"no intercept with one was found ({err.reason})") from None
+            prob.exit_turn = False
+            graph, sol = Graph(prob), first
+    if exit_leg is None and not allow_no_exit:
+        raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
+                              "airspaces; set allow_no_exit to plan without one")
+    return graph, sol, exit_leg
+
+
+def _earliest(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
     sol = earliest_intercept(prob, graph, clock.check)
     if sol.slack > 1e-10 * max(prob.scale, prob.vp * sol.time):
         try:
@@ -217,17 +259,32 @@ def _centre(scn: GeoScenario) -> tuple[float, float]:
 
 
 def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, float]:
-    """Projected centre and the planar radius enclosing the projected geodesic circle."""
+    """Projected centre and a planar radius enclosing the projected geodesic circle.
+
+    The projected circle is sampled at CIRCLE_SAMPLES azimuths; between two samples the
+    curve leaves its chord by at most the sagitta c^2 kappa / 8 of a chord c at curvature
+    kappa (exact for a circle to first order, c kappa << 1). kappa is bounded by twice the
+    largest curvature of the circles through three consecutive samples (the projected
+    circle is round to r/R: a conformal map keeps its curvature within 1e-3 of 1/r), so
+    the radius is the largest sampled distance plus that bound: 1.2e-6 r at 2,048
+    samples, where the polygon's cos(pi/72) enlarged every circle by 9.5e-4.
+    """
     cx, cy = frame.forward(lat, lon)
     az = np.linspace(0.0, 360.0, CIRCLE_SAMPLES, endpoint=False)
     lons, lats, _ = GEOD.fwd(np.full(az.size, lon), np.full(az.size, lat), az, np.full(az.size, radius_m))
     x, y = frame.forward(lats, lons)
-    # Between samples the boundary bulges by at most r(1 - cos(pi/N)) beyond the chords.
-    r = float(np.max(np.hypot(x - cx, y - cy))) / math.cos(math.pi / CIRCLE_SAMPLES)
+    px, py = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ax, ay, bx, by = np.roll(px, 1), np.roll(py, 1), np.roll(px, -1), np.roll(py, -1)
+    chord = np.hypot(bx - px, by - py)
+    # curvature of the circle through (a, p, b): 2 |cross| / (|pa| |pb| |ab|)
+    cross = (px - ax) * (by - ay) - (py - ay) * (bx - ax)
+    kappa = 2 * np.abs(cross) / (np.hypot(px - ax, py - ay) * chord * np.hypot(bx - ax, by - ay))
+    bulge = float(np.max(chord) ** 2 * 2 * np.max(kappa) / 8)
+    r = float(np.max(np.hypot(px - cx, py - cy))) + bulge
     return float(cx), float(cy), r
 
 
-def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
+def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     lat0, lon0 = _centre(scn)
     frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
     p, t = scn.pursuer, scn.target
@@ -243,18 +300,20 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         cx, cy, rc = _circumscribed(frame, a.lat, a.lon, a.radius_m + margin)
         _, _, r_true = _circumscribed(frame, a.lat, a.lon, a.radius_m)
         ks.append(frame.scale(a.lat, a.lon))
-        obstacles.append([cx, cy, rc, a.name, r_true])
+        obstacles.append([cx, cy, rc, a.name, r_true, ks[-1]])
         radii.append(r_true)
     rmin = p.min_turn_radius_m * max(ks)  # planar radius never below R_min on the ground
-    obs = [Obstacle(cx, cy, max(rc, rmin), rc, name, r) for cx, cy, rc, name, r in obstacles]
+    # a planar length is k times the ground length at the airspace (k: its scale factor)
+    obs = [Obstacle(cx, cy, _hug(max(rc, rmin), 1.0 / k, limits), rc, name, r)
+           for cx, cy, rc, name, r, k in obstacles]
     vt_plane = t.speed_mps * k_t
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s,
                    given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s")
     _check_start(prob, radii)
     t_search = time.perf_counter()
-    graph = Graph(prob)
-    sol = _solve(prob, graph, clock)
+    distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -273,14 +332,13 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock) -> Planned:
         if T > 0:
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
-        graph = Graph(prob)
-        sol = _solve(prob, graph, clock)
+        graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"],
            **_projection_accuracy(frame, sol, margin)}
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t_search}, geo)
+                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo)
 
 
 def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
