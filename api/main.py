@@ -15,12 +15,13 @@ from .config import Settings, get_settings
 from .hosts import AllowedHosts
 from .limits import BodyLimit
 from .planning import PlanRunner
+from .routes.intercepts import Intercepts
 from .routes.page import mount_static
 from .store import Store
 from .uploading import BackgroundUploads, UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "page")
+ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "page", "intercepts")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -33,9 +34,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                       per_client=settings.client_plans, max_queued=settings.max_plans_queued)
         app.state.uploads = BackgroundUploads(settings.max_uploads, settings.max_event_streams)
         app.state.renders = UploadRunner(settings.max_renders, "renders", settings.render_workers)
+        app.state.intercepts = Intercepts()
         try:
             yield
         finally:
+            app.state.intercepts.close()
             app.state.renders.close()
             app.state.uploads.close()
             app.state.runner.close()

@@ -26,7 +26,7 @@ exit codes: 0 ok, 1 other error, 2 invalid scenario or usage, 3 infeasible, 4 pl
 timeout, 5 solver or verification failed, 6 vehicle link or transfer failed, 7 replay drift"""
 
 # Add a command by adding its module name here.
-COMMANDS = ("plan", "plot", "export", "serve", "token", "replay", "upload", "demo")
+COMMANDS = ("plan", "plot", "export", "serve", "token", "replay", "upload", "intercept", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:
