@@ -8,15 +8,20 @@ verify_loiter_turns, verify_loiter_heading, do_change_speed), ArduPlane/navigati
   acceptance radius (param2 if > 0, else WP_RADIUS scaled like turn_distance()), or
   once past the line through the waypoint perpendicular to the track.
 - Loiters: L1 circle tracking at the (altitude-scaled) radius; the turn count starts
-  once the aircraft is on the circle; with the tangent-exit flag (param4) the loiter
-  ends when the turns are done and the course is within 10 degrees of the bearing to
-  the next waypoint (10 degrees wider for every further full circle).
-- DO_CHANGE_SPEED: speed type 0 (airspeed) sets the speed; type 1 (ground speed)
-  only sets a minimum. With no wind, ground speed = airspeed.
+  once the aircraft is on the circle; the loiter ends when the turns are done and the
+  course is within 10 degrees of the bearing to the next waypoint (10 degrees wider for
+  every further full circle), or at once when that waypoint is within WP_LOITER_RAD of
+  the centre; the tangent-exit flag (param4) only makes the next leg start at the exit
+  point instead of the centre.
+- Airspeed is equivalent airspeed (EAS), as ArduPlane's is: DO_CHANGE_SPEED type 0 and
+  AIRSPEED_CRUISE set it, and the aircraft flies the true airspeed EAS x EAS2TAS of the
+  ISA atmosphere at its altitude above sea level (the physical ratio a real airspeed
+  sensor gives; not ArduPlane SITL's doubled one). Type 1 (ground speed) only sets a
+  minimum ground speed. With no wind, ground speed = true airspeed.
 - When the last item is done the mission is complete and the aircraft flies home
   in RTL and circles there.
 Until it is armed the aircraft is held at its start state (position, course,
-height), so a mission is flown from a known start.
+height, cruise speed), so a mission is flown from a known start.
 """
 from __future__ import annotations
 
@@ -86,7 +91,7 @@ class Autopilot:
     def reset(self) -> None:
         """Back to the start state, disarmed (after boot or a restart)."""
         s = self._start
-        self.state = aircraft.AircraftState(s.e, s.n, s.alt, s.psi, self.nav.airspeed)
+        self.state = aircraft.AircraftState(s.e, s.n, s.alt, s.psi, self.nav.airspeed * guidance.eas2tas(s.alt))
         self.t = 0.0
         self.armed = False
         self.mode = MODES["MANUAL"]
@@ -206,7 +211,7 @@ class Autopilot:
         if not self.armed:
             return  # held at the start state
         s = self.state
-        s.speed = max(self.airspeed, self.min_groundspeed)
+        s.speed = max(self.airspeed * self._eas2tas(), self.min_groundspeed)
         accel = self._guidance()
         lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s)
         aircraft.step(s, lim, dt, accel, self.target_alt)
@@ -405,9 +410,11 @@ class Autopilot:
         return self._loiter_heading(lo, init=False)
 
     def _loiter_heading(self, lo: _Loiter, init: bool) -> bool:
-        """verify_loiter_heading(): leave once pointing at the next waypoint (tangent exit)."""
-        if not lo.xtrack:
-            return True
+        """verify_loiter_heading(): leave once pointing at the next waypoint.
+
+        Every loiter waits for the heading, whatever param4 says; the flag (loiter_xtrack)
+        only decides where the next leg is tracked from: the exit point, or the loiter's centre.
+        """
         nxt = self._next_nav_location(self.current_seq + 1)
         if nxt is None or dist(self.next_wp, nxt) < abs(self.nav.loiter_radius):
             return True
@@ -419,7 +426,8 @@ class Autopilot:
             lo.sum_cd = 0.0
         widened = 1000.0 * (lo.sum_cd // 36000.0)
         if abs(err) <= 1000.0 + widened:
-            self.next_wp = s.pos  # the next leg is tracked from the exit point
+            if lo.xtrack:
+                self.next_wp = s.pos  # the next leg is tracked from the exit point
             return True
         return False
 
@@ -456,6 +464,11 @@ class Autopilot:
 
     def _eas2tas(self) -> float:
         return guidance.eas2tas(self.state.alt)
+
+    @property
+    def eas(self) -> float:
+        """Equivalent airspeed now (VFR_HUD.airspeed): true airspeed / EAS2TAS, no wind."""
+        return self.state.speed / self._eas2tas()
 
     def _home_en(self):
         return self.plane.to_en(self.home[0], self.home[1])

@@ -22,6 +22,7 @@ from mcap.reader import make_reader
 
 from gcs.session.log import TOPICS, read_session
 from gcs.session.records import LIVE_TOPICS
+from test_mission_plans import scaled_example
 from upload_wait import events, finished, sse
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -253,7 +254,7 @@ def test_upload_to_a_silent_vehicle_is_504_in_bounded_time(tmp_path):
     try:
         with server(tmp_path / "data", GCS_LINK_TIMEOUT_S="1",
                     GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
-            pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), timeout=30).json()["id"]
+            pid = httpx.post(f"{srv.url}/v1/plans", json=scaled_example("ex1a"), timeout=30).json()["id"]
             r = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", timeout=30, json={"vehicle": "silent"})
             assert r.status_code == 202, r.text
             up = finished(lambda path: httpx.get(f"{srv.url}{path}", timeout=10).json(), r.json()["id"], 30)
@@ -330,7 +331,7 @@ def test_uploads_beyond_the_slots_are_refused_at_once(tmp_path):
 
     async def go(base: str) -> list[int]:
         async with httpx.AsyncClient(base_url=base, timeout=60) as client:
-            ids = [(await client.post("/v1/plans", json=scenario(n))).json()["id"] for n in ("ex1a", "ex1b")]
+            ids = [(await client.post("/v1/plans", json=scaled_example(n))).json()["id"] for n in ("ex1a", "ex1b")]
             first = await client.post(f"/v1/plans/{ids[0]}/uploads", json={"vehicle": "silent"})
             # The first one holds the only slot, waiting for a heartbeat, until it times out.
             second = await client.post(f"/v1/plans/{ids[1]}/uploads", json={"vehicle": "silent"})
@@ -392,7 +393,8 @@ def test_upload_event_streams_are_bounded_and_resume(tmp_path):
         with server(tmp_path / "data", args=("--auth-file", auth), GCS_MAX_EVENT_STREAMS="1",
                     GCS_MAX_STREAM_S="1.5", GCS_LINK_TIMEOUT_S="6",
                     GCS_VEHICLES=vehicles(silent=f"udpout:127.0.0.1:{silent.getsockname()[1]}")) as srv:
-            pid = httpx.post(f"{srv.url}/v1/plans", json=scenario("ex1a"), headers=operator, timeout=30).json()["id"]
+            pid = httpx.post(f"{srv.url}/v1/plans", json=scaled_example("ex1a"), headers=operator,
+                             timeout=30).json()["id"]
             up = httpx.post(f"{srv.url}/v1/plans/{pid}/uploads", headers=operator, timeout=30,
                             json={"vehicle": "silent"}).json()
             url = f"{srv.url}/v1/uploads/{up['id']}/events"

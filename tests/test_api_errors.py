@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from test_mission_plans import scaled_example
 
 import api
 import gcs
@@ -154,7 +155,7 @@ def test_scenario_error_issues_are_listed_field_by_field(app):
 
 def test_a_corrupt_session_log_is_a_clean_error_without_server_paths(app, tmp_path):
     with TestClient(app) as client:
-        pid = client.post("/v1/plans", json=_ex1a()).json()["id"]
+        pid = client.post("/v1/plans", json=scaled_example("ex1a")).json()["id"]
         log = tmp_path / "sessions" / f"{pid}.mcap"
         good = log.read_bytes()
         log.write_bytes(good[: len(good) // 2])  # cut short, as by a full disk or a crash mid-copy

@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 
 import gcs.commands.plan
+from test_mission_plans import scaled_example
+
 from gcs.cli import main
 from gcs.errors import EXIT_CODES, GcsError, ScenarioError, TransferError, TransferFailure
 
@@ -55,7 +57,8 @@ def test_real_failures_exit_with_the_documented_codes(tmp_path, capsys):
     bad.write_bytes(b"nope")
     assert main(["replay", str(bad)]) == 1
     assert "gcs replay: log_error:" in capsys.readouterr().err
-    assert main(["upload", str(EX1A), "--connect", "tcp:nowhere:1", "--no-log"]) == 6  # no such host
+    sized = _scenario(tmp_path, **{k: v for k, v in scaled_example("ex1a").items() if k != "name"})
+    assert main(["upload", sized, "--connect", "tcp:nowhere:1", "--no-log"]) == 6  # no such host
     assert "gcs upload: link_error:" in capsys.readouterr().err
 
 

@@ -17,7 +17,8 @@ from sitl_mock.wire import mavlink as C
 GEOD = Geod(ellps="WGS84")
 HOME = (47.397742, 8.545594, 488.0)
 ALT = 100.0
-SPEED = 22.0
+SPEED = 22.0  # AIRSPEED_CRUISE: equivalent airspeed
+TAS = SPEED * eas2tas(HOME[2] + ALT)  # what the aircraft flies at 588 m above sea level
 R_MIN = 60.0
 REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
@@ -111,7 +112,7 @@ def test_turn_rate_never_exceeds_speed_over_min_radius(square_flight):
     keep = np.concatenate(([True], np.diff(t) > 0))  # a report repeats with each item reached
     t, hdg = t[keep], hdg[keep]
     rates = np.abs((np.diff(hdg) + 180.0) % 360.0 - 180.0) / np.diff(t)
-    limit = math.degrees(SPEED / R_MIN)
+    limit = math.degrees(TAS / R_MIN)
     assert rates.max() <= limit * 1.01
     assert rates.max() >= limit * 0.9  # the square's corners do need the full rate
 
@@ -159,7 +160,8 @@ def test_positive_lim_bank_keeps_the_commanded_radius_counter_clockwise():
     assert bearing[-1] - bearing[0] > math.pi  # counter-clockwise
 
 
-@pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0), (1, 15.0, SPEED), (1, 27.0, 27.0)])
+@pytest.mark.parametrize("speed_type, value, expected", [(0, 28.0, 28.0 * TAS / SPEED), (1, 15.0, TAS),
+                                                          (1, 27.0, 27.0)])
 def test_change_speed_airspeed_holds_and_ground_speed_is_only_a_minimum(speed_type, value, expected):
     mission = [_home(), Item(1, C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, param1=speed_type, param2=value),
                _wp(2, 1500, 0), _unlim(3, 2000, 0)]
@@ -186,7 +188,7 @@ def test_default_acceptance_is_wp_radius_for_a_full_turn():
     accept = 50.0 * eas2tas(HOME[2] + ALT) ** 2
     # The vehicle reports its position with each MISSION_ITEM_REACHED (the sample just
     # before the message), one simulation step after the check that found it in range.
-    step_m = SPEED * 0.02
+    step_m = TAS * 0.02
     assert to_go[at - 1] <= accept < to_go[at - 2] + step_m
 
 
@@ -240,3 +242,60 @@ def test_vehicle_is_held_at_its_start_state_until_armed():
     assert (later.lat, later.lon) == (first.lat, first.lon) == (int(round(HOME[0] * 1e7)), int(round(HOME[1] * 1e7)))
     assert later.time_boot_ms > first.time_boot_ms
     assert later.hdg == 13500 and later.relative_alt == int(ALT * 1000)
+
+
+def _collect(g: GroundClient, seconds: float) -> list:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        g.poll()
+    return g.drain()
+
+
+@pytest.mark.parametrize("home_alt", [0.0, 1500.0])
+def test_airspeed_is_flown_as_eas_and_reported_with_wind_and_home(home_alt):
+    home = (HOME[0], HOME[1], home_alt)
+    mission = [_home(), Item(1, C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, param1=0, param2=20.0),
+               _wp(2, 3000, 0), _unlim(3, 3500, 0)]
+    with _vehicle(home=home, speedup=50.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_HOME_POSITION) == C.MAV_RESULT_ACCEPTED
+        got = g.recv("HOME_POSITION", timeout=3)
+        assert got is not None and got.altitude == round(home_alt * 1000) and got.latitude == round(HOME[0] * 1e7)
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_VFR_HUD, 50_000) == C.MAV_RESULT_ACCEPTED
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 50_000) == C.MAV_RESULT_UNSUPPORTED
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        for cmd, *params in ((C.MAV_CMD_DO_SET_MODE, 1, 10), (C.MAV_CMD_COMPONENT_ARM_DISARM, 1),
+                             (C.MAV_CMD_MISSION_START,)):
+            assert g.command(cmd, *params) == C.MAV_RESULT_ACCEPTED
+        _collect(g, 0.1)  # the start: DO_CHANGE_SPEED runs at once
+        msgs = _collect(g, 0.4)  # 20 s on the straight leg
+        assert g.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_WIND, -1) == C.MAV_RESULT_ACCEPTED
+        _collect(g, 0.05)
+        after = [m for m in _collect(g, 0.2) if m.get_type() == "WIND"]
+    huds = [m for m in msgs if m.get_type() == "VFR_HUD"]
+    pos = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
+    winds = [m for m in msgs if m.get_type() == "WIND"]
+    assert len(pos) > 50 and winds and after == []
+    # 20 Hz of VFR_HUD as asked, against 10 Hz of positions, both in simulated time.
+    assert 1.7 < len(huds) / len(pos) < 2.3
+    k = eas2tas(home_alt + ALT)  # the physical ratio, not SITL's squared one
+    assert all(m.airspeed == pytest.approx(20.0, abs=1e-4) for m in huds)
+    assert all(math.hypot(m.vx, m.vy) * 0.01 == pytest.approx(20.0 * k, abs=0.01) for m in pos)
+    assert all(m.groundspeed == pytest.approx(20.0 * k, abs=1e-4) and m.alt == pytest.approx(home_alt + ALT)
+               for m in huds)
+    assert all(m.speed == 0.0 and m.speed_z == 0.0 for m in winds)
+
+
+def test_a_loiter_without_the_tangent_flag_still_waits_for_the_heading():
+    # As ArduPlane's verify_loiter_heading: param4 only says where the next leg starts. A quarter
+    # turn clockwise round (400 N, 0 E), then a waypoint far to the south-west: the loiter goes on
+    # until the course points there, well past the quarter turn.
+    mission = [_home(), _loiter(1, 400, 0, 0.25, 150.0, xtrack=0.0), _wp(2, -2000, -2000), _unlim(3, -2500, -2500)]
+    with _vehicle(lim_bank_deg=45.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        track, reached, _ = _fly(v, g, until_seq=1)
+    en = _en(track)
+    t, e, n, hdg = en[dict(reached)[1]]
+    bearing = math.degrees(math.atan2(-2000 - e, -2000 - n)) % 360
+    assert abs((hdg - bearing + 180) % 360 - 180) < 13.0

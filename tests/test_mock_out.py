@@ -18,12 +18,20 @@ from pymavlink import mavutil
 
 from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
-from gcs.scenario import load_scenario
+from gcs.scenario import parse_scenario
+from test_mission_plans import scaled_example
 from sitl_mock import MockVehicle
 from test_mock_thirdparty import _mavproxy, _wait
 
 ROOT = Path(__file__).resolve().parent.parent
 HOME = (22.7376833, 89.057125, 10.0)  # ex2a's origin
+
+
+def _ex2a():
+    """ex2a at an aircraft's size (unit-scale 1 m turns cannot be commanded), at its own origin."""
+    d = scaled_example("ex2a")
+    d["origin"] = {"lat": HOME[0], "lon": HOME[1], "alt_m": 100.0}
+    return plan_scenario(parse_scenario(d))
 
 MAVSDK_CLIENT = r"""
 import json, sys
@@ -56,7 +64,7 @@ def _row(item) -> list:
 def uploaded():
     """A mock sending to two listening ports, with ex2a's mission and fence uploaded over --listen."""
     outs = (_free_port(), _free_port())
-    plan = plan_scenario(load_scenario(ROOT / "examples" / "ex2a.json"))
+    plan = _ex2a()
     with MockVehicle("udpin:127.0.0.1:0", outs=tuple(f"udpout:127.0.0.1:{p}" for p in outs),
                      home=HOME) as vehicle:
         session = VehicleSession.for_plan(plan, fence=True)
@@ -119,7 +127,7 @@ def test_mock_cli_out_is_listed_by_mavproxy_from_stdin_commands(tmp_path):
     try:
         listen = mock.stdout.readline().strip()
         assert mock.stdout.readline().strip() == f"sending to udpout:127.0.0.1:{port}"
-        plan = plan_scenario(load_scenario(ROOT / "examples" / "ex2a.json"))
+        plan = _ex2a()
         session = VehicleSession.for_plan(plan, fence=True)
         with session.connect("udpout:" + listen.removeprefix("listening on udpin:")):
             session.run(verify=True)
