@@ -154,6 +154,23 @@ class LocalAirspace(_Model):
     radius: float = Field(gt=0, le=_BIG)
 
 
+class GeoWind(_Model):
+    """A steady wind, as ArduPilot's WIND message and SIM_WIND_DIR give it."""
+
+    speed_mps: float = Field(ge=0, le=100, description="wind speed, m/s")
+    from_deg: float = Field(description="compass direction the wind blows from, degrees clockwise from true north")
+
+    @field_validator("from_deg")
+    @classmethod
+    def _normalise(cls, v: float) -> float:
+        return _compass(v)
+
+
+class LocalWind(_Model):
+    speed: float = Field(ge=0, le=_BIG, description="wind speed, local units per second")
+    from_theta: float = Field(ge=-1e3, le=1e3, description="where the wind blows from: radians counter-clockwise from +x")
+
+
 class GeoOrigin(_Model):
     """Where a local-frame scenario sits on the Earth (for missions and maps)."""
 
@@ -162,7 +179,7 @@ class GeoOrigin(_Model):
     alt_m: float = Field(100.0, ge=0, le=20000)
 
 
-OMITTED_WHEN_UNSET = frozenset({"allow_no_exit"})
+OMITTED_WHEN_UNSET = frozenset({"allow_no_exit", "wind"})
 
 
 class _Common(_Model):
@@ -205,6 +222,8 @@ class GeoScenario(_Common):
     pursuer: GeoPursuer
     target: GeoTarget
     airspaces: list[GeoAirspace] = Field(default_factory=list, max_length=MAX_AIRSPACES)
+    wind: GeoWind | None = Field(None, description="steady wind; pursuer speed is then true airspeed and heading its "
+                                 "ground course")
     safety_margin_m: float | None = Field(
         None, ge=0, le=100000,
         description="extra clearance around every airspace; default max(10 m, R_min/15)")
@@ -231,6 +250,7 @@ class LocalScenario(_Common):
     pursuer: LocalPursuer
     target: LocalTarget
     airspaces: list[LocalAirspace] = Field(default_factory=list, max_length=MAX_AIRSPACES)
+    wind: LocalWind | None = Field(None, description="steady wind in local units")
     safety_margin: float = Field(0.0, ge=0, description="extra clearance, local units")
     origin: GeoOrigin = Field(default_factory=GeoOrigin)
     unit_m: float = Field(1.0, gt=0, description="metres per local unit, for maps and missions")
