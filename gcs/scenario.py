@@ -42,10 +42,28 @@ MAX_SPEED_MPS = 1000.0
 Mode = Literal["avoid", "tour"]
 
 
+# Keys an example may carry at any level without being a field: a name, a note, the paper's
+# reported figures, and anything starting with "_". Every other unknown key is refused at its
+# path, so a typo ("wnd", "speed_mph") is never silently dropped.
+ANNOTATIONS = frozenset({"name", "note", "paper_reported"})
+
+
+def annotation(key: Any) -> bool:
+    return isinstance(key, str) and (key in ANNOTATIONS or key.startswith("_"))
+
+
 class _Model(BaseModel):
-    # Unknown keys (names, notes, the paper's reported figures) are tolerated;
-    # NaN and infinity never are. Strict: a number is a JSON number ("7" is refused, 7 for 7.0 is fine).
-    model_config = ConfigDict(extra="ignore", allow_inf_nan=False, strict=True)
+    # NaN and infinity are refused; strict: a number is a JSON number ("7" is refused, 7 for 7.0 is fine).
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _drop_annotations(cls, data: Any) -> Any:
+        # Annotations that are not fields of this model are dropped before validation (they
+        # are still checked for lone surrogates by _Common._text, which sees the raw input).
+        if isinstance(data, dict) and any(annotation(k) and k not in cls.model_fields for k in data):
+            return {k: v for k, v in data.items() if not (annotation(k) and k not in cls.model_fields)}
+        return data
 
 
 def _encodable(v: str) -> str:
@@ -328,8 +346,11 @@ def _loc(loc: tuple) -> str:
     return out
 
 
+UNKNOWN_FIELD = "unknown field (only name, note, paper_reported and keys starting with _ may be added)"
+
+
 def issues_from(err: ValidationError) -> list[tuple[str, str]]:
-    return [(_loc(e["loc"]), e["msg"]) for e in err.errors()]
+    return [(_loc(e["loc"]), UNKNOWN_FIELD if e["type"] == "extra_forbidden" else e["msg"]) for e in err.errors()]
 
 
 def parse_scenario(data: Any) -> GeoScenario | LocalScenario:
