@@ -54,6 +54,8 @@ class ArcSegment(_Doc):
     center_latlon: LatLon | None = None
     radius_m: float | None = Field(None, description="radius on the ground, metres")
     ell: int | None = Field(None, description="the paper's l-index of this arc; None after the intercept")
+    ground_speed_start_mps: float | None = Field(None, description="in wind: ground speed at the start, m/s")
+    ground_speed_end_mps: float | None = Field(None, description="in wind: ground speed at the end, m/s")
 
 
 class LineSegment(_Doc):
@@ -68,6 +70,8 @@ class LineSegment(_Doc):
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
     ell: int | None = Field(None, description="the paper's l-index of this straight; None after the intercept")
+    ground_speed_start_mps: float | None = Field(None, description="in wind: ground speed along the line, m/s")
+    ground_speed_end_mps: float | None = None
 
 
 Segment = ArcSegment | LineSegment
@@ -125,6 +129,24 @@ class TargetDoc(_Doc):
     lon: float
     heading_deg: float
     speed_mps: float
+
+
+class WindDoc(_Doc):
+    """The steady wind a plan was made for (docs/planner.md "Wind"); absent in still air.
+
+    Paths are ground lines and circles timed at the ground speed the wind triangle gives on
+    each course; every ground circle has at least `turn_radius` (the enlarged radius)."""
+
+    speed: float = Field(description="wind speed as planned, plane units/s (scaled like the pursuer's speed)")
+    toward: float = Field(description="where it blows to, radians counter-clockwise from +x in the plane")
+    speed_mps: float
+    from_deg: float = Field(description="compass direction it blows from, degrees")
+    airspeed_mps: float = Field(description="the pursuer's true airspeed")
+    ground_speed_min_mps: float = Field(description="airspeed - wind: flying straight upwind")
+    ground_speed_max_mps: float = Field(description="airspeed + wind: flying straight downwind")
+    turn_radius: float = Field(description="smallest ground circle planned, plane units")
+    turn_radius_m: float
+    radius_rule: str = Field(description="how turn_radius follows from the still-air minimum")
 
 
 class AirspaceDoc(_Doc):
@@ -283,6 +305,7 @@ class Plan(_Doc):
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")
     limits: VehicleLimits | None = Field(
         None, description="the vehicle limits the plan was made for (airspace arcs on storable loiter radii)")
+    wind: WindDoc | None = Field(None, description="the steady wind planned for; absent in still air")
 
     @property
     def ok(self) -> bool:

@@ -248,6 +248,11 @@ class GeoScenario(_Common):
     exit_leg_m: float | None = Field(
         None, ge=0, le=1000000, description="straight leg flown past the intercept; default max(1 km, 4 R_min)")
 
+    @model_validator(mode="after")
+    def _flyable_wind(self):
+        _wind_below_airspeed(self.wind and self.wind.speed_mps, self.pursuer.speed_mps, "speed_mps")
+        return self
+
     def exit_distance(self) -> float:
         if self.exit_leg_m is not None:
             return self.exit_leg_m
@@ -273,6 +278,11 @@ class LocalScenario(_Common):
     origin: GeoOrigin = Field(default_factory=GeoOrigin)
     unit_m: float = Field(1.0, gt=0, description="metres per local unit, for maps and missions")
     exit_leg: float | None = Field(None, ge=0, description="straight leg past the intercept; default 4 R_min")
+
+    @model_validator(mode="after")
+    def _flyable_wind(self):
+        _wind_below_airspeed(self.wind and self.wind.speed, self.pursuer.speed, "speed")
+        return self
 
     def exit_distance(self) -> float:
         return self.exit_leg if self.exit_leg is not None else 4 * self.pursuer.min_turn_radius
@@ -316,6 +326,13 @@ class LocalScenario(_Common):
                                  f"{p.speed * u:.3g} m/s: the pursuer flies at least {MIN_SPEED_MPS:g} m/s", p.speed))
         _raise("LocalScenario", errors)
         return self
+
+
+def _wind_below_airspeed(wind: float | None, airspeed: float, field: str) -> None:
+    # At W >= Va the aircraft cannot hold every ground course (it is blown backwards on some).
+    if wind is not None and wind >= airspeed:
+        _raise("Scenario", [_error(("wind", field), "wind_too_strong", f"a {wind:g} wind is at least the pursuer's "
+                                   f"airspeed ({airspeed:g}): it could not fly every ground course", wind)])
 
 
 def default_margin(min_turn_radius_m: float) -> float:

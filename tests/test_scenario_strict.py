@@ -60,3 +60,13 @@ def test_annotations_are_accepted_at_every_level_and_not_kept():
 def test_annotations_are_still_bounded():
     assert issues({**LOCAL, "note": "x" * 300})[0][0] == "note"
     assert issues({**LOCAL, "_x": "\ud800"})[0][0] == "_x"
+
+
+def test_wind_at_or_above_the_airspeed_is_refused_at_its_field():
+    speed = 22.0
+    geo = {**GEO, "pursuer": {**GEO["pursuer"], "speed_mps": speed}}
+    (path, msg), = issues({**geo, "wind": {"speed_mps": speed, "from_deg": 90}})
+    assert path == "wind.speed_mps" and "airspeed" in msg
+    (path, _), = issues({**LOCAL, "wind": {"speed": LOCAL["pursuer"]["speed"] + 1, "from_theta": 0}})
+    assert path == "wind.speed"
+    parse_scenario({**geo, "wind": {"speed_mps": speed * 0.99, "from_deg": 90}})

@@ -17,8 +17,9 @@ from gcs.planning.exit_leg import ExitLeg as PlannedExit
 from gcs.planning.geometry import Arc, Line
 from gcs.planning.graph import Problem
 from gcs.planning.search import Solution
+from gcs.planning.wind import RULE, piece_cost
 from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
-                      NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification)
+                      NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification, WindDoc)
 from gcs.scenario import GeoScenario, LocalScenario
 from gcs.vehicle import VehicleLimits
 
@@ -54,6 +55,7 @@ class Parts:
     airspaces: list[AirspaceDoc]
     exit: ExitLeg
     geojson: FeatureCollection
+    wind: WindDoc | None = None
 
 
 def pairs(pieces) -> list[tuple[list[Arc], Line]]:
@@ -107,8 +109,9 @@ def _segments(pl) -> list:
     exit_pieces = pl.exit.pieces if pl.exit else []
     ells = ell_indices(pl.sol.pieces) + [None] * len(exit_pieces)
     for piece, ell in zip(list(pl.sol.pieces) + exit_pieces, ells):
-        t0, t1 = s / prob.vp, (s + piece.length) / prob.vp
-        s += piece.length
+        cost = piece_cost(prob.wind, piece)  # V_P x its flight time: its length in still air
+        t0, t1 = s / prob.vp, (s + cost) / prob.vp
+        s += cost
         start_ll, end_ll = frame.latlon(piece.start), frame.latlon(piece.end)
         if isinstance(piece, Arc):
             c = piece.circle
@@ -121,16 +124,49 @@ def _segments(pl) -> list:
                 t_start=t0, t_end=t1, role=piece.role,
                 airspace=None if piece.airspace is None else pl.names[piece.airspace],
                 start_latlon=start_ll, end_latlon=end_ll, center_latlon=centre_ll,
-                radius_m=c.r * frame.unit_m / k, ell=ell))
+                radius_m=c.r * frame.unit_m / k, ell=ell,
+                **_ground_speeds(pl, piece.start_heading, piece.end_heading)))
             heading = piece.end_heading
         else:
             # A zero-length tangent keeps the heading it was built with.
             h = piece.heading if piece.length > 1e-9 * prob.scale else heading
             segs.append(LineSegment(start=piece.start, end=piece.end, length=piece.length, heading=h,
                                     t_start=t0, t_end=t1, role=piece.role,
-                                    start_latlon=start_ll, end_latlon=end_ll, ell=ell))
+                                    start_latlon=start_ll, end_latlon=end_ll, ell=ell, **_ground_speeds(pl, h, h)))
             heading = h
     return segs
+
+
+def _airspeed_mps(pl) -> float:
+    scn = pl.scenario
+    return scn.pursuer.speed * scn.unit_m if pl.frame.kind == "local" else scn.pursuer.speed_mps
+
+
+def _ground_speeds(pl, h0: float, h1: float) -> dict:
+    """A segment's ground speeds (m/s) at its start and end courses; nothing in still air."""
+    w = pl.prob.wind
+    if w is None:
+        return {}
+    va = _airspeed_mps(pl)
+    return {"ground_speed_start_mps": va * w.ground_factor(h0), "ground_speed_end_mps": va * w.ground_factor(h1)}
+
+
+def wind_doc(pl) -> WindDoc | None:
+    w, scn, prob = pl.prob.wind, pl.scenario, pl.prob
+    if w is None:
+        return None
+    va = _airspeed_mps(pl)
+    if pl.frame.kind == "local":
+        from_deg = compass_from_angle(scn.wind.from_theta)
+        turn_m = prob.rmin * pl.frame.unit_m
+    else:
+        from_deg = scn.wind.from_deg
+        turn_m = scn.pursuer.min_turn_radius_m * w.radius_factor()
+    return WindDoc(speed=w.ratio * prob.vp, toward=w.toward, speed_mps=w.ratio * va, from_deg=from_deg,
+                   airspeed_mps=va, ground_speed_min_mps=va * (1 - w.ratio), ground_speed_max_mps=va * (1 + w.ratio),
+                   turn_radius=prob.rmin, turn_radius_m=turn_m,
+                   radius_rule=f"{RULE}: the bank a ground circle needs at its highest ground speed, "
+                               "tan(bank) = Vg^2 / (g r), stays within the still-air bank at R_min")
 
 
 def _scale(pl, latlon) -> float:
@@ -231,14 +267,16 @@ def geojson(pl: Solved, track_ll: np.ndarray, intercept: Intercept, exit_leg: Ex
 def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
     """Pursuer, target and airspaces as planned (plane units) plus their inputs."""
     prob, scn = pl.prob, pl.scenario
-    pursuer = {"x": prob.x0, "y": prob.y0, "theta": prob.theta0, "speed": prob.vp, "min_turn_radius": prob.rmin}
+    # in wind the still-air minimum: the enlarged radius is the wind's (wind_doc)
+    rmin = prob.rmin if prob.wind is None else prob.rmin / prob.wind.radius_factor()
+    pursuer = {"x": prob.x0, "y": prob.y0, "theta": prob.theta0, "speed": prob.vp, "min_turn_radius": rmin}
     vt = prob.vt
     target = {"x": prob.tx, "y": prob.ty, "theta": math.atan2(prob.tvy, prob.tvx) if vt else 0.0, "speed": vt}
     lat, lon = pl.frame.latlon((prob.x0, prob.y0))
     if pl.frame.kind == "local":
         u = pl.frame.unit_m
         pursuer.update(lat=lat, lon=lon, alt_m=scn.origin.alt_m, heading_deg=compass_from_angle(prob.theta0),
-                       speed_mps=prob.vp * u, min_turn_radius_m=prob.rmin * u)
+                       speed_mps=prob.vp * u, min_turn_radius_m=rmin * u)
         tl = pl.frame.latlon((prob.tx, prob.ty))
         target.update(lat=tl[0], lon=tl[1], heading_deg=compass_from_angle(target["theta"]), speed_mps=vt * u)
     else:
@@ -271,7 +309,7 @@ def parts(pl: Solved) -> Parts:
     exit_leg = exit_doc(pl)
     pursuer, target, airspaces = context(pl)
     return Parts(segs, intercept, pursuer, target, airspaces, exit_leg,
-                 geojson(pl, np.column_stack([tlat, tlon]), intercept, exit_leg))
+                 geojson(pl, np.column_stack([tlat, tlon]), intercept, exit_leg), wind_doc(pl))
 
 
 def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
@@ -286,5 +324,5 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
         geojson=split_antimeridian(p.geojson),  # cut for maps only after the verifier read the whole track
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
-        scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits,
+        scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits, wind=p.wind,
     )

@@ -27,6 +27,7 @@ import numpy as np
 from gcs.planning.clearance import Clearance, arcs_free
 from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turn_to_point,
                                   turning_circle)
+from gcs.planning.wind import Wind, arc_cost, line_cost
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,9 @@ class Problem:
     # side or the other, clear of every airspace (a loiter reachable from the intercept).
     # Set when the first plan found no clear exit after the intercept.
     exit_turn: bool = False
+    # A steady wind (planning over the ground, timed in the air mass, wind.py); None in still air.
+    # Every cost below is then V_P times a flight time instead of a length.
+    wind: Wind | None = None
 
     @property
     def vt(self) -> float:
@@ -89,6 +93,7 @@ class Edge:
     phi_exit: float  # angular position where the line leaves circle a
     phi_entry: float  # where it joins circle b
     length: float
+    cost: float  # V_P x its flight time (its length in still air)
 
 
 @dataclass
@@ -167,12 +172,13 @@ class Graph:
         px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
         qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
         length = dist * np.sqrt(1.0 - s * s)
+        cost = line_cost(self.prob.wind, length, theta)
         ok &= self.clear.segments_clear(px, py, qx, qy)
         idx = np.flatnonzero(ok)
         phi_exit = np.arctan2(py - cy[a], px - cx[a])
         phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
-        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
-                      for i in idx]
+        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]),
+                           float(cost[i])) for i in idx]
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
             self.edges += [e for e in base.edges if e.a >= 2]
         self.out = [[] for _ in self.circles]
@@ -183,7 +189,7 @@ class Graph:
         for k in range(n_c):
             es = np.array(self.out[k], dtype=int)
             self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
-                                  np.array([self.edges[e].length for e in es])))
+                                  np.array([self.edges[e].cost for e in es])))
 
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
@@ -213,7 +219,7 @@ class Graph:
                 clear = arcs_free(b_lo, b_len, lo, sw)
             else:
                 clear = True
-            nd = du + self.cr[a] * sw + ln
+            nd = du + arc_cost(self.prob.wind, self.cr[a], phi_u + dirn * (math.pi / 2), dirn, sw) + ln
             v = es + 2
             better = clear & (nd < dist[v])
             for vi, di in zip(v[better], nd[better]):
@@ -285,6 +291,7 @@ class Graph:
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
         first = self._first_arcs(nc, nphi, phi_exit, ok)
+        line = line_cost(self.prob.wind, line, theta)
         total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
         ending = np.zeros(total.shape, dtype=int)
         cc = self._turn_endings(gx, gy, dist, dx, dy)
@@ -313,7 +320,7 @@ class Graph:
         sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
         lo = np.where(ndir > 0, nphi, np.mod(pe, TWO_PI))
         valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
-        return self.cr[nc][:, None] * sw, valid
+        return arc_cost(self.prob.wind, self.cr[nc][:, None], nphi + ndir * (math.pi / 2), ndir, sw), valid
 
     def _turn_endings(self, gx, gy, dist, dx, dy):
         """The C C endings of the circles some point is within reach of: those circles,
@@ -341,13 +348,15 @@ class Graph:
             lo = np.where(d > 0, np.mod(psi, TWO_PI), np.mod(ph + math.pi, TWO_PI))
             if ok.any():
                 ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
+            # the second circle turns -d from angular position ph + pi
+            cost = arc_cost(self.prob.wind, rmin, ph + math.pi - d * (math.pi / 2), -d, v)
             if phi is None:
-                phi, second, reach = np.mod(ph, TWO_PI), rmin * v, ok
+                phi, second, reach = np.mod(ph, TWO_PI), cost, ok
                 branch = np.full(ok.shape, b)
             else:
-                use = ok & (~reach | (rmin * v < second))
+                use = ok & (~reach | (cost < second))
                 phi = np.where(use, np.mod(ph, TWO_PI), phi)
-                second = np.where(use, rmin * v, second)
+                second = np.where(use, cost, second)
                 branch = np.where(use, b, branch)
                 reach = reach | ok
         return near, phi, second, branch, reach

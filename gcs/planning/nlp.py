@@ -12,6 +12,12 @@ solution IPOPT must land on it, which is the cross-check this module provides.
 Lengths are normalised by the turning radius (as OMPL does for Dubins paths) so the
 same tolerances serve a 1-unit paper example and a 10 km real one. One solver is
 built per number of wrapped airspaces and reused with parameters.
+
+In a steady wind (gcs/planning/wind.py) the timing constraint and the objective are the
+flight time: V_T * (V_P x the pursuer's time) = V_P * l_T, each line timed at the ground
+speed on its course and each arc by Gauss-Legendre quadrature of 1 / Vg over its course
+(PANELS panels of NODES nodes; the first arc, a hold or a start turn merged with one, gets
+PANELS more per whole turn of the hold), independent of the planner's elliptic integrals.
 """
 from __future__ import annotations
 
@@ -49,18 +55,40 @@ class NlpResult:
 
 
 _LOCAL = threading.local()
+PANELS, NODES = 4, 16
+_GAUSS = np.polynomial.legendre.leggauss(NODES)
 
 
-def _solver(k: int, hold: bool, turn: bool):
+def _solver(k: int, hold: bool, turn: bool, wind_turns: int | None = None):
     """The solver for a shape, built once per thread: CasADi/IPOPT function objects must
-    not be called from two threads at once."""
+    not be called from two threads at once. `wind_turns`: None in still air, else the
+    whole turns of the hold (0 without one)."""
     cache = _LOCAL.__dict__.setdefault("solvers", {})
-    if (k, hold, turn) not in cache:
-        cache[(k, hold, turn)] = _build(k, hold, turn)
-    return cache[(k, hold, turn)]
+    key = (k, hold, turn, wind_turns)
+    if key not in cache:
+        cache[key] = _build(k, hold, turn) if wind_turns is None else _build(k, hold, turn, wind_turns)
+    return cache[key]
 
 
-def _build(k: int, hold: bool, turn: bool):
+def _ground(wind, course):
+    """Vg / Va on a course (wind = (W / Va, psi_w) symbols)."""
+    ratio, toward = wind
+    a = course - toward
+    return ratio * ca.cos(a) + ca.sqrt(1 - (ratio * ca.sin(a)) ** 2)
+
+
+def _arc_cost(wind, length, rad, th, d, panels: int):
+    """V_P x the time of an arc of this length and radius from course th, turning d."""
+    x, w = _GAUSS
+    total = 0
+    for p in range(panels):
+        for xi, wi in zip(x, w):
+            course = th + d * (length / rad) * (p + (1 + xi) / 2) / panels
+            total += (wi / 2) / _ground(wind, course)
+    return length / panels * total
+
+
+def _build(k: int, hold: bool, turn: bool, wind_turns: int | None = None):
     """Solver for a route wrapping k airspaces; `hold` adds a second start-circle arc,
     `turn` a C C ending.
 
@@ -72,11 +100,16 @@ def _build(k: int, hold: bool, turn: bool):
     """
     n_var = 2 * (k + 1) + 1 + (1 if hold else 0) + (1 if turn else 0)
     x = ca.SX.sym("l", n_var)
-    p = ca.SX.sym("p", 5 + 4 * k + 4 + (1 if hold else 0))
+    n_p = 5 + 4 * k + 4 + (1 if hold else 0)
+    p = ca.SX.sym("p", n_p + (2 if wind_turns is not None else 0))
+    wind = None if wind_turns is None else (p[n_p], p[n_p + 1])
     arcs, lines, lt = x[0:k + 1], x[k + 1:2 * k + 2], x[2 * k + 2]
     px, py, th, r0, d0 = p[0], p[1], p[2], p[3], p[4]
     g = []
+    cost = 0  # in wind: V_P x the pursuer's flight time
     if hold:  # the hold arc on the start circle comes first
+        if wind is not None:
+            cost += _arc_cost(wind, x[2 * k + 3], r0, th, d0, PANELS * (wind_turns + 2))
         th1 = th + d0 * x[2 * k + 3] / r0
         px = px + d0 * r0 * (ca.sin(th1) - ca.sin(th))
         py = py - d0 * r0 * (ca.cos(th1) - ca.cos(th))
@@ -84,33 +117,47 @@ def _build(k: int, hold: bool, turn: bool):
     rad, d = r0, d0
     for j in range(k + 1):
         th1 = th + d * arcs[j] / rad
+        if wind is not None:
+            first = j == 0 and not hold  # a hold merged with the start turn is this arc
+            cost += _arc_cost(wind, arcs[j], rad, th, d, PANELS * (wind_turns + 2 if first else 1))
         px = px + d * rad * (ca.sin(th1) - ca.sin(th))
         py = py - d * rad * (ca.cos(th1) - ca.cos(th))
         if turn and j == k:  # the ending's second arc: radius r0, the other way
+            if wind is not None:
+                cost += _arc_cost(wind, x[n_var - 1], r0, th1, -d, PANELS)
             th2 = th1 - d * x[n_var - 1] / r0
             px = px - d * r0 * (ca.sin(th2) - ca.sin(th1))
             py = py + d * r0 * (ca.cos(th2) - ca.cos(th1))
             th1 = th2
+        if wind is not None:
+            cost += lines[j] / _ground(wind, th1)
         px, py, th = px + lines[j] * ca.cos(th1), py + lines[j] * ca.sin(th1), th1
         if j < k:
             cx, cy, rad, d = p[5 + 4 * j], p[6 + 4 * j], p[7 + 4 * j], p[8 + 4 * j]
             g += [px - (cx + d * rad * ca.sin(th)), py - (cy - d * rad * ca.cos(th))]
     tx, ty, tth, ratio = p[5 + 4 * k], p[6 + 4 * k], p[7 + 4 * k], p[8 + 4 * k]
     g += [px - (tx + lt * ca.cos(tth)), py - (ty + lt * ca.sin(tth))]
-    pursuer = ca.sum1(arcs) + ca.sum1(lines) + (x[2 * k + 3] if hold else 0) + (x[n_var - 1] if turn else 0)
+    if wind is None:
+        pursuer = ca.sum1(arcs) + ca.sum1(lines) + (x[2 * k + 3] if hold else 0) + (x[n_var - 1] if turn else 0)
+        f = ca.sum1(x)
+    else:  # timed through the wind; the objective is the time
+        pursuer = f = cost
     g += [ratio * pursuer - lt]  # ratio = V_T / V_P
-    nlp = {"x": x, "p": p, "f": ca.sum1(x), "g": ca.vertcat(*g)}
-    return ca.nlpsol(f"intercept_{k}{'_hold' if hold else ''}{'_turn' if turn else ''}", "ipopt", nlp, IPOPT_OPTIONS)
+    nlp = {"x": x, "p": p, "f": f, "g": ca.vertcat(*g)}
+    name = f"intercept_{k}{'_hold' if hold else ''}{'_turn' if turn else ''}"
+    return ca.nlpsol(name + ("" if wind is None else f"_wind{wind_turns}"), "ipopt", nlp, IPOPT_OPTIONS)
 
 
 def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess,
-          hold: tuple[float, int] | None = None, turn: float | None = None) -> NlpResult:
+          hold: tuple[float, int] | None = None, turn: float | None = None,
+          wind: tuple[float, float, int] | None = None) -> NlpResult:
     """Solve the model for one structure.
 
     start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
     guess: (arcs, lines, target_length) from the geometric solution; hold: (length of
     the hold arc on the start circle, direction of the turn after it), with l_T fixed;
-    turn: the length of a C C ending's second arc (the last line is then fixed at 0).
+    turn: the length of a C C ending's second arc (the last line is then fixed at 0);
+    wind: (W / V_P, direction it blows to, whole turns of the hold) or None in still air.
     """
     k = len(wrapped)
     s = rmin  # length unit
@@ -130,7 +177,9 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
         x0 = np.append(x0, turn / s)
         lbx, ubx = np.append(lbx, 0.0), np.append(ubx, np.inf)
         lbx[2 * k + 1] = ubx[2 * k + 1] = 0.0  # the C C ending has no line
-    solver = _solver(k, hold is not None, turn is not None)
+    if wind is not None:
+        p += [wind[0], wind[1]]
+    solver = _solver(k, hold is not None, turn is not None, None if wind is None else int(wind[2]))
     t0 = time.perf_counter()
     out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
     dt = time.perf_counter() - t0

@@ -37,6 +37,7 @@ from gcs.planning.search import Solution, at_time, default_horizon, earliest_int
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
 from gcs.planning.verify import verify, verify_geodesic
+from gcs.planning.wind import Wind, path_cost, wind_of
 
 MAX_GEO_ITERATIONS = 8
 NLP_AGREEMENT = 1e-6
@@ -110,7 +111,7 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
 def _verify(parts: document.Parts, geo: dict | None) -> Verification:
     """Run the independent checks on the document's parts; raise unless they all pass."""
     rep = verify(parts.segments, parts.pursuer, parts.target, parts.airspaces, parts.intercept.time_s,
-                 loiter=parts.exit.loiter, unit="units" if geo is None else "m")
+                 loiter=parts.exit.loiter, unit="units" if geo is None else "m", wind=parts.wind)
     geodesic = None if geo is None else GeodesicCheck(**{**geo, **verify_geodesic(parts)})
     if not rep.ok:
         raise VerificationError("computed path failed verification: " + "; ".join(rep.failures))
@@ -152,14 +153,22 @@ def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) ->
     return radius if flown is None else max(radius, flown / metres_per_unit)
 
 
+def _turn_radius(r_min: float, wind: Wind | None) -> float:
+    """The smallest ground circle planned: R_min in still air, R_min ((Va + W) / Va)^2 in wind
+    (start circles, airspace arcs, holds, C C endings and exit turns all use it)."""
+    return r_min if wind is None else r_min * wind.radius_factor()
+
+
 def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
-    obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, p.min_turn_radius), scn.unit_m, limits),
+    wind = scn.wind and wind_of(scn.wind.speed, scn.wind.from_theta + math.pi, p.speed)
+    rmin = _turn_radius(p.min_turn_radius, wind)
+    obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, rmin), scn.unit_m, limits),
                           a.radius + margin, a.name, a.radius) for a in scn.airspaces]
-    prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
+    prob = Problem(p.x, p.y, p.theta, p.speed, rmin, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
-                   given_speeds=(p.speed, t.speed), speed_unit="units/s")
+                   given_speeds=(p.speed, t.speed), speed_unit="units/s", wind=wind)
     _check_start(prob, [a.radius for a in scn.airspaces])
     t0 = time.perf_counter()
     graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
@@ -302,14 +311,19 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
         ks.append(frame.scale(a.lat, a.lon))
         obstacles.append([cx, cy, rc, a.name, r_true, ks[-1]])
         radii.append(r_true)
-    rmin = p.min_turn_radius_m * max(ks)  # planar radius never below R_min on the ground
+    # the wind's direction where plane and ground agree (the centre); its speed scales with the
+    # pursuer's, as a fraction of the airspeed
+    wind = scn.wind and wind_of(scn.wind.speed_mps, frame.plane_angle(lat0, lon0, (scn.wind.from_deg + 180.0) % 360.0),
+                                p.speed_mps)
+    # planar radius never below R_min (enlarged for the wind) on the ground
+    rmin = _turn_radius(p.min_turn_radius_m * max(ks), wind)
     # a planar length is k times the ground length at the airspace (k: its scale factor)
     obs = [Obstacle(cx, cy, _hug(max(rc, rmin), 1.0 / k, limits), rc, name, r)
            for cx, cy, rc, name, r, k in obstacles]
     vt_plane = t.speed_mps * k_t
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s,
-                   given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s")
+                   given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s", wind=wind)
     _check_start(prob, radii)
     t_search = time.perf_counter()
     distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
@@ -322,7 +336,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
         glat, glon = (float(v) for v in target_position(t.lat, t.lon, t.heading_deg, t.speed_mps, T))
         gx, gy = (float(v) for v in frame.forward(glat, glon))
         # (2) the pursuer's planar speed from the path's mean scale factor
-        kbar, true_len = _mean_scale(frame, sol)
+        kbar, true_len = _mean_scale(frame, sol, wind)
         end = sol.pieces[-1].end if sol.pieces else (x0, y0)
         miss = _ground_distance(frame, end, (glat, glon))
         timing = true_len / p.speed_mps - T
@@ -371,8 +385,12 @@ def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
     return {"max_line_deviation_m": worst, "max_scale_error": scale_err, "line_deviation_limit_m": limit}
 
 
-def _mean_scale(frame: Frame, sol: Solution) -> tuple[float, float]:
-    """(planar / ground length ratio of the path, ground length of the path)."""
+def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None) -> tuple[float, float]:
+    """(planar / ground length ratio of the path, ground length of the path).
+
+    In wind both are timed: (planar time / ground time at the same airspeed, V_P x the ground
+    time), each chord at the ground speed on its course, so scaling the planar speeds by the
+    ratio makes the planar timing the ground timing."""
     plane_len = sum(p.length for p in sol.pieces)
     if plane_len == 0:
         return 1.0, 0.0
@@ -381,6 +399,10 @@ def _mean_scale(frame: Frame, sol: Solution) -> tuple[float, float]:
     lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
     _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
+    if wind is not None:
+        g = wind.ground_factor(np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0])))
+        kbar = float(np.sum(chords / g) / np.sum(d / g))
+        return kbar, path_cost(wind, sol.pieces) / kbar
     kbar = float(chords.sum() / np.sum(d))
     return kbar, float(plane_len / kbar)
 
@@ -411,7 +433,8 @@ def _cross_check(pl: Planned) -> NlpCheck:
     res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
-                    (arcs, lines, lt), hold, turn)
+                    (arcs, lines, lt), hold, turn,
+                    None if prob.wind is None else (prob.wind.ratio, prob.wind.toward, h.full_turns if h else 0))
     extra = ([hold[0]] if hold else []) + ([turn] if turn is not None else [])
     geo_x = np.array(arcs + lines + [lt] + extra)
     nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else [])

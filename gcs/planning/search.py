@@ -17,6 +17,7 @@ import numpy as np
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
 from gcs.planning.graph import Graph, Problem, Route, build_path
+from gcs.planning.wind import path_cost
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128
@@ -30,7 +31,7 @@ class Solution:
     time: float
     route: Route
     pieces: list[Piece]
-    length: float
+    length: float  # its cost: V_P x flight time, the length in still air (graph.Problem.wind)
     slack: float  # V_P T - L: > 0 means the pursuer must absorb a delay
     grid_points: int = 0
     evaluations: int = 0
@@ -38,12 +39,19 @@ class Solution:
     hold: object = None  # delay.Hold when a delay was absorbed
 
 
+def _ground_speeds(prob: Problem) -> tuple[float, float]:
+    """The pursuer's slowest and fastest ground speeds (V_P both in still air)."""
+    k = prob.wind.ratio if prob.wind else 0.0
+    return prob.vp * (1.0 - k), prob.vp * (1.0 + k)
+
+
 def default_horizon(prob: Problem) -> float:
     d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
     detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles)
-    if prob.vp > prob.vt:
-        return 2.0 * (d0 + detour) / (prob.vp - prob.vt) + 1e-9
-    return 10.0 * (d0 + detour) / prob.vp
+    slowest = _ground_speeds(prob)[0]
+    if slowest > prob.vt:
+        return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
+    return 10.0 * (d0 + detour) / slowest
 
 
 def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) -> Solution:
@@ -108,7 +116,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
         pieces = build_path(prob, graph, route, gx, gy)
         if pieces is None:
             return math.inf, None
-        return sum(p.length for p in pieces) - prob.vp * t, pieces
+        return path_cost(prob.wind, pieces) - prob.vp * t, pieces
 
     f_lo, _ = f(lo)
     f_hi, _ = f(hi)
@@ -137,7 +145,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
     _, pieces = f(t)
     if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length, m, evals)
 
 
@@ -157,7 +165,7 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         else:
             a = c
     _, pieces = f(b)
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     return Solution(b, route, pieces, length, prob.vp * b - length, m, evals,
                     notes=["shortest admissible path is shorter than V_P T at the earliest intercept"])
 
@@ -170,13 +178,13 @@ def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
         return None
     route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
     pieces = build_path(prob, graph, route, *prob.target_at(t))
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length)
 
 
 def time_step(prob: Problem) -> float:
     """The search grid's spacing: half the smallest radius over the closing speed."""
-    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
+    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (_ground_speeds(prob)[1] + prob.vt) / 2
 
 
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
@@ -185,6 +193,12 @@ def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
     for o, always in zip(prob.obstacles, graph.clear.inside(gx, gy).all(axis=0)):
         if always:
             return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
+    if prob.wind is not None and prob.vt > 0:
+        along = prob.vp * prob.wind.ground_factor(math.atan2(prob.tvy, prob.tvx))
+        if along <= prob.vt:
+            return (f"in this wind the pursuer's ground speed along the target's course ({along / prob.vp:.4g} of its "
+                    f"airspeed {prob.speed_text(0)}) is not above the target's ({prob.speed_text(1)}): it cannot be "
+                    f"caught from behind within the {horizon:.6g} s horizon")
     if prob.vp <= prob.vt:
         return (f"the target ({prob.speed_text(1)}) is at least as fast as the pursuer ({prob.speed_text(0)}) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")

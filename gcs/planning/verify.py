@@ -4,16 +4,21 @@ It reads only the plan document (segments, pursuer, target, airspaces) and share
 code with the search: it integrates the unicycle model from the start pose using each
 segment's kind, turn and length, and compares with the declared geometry; checks
 heading continuity, turn radius, clearance from every airspace (exact distances to
-lines and arcs), the intercept miss and the timing.
+lines and arcs), the intercept miss and the timing. In wind it times every segment with
+its own integration of the wind triangle (Gauss-Legendre over each arc's course, not the
+planner's elliptic integrals) and checks the enlarged turn radius from the wind itself.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from gcs.frame import line_vertices
-from gcs.plan import AirspaceDoc, Loiter, PursuerDoc, Segment, TargetDoc, Verification
+from gcs.plan import AirspaceDoc, Loiter, PursuerDoc, Segment, TargetDoc, Verification, WindDoc
 
 STEPS_PER_SEGMENT = 64
+GAUSS_NODES, GAUSS_PANEL = np.polynomial.legendre.leggauss(24), math.pi / 4  # per 45 degrees of course
 
 
 def _ang(a: float) -> float:
@@ -34,6 +39,28 @@ def _integrate(x, y, th, seg) -> tuple[float, float, float]:
         y -= (math.cos(th2) - math.cos(th)) / k
         th = th2
     return x, y, th
+
+
+def _flight_time(seg, va: float, wind: WindDoc | None) -> float:
+    """Seconds to fly a segment at true airspeed va through the wind (plane units)."""
+    if wind is None:
+        return seg.length / va
+    w, toward = wind.speed, wind.toward
+
+    def ground_speed(course):
+        a = course - toward
+        return w * np.cos(a) + np.sqrt(va * va - (w * np.sin(a)) ** 2)
+
+    if seg.type == "line":
+        return seg.length / float(ground_speed(seg.heading)) if seg.length > 0 else 0.0
+    d = 1.0 if seg.turn == "L" else -1.0
+    sweep = seg.length / seg.radius
+    panels = max(1, math.ceil(sweep / GAUSS_PANEL))
+    x, wts = GAUSS_NODES
+    edges = np.linspace(0.0, sweep, panels + 1)
+    half = 0.5 * np.diff(edges)
+    s = (edges[:-1, None] + half[:, None] * (x[None, :] + 1.0))  # turned angle at each node
+    return float(seg.radius * np.sum(half[:, None] * wts[None, :] / ground_speed(seg.start_heading + d * s)))
 
 
 def _dist_segment(px, py, seg) -> float:
@@ -57,16 +84,20 @@ def _dist_segment(px, py, seg) -> float:
 
 def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
            intercept_time: float, *, loiter: Loiter | None = None, tol: float | None = None,
-           unit: str = "units") -> Verification:
+           unit: str = "units", wind: WindDoc | None = None) -> Verification:
     """Check a path. Plane units throughout (`unit` names them in failures: "m" for wgs84
     plans); airspaces carry `clearance_radius`.
 
     Segments with role "exit" (after the intercept) are checked for continuity, turn
-    radius and clearance but not timing; `loiter` ({center, radius}) is the circle the
-    mission ends on, which must be clear too.
+    radius, clearance and their own timing but not the intercept's; `loiter` ({center,
+    radius}) is the circle the mission ends on, which must be clear too. With `wind`
+    (plane units) pursuer.speed is the true airspeed, every segment is timed through the
+    wind, and every circle must have at least R_min ((Va + W) / Va)^2.
     """
     x0, y0, th0 = pursuer.x, pursuer.y, pursuer.theta
     vp, rmin = pursuer.speed, pursuer.min_turn_radius
+    if wind is not None:
+        rmin *= ((vp + wind.speed) / vp) ** 2
     scale = max([rmin] + [a.clearance_radius for a in airspaces])
     tol = tol if tol is not None else 1e-6 * scale
     ang_tol = 1e-6
@@ -80,7 +111,13 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
 
     x, y, th = x0, y0, th0
     prev_end, prev_heading = (x0, y0), th0
+    clock = 0.0  # the verifier's own time along the path
     for i, s in enumerate(segments):
+        dt = _flight_time(s, vp, wind)
+        for name, planned, own in (("starts", s.t_start, clock), ("ends", s.t_end, clock + dt)):
+            if abs(planned - own) * vp > tol:
+                fail(f"segment {i} {name} at {planned:.9g} s, flying it takes it there at {own:.9g} s")
+        clock += dt
         start, end = s.start, s.end
         if s.type == "line":
             # a vanishing line has no heading of its own: it keeps the one it joins
@@ -133,7 +170,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
             if cl < -tol:
                 fail(f"exit loiter enters airspace {a.name} by {-cl:.3g} {unit}")
     rep["pursuer_length"] = sum(s.length for s in path)
-    t_arrive = rep["pursuer_length"] / vp
+    t_arrive = rep["pursuer_length"] / vp if wind is None else sum(_flight_time(s, vp, wind) for s in path)
     rep["timing_error_s"] = abs(t_arrive - intercept_time)
     if rep["timing_error_s"] * vp > tol:
         fail(f"pursuer arrives at {t_arrive:.9g} s, plan says {intercept_time:.9g} s")

@@ -1,0 +1,194 @@
+"""Planning in a steady wind: ground lines and circles timed in the air mass (docs/planner.md "Wind")."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.special import ellipe
+
+from gcs.errors import InfeasibleError, ScenarioError
+from gcs.frame import GEOD
+from gcs.planning.planner import plan_scenario
+from gcs.planning.verify import _flight_time, verify
+from gcs.planning.wind import Wind, wind_of
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def example(name):
+    return json.loads((EXAMPLES / f"{name}.json").read_text())
+
+
+# --- the kinematics -----------------------------------------------------------------
+
+def test_ground_speed_is_the_wind_triangle():
+    va, w, toward = 22.0, 7.0, 0.4
+    wind = Wind(w / va, toward)
+    assert wind.ground_factor(toward) * va == pytest.approx(va + w, rel=1e-15)  # downwind
+    assert wind.ground_factor(toward + math.pi) * va == pytest.approx(va - w, rel=1e-15)  # upwind
+    assert wind.ground_factor(toward + math.pi / 2) * va == pytest.approx(math.sqrt(va**2 - w**2), rel=1e-15)
+    for chi in np.linspace(-4, 4, 41):
+        vg = wind.ground_factor(chi) * va
+        # air velocity = ground velocity - wind velocity has the airspeed's magnitude
+        air = vg * np.array([math.cos(chi), math.sin(chi)]) - w * np.array([math.cos(toward), math.sin(toward)])
+        assert np.hypot(*air) == pytest.approx(va, rel=1e-13)
+
+
+@pytest.mark.parametrize("ratio", [0.1, 0.45, 0.8])
+def test_full_circle_time_is_the_complete_elliptic_integral(ratio):
+    r, va = 150.0, 20.0
+    wind = Wind(ratio, 1.1)
+    expected = 4 * r * va * ellipe(ratio**2) / (va**2 - (ratio * va) ** 2)  # seconds
+    for start in (0.0, 0.7, 3.0):
+        for d in (1, -1):
+            assert wind.arc_cost(r, start, d, 2 * math.pi) / va == pytest.approx(expected, rel=1e-13)
+
+
+def test_arc_times_agree_with_the_verifiers_own_quadrature():
+    """The planner's closed form against the verifier's Gauss-Legendre integration."""
+    from gcs.plan import ArcSegment, WindDoc
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        va, ratio, toward = 20.0, rng.uniform(0.01, 0.9), rng.uniform(-4, 4)
+        r, h0, d, sweep = rng.uniform(1, 500), rng.uniform(-4, 4), int(rng.choice([1, -1])), rng.uniform(0, 20)
+        seg = ArcSegment(start=(0, 0), end=(0, 0), center=(0, 0), radius=r, turn="L" if d > 0 else "R",
+                         length=r * sweep, start_heading=h0, end_heading=h0 + d * sweep, t_start=0, t_end=0)
+        doc = WindDoc(speed=ratio * va, toward=toward, speed_mps=0, from_deg=0, airspeed_mps=va,
+                      ground_speed_min_mps=0, ground_speed_max_mps=0, turn_radius=r, turn_radius_m=r,
+                      radius_rule="")
+        assert Wind(ratio, toward).arc_cost(r, h0, d, sweep) / va == pytest.approx(
+            _flight_time(seg, va, doc), rel=1e-11)
+
+
+def test_no_wind_limit_is_length_over_airspeed():
+    r, sweep = 3.0, 2.5
+    assert Wind(0.0, 0.3).arc_cost(r, 1.0, -1, sweep) == pytest.approx(r * sweep, rel=1e-15)
+    assert Wind(1e-9, 0.3).arc_cost(r, 1.0, 1, sweep) == pytest.approx(r * sweep, rel=1e-8)
+    assert wind_of(0.0, 1.0, 20.0) is None
+
+
+def test_radius_factor_is_the_bank_at_the_highest_ground_speed():
+    va, w, r_min, g = 22.0, 8.0, 150.0, 9.80665
+    r = r_min * Wind(w / va, 0).radius_factor()
+    # the bank a ground circle r needs at Va + W equals the still-air bank at R_min
+    assert math.atan((va + w) ** 2 / (g * r)) == pytest.approx(math.atan(va**2 / (g * r_min)), rel=1e-14)
+
+
+# --- planning -------------------------------------------------------------------------
+
+def straight(wind_from_theta, w=2.0, va=10.0, vt=3.0, x=400.0):
+    return {"frame": "local", "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": va, "min_turn_radius": 1},
+            "target": {"x": x, "y": 0, "theta": 0, "speed": vt}, "exit_leg": 10,
+            "wind": {"speed": w, "from_theta": wind_from_theta}}
+
+
+@pytest.mark.parametrize("from_theta, ground", [(math.pi, 12.0), (0.0, 8.0)], ids=["tailwind", "headwind"])
+def test_straight_intercept_in_a_head_or_tail_wind_solved_by_hand(from_theta, ground):
+    plan = plan_scenario(straight(from_theta))
+    # straight down the x axis at Va +- W, closing on a target at 3 units/s from 400 ahead
+    assert plan.intercept.time_s == pytest.approx(400.0 / (ground - 3.0), rel=1e-12)
+    assert plan.intercept.x == pytest.approx(400.0 + 3.0 * plan.intercept.time_s, rel=1e-12)
+    line = next(s for s in plan.segments if s.type == "line" and s.length > 1)
+    assert line.ground_speed_start_mps == pytest.approx(ground, rel=1e-14)
+    assert plan.wind.ground_speed_max_mps == 12.0 and plan.wind.ground_speed_min_mps == 8.0
+
+
+def test_every_circle_has_the_enlarged_radius():
+    scn = {**example("ex2b"), "wind": {"speed": 2.0, "from_theta": 1.0}}
+    plan = plan_scenario(scn)
+    va, r_min = scn["pursuer"]["speed"], scn["pursuer"]["min_turn_radius"]
+    rule = r_min * ((va + 2.0) / va) ** 2
+    assert plan.wind.turn_radius == pytest.approx(rule, rel=1e-15)
+    assert plan.pursuer.min_turn_radius == pytest.approx(r_min, rel=1e-15)  # the still-air R_min, as given
+    arcs = [s for s in plan.segments if s.type == "arc"]
+    assert arcs and min(a.radius for a in arcs) >= rule * (1 - 1e-12)
+    assert [a.radius for a in arcs if a.role == "start-turn"] == [pytest.approx(rule, rel=1e-15)]
+    assert plan.exit.loiter.radius >= rule * (1 - 1e-12)
+    assert "(Va + W) / Va" in plan.wind.radius_rule
+
+
+def test_wind_as_fast_as_the_airspeed_is_refused():
+    with pytest.raises(ScenarioError) as err:
+        plan_scenario(straight(0.0, w=10.0))
+    assert err.value.issues[0][0] == "wind.speed"
+
+
+def test_a_headwind_as_fast_as_the_target_says_so():
+    with pytest.raises(InfeasibleError, match="ground speed along the target's course"):
+        plan_scenario(straight(0.0, w=7.5, va=10.0, vt=3.0))
+
+
+def test_verifier_catches_a_path_timed_as_in_still_air():
+    plan = plan_scenario({**example("ex2a"), "wind": {"speed": 1.5, "from_theta": 2.0}})
+    args = (plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s)
+    assert verify(*args, wind=plan.wind).ok
+    still = verify(*args)  # the same path timed without the wind it was planned in
+    assert not still.ok and any("arrives at" in f for f in still.failures)
+    # one segment whose planned times are off by a tenth of a second
+    segs = list(plan.segments)
+    segs[1] = segs[1].model_copy(update={"t_end": segs[1].t_end + 0.1})
+    bad = verify(segs, *args[1:], wind=plan.wind)
+    assert not bad.ok and any("segment 1 ends" in f for f in bad.failures)
+    # a start circle of the still-air radius is refused in wind
+    small = plan.wind.model_copy(update={"speed": plan.wind.speed * 3})
+    assert any("minimum" in f for f in verify(*args, wind=small).failures)
+
+
+@pytest.mark.parametrize("name", ["ex1a", "ex1b", "ex1c", "ex2a", "ex2b", "ex2c", "ex2d"])
+@pytest.mark.parametrize("from_theta", [0.0, 2.2, 4.4])
+def test_nlp_agrees_on_wind_cases(name, from_theta):
+    scn = example(name)
+    w = 0.2 * scn["pursuer"]["speed"]
+    try:
+        plan = plan_scenario({**scn, "wind": {"speed": w, "from_theta": from_theta}})
+    except InfeasibleError as err:  # a wind that stops the chase is refused with its reason, not planned
+        assert "wind" in err.reason or "blocked" in err.reason
+        return
+    assert plan.verification.ok
+    assert plan.solver.nlp.max_relative_difference < 1e-6
+    assert plan.solver.nlp.constraint_violation < 1e-6
+
+
+def test_zero_wind_plans_exactly_as_still_air():
+    scn = example("ex2b")
+    a = plan_scenario(scn).model_dump(mode="json")
+    b = plan_scenario({**scn, "wind": {"speed": 0.0, "from_theta": 1.0}}).model_dump(mode="json")
+    for doc in (a, b):
+        doc.pop("scenario"), doc["solver"].pop("timings"), doc["solver"]["nlp"].pop("solve_s")
+    assert a == b and "wind" not in a
+
+
+def test_wind_makes_the_still_air_plan_late_or_early():
+    """The still-air plan's path flown in wind arrives at another time: what the model fixes."""
+    scn = example("ex2b")
+    plan = plan_scenario(scn)
+    doc = plan_scenario({**scn, "wind": {"speed": 1.5, "from_theta": 0.5}}).wind
+    args = (plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s)
+    assert not verify(*args, wind=doc).ok
+
+
+# --- geographic plans -------------------------------------------------------------------
+
+def geo_case(wind):
+    lon, lat, _ = GEOD.fwd(90.4, 23.7, 60.0, 6000.0)
+    return {"pursuer": {"lat": 23.7, "lon": 90.4, "heading_deg": 0, "speed_mps": 22, "min_turn_radius_m": 150},
+            "target": {"lat": lat, "lon": lon, "heading_deg": 200, "speed_mps": 8},
+            "airspaces": [{"name": "A", "lat": 23.725, "lon": 90.43, "radius_m": 700}], "wind": wind}
+
+
+@pytest.mark.parametrize("from_deg", [270, 45, 160])
+def test_geographic_wind_plan_times_the_ground_track(from_deg):
+    wind = {"speed_mps": 6.0, "from_deg": from_deg}
+    plan = plan_scenario(geo_case(wind))
+    g = plan.verification.geodesic
+    assert plan.verification.ok and g.ok and abs(g.timing_residual_s) < 1e-3
+    # time the lat/lon track on the ellipsoid: each chord at the wind triangle's ground speed on its azimuth
+    track = next(f for f in plan.geojson["features"] if f["properties"]["role"] == "pursuer")["geometry"]["coordinates"]
+    lon, lat = np.array(track).T
+    az, _, dist = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    rel = np.radians(az - (from_deg + 180.0))
+    vg = 6.0 * np.cos(rel) + np.sqrt(22.0**2 - (6.0 * np.sin(rel)) ** 2)
+    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=5e-5)
+    assert plan.wind.turn_radius_m == pytest.approx(150 * (28 / 22) ** 2, rel=1e-12)
+    assert plan.wind.from_deg == from_deg and plan.wind.speed_mps == pytest.approx(6.0, rel=1e-14)
