@@ -25,7 +25,7 @@ import numpy as np
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import TWO_PI, Arc, turning_circle
 from gcs.planning.graph import Graph, Problem, Route, build_path
-from gcs.planning.search import Solution
+from gcs.planning.search import Solution, illinois
 
 # Grids over the clear part of the start turn: a coarse one first (the total grows
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
@@ -188,30 +188,8 @@ def _fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, goal):
 
 
 def _root(f, lo: float, hi: float, f_lo: float, f_hi: float) -> float:
-    """Where f crosses zero in [lo, hi] (f(lo) < 0 <= f(hi)): Illinois regula falsi, which
-    keeps the bracket; returns the end with f >= 0. A jump of f is converged on too and
-    is told apart by its value."""
-    side = 0
-    for _ in range(ROOT_STEPS):
-        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if math.isfinite(f_hi) else 0.5 * (lo + hi)
-        if not lo < c < hi:
-            c = 0.5 * (lo + hi)
-            if not lo < c < hi:
-                break
-        fc = f(c)
-        if fc < 0:
-            lo, f_lo = c, fc
-            if side == -1:
-                f_hi /= 2
-            side = -1
-        else:
-            hi, f_hi = c, fc
-            if side == 1:
-                f_lo /= 2
-            side = 1
-        if fc == 0 or hi - lo < 1e-15 * max(1.0, hi):
-            break
-    return hi
+    """Where f crosses zero in [lo, hi] (f(lo) < 0 <= f(hi)): the end with f >= 0."""
+    return illinois(f, lo, hi, f_lo, f_hi, 1e-15, ROOT_STEPS)[1]
 
 
 def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, ending, total_needed) -> Solution:

@@ -116,29 +116,46 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
         # The structure only becomes admissible inside the bracket: L(T) jumps down,
         # and the pursuer arrives early. Bisect for where it becomes admissible.
         return _jump(prob, graph, route, lo, hi, f, m, evals)
-    a, b, fa, fb, side = lo, hi, f_lo, f_hi, 0
-    tol = 1e-14 * max(1.0, hi)
-    for _ in range(200):
-        c = (a * fb - b * fa) / (fb - fa)
-        fc, _ = f(c)
-        if fc > 0:
-            a, fa = c, fc
-            if side == -1:
-                fb /= 2
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa /= 2
-            side = 1
-        if abs(b - a) < tol or fc == 0:
-            break
+    # L - V_P T falls through zero: the root finder wants the rising function
+    a, b, fa, fb = illinois(lambda t: -f(t)[0], lo, hi, -f_lo, -f_hi, 1e-14)
+    fa, fb = -fa, -fb
     t = b if abs(fb) <= abs(fa) else a
     _, pieces = f(t)
     if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
     length = sum(p.length for p in pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length, m, evals)
+
+
+def illinois(f, lo: float, hi: float, f_lo: float, f_hi: float, rtol: float,
+             steps: int = 200) -> tuple[float, float, float, float]:
+    """Regula falsi (Illinois) on a bracket with f(lo) < 0 <= f(hi); returns the final
+    bracket (lo, hi, f(lo), f(hi)), narrower than rtol * max(1, hi) unless f is zero at
+    hi or the steps ran out. It keeps the bracket, so a jump of f is converged on too and
+    the caller tells it from a root by the value. A non-finite f(hi) (no path there) is
+    bisected, and so is a secant that rounding puts on an end of the bracket.
+    """
+    side = 0
+    for _ in range(steps):
+        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if math.isfinite(f_hi) else 0.5 * (lo + hi)
+        if not lo < c < hi:
+            c = 0.5 * (lo + hi)
+            if not lo < c < hi:
+                break
+        fc = f(c)
+        if fc < 0:
+            lo, f_lo = c, fc
+            if side == -1:
+                f_hi /= 2
+            side = -1
+        else:
+            hi, f_hi = c, fc
+            if side == 1:
+                f_lo /= 2
+            side = 1
+        if fc == 0 or hi - lo < rtol * max(1.0, hi):
+            break
+    return lo, hi, f_lo, f_hi
 
 
 def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
