@@ -192,3 +192,25 @@ def test_geographic_wind_plan_times_the_ground_track(from_deg):
     assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=5e-5)
     assert plan.wind.turn_radius_m == pytest.approx(150 * (28 / 22) ** 2, rel=1e-12)
     assert plan.wind.from_deg == from_deg and plan.wind.speed_mps == pytest.approx(6.0, rel=1e-14)
+
+
+# --- delays -------------------------------------------------------------------------
+
+DELAYED = json.loads((Path(__file__).resolve().parent / "data" / "delayed-sweep.json").read_text())
+
+
+@pytest.mark.parametrize("pose, from_theta, turns", [((0.0, 0.0, 0.0), 3.2, 0), ((2500.0, 1400.0, -1.0), 1.0, 2)],
+                         ids=["hold", "two-turns"])
+def test_delayed_intercept_in_wind_holds_for_the_wind_timed_delay(pose, from_theta, turns):
+    x, y, theta = pose
+    scn = {**DELAYED, "time_budget_s": 60, "pursuer": {**DELAYED["pursuer"], "x": x, "y": y, "theta": theta},
+           "wind": {"speed": 4.0, "from_theta": from_theta}}
+    plan = plan_scenario(scn)
+    assert plan.delay is not None and plan.delay.full_turns == turns
+    assert plan.verification.ok and plan.solver.nlp.max_relative_difference < 1e-6
+    hold = next(s for s in plan.segments if s.role == "hold")
+    assert hold.radius == pytest.approx(150 * (26 / 22) ** 2, rel=1e-12)
+    # the hold's own time, through the wind, is what its planned times say
+    assert hold.t_end - hold.t_start == pytest.approx(
+        Wind(4 / 22, from_theta + math.pi).arc_cost(hold.radius, hold.start_heading, 1 if hold.turn == "L" else -1,
+                                             hold.length / hold.radius) / 22, rel=1e-12)

@@ -13,6 +13,8 @@ used only when the whole start circle is clear of airspaces. Keeping the hold at
 start keeps the intercept at the earliest T and the rest of the structure as the
 search found it. The meeting point is first put exactly on the clearance circle the
 target leaves (exit_crossing), so rounding decides none of this (docs/planner.md).
+In wind every length here is a cost, V_P times a flight time (wind.py): the hold's turns
+are timed through the wind like every other arc.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from gcs.errors import InfeasibleError
 from gcs.planning.geometry import TWO_PI, Arc, turning_circle
 from gcs.planning.graph import Graph, Problem, Route, build_path
 from gcs.planning.search import Solution, illinois
+from gcs.planning.wind import arc_cost, path_cost
 
 # Grids over the clear part of the start turn: a coarse one first (the total grows
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
@@ -108,7 +111,8 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
         c = graph.circles[ci]
         phi0 = c.angle_of(prob.x0, prob.y0)
         extent = _clear_extent(graph, ci, phi0)
-        turn = TWO_PI * c.r
+        h0 = c.heading_at(phi0)
+        turn = arc_cost(prob.wind, c.r, h0, d, TWO_PI)  # a whole turn costs the same from any heading
         k = int((total_needed - sol.length) // turn) if extent >= TWO_PI else 0
         want = total_needed - k * turn
 
@@ -120,7 +124,7 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
             g2 = Graph(sub, base=graph)
             reach = g2.lengths_to(np.array([gx]), np.array([gy]))
-            return c.r * alpha + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
+            return arc_cost(prob.wind, c.r, h0, d, alpha) + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
                                                           int(reach.ending[0]))
 
         for n in GRIDS:
@@ -180,7 +184,8 @@ def _fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, goal):
             x, y = c.point(phi)
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi))
             pieces = build_path(sub, _Circles(graph, sub), route, gx, gy)
-            return math.inf if pieces is None else c.r * alpha + sum(p.length for p in pieces) - want
+            hold = arc_cost(prob.wind, c.r, c.heading_at(phi0), d, alpha)
+            return math.inf if pieces is None else hold + path_cost(prob.wind, pieces) - want
 
         f_lo, f_hi = f(lo), f(hi)
         if math.isfinite(f_lo) and math.isfinite(f_hi) and f_lo < 0 <= f_hi:
@@ -203,7 +208,7 @@ def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, ending
         pieces = [Arc(c, phi0, sweep + first.sweep, "hold")] + rest[1:]
     else:
         pieces = [Arc(c, phi0, sweep, "hold")] + rest
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     hold = Hold(d, k, alpha, merged, first.circle.d, sol.length,
                 (total_needed - sol.length) / prob.vp, c.r * sweep)
     out = Solution(sol.time, Route((ci,) + route2.circles[1:], route2.ending), pieces, length,
