@@ -1,8 +1,8 @@
 """Planning latency: per-case medians of the whole plan_scenario() call and its NLP share,
-delayed plans against undelayed plans of the same size, and how avoid mode scales with the
-number of airspaces.
+delayed plans against undelayed plans of the same size, the time-weighted search in wind
+against still air, and how avoid mode scales with the number of airspaces.
 
-    python bench/plan_latency.py [--repeat N]
+    python bench/plan_latency.py [--repeat N] [--wind-only]
 """
 from __future__ import annotations
 
@@ -67,10 +67,46 @@ def delayed_pairs():
     yield "local, 3 air", three, {**three, "target": outside}
 
 
+def windy(data: dict, ratio: float, from_deg: float) -> dict:
+    """The scenario in a wind of `ratio` times the pursuer's airspeed, blowing from `from_deg`
+    (compass for wgs84, the same angle as a maths angle for local scenarios)."""
+    p = data["pursuer"]
+    if data.get("frame") == "local":
+        return {**data, "wind": {"speed": ratio * p["speed"], "from_theta": math.radians(from_deg)}}
+    return {**data, "wind": {"speed_mps": ratio * p["speed_mps"], "from_deg": from_deg}}
+
+
+def wind_cases():
+    for path in sorted(EXAMPLES.glob("*.json")):
+        yield path.stem, json.loads(path.read_text())
+    for name, slow, _ in delayed_pairs():
+        yield "delayed " + name, slow
+
+
+def wind_table(repeat: int) -> None:
+    print("wind (avoid mode): still air; the time-weighted search on the same paths (W = 1e-9 Va); "
+          "W = 0.2 Va, median of 4 directions")
+    print(f"{'case':16} {'still ms':>9} {'timed ms':>9} {'ratio':>6} {'0.2 Va ms':>10} {'ratio':>6}")
+    for name, data in wind_cases():
+        t0, _, _ = timed(parse_scenario(data), "avoid", repeat)
+        t1, _, _ = timed(parse_scenario(windy(data, 1e-9, 0.0)), "avoid", repeat)
+        ts = []
+        for from_deg in (0, 90, 180, 270):
+            try:
+                ts.append(timed(parse_scenario(windy(data, 0.2, from_deg)), "avoid", max(3, repeat // 4))[0])
+            except GcsError as err:
+                print(f"{name:16} from {from_deg}: {err.code}: {err.reason}")
+        t2 = statistics.median(ts) if ts else math.nan
+        print(f"{name:16} {t0 * 1e3:9.2f} {t1 * 1e3:9.2f} {t1 / t0:6.2f} {t2 * 1e3:10.2f} {t2 / t0:6.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=50)
+    ap.add_argument("--wind-only", action="store_true", help="only the wind comparison")
     args = ap.parse_args()
+    if args.wind_only:
+        return wind_table(args.repeat)
     print(f"{'case':12} {'mode':6} {'route':16} {'median ms':>10} {'NLP ms':>8} {'NLP %':>6}")
     for path in sorted(EXAMPLES.glob("*.json")):
         scn = load_scenario(path)
@@ -84,6 +120,8 @@ def main():
         t_u, _, _ = timed(parse_scenario(plain), "avoid", args.repeat)
         assert plan.delay is not None, name
         print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f}")
+    print()
+    wind_table(args.repeat)
     print()
     print(f"{'airspaces':>9} {'wrapped':>8} {'median ms':>10} {'NLP ms':>8}   (avoid mode, 5 seeds each)")
     for n in range(0, 13):

@@ -214,3 +214,14 @@ def test_delayed_intercept_in_wind_holds_for_the_wind_timed_delay(pose, from_the
     assert hold.t_end - hold.t_start == pytest.approx(
         Wind(4 / 22, from_theta + math.pi).arc_cost(hold.radius, hold.start_heading, 1 if hold.turn == "L" else -1,
                                              hold.length / hold.radius) / 22, rel=1e-12)
+
+
+def test_scalar_piece_costs_match_the_vectorised_ones():
+    from gcs.planning.geometry import Arc, Circle, Line
+    from gcs.planning.wind import piece_cost
+    wind = Wind(0.37, 2.1)
+    for d in (1, -1):
+        arc = Arc(Circle(3.0, -1.0, 2.5, d), 0.4, 4.0)
+        assert piece_cost(wind, arc) == pytest.approx(wind.arc_cost(2.5, arc.start_heading, d, 4.0), rel=1e-14)
+    line = Line((0.0, 0.0), (3.0, 4.0))
+    assert piece_cost(wind, line) == pytest.approx(wind.line_cost(5.0, line.heading), rel=1e-15)

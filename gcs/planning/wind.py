@@ -89,13 +89,21 @@ def line_cost(wind: Wind | None, length, heading):
 
 
 def piece_cost(wind: Wind | None, piece) -> float:
-    """Va x flight time of one Arc or Line (its length with no wind)."""
+    """Va x flight time of one Arc or Line (its length with no wind). Scalar maths: the root
+    finders call this for every trial path."""
     if wind is None:
         return piece.length
+    k = wind.ratio
     if hasattr(piece, "circle"):
         c = piece.circle
-        return wind.arc_cost(c.r, piece.start_heading, c.d, piece.sweep)
-    return wind.line_cost(piece.length, piece.heading) if piece.length > 0 else 0.0
+        phi0 = piece.start_heading - wind.toward
+        phi1 = phi0 + c.d * piece.sweep
+        e = float(ellipeinc(phi1, k * k)) - float(ellipeinc(phi0, k * k))
+        return c.r * c.d * (e - k * (math.sin(phi1) - math.sin(phi0))) / (1.0 - k * k)
+    if piece.length == 0:
+        return 0.0
+    a = piece.heading - wind.toward
+    return piece.length / (k * math.cos(a) + math.sqrt(1.0 - (k * math.sin(a)) ** 2))
 
 
 def path_cost(wind: Wind | None, pieces) -> float:
