@@ -225,3 +225,26 @@ def test_scalar_piece_costs_match_the_vectorised_ones():
         assert piece_cost(wind, arc) == pytest.approx(wind.arc_cost(2.5, arc.start_heading, d, 4.0), rel=1e-14)
     line = Line((0.0, 0.0), (3.0, 4.0))
     assert piece_cost(wind, line) == pytest.approx(wind.line_cost(5.0, line.heading), rel=1e-15)
+
+
+def test_graph_distances_are_the_direct_arc_and_line_costs():
+    """Dijkstra's shortcut (course integrals at every exit, whole turns added) against each
+    arc costed on its own."""
+    from gcs.planning.geometry import TWO_PI
+    from gcs.planning.graph import Graph, Obstacle, Problem
+    wind = Wind(0.6, 2.0)
+    obs = [Obstacle(6, 8, 4.5, 4.5, "a"), Obstacle(15, 15, 4.5, 4.5, "b"), Obstacle(-5, 9, 3, 3, "c")]
+    prob = Problem(0, 0, 3.0, 7.0, 1.0 * wind.radius_factor(), 0, 25, 5, 0, obs, "avoid", wind=wind)
+    g = Graph(prob)
+    checked = 0
+    for v, u in enumerate(g.pred):
+        if u < 0:
+            continue
+        e = g.edges[v - 2]
+        c = g.circles[e.a]
+        sweep = c.sweep(g.node_phi[u], e.phi_exit)
+        sweep = 0.0 if sweep > TWO_PI - 1e-9 else sweep
+        direct = wind.arc_cost(c.r, c.heading_at(g.node_phi[u]), c.d, sweep) + e.cost
+        assert g.dist[v] == pytest.approx(g.dist[u] + direct, rel=1e-12, abs=1e-12)
+        checked += 1
+    assert checked > 5

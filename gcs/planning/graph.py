@@ -190,6 +190,10 @@ class Graph:
             es = np.array(self.out[k], dtype=int)
             self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
                                   np.array([self.edges[e].cost for e in es])))
+        wind = self.prob.wind
+        if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
+            self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
+                                  for k, (_, pe, _) in enumerate(self._out_arr)]
 
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
@@ -201,6 +205,10 @@ class Graph:
         dist[0] = dist[1] = 0.0
         done = np.zeros(n_nodes, dtype=bool)
         heap = [(0.0, 0), (0.0, 1)]
+        wind = self.prob.wind
+        if wind is not None:
+            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
+            turn = wind.turn()
         while heap:
             du, u = heapq.heappop(heap)
             if done[u]:
@@ -219,7 +227,12 @@ class Graph:
                 clear = arcs_free(b_lo, b_len, lo, sw)
             else:
                 clear = True
-            nd = du + arc_cost(self.prob.wind, self.cr[a], phi_u + dirn * (math.pi / 2), dirn, sw) + ln
+            if wind is None:
+                arc = self.cr[a] * sw
+            else:  # the integral between the two courses, with the whole turns the sweep adds
+                turns = np.round((dirn * sw + phi_u - pe) / TWO_PI)
+                arc = self.cr[a] * dirn * (self._out_integral[a] + turns * turn - node_integral[u])
+            nd = du + arc + ln
             v = es + 2
             better = clear & (nd < dist[v])
             for vi, di in zip(v[better], nd[better]):

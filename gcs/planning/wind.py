@@ -45,6 +45,15 @@ class Wind:
         k = self.ratio
         return (ellipeinc(phi, k * k) - k * np.sin(phi)) / (1.0 - k * k)
 
+    def course_integral(self, chi):
+        """Va int_0^(chi - psi_w) dphi / Vg per unit radius: an arc's cost is r d times its
+        difference between the arc's end and start courses (unwrapped)."""
+        return self._course_integral(np.asarray(chi, dtype=float) - self.toward)
+
+    def turn(self) -> float:
+        """The cost of a whole turn per unit radius, from any start: 4 E(k) / (1 - k^2)."""
+        return float(self._course_integral(2 * math.pi) - self._course_integral(0.0))
+
     def arc_cost(self, r, heading0, d, sweep):
         """Va x time of a ground arc: radius r, starting course heading0, direction d, sweep >= 0
         (floats or broadcastable arrays)."""
