@@ -86,7 +86,7 @@ def wind_cases():
 def wind_table(repeat: int) -> None:
     print("wind (avoid mode): still air; the time-weighted search on the same paths (W = 1e-9 Va); "
           "W = 0.2 Va, median of 4 directions")
-    print(f"{'case':16} {'still ms':>9} {'timed ms':>9} {'ratio':>6} {'0.2 Va ms':>10} {'ratio':>6}")
+    print(f"{'case':20} {'still ms':>9} {'timed ms':>9} {'ratio':>6} {'0.2 Va ms':>10} {'ratio':>6}")
     for name, data in wind_cases():
         t0, _, _ = timed(parse_scenario(data), "avoid", repeat)
         t1, _, _ = timed(parse_scenario(windy(data, 1e-9, 0.0)), "avoid", repeat)
@@ -95,9 +95,9 @@ def wind_table(repeat: int) -> None:
             try:
                 ts.append(timed(parse_scenario(windy(data, 0.2, from_deg)), "avoid", max(3, repeat // 4))[0])
             except GcsError as err:
-                print(f"{name:16} from {from_deg}: {err.code}: {err.reason}")
+                print(f"{name:20} from {from_deg}: {err.code}: {err.reason}")
         t2 = statistics.median(ts) if ts else math.nan
-        print(f"{name:16} {t0 * 1e3:9.2f} {t1 * 1e3:9.2f} {t1 / t0:6.2f} {t2 * 1e3:10.2f} {t2 / t0:6.2f}")
+        print(f"{name:20} {t0 * 1e3:9.2f} {t1 * 1e3:9.2f} {t1 / t0:6.2f} {t2 * 1e3:10.2f} {t2 / t0:6.2f}")
 
 
 def main():

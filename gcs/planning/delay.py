@@ -124,8 +124,9 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
             sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
             g2 = Graph(sub, base=graph)
             reach = g2.lengths_to(np.array([gx]), np.array([gy]))
-            return arc_cost(prob.wind, c.r, h0, d, alpha) + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
-                                                          int(reach.ending[0]))
+            held = arc_cost(prob.wind, c.r, h0, d, alpha)
+            return held + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
+                                                   int(reach.ending[0]))
 
         for n in GRIDS:
             # scanned in order and stopped at the first root: the least extra turning
