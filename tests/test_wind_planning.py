@@ -248,3 +248,62 @@ def test_graph_distances_are_the_direct_arc_and_line_costs():
         assert g.dist[v] == pytest.approx(g.dist[u] + direct, rel=1e-12, abs=1e-12)
         checked += 1
     assert checked > 5
+
+
+# --- random scenarios -------------------------------------------------------------------
+
+def test_every_ok_wind_plan_passes_the_verifier_and_the_nlp():
+    """Random local scenarios in random winds: an ok plan verifies with its wind and agrees with
+    IPOPT; anything else is a specific refusal."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from gcs.errors import PlanningTimeout
+    from gcs.scenario import parse_scenario
+
+    coord = st.floats(-40, 40, allow_nan=False)
+    scenario = st.fixed_dictionaries({
+        "frame": st.just("local"), "mode": st.sampled_from(["avoid", "tour"]),
+        "pursuer": st.fixed_dictionaries({
+            "x": st.just(0.0), "y": st.just(0.0), "theta": st.floats(0, 2 * math.pi),
+            "speed": st.just(8.0), "min_turn_radius": st.floats(0.3, 3)}),
+        "target": st.fixed_dictionaries({
+            "x": coord, "y": coord, "theta": st.floats(0, 2 * math.pi), "speed": st.floats(0, 6)}),
+        "airspaces": st.lists(st.fixed_dictionaries({"x": coord, "y": coord, "radius": st.floats(0.3, 6)}),
+                              max_size=3),
+        "wind": st.fixed_dictionaries({"speed": st.floats(0.05, 5), "from_theta": st.floats(-4, 4)}),
+    })
+
+    @settings(max_examples=60, deadline=None)
+    @given(scenario)
+    def check(data):
+        try:
+            plan = plan_scenario(parse_scenario(data))
+        except (InfeasibleError, PlanningTimeout) as err:
+            assert err.reason
+            return
+        assert verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s,
+                      wind=plan.wind).ok
+        assert plan.solver.nlp.max_relative_difference < 1e-6
+        assert min(s.radius for s in plan.segments if s.type == "arc") >= plan.wind.turn_radius * (1 - 1e-12)
+
+    check()
+
+
+def test_enlarged_airspace_arcs_still_land_on_storable_radii():
+    """The radius rule first, the vehicle's storable radii on top."""
+    from gcs.mavlink.profiles import get_profile
+    limits = get_profile().limits(100.0)
+    # a 260 m airspace circle: in 8 m/s of wind the 150 m turn becomes 279 m, above it
+    scn = {"frame": "local", "safety_margin": 10, "time_budget_s": 60,
+           "origin": {"lat": -35.36, "lon": 149.16, "alt_m": 100.0},
+           "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 22, "min_turn_radius": 150},
+           "target": {"x": 1800, "y": -1200, "theta": math.pi / 2, "speed": 12},
+           "airspaces": [{"name": "west", "x": 900, "y": -150, "radius": 250}],
+           "wind": {"speed": 8.0, "from_theta": 2.0}}
+    plan = plan_scenario(scn, limits=limits)
+    arcs = [s for s in plan.segments if s.type == "arc" and s.role == "airspace"]
+    assert arcs and plan.verification.ok
+    for arc in arcs:
+        assert arc.radius >= 150 * (30 / 22) ** 2
+        assert limits.storable_radius(round(arc.radius_m / limits.loiter_radius_scale, 6))
