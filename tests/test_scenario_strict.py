@@ -70,3 +70,18 @@ def test_wind_at_or_above_the_airspeed_is_refused_at_its_field():
     (path, _), = issues({**LOCAL, "wind": {"speed": LOCAL["pursuer"]["speed"] + 1, "from_theta": 0}})
     assert path == "wind.speed"
     parse_scenario({**geo, "wind": {"speed_mps": speed * 0.99, "from_deg": 90}})
+
+
+def test_the_service_refuses_unknown_fields_and_plans_in_wind(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from api.config import Settings
+    from api.main import create_app
+    with TestClient(create_app(Settings(data_dir=tmp_path / "data", plan_executor="thread"))) as client:
+        r = client.post("/v1/plans", json={**LOCAL, "wind": {"speed": 1, "from_theta": 0}, "wnd": 3})
+        assert r.status_code == 422 and {i["loc"] for i in r.json()["issues"]} == {"wnd"}
+        r = client.post("/v1/plans", json={**LOCAL, "wind": {"speed": 1.5, "from_theta": 0}, "_why": "gusty"})
+        assert r.status_code == 201, r.text
+        plan = r.json()
+        assert plan["wind"]["speed"] == 1.5 and plan["verification"]["ok"] and "_why" not in plan["scenario"]
+        assert all("ground_speed_start_mps" in s for s in plan["segments"])
