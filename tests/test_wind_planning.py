@@ -189,7 +189,8 @@ def test_geographic_wind_plan_times_the_ground_track(from_deg):
     az, _, dist = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     rel = np.radians(az - (from_deg + 180.0))
     vg = 6.0 * np.cos(rel) + np.sqrt(22.0**2 - (6.0 * np.sin(rel)) ** 2)
-    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=5e-5)
+    # (the GeoJSON's 2-degree chords are a few 1e-6 shorter than the arcs)
+    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=1e-5)
     assert plan.wind.turn_radius_m == pytest.approx(150 * (28 / 22) ** 2, rel=1e-12)
     assert plan.wind.from_deg == from_deg and plan.wind.speed_mps == pytest.approx(6.0, rel=1e-14)
 
@@ -307,3 +308,18 @@ def test_enlarged_airspace_arcs_still_land_on_storable_radii():
     for arc in arcs:
         assert arc.radius >= 150 * (30 / 22) ** 2
         assert limits.storable_radius(round(arc.radius_m / limits.loiter_radius_scale, 6))
+
+
+def test_a_long_geographic_case_is_timed_with_the_wind_on_the_ground():
+    """300 km across (Bangladesh): the wind keeps its compass direction while the plane's grid
+    turns with meridian convergence; the correction loop times the ground track against it."""
+    scn = json.loads((Path(__file__).resolve().parent.parent / "gcs" / "data" / "bangladesh.json").read_text())
+    va, w = scn["pursuer"]["speed_mps"], 40.0
+    plan = plan_scenario({**scn, "wind": {"speed_mps": w, "from_deg": 0}})
+    assert plan.verification.ok and plan.verification.geodesic.ok
+    track = next(f for f in plan.geojson["features"] if f["properties"]["role"] == "pursuer")["geometry"]["coordinates"]
+    lon, lat = np.array(track).T
+    az, _, dist = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    rel = np.radians(az - 180.0)
+    vg = w * np.cos(rel) + np.sqrt(va**2 - (w * np.sin(rel)) ** 2)
+    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=2e-5)  # 3e-4 with one plane direction

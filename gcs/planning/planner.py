@@ -336,7 +336,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
         glat, glon = (float(v) for v in target_position(t.lat, t.lon, t.heading_deg, t.speed_mps, T))
         gx, gy = (float(v) for v in frame.forward(glat, glon))
         # (2) the pursuer's planar speed from the path's mean scale factor
-        kbar, true_len = _mean_scale(frame, sol, wind)
+        kbar, true_len = _mean_scale(frame, sol, wind, scn.wind and (scn.wind.from_deg + 180.0) % 360.0)
         end = sol.pieces[-1].end if sol.pieces else (x0, y0)
         miss = _ground_distance(frame, end, (glat, glon))
         timing = true_len / p.speed_mps - T
@@ -385,23 +385,29 @@ def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
     return {"max_line_deviation_m": worst, "max_scale_error": scale_err, "line_deviation_limit_m": limit}
 
 
-def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None) -> tuple[float, float]:
+def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None,
+                wind_to_deg: float | None = None) -> tuple[float, float]:
     """(planar / ground length ratio of the path, ground length of the path).
 
     In wind both are timed: (planar time / ground time at the same airspeed, V_P x the ground
-    time), each chord at the ground speed on its course, so scaling the planar speeds by the
-    ratio makes the planar timing the ground timing."""
+    time). A planar chord is timed as the planner times it (its plane heading against the wind's
+    plane direction), a geodesic chord at the ground speed on its azimuth against the wind's
+    compass direction `wind_to_deg` (which turns against the plane's grid with meridian
+    convergence), so scaling the planar speeds by the ratio makes the planar timing the ground
+    timing."""
     plane_len = sum(p.length for p in sol.pieces)
     if plane_len == 0:
         return 1.0, 0.0
     step = max(plane_len / 2000, 1.0)
     pts = densify.join(densify.along(p.at, p.length, densify.count(p.length, step), p.end) for p in sol.pieces)
     lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
-    _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    az, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
     if wind is not None:
         g = wind.ground_factor(np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0])))
-        kbar = float(np.sum(chords / g) / np.sum(d / g))
+        # the same wind triangle on the ground: the compass angle between course and wind
+        on_ground = Wind(wind.ratio, 0.0).ground_factor(np.radians(az - wind_to_deg))
+        kbar = float(np.sum(chords / g) / np.sum(d / on_ground))
         return kbar, path_cost(wind, sol.pieces) / kbar
     kbar = float(chords.sum() / np.sum(d))
     return kbar, float(plane_len / kbar)
