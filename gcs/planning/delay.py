@@ -23,22 +23,31 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gcs.errors import InfeasibleError
-from gcs.planning.geometry import TWO_PI, Arc, turning_circle
+from gcs.planning.geometry import TWO_PI, Arc, Line, turning_circle
 from gcs.planning.graph import Graph, Problem, Route, build_path
-from gcs.planning.search import Solution, illinois
+from gcs.planning.search import Solution, at_time, illinois, leave_time
 
 # Grids over the clear part of the start turn: a coarse one first (the total grows
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
 # all straddle jumps of L.
 GRIDS = (16, 64)
 ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
+# Illinois on the graph itself (a graph per step), after the fixed structures found no
+# root: on a root it converges in under a dozen steps, on a jump of L it would take
+# forty-odd to narrow the bracket to rounding, so it stops sooner (measured over random
+# delayed scenarios: no root needed more than GRAPH_ROOT_STEPS / 2).
+GRAPH_ROOT_STEPS = 24
 FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself
+FIXED_SPLIT = 8  # steps a fixed structure is followed across a bracket from its end
 # The meeting point of a delayed intercept is where it first becomes admissible: on a
 # clearance circle the target leaves. The time search stops within eps (1e-9 of the
 # scale) inside it, where every clearance test of the delay search would be decided by
 # rounding; the crossing itself, solved exactly, is searched instead when it lies this
 # close (relative to the scale) to the found time.
 SNAP = 1e-6
+# Loops on a straight (when the start turn cannot take the delay): LOOP_SPOTS tangent points
+# along each straight, and up to LOOP_COUNTS loop counts, the tightest first.
+LOOP_SPOTS, LOOP_COUNTS = 33, 3
 
 
 @dataclass(frozen=True)
@@ -50,7 +59,21 @@ class Hold:
     next_direction: int  # direction of the turn the shortest path starts with
     shortest_length: float
     delay_s: float
-    hold_length: float
+    hold_length: float  # everything flown to absorb the delay
+    on_start: bool = True  # the path begins with a hold arc on the start circle
+    elsewhere: tuple["Extra", ...] = ()  # loops and whole turns flown along the path
+
+
+@dataclass(frozen=True)
+class Extra:
+    """Whole turns flown along the path: `loop` on a straight, or `airspace` on the
+    circle the path follows around an airspace."""
+    kind: str
+    turns: int
+    radius: float
+    direction: int
+    length: float
+    airspace: int | None = None
 
 
 def _clear_extent(graph: Graph, ci: int, phi0: float) -> float:
@@ -71,23 +94,16 @@ def _clear_extent(graph: Graph, ci: int, phi0: float) -> float:
 def exit_crossing(prob: Problem, graph: Graph, T: float) -> float:
     """The exact time at or just after T when the target leaves a clearance circle it is
     (within SNAP of the scale) on, if its meeting point is admissible then; else T."""
-    vx, vy = prob.tvx, prob.tvy
-    vv = vx * vx + vy * vy
-    if vv == 0:
+    v = math.hypot(prob.tvx, prob.tvy)
+    if v == 0:
         return T
     gx, gy = prob.target_at(T)
     best = T
     for o in prob.obstacles:
         if abs(math.hypot(gx - o.cx, gy - o.cy) - o.rc) > SNAP * prob.scale:
             continue
-        # |p0 + v t - c| = rc: the later root is where the target leaves the circle
-        wx, wy = prob.tx - o.cx, prob.ty - o.cy
-        b = wx * vx + wy * vy
-        disc = b * b - vv * (wx * wx + wy * wy - o.rc * o.rc)
-        if disc < 0:
-            continue
-        t_out = (-b + math.sqrt(disc)) / vv
-        if T <= t_out <= T + SNAP * prob.scale / math.sqrt(vv):
+        t_out = leave_time(prob, o)
+        if t_out is not None and T <= t_out <= T + SNAP * prob.scale / v:
             best = max(best, t_out)
     if best > T and not math.isfinite(graph.lengths_to(*(np.atleast_1d(v) for v in prob.target_at(best)))[0][0]):
         return T
@@ -95,12 +111,35 @@ def exit_crossing(prob: Problem, graph: Graph, T: float) -> float:
 
 
 def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
+    """Fly exactly V_P T to the earliest meeting point: on the start turn where it can,
+    else as loops on a straight of the shortest path, else as whole turns on an airspace's
+    circle with the rest on the start turn or as loops (module docstring)."""
     T = exit_crossing(prob, graph, sol.time)
     gx, gy = prob.target_at(T)
     if T != sol.time:
         length = float(graph.lengths_to(np.array([gx]), np.array([gy]))[0][0])
         sol = replace(sol, time=T, length=length, slack=prob.vp * T - length)
     total_needed = prob.vp * T
+    found = _on_start_turn(prob, graph, sol, total_needed, check)
+    if found is None:
+        shortest = at_time(prob, graph, T)
+        if shortest is not None and graph.clear.path_clear(shortest.pieces):
+            shortest = replace(shortest, grid_points=sol.grid_points, evaluations=sol.evaluations,
+                               notes=sol.notes)
+            found = _loops(prob, graph, shortest, total_needed) or \
+                _airspace_turns(prob, graph, sol, shortest, total_needed, check)
+    if found is None:
+        raise InfeasibleError(
+            f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
+            "that cannot be flown clear of the airspaces (on the start turn, as loops on a straight, or as "
+            "whole turns on an airspace's circle)")
+    return found
+
+
+def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: float, check=None) -> Solution | None:
+    """The hold as k whole turns plus an angle on a start circle, then the shortest path
+    from there, flying `total_needed` in all; None if no such hold is clear."""
+    gx, gy = prob.target_at(sol.time)
     tol = 1e-10 * max(prob.scale, total_needed)
     first = graph.circles[sol.route.circles[0]].d
     for d in (first, -first):
@@ -116,18 +155,44 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
         def total(alpha):
             if check:
                 check("absorbing the delay")
-            x, y = c.point(phi0 + d * alpha)
-            sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
-            g2 = Graph(sub, base=graph)
+            if alpha == 0.0:  # the start pose itself: the problem's own graph
+                sub, g2 = prob, graph
+            else:
+                x, y = c.point(phi0 + d * alpha)
+                sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
+                g2 = Graph(sub, base=graph)
             reach = g2.lengths_to(np.array([gx]), np.array([gy]))
             return c.r * alpha + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
                                                           int(reach.ending[0]))
+
+        def done(root):
+            value, found = total(root)
+            if abs(value - want) <= tol:
+                return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
+            return None
 
         for n in GRIDS:
             # scanned in order and stopped at the first root: the least extra turning
             alphas = np.linspace(0.0, extent * (1 - 1e-9), n + 1)
             f1 = total(float(alphas[0]))[0] - want
-            for i in range(n):
+            tried, i = set(), -1
+            while (i := i + 1) < n:
+                # The structure of the shortest path at this grid point, followed (one path
+                # per trial, not a graph) while it stays clear: where it is short of the total
+                # so is the graph, so those grid points are skipped; at its root one graph
+                # confirms it.
+                if math.isfinite(f1) and f1 < 0:
+                    root, last = _predicted(prob, graph, c, phi0, d, want, alphas, i, total, (gx, gy), tried)
+                    if root is not None and (out := done(root)) is not None:
+                        return out
+                    if last >= n:
+                        break  # short of the total on every grid point: no bracket
+                    if last > i:
+                        i = last
+                        f1 = total(float(alphas[i]))[0] - want
+                        if not (math.isfinite(f1) and f1 < 0):
+                            i -= 1  # not so after all (rounding): scan on from here
+                            continue
                 f0, f1 = f1, total(float(alphas[i + 1]))[0] - want
                 if not (math.isfinite(f0) and math.isfinite(f1)) or not (f0 < 0 <= f1):
                     continue
@@ -138,23 +203,20 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
                     root = next(_fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, (gx, gy)), None)
                     if root is None:
                         break
-                    value, found = total(root)
-                    if abs(value - want) <= tol:
-                        return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
+                    if (out := done(root)) is not None:
+                        return out
+                    value = total(root)[0]
                     if not (lo < root < hi and math.isfinite(value)):
                         break
                     if value < want:
                         lo, f0 = root, value - want
                     else:
                         hi, f1 = root, value - want
-                root = _root(lambda a: total(a)[0] - want, lo, hi, f0, f1)
-                value, found = total(root)
-                if abs(value - want) > tol:
-                    continue  # the bracket straddles a jump of L, not a root
-                return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
-    raise InfeasibleError(
-        f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
-        "that cannot be flown clear of the airspaces from the start turn")
+                root = _root(lambda a: total(a)[0] - want, lo, hi, f0, f1, GRAPH_ROOT_STEPS)
+                if (out := done(root)) is not None:
+                    return out
+                # else the bracket straddles a jump of L, not a root
+    return None
 
 
 class _Circles:
@@ -167,29 +229,72 @@ class _Circles:
         self.obstacle_of = base.obstacle_of
 
 
+def _fixed(prob, graph, c, phi0, d, want, route, goal):
+    """Total length minus `want` along a fixed route after a hold of alpha on circle c
+    (inf where the route does not exist), and the path after the hold."""
+    gx, gy = goal
+
+    def f(alpha):
+        phi = phi0 + d * alpha
+        x, y = c.point(phi)
+        sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi))
+        pieces = build_path(sub, _Circles(graph, sub), route, gx, gy)
+        return (math.inf, None) if pieces is None else (c.r * alpha + sum(p.length for p in pieces) - want, pieces)
+    return f
+
+
 def _fixed_roots(prob, graph, c, phi0, d, want, lo, hi, total, goal):
     """Roots on the structures the shortest path has at either end of [lo, hi]: each trial
-    builds one path instead of a graph. The caller checks each against the graph."""
-    gx, gy = goal
+    builds one path instead of a graph. A structure may jump (a wrapped arc comes round by
+    2 pi) away from the end it came from, so its sign change is looked for on FIXED_SPLIT
+    steps from that end. The caller checks each root against the graph."""
     for end in (hi, lo):
         _, (_, g2, node, circle, ending) = total(end)
-        route = g2.route_to(node, circle, ending)
+        f = _fixed(prob, graph, c, phi0, d, want, g2.route_to(node, circle, ending), goal)
+        steps = np.linspace(hi, lo, FIXED_SPLIT + 1) if end == hi else np.linspace(lo, hi, FIXED_SPLIT + 1)
+        f_end = f(end)[0]
+        if not math.isfinite(f_end):
+            continue
+        for a in steps[1:]:
+            f_a = f(float(a))[0]
+            if not math.isfinite(f_a):
+                break
+            if (f_a < 0) != (f_end < 0):
+                a0, a1, f0, f1 = (float(a), end, f_a, f_end) if f_a < 0 else (end, float(a), f_end, f_a)
+                if a0 > a1:
+                    a0, a1, f0, f1 = a1, a0, f1, f0
+                if f0 < 0 <= f1:
+                    yield _root(lambda a: f(a)[0], a0, a1, f0, f1)
+                break
+            end, f_end = float(a), f_a
 
-        def f(alpha):
-            phi = phi0 + d * alpha
-            x, y = c.point(phi)
-            sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi))
-            pieces = build_path(sub, _Circles(graph, sub), route, gx, gy)
-            return math.inf if pieces is None else c.r * alpha + sum(p.length for p in pieces) - want
 
-        f_lo, f_hi = f(lo), f(hi)
-        if math.isfinite(f_lo) and math.isfinite(f_hi) and f_lo < 0 <= f_hi:
-            yield _root(f, lo, hi, f_lo, f_hi)
+def _predicted(prob, graph, c, phi0, d, want, alphas, i, total, goal, tried):
+    """Follow the structure the shortest path has at grid point i along the grid (each
+    structure once): (its first root, if it stays clear up to it; the last grid point up
+    to which it stays clear and short of the total)."""
+    _, (_, g2, node, circle, ending) = total(float(alphas[i]))
+    route = g2.route_to(node, circle, ending)
+    key = (route.circles, route.ending)
+    if key in tried or g2.circles[route.circles[0]].d == d:
+        return None, i  # tried, or the hold's own circle: the total stays flat, then jumps
+    tried.add(key)
+    f = _fixed(prob, graph, c, phi0, d, want, route, goal)
+    prev = total(float(alphas[i]))[0] - want
+    for j in range(i + 1, len(alphas)):
+        value, pieces = f(float(alphas[j]))
+        if pieces is None or not math.isfinite(value) or not graph.clear.path_clear(pieces) \
+                or not graph.end_turn_clear(pieces):
+            return None, j - 1
+        if value >= 0:
+            return _root(lambda a: f(a)[0], float(alphas[j - 1]), float(alphas[j]), prev, value), j - 1
+        prev = value
+    return None, len(alphas) - 1
 
 
-def _root(f, lo: float, hi: float, f_lo: float, f_hi: float) -> float:
+def _root(f, lo: float, hi: float, f_lo: float, f_hi: float, steps: int = ROOT_STEPS) -> float:
     """Where f crosses zero in [lo, hi] (f(lo) < 0 <= f(hi)): the end with f >= 0."""
-    return illinois(f, lo, hi, f_lo, f_hi, 1e-15, ROOT_STEPS)[1]
+    return illinois(f, lo, hi, f_lo, f_hi, 1e-15, steps)[1]
 
 
 def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, ending, total_needed) -> Solution:
@@ -210,5 +315,100 @@ def _assemble(prob, sol, c, ci, phi0, d, k, alpha, sub, g2, node, circle, ending
                    total_needed - length, sol.grid_points, sol.evaluations, sol.notes + [
                        f"delay of {hold.delay_s:.6g} s absorbed by {k} whole turn(s) and "
                        f"{math.degrees(alpha):.6g} degrees more on the start turn"])
+    out.hold = hold
+    return out
+
+
+def _loops(prob: Problem, graph: Graph, shortest: Solution, total_needed: float) -> Solution | None:
+    """The delay as m whole loops of one radius r >= R_min (2 pi r m = the delay) on a
+    straight of the path, tangent to it and clear of every airspace: the place with the
+    most clearance over every straight, both sides and LOOP_SPOTS points along each,
+    trying the tightest loops first. None if the delay is under one R_min loop or no
+    loop fits."""
+    delay = total_needed - shortest.length
+    m_most = int(delay / (TWO_PI * prob.rmin) * (1 + 1e-12))
+    cl = graph.clear
+    for m in range(m_most, max(0, m_most - LOOP_COUNTS), -1):
+        r = delay / (TWO_PI * m)
+        best = None
+        for i, line in enumerate(shortest.pieces):
+            if not isinstance(line, Line) or line.length <= graph.eps:
+                continue
+            h = line.heading
+            s = line.length * (np.arange(LOOP_SPOTS) + 0.5) / LOOP_SPOTS
+            px, py = line.start[0] + s * math.cos(h), line.start[1] + s * math.sin(h)
+            for side in (1, -1):  # turning_circle's centre, vectorised
+                cx, cy = px - side * r * math.sin(h), py + side * r * math.cos(h)
+                margin = (np.hypot(cx[:, None] - cl.ox, cy[:, None] - cl.oy) - cl.orc - r).min(axis=1) \
+                    if cl.ox.size else np.full(s.size, np.inf)
+                j = int(np.argmax(margin))
+                if margin[j] >= 0 and (best is None or margin[j] > best[0]):
+                    best = (float(margin[j]), i, float(s[j]), side)
+        if best is None:
+            continue
+        _, i, at, side = best
+        line = shortest.pieces[i]
+        x, y, h = line.at(at)
+        loop = turning_circle(x, y, h, r, side)
+        if not cl.circle_clear((loop.cx, loop.cy), r):
+            continue
+        pieces = shortest.pieces[:i] + [Line(line.start, (x, y)), Arc(loop, loop.angle_of(x, y), TWO_PI * m, "hold"),
+                                        Line((x, y), line.end)] + shortest.pieces[i + 1:]
+        extra = Extra("loop", m, r, side, r * TWO_PI * m)
+        return _with_extra(prob, shortest, pieces, extra, total_needed, None,
+                           f"{m} loop(s) of radius {r:.6g} on a straight")
+    return None
+
+
+def _airspace_turns(prob: Problem, graph: Graph, sol: Solution, shortest: Solution, total_needed: float,
+                    check=None) -> Solution | None:
+    """The delay as k whole turns on the circle the path follows around an airspace, where
+    that whole circle is clear, and the rest on the start turn or as loops."""
+    tol = 1e-10 * max(prob.scale, total_needed)
+    for arc in shortest.pieces:
+        if not (isinstance(arc, Arc) and arc.airspace is not None):
+            continue
+        c = arc.circle
+        if not graph.clear.arc_clear(c, arc.phi0, TWO_PI - 1e-9):
+            continue
+        turn = TWO_PI * c.r
+        for k in range(int((total_needed - shortest.length) // turn), 0, -1):
+            extra = Extra("airspace", k, c.r, c.d, k * turn, arc.airspace)
+            rest = total_needed - k * turn
+            if rest - shortest.length <= tol:
+                held = shortest
+            else:
+                held = _on_start_turn(prob, graph, sol, rest, check) or _loops(prob, graph, shortest, rest)
+            if held is None:
+                continue
+            j = next((j for j, p in enumerate(held.pieces) if isinstance(p, Arc) and p.airspace == arc.airspace
+                      and p.circle == c and p.role != "hold"), None)
+            if j is None:
+                continue  # the path after the start turn's hold goes another way
+            p = held.pieces[j]
+            pieces = held.pieces[:j] + [Arc(c, p.phi0, TWO_PI * k, "hold", p.airspace)] + held.pieces[j:]
+            return _with_extra(prob, held, pieces, extra, total_needed, held.hold,
+                               f"{k} whole turn(s) on the circle around airspace {prob.obstacles[arc.airspace].name}")
+    return None
+
+
+def _with_extra(prob, base: Solution, pieces, extra: Extra, total_needed: float, hold: Hold | None,
+                text: str) -> Solution:
+    """`base` with `extra` flown along it (pieces): the Solution and its Hold."""
+    length = sum(p.length for p in pieces)
+    shortest = hold.shortest_length if hold else base.length
+    delay_s = (total_needed - shortest) / prob.vp
+    if hold is None:
+        hold = Hold(extra.direction, extra.turns, 0.0, False, extra.direction, shortest, delay_s, extra.length,
+                    on_start=False, elsewhere=(extra,))
+        notes = base.notes + [f"delay of {delay_s:.6g} s absorbed by {text}"]
+    else:
+        hold = replace(hold, delay_s=delay_s, hold_length=hold.hold_length + extra.length,
+                       elsewhere=hold.elsewhere + (extra,))
+        # the note of the part held before, restated with the whole delay
+        notes = base.notes[:-1] + [f"delay of {delay_s:.6g} s absorbed by {text}, and "
+                                   + base.notes[-1].split(" absorbed by ", 1)[1]]
+    out = Solution(base.time, base.route, pieces, length, total_needed - length, base.grid_points, base.evaluations,
+                   notes)
     out.hold = hold
     return out

@@ -86,9 +86,13 @@ def delay_doc(pl: Solved) -> Delay | None:
     h = pl.sol.hold
     if h is None:
         return None
+    ways = (["start-turn extension"] if h.on_start else []) + [
+        f"{e.turns} loop(s) on a straight" if e.kind == "loop" else
+        f"{e.turns} whole turn(s) around airspace {pl.names[e.airspace]}" for e in h.elsewhere]
+    kinds = [s for s in ("hold arc", "arc" if not h.merged else None) if s] if h.on_start else []
     return Delay(delay_s=h.delay_s, shortest_length=h.shortest_length, hold_length=h.hold_length,
-                 absorbed_by="start-turn extension",
-                 segment_kinds=[s for s in ("hold arc", "arc" if not h.merged else None) if s],
+                 absorbed_by=" and ".join(ways),
+                 segment_kinds=kinds + [f"{e.kind} hold arc" for e in h.elsewhere],
                  full_turns=h.full_turns, extra_angle_rad=h.extra_angle, turn="L" if h.direction > 0 else "R")
 
 

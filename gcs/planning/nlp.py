@@ -104,13 +104,15 @@ def _build(k: int, hold: bool, turn: bool):
 
 
 def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, guess,
-          hold: tuple[float, int] | None = None, turn: float | None = None) -> NlpResult:
+          hold: tuple[float, int] | None = None, turn: float | None = None, extra: float = 0.0) -> NlpResult:
     """Solve the model for one structure.
 
     start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
     guess: (arcs, lines, target_length) from the geometric solution; hold: (length of
     the hold arc on the start circle, direction of the turn after it), with l_T fixed;
-    turn: the length of a C C ending's second arc (the last line is then fixed at 0).
+    turn: the length of a C C ending's second arc (the last line is then fixed at 0);
+    extra: a length flown besides the structure (loops or whole turns absorbing a delay),
+    which only enters the timing constraint.
     """
     k = len(wrapped)
     s = rmin  # length unit
@@ -132,11 +134,14 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
         lbx[2 * k + 1] = ubx[2 * k + 1] = 0.0  # the C C ending has no line
     solver = _solver(k, hold is not None, turn is not None)
     t0 = time.perf_counter()
-    out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+    # the timing constraint (last): ratio * (pursuer + extra) - l_T = 0
+    g0 = np.zeros(2 * k + 3)
+    g0[-1] = -speed_ratio * extra / s
+    out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=g0, ubg=g0)
     dt = time.perf_counter() - t0
     stats = solver.stats()
     xs = np.asarray(out["x"]).ravel() * s
     return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
                      xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[2 * k + 2]), dt,
                      float(xs[2 * k + 3]) if hold else 0.0, float(xs[-1]) if turn is not None else 0.0,
-                     float(np.max(np.abs(np.asarray(out["g"])))) if out["g"].numel() else 0.0)
+                     float(np.max(np.abs(np.asarray(out["g"]).ravel() - g0))) if out["g"].numel() else 0.0)

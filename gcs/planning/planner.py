@@ -28,7 +28,7 @@ from gcs import densify
 from gcs.planning import document, nlp
 from gcs.errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
 from gcs.frame import GEOD, Frame, target_position, wrap_lon
-from gcs.planning.geometry import Arc
+from gcs.planning.geometry import Arc, Line
 from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
@@ -401,9 +401,10 @@ def _cross_check(pl: Planned) -> NlpCheck:
     pieces = list(sol.pieces)
     hold = None
     h = sol.hold
-    if h is not None and not h.merged:
+    if h is not None and h.on_start and not h.merged:
         hold_arc = pieces.pop(0)
         hold = (hold_arc.length, h.next_direction)
+    pieces, along = _without_extras(pieces)
     turn = pieces.pop(-2).length if sol.route.ending else None  # the C C ending's second arc
     arcs = [p.length for p in pieces[0::2]]
     lines = [p.length for p in pieces[1::2]]
@@ -411,7 +412,7 @@ def _cross_check(pl: Planned) -> NlpCheck:
     res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
-                    (arcs, lines, lt), hold, turn)
+                    (arcs, lines, lt), hold, turn, along)
     extra = ([hold[0]] if hold else []) + ([turn] if turn is not None else [])
     geo_x = np.array(arcs + lines + [lt] + extra)
     nlp_x = np.array(res.arcs + res.lines + [res.target_length] + ([res.hold] if hold else [])
@@ -421,10 +422,25 @@ def _cross_check(pl: Planned) -> NlpCheck:
     if res.constraint_violation > NLP_MAX_VIOLATION or diff > NLP_AGREEMENT:
         raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative "
                           f"(constraint violation {res.constraint_violation:.3g})")
+    notes = ["delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
+             if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
+             if turn is not None else "", f"a length of {along:.6g} flown as loops or whole turns along the path, "
+             "in the timing constraint" if along else ""]
     return NlpCheck(status=res.status, success=res.success, iterations=res.iterations, solve_s=res.solve_s,
                     max_relative_difference=diff, constraint_violation=res.constraint_violation,
                     f_nlp=float(nlp_x.sum()), f_geometric=float(geo_x.sum()),
-                    note="; ".join(n for n in (
-                        "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
-                        if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
-                        if turn is not None else "") if n) or None)
+                    note="; ".join(n for n in notes if n) or None)
+
+
+def _without_extras(pieces: list) -> tuple[list, float]:
+    """The path without the loops and whole turns a delay added along it (hold arcs after
+    the first piece), the straights a loop split joined again, and their total length."""
+    out, extra = [], 0.0
+    for i, p in enumerate(pieces):
+        if i > 0 and p.role == "hold":
+            extra += p.length
+        elif out and isinstance(p, Line) and isinstance(out[-1], Line):
+            out[-1] = Line(out[-1].start, p.end)
+        else:
+            out.append(p)
+    return out, extra

@@ -164,6 +164,15 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and graph.end_turn_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
 
+    note = ["shortest admissible path is shorter than V_P T at the earliest intercept"]
+    # Mostly the meeting point becomes admissible as the target leaves a clearance circle
+    # it is inside at lo: nothing before that crossing is (but the last eps of it, where
+    # rounding decides), so the crossing itself is the time, solved exactly.
+    for t in sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi):
+        if admissible(t):
+            _, pieces = f(t)
+            length = float(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
+            return Solution(t, route, pieces, length, prob.vp * t - length, m, evals, notes=note)
     a, b = lo, hi
     for _ in range(200):
         c = 0.5 * (a + b)
@@ -175,8 +184,29 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
             a = c
     _, pieces = f(b)
     length = sum(p.length for p in pieces)
-    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals,
-                    notes=["shortest admissible path is shorter than V_P T at the earliest intercept"])
+    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals, notes=note)
+
+
+def leave_time(prob: Problem, o) -> float | None:
+    """When the target leaves obstacle o's clearance circle (the later root of
+    |p0 + v t - c| = rc), or None if its track misses the circle."""
+    vx, vy = prob.tvx, prob.tvy
+    vv = vx * vx + vy * vy
+    wx, wy = prob.tx - o.cx, prob.ty - o.cy
+    b = wx * vx + wy * vy
+    disc = b * b - vv * (wx * wx + wy * wy - o.rc * o.rc)
+    if vv == 0 or disc < 0:
+        return None
+    return (-b + math.sqrt(disc)) / vv
+
+
+def _leaving(prob: Problem, o, t0: float) -> float | None:
+    """The time after t0 the target leaves o's clearance circle, if it is inside at t0."""
+    t = leave_time(prob, o)
+    if t is None or t <= t0:
+        return None
+    gx, gy = prob.target_at(t0)
+    return t if math.hypot(gx - o.cx, gy - o.cy) < o.rc else None
 
 
 def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
