@@ -47,7 +47,7 @@ class ArcSegment(_Doc):
     end_heading: float
     t_start: float = Field(description="planned time at the segment start, s")
     t_end: float
-    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay, at the start) or 'exit'")
+    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay: on the start turn, loops on a straight, or whole turns around an airspace) or 'exit'")
     airspace: str | None = Field(None, description="name of the airspace this arc wraps")
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None

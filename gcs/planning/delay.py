@@ -33,10 +33,10 @@ from gcs.planning.search import Solution, at_time, illinois, leave_time
 GRIDS = (16, 64)
 ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
 # Illinois on the graph itself (a graph per step), after the fixed structures found no
-# root: on a root it converges in under a dozen steps, on a jump of L it would take
-# forty-odd to narrow the bracket to rounding, so it stops sooner (measured over random
-# delayed scenarios: no root needed more than GRAPH_ROOT_STEPS / 2).
-GRAPH_ROOT_STEPS = 24
+# root: it rarely finds one then (3 times in the planner tests, none in 300 random delayed
+# scenarios), and on a jump of L it would take forty-odd steps to narrow the bracket to
+# rounding, so it stops after GRAPH_ROOT_STEPS.
+GRAPH_ROOT_STEPS = 16
 FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself
 FIXED_SPLIT = 8  # steps a fixed structure is followed across a bracket from its end
 # The meeting point of a delayed intercept is where it first becomes admissible: on a
@@ -48,6 +48,7 @@ SNAP = 1e-6
 # Loops on a straight (when the start turn cannot take the delay): LOOP_SPOTS tangent points
 # along each straight, and up to LOOP_COUNTS loop counts, the tightest first.
 LOOP_SPOTS, LOOP_COUNTS = 33, 3
+GRAPHS_KEPT = 512  # graphs from start-turn poses kept across calls (a few MB at most)
 
 
 @dataclass(frozen=True)
@@ -110,24 +111,27 @@ def exit_crossing(prob: Problem, graph: Graph, T: float) -> float:
     return best
 
 
-def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
+def absorb(prob: Problem, graph: Graph, sol: Solution, check=None, graphs: dict | None = None) -> Solution:
     """Fly exactly V_P T to the earliest meeting point: on the start turn where it can,
     else as loops on a straight of the shortest path, else as whole turns on an airspace's
-    circle with the rest on the start turn or as loops (module docstring)."""
+    circle with the rest on the start turn or as loops (module docstring). `graphs` keeps
+    the graphs from poses on the start turn for another call with the same problem and
+    another meeting time (they do not depend on the target)."""
     T = exit_crossing(prob, graph, sol.time)
     gx, gy = prob.target_at(T)
     if T != sol.time:
         length = float(graph.lengths_to(np.array([gx]), np.array([gy]))[0][0])
         sol = replace(sol, time=T, length=length, slack=prob.vp * T - length)
     total_needed = prob.vp * T
-    found = _on_start_turn(prob, graph, sol, total_needed, check)
+    graphs = {} if graphs is None else graphs
+    found = _on_start_turn(prob, graph, sol, total_needed, check, graphs)
     if found is None:
         shortest = at_time(prob, graph, T)
         if shortest is not None and graph.clear.path_clear(shortest.pieces):
             shortest = replace(shortest, grid_points=sol.grid_points, evaluations=sol.evaluations,
                                notes=sol.notes)
             found = _loops(prob, graph, shortest, total_needed) or \
-                _airspace_turns(prob, graph, sol, shortest, total_needed, check)
+                _airspace_turns(prob, graph, sol, shortest, total_needed, check, graphs)
     if found is None:
         raise InfeasibleError(
             f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
@@ -136,7 +140,8 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None) -> Solution:
     return found
 
 
-def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: float, check=None) -> Solution | None:
+def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: float, check=None,
+                   graphs: dict | None = None) -> Solution | None:
     """The hold as k whole turns plus an angle on a start circle, then the shortest path
     from there, flying `total_needed` in all; None if no such hold is clear."""
     gx, gy = prob.target_at(sol.time)
@@ -160,7 +165,11 @@ def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: flo
             else:
                 x, y = c.point(phi0 + d * alpha)
                 sub = replace(prob, x0=x, y0=y, theta0=c.heading_at(phi0 + d * alpha))
-                g2 = Graph(sub, base=graph)
+                g2 = graphs.get((d, alpha)) if graphs is not None else None
+                if g2 is None:
+                    g2 = Graph(sub, base=graph)
+                    if graphs is not None and len(graphs) < GRAPHS_KEPT:
+                        graphs[(d, alpha)] = g2
             reach = g2.lengths_to(np.array([gx]), np.array([gy]))
             return c.r * alpha + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
                                                           int(reach.ending[0]))
@@ -361,7 +370,7 @@ def _loops(prob: Problem, graph: Graph, shortest: Solution, total_needed: float)
 
 
 def _airspace_turns(prob: Problem, graph: Graph, sol: Solution, shortest: Solution, total_needed: float,
-                    check=None) -> Solution | None:
+                    check=None, graphs: dict | None = None) -> Solution | None:
     """The delay as k whole turns on the circle the path follows around an airspace, where
     that whole circle is clear, and the rest on the start turn or as loops."""
     tol = 1e-10 * max(prob.scale, total_needed)
@@ -378,7 +387,7 @@ def _airspace_turns(prob: Problem, graph: Graph, sol: Solution, shortest: Soluti
             if rest - shortest.length <= tol:
                 held = shortest
             else:
-                held = _on_start_turn(prob, graph, sol, rest, check) or _loops(prob, graph, shortest, rest)
+                held = _on_start_turn(prob, graph, sol, rest, check, graphs) or _loops(prob, graph, shortest, rest)
             if held is None:
                 continue
             j = next((j for j, p in enumerate(held.pieces) if isinstance(p, Arc) and p.airspace == arc.airspace

@@ -216,13 +216,14 @@ def _later_delay(prob: Problem, graph: Graph, sol: Solution, clock: "_Clock") ->
     is the first later time a hold can be flown, stepped on the search grid
     and bisected on whether the hold exists."""
     step, horizon = time_step(prob), prob.horizon or default_horizon(prob)
+    graphs = {}  # the graphs from poses on the start turn serve every trial time
 
     def held(t):
         at = at_time(prob, graph, t)
         if at is None or at.slack < 0:
             return None
         try:
-            return absorb(prob, graph, at, clock.check)
+            return absorb(prob, graph, at, clock.check, graphs)
         except InfeasibleError:
             return None
 
