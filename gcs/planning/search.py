@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
-from gcs.planning.graph import Graph, Problem, Route, build_path
+from gcs.planning.graph import Graph, Problem, Reach, Route, build_path
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128
@@ -62,7 +62,16 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
         nonlocal evals
         evals += len(ts)
         gx, gy = prob.target_at(ts)
-        reach = graph.lengths_to(gx, gy)
+        clear = graph.clear.points_clear(gx, gy)
+        if clear.all():
+            reach = graph.lengths_to(gx, gy)
+        else:  # a target inside an airspace has no admissible path: only the others are solved
+            none = np.full(ts.shape, -1)
+            reach = Reach(np.full(ts.shape, np.inf), none, none.copy(), np.zeros(ts.shape, dtype=int))
+            if clear.any():
+                part = graph.lengths_to(gx[clear], gy[clear])
+                for whole, some in zip(reach, part):
+                    whole[clear] = some
         return reach.length - prob.vp * ts, reach
 
     ts = np.linspace(0.0, horizon, m)
