@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
-from gcs.planning.graph import Graph, Problem, Route, build_path
+from gcs.planning.graph import Graph, Problem, Reach, Route, build_path
 from gcs.planning.wind import path_cost
 
 GRID_MIN, GRID_MAX = 64, 4096
@@ -70,7 +70,16 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
         nonlocal evals
         evals += len(ts)
         gx, gy = prob.target_at(ts)
-        reach = graph.lengths_to(gx, gy)
+        clear = graph.clear.points_clear(gx, gy)
+        if clear.all():
+            reach = graph.lengths_to(gx, gy)
+        else:  # a target inside an airspace has no admissible path: only the others are solved
+            none = np.full(ts.shape, -1)
+            reach = Reach(np.full(ts.shape, np.inf), none, none.copy(), np.zeros(ts.shape, dtype=int))
+            if clear.any():
+                part = graph.lengths_to(gx[clear], gy[clear])
+                for whole, some in zip(reach, part):
+                    whole[clear] = some
         return reach.length - prob.vp * ts, reach
 
     ts = np.linspace(0.0, horizon, m)
@@ -172,6 +181,15 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and graph.end_turn_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
 
+    note = ["shortest admissible path is shorter than V_P T at the earliest intercept"]
+    # Mostly the meeting point becomes admissible as the target leaves a clearance circle
+    # it is inside at lo: nothing before that crossing is (but the last eps of it, where
+    # rounding decides), so the crossing itself is the time, solved exactly.
+    for t in sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi):
+        if admissible(t):
+            _, pieces = f(t)
+            length = float(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
+            return Solution(t, route, pieces, length, prob.vp * t - length, m, evals, notes=note)
     a, b = lo, hi
     for _ in range(200):
         c = 0.5 * (a + b)
@@ -183,8 +201,29 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
             a = c
     _, pieces = f(b)
     length = path_cost(prob.wind, pieces)
-    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals,
-                    notes=["shortest admissible path is shorter than V_P T at the earliest intercept"])
+    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals, notes=note)
+
+
+def leave_time(prob: Problem, o) -> float | None:
+    """When the target leaves obstacle o's clearance circle (the later root of
+    |p0 + v t - c| = rc), or None if its track misses the circle."""
+    vx, vy = prob.tvx, prob.tvy
+    vv = vx * vx + vy * vy
+    wx, wy = prob.tx - o.cx, prob.ty - o.cy
+    b = wx * vx + wy * vy
+    disc = b * b - vv * (wx * wx + wy * wy - o.rc * o.rc)
+    if vv == 0 or disc < 0:
+        return None
+    return (-b + math.sqrt(disc)) / vv
+
+
+def _leaving(prob: Problem, o, t0: float) -> float | None:
+    """The time after t0 the target leaves o's clearance circle, if it is inside at t0."""
+    t = leave_time(prob, o)
+    if t is None or t <= t0:
+        return None
+    gx, gy = prob.target_at(t0)
+    return t if math.hypot(gx - o.cx, gy - o.cy) < o.rc else None
 
 
 def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
