@@ -323,3 +323,20 @@ def test_a_long_geographic_case_is_timed_with_the_wind_on_the_ground():
     rel = np.radians(az - 180.0)
     vg = w * np.cos(rel) + np.sqrt(va**2 - (w * np.sin(rel)) ** 2)
     assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=2e-5)  # 3e-4 with one plane direction
+
+
+def test_a_delay_flown_as_loops_on_a_straight_is_timed_through_the_wind():
+    from test_delay_elsewhere import LOOPED
+    w, from_theta = 1.5, 0.0
+    plan = plan_scenario({**LOOPED, "wind": {"speed": w, "from_theta": from_theta}})
+    assert "loop(s) on a straight" in plan.delay.absorbed_by and plan.verification.ok
+    va = LOOPED["pursuer"]["speed"]
+    loop = next(s for s in plan.segments if s.role == "hold")
+    assert loop.radius >= LOOPED["pursuer"]["min_turn_radius"] * ((va + w) / va) ** 2
+    turns = loop.length / (2 * math.pi * loop.radius)
+    assert turns == pytest.approx(round(turns), abs=1e-9)
+    # whole loops take the full-circle time through the wind, and that is the delay
+    circle_s = 4 * loop.radius * va * ellipe((w / va) ** 2) / (va**2 - w**2)
+    assert loop.t_end - loop.t_start == pytest.approx(round(turns) * circle_s, rel=1e-12)
+    assert loop.t_end - loop.t_start == pytest.approx(plan.delay.delay_s, rel=1e-9)
+    assert "flight time in the wind" in plan.solver.nlp.note

@@ -455,7 +455,7 @@ def _cross_check(pl: Planned) -> NlpCheck:
     notes = ["delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
              if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
              if turn is not None else "", f"a length of {along:.6g} flown as loops or whole turns along the path, "
-             "in the timing constraint" if along else ""]
+             "in the timing constraint" + (" (V_P x its flight time in the wind)" if prob.wind else "") if along else ""]
     return NlpCheck(status=res.status, success=res.success, iterations=res.iterations, solve_s=res.solve_s,
                     max_relative_difference=diff, constraint_violation=res.constraint_violation,
                     f_nlp=float(nlp_x.sum()), f_geometric=float(geo_x.sum()),
