@@ -57,6 +57,13 @@ class Wind:
     def arc_cost(self, r, heading0, d, sweep):
         """Va x time of a ground arc: radius r, starting course heading0, direction d, sweep >= 0
         (floats or broadcastable arrays)."""
+        if all(isinstance(v, (float, int)) for v in (r, heading0, d, sweep)):
+            # one arc (the root finders' trials): scalar maths, without array overhead
+            k = self.ratio
+            phi0 = heading0 - self.toward
+            phi1 = phi0 + d * sweep
+            e = float(ellipeinc(phi1, k * k)) - float(ellipeinc(phi0, k * k))
+            return r * d * (e - k * (math.sin(phi1) - math.sin(phi0))) / (1.0 - k * k)
         phi0 = np.asarray(heading0, dtype=float) - self.toward
         phi1 = phi0 + np.asarray(d) * np.asarray(sweep)
         out = np.asarray(r) * np.asarray(d) * (self._course_integral(phi1) - self._course_integral(phi0))
@@ -102,15 +109,12 @@ def piece_cost(wind: Wind | None, piece) -> float:
     finders call this for every trial path."""
     if wind is None:
         return piece.length
-    k = wind.ratio
     if hasattr(piece, "circle"):
         c = piece.circle
-        phi0 = piece.start_heading - wind.toward
-        phi1 = phi0 + c.d * piece.sweep
-        e = float(ellipeinc(phi1, k * k)) - float(ellipeinc(phi0, k * k))
-        return c.r * c.d * (e - k * (math.sin(phi1) - math.sin(phi0))) / (1.0 - k * k)
+        return wind.arc_cost(float(c.r), float(piece.start_heading), int(c.d), float(piece.sweep))
     if piece.length == 0:
         return 0.0
+    k = wind.ratio
     a = piece.heading - wind.toward
     return piece.length / (k * math.cos(a) + math.sqrt(1.0 - (k * math.sin(a)) ** 2))
 
