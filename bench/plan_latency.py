@@ -83,13 +83,25 @@ def wind_cases():
         yield "delayed " + name, slow
 
 
+def interleaved(scenarios, repeat: int) -> list[float]:
+    """Median times of plans made in turn, so a change in the machine's load hits each alike."""
+    for scn in scenarios:
+        plan_scenario(scn, mode="avoid")  # warm
+    times = [[] for _ in scenarios]
+    for _ in range(repeat):
+        for scn, ts in zip(scenarios, times):
+            t0 = time.perf_counter()
+            plan_scenario(scn, mode="avoid")
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) for ts in times]
+
+
 def wind_table(repeat: int) -> None:
-    print("wind (avoid mode): still air; the time-weighted search on the same paths (W = 1e-9 Va); "
-          "W = 0.2 Va, median of 4 directions")
+    print("wind (avoid mode): still air and the time-weighted search on the same paths (W = 1e-9 Va), "
+          "timed in turn; W = 0.2 Va, median of 4 directions")
     print(f"{'case':20} {'still ms':>9} {'timed ms':>9} {'ratio':>6} {'0.2 Va ms':>10} {'ratio':>6}")
     for name, data in wind_cases():
-        t0, _, _ = timed(parse_scenario(data), "avoid", repeat)
-        t1, _, _ = timed(parse_scenario(windy(data, 1e-9, 0.0)), "avoid", repeat)
+        t0, t1 = interleaved([parse_scenario(data), parse_scenario(windy(data, 1e-9, 0.0))], repeat)
         ts = []
         for from_deg in (0, 90, 180, 270):
             try:
