@@ -102,7 +102,9 @@ class FrameDoc(_Doc):
 
 class PursuerDoc(_Doc):
     """Start pose and limits in plane units and as given. For wgs84 plans `speed` is the
-    ground speed times the path's mean scale factor."""
+    ground speed times the path's mean scale factor; in wind it is the true airspeed (so
+    scaled), `theta` the ground course, and `min_turn_radius` the still-air R_min (the
+    enlarged radius is `Plan.wind.turn_radius`)."""
 
     x: float
     y: float

@@ -7,7 +7,8 @@ ground course chi the wind triangle gives the ground speed
     Vg(chi) = W cos(chi - psi_w) + sqrt(Va^2 - (W sin(chi - psi_w))^2),
 
 and an arc of radius r from course chi0 to chi1 takes r |int dchi / Vg|, in closed form with
-the incomplete elliptic integral of the second kind (phi = chi - psi_w, k = W / Va):
+the incomplete elliptic integral of the second kind (phi = chi - psi_w, k = W / Va; scipy's
+ellipeinc(phi, k^2)):
 
     int dphi / Vg = (Va E(phi, k) - W sin phi) / (Va^2 - W^2).
 
