@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from gcs.errors import InfeasibleError
 from gcs.mavlink.mission import build_mission
+from gcs.planning import delay
 from gcs.planning.planner import plan_scenario
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_delay_sweep import assert_never_inside
@@ -72,6 +73,43 @@ def test_the_loops_are_one_loiter_turns_item():
     assert (lat, lon) == pytest.approx(tuple(loop.center_latlon), abs=1.5e-7)
     assert turns[0].param3 > 0 and loop.turn == "R"  # ArduPilot: positive radius = clockwise
     assert turns[0].param4 == 1.0  # leaves on the tangent, back onto the straight
+
+
+# Two small airspaces beside the start block both start turns within about 60 degrees; the
+# target comes out of airspace-1 at t = 3 / 0.7 s.
+BOXED_IN = {"frame": "local", "mode": "avoid", "time_budget_s": 60,
+            "pursuer": {"x": 0, "y": 0, "theta": 0.0, "speed": 8, "min_turn_radius": 1},
+            "target": {"x": 15, "y": 0, "theta": math.pi / 2, "speed": 0.7},
+            "airspaces": [{"x": 15, "y": 0, "radius": 3}, {"x": 0, "y": 2.4, "radius": 0.5},
+                          {"x": 0, "y": -2.4, "radius": 0.5}]}
+
+
+def test_boxed_in_the_delay_is_flown_as_loops():
+    plan = plan_scenario(BOXED_IN)
+    assert plan.delay.absorbed_by == "3 loop(s) on a straight"
+    assert plan.intercept.time_s == pytest.approx(3 / 0.7, rel=1e-12)
+
+
+def test_without_room_for_loops_whole_turns_around_the_airspace_take_the_delay(monkeypatch):
+    # As where no straight has room for a loop: a whole turn on the clear circle around
+    # airspace-1 (2 pi 3 units) and the rest on the start turn.
+    monkeypatch.setattr(delay, "_loops", lambda *args: None)
+    plan = plan_scenario(BOXED_IN)
+    assert plan.verification.ok, plan.verification.failures
+    assert plan.intercept.time_s == pytest.approx(3 / 0.7, rel=1e-12)
+    assert plan.delay.absorbed_by == "start-turn extension and 1 whole turn(s) around airspace airspace-1"
+    assert plan.pursuer_length == pytest.approx(plan.pursuer.speed * plan.intercept.time_s, rel=1e-12)
+    holds = [(i, s) for i, s in enumerate(plan.segments) if s.role == "hold"]
+    assert [i for i, _ in holds] == [0, 3]
+    turn, around = holds[1][1], plan.segments[4]
+    assert around.role == "airspace" and around.airspace == "airspace-1"
+    assert turn.center == around.center == (15.0, 0.0) and turn.radius == around.radius == 3.0
+    assert turn.length == pytest.approx(2 * math.pi * 3.0, rel=1e-12)
+    assert math.dist(turn.start, turn.end) < 1e-9 and math.dist(turn.end, around.start) < 1e-9
+    assert sum(s.length for _, s in holds) == pytest.approx(plan.delay.hold_length, rel=1e-12)
+    assert "flown as loops or whole turns" in plan.solver.nlp.note
+    assert plan.solver.nlp.max_relative_difference < 1e-6
+    assert_never_inside(plan)
 
 
 leaving_among_others = st.fixed_dictionaries({

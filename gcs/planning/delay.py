@@ -3,16 +3,25 @@
 When the meeting point only becomes admissible at the earliest intercept time T*
 (the target leaves an airspace, or an airspace stops hiding its track), the shortest
 path to it is shorter than V_P T*, and a fixed-wing pursuer cannot wait. The delay is
-absorbed by extending the start turn, where it is clear: turn k whole circles plus an
-angle alpha on a start turning circle, then fly the shortest admissible path from
-there. The total R (2 pi k + alpha) + L(alpha) is continuous in alpha except where L
-jumps, and grows from L* at alpha = 0 towards L* + 2 pi R; alpha is bracketed on a
-grid, the root solved on a fixed structure where the graph agrees (else by regula
-falsi on the graph), and a bracket across a jump of L is rejected. Whole circles are
-used only when the whole start circle is clear of airspaces. Keeping the hold at the
-start keeps the intercept at the earliest T and the rest of the structure as the
-search found it. The meeting point is first put exactly on the clearance circle the
-target leaves (exit_crossing), so rounding decides none of this (docs/planner.md).
+absorbed, in this order of preference:
+
+1. On the start turn, where it is clear: k whole circles plus an angle alpha on a start
+   turning circle, then the shortest admissible path from there. The total
+   R (2 pi k + alpha) + L(alpha) is continuous in alpha except where L jumps, and grows
+   from L* towards L* + 2 pi R. It is scanned on a grid; the structure of the shortest
+   path at a grid point is followed along the grid with one path per step (no graph),
+   which skips the grid points where it stays clear and short, and its root is confirmed
+   by one graph. Brackets are solved on the structures at their ends (else briefly by
+   regula falsi on the graph), and a bracket across a jump of L is rejected. Whole
+   circles only when the whole start circle is clear.
+2. As m whole loops of one radius r >= R_min, 2 pi r m = the delay, tangent to a straight
+   of the shortest path where the whole loop is clear (the most clearance of all places).
+3. As k whole turns on the circle the path follows around an airspace, where that whole
+   circle is clear, the rest on the start turn (1) or as loops (2).
+
+Each keeps the intercept at the earliest T. The meeting point is first put exactly on
+the clearance circle the target leaves (exit_crossing), so rounding decides none of
+this (docs/planner.md). The planner meets the target later only when none applies.
 """
 from __future__ import annotations
 
@@ -36,7 +45,7 @@ ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
 # root: it rarely finds one then (3 times in the planner tests, none in 300 random delayed
 # scenarios), and on a jump of L it would take forty-odd steps to narrow the bracket to
 # rounding, so it stops after GRAPH_ROOT_STEPS.
-GRAPH_ROOT_STEPS = 16
+GRAPH_ROOT_STEPS = 8
 FIXED_ROUNDS = 4  # rounds of fixed-structure roots before Illinois on the graph itself
 FIXED_SPLIT = 8  # steps a fixed structure is followed across a bracket from its end
 # The meeting point of a delayed intercept is where it first becomes admissible: on a
@@ -335,10 +344,10 @@ def _loops(prob: Problem, graph: Graph, shortest: Solution, total_needed: float)
     trying the tightest loops first. None if the delay is under one R_min loop or no
     loop fits."""
     delay = total_needed - shortest.length
-    m_most = int(delay / (TWO_PI * prob.rmin) * (1 + 1e-12))
+    m_most = int(delay // (TWO_PI * prob.rmin))
     cl = graph.clear
     for m in range(m_most, max(0, m_most - LOOP_COUNTS), -1):
-        r = delay / (TWO_PI * m)
+        r = max(delay / (TWO_PI * m), prob.rmin)  # never below R_min by rounding
         best = None
         for i, line in enumerate(shortest.pieces):
             if not isinstance(line, Line) or line.length <= graph.eps:
