@@ -11,6 +11,7 @@ import json
 import math
 import random
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -45,6 +46,7 @@ def scaling_scenario(n: int, seed: int) -> dict:
             "target": {"x": 110, "y": 40, "theta": -2.0, "speed": 2}, "airspaces": air}
 
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 DELAYED = json.loads((Path(__file__).resolve().parent.parent / "tests" / "data" / "delayed-sweep.json").read_text())
 
 
@@ -65,6 +67,12 @@ def delayed_pairs():
     three = {**base, "airspaces": base["airspaces"] + [{"x": 1200, "y": 700, "radius": 250},
                                                        {"x": 1300, "y": -800, "radius": 300}]}
     yield "local, 3 air", three, {**three, "target": outside}
+    # both start turns blocked at once: the delay is flown as loops on a straight
+    from test_delay_elsewhere import LOOPED, leaving_time
+    t = LOOPED["target"]
+    ahead = leaving_time(LOOPED) * t["speed"] + 1.0
+    moved = {**t, "x": t["x"] + ahead * math.cos(t["theta"]), "y": t["y"] + ahead * math.sin(t["theta"])}
+    yield "loops", LOOPED, {**LOOPED, "target": moved}
 
 
 def main():
@@ -80,8 +88,8 @@ def main():
     print()
     print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6}")
     for name, slow, plain in delayed_pairs():
-        t_d, _, plan = timed(parse_scenario(slow), "avoid", args.repeat)
-        t_u, _, _ = timed(parse_scenario(plain), "avoid", args.repeat)
+        t_d, _, plan = timed(parse_scenario(slow), None, args.repeat)
+        t_u, _, _ = timed(parse_scenario(plain), None, args.repeat)
         assert plan.delay is not None, name
         print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f}")
     print()

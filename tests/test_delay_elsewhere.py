@@ -20,8 +20,9 @@ from gcs.planning.planner import plan_scenario
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_delay_sweep import assert_never_inside
 
-# The pursuer starts 2.1 units from an airspace the target is leaving, heading past it:
-# both start circles run into the airspace at once, so no start-turn hold is clear.
+# The pursuer starts 2.1 units from an airspace the target is leaving: the left start turn
+# runs into it after 104 degrees, and on the right one (whole turns and an angle) the total
+# jumps over V_P T, so no start-turn hold flies exactly on time.
 LOOPED = {"frame": "local", "mode": "tour", "safety_margin": 0.2, "time_budget_s": 60,
           "pursuer": {"x": 0, "y": 0, "theta": 4.89433265625946, "speed": 7.509799364841866,
                       "min_turn_radius": 0.38041214019608627},

@@ -38,7 +38,7 @@ from gcs.planning.search import Solution, at_time, illinois, leave_time
 
 # Grids over the clear part of the start turn: a coarse one first (the total grows
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
-# all straddle jumps of L.
+# all straddle jumps of L and no loop fits on a straight.
 GRIDS = (16, 64)
 ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
 # Illinois on the graph itself (a graph per step), after the fixed structures found no
@@ -133,14 +133,17 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None, graphs: dict 
         sol = replace(sol, time=T, length=length, slack=prob.vp * T - length)
     total_needed = prob.vp * T
     graphs = {} if graphs is None else graphs
-    found = _on_start_turn(prob, graph, sol, total_needed, check, graphs)
+    # the start turn's coarse grid, then loops (cheap: no graph), then its fine grid
+    found = _on_start_turn(prob, graph, sol, total_needed, check, graphs, GRIDS[:1])
     if found is None:
         shortest = at_time(prob, graph, T)
         if shortest is not None and graph.clear.path_clear(shortest.pieces):
             shortest = replace(shortest, grid_points=sol.grid_points, evaluations=sol.evaluations,
                                notes=sol.notes)
-            found = _loops(prob, graph, shortest, total_needed) or \
-                _airspace_turns(prob, graph, sol, shortest, total_needed, check, graphs)
+            found = _loops(prob, graph, shortest, total_needed)
+        found = found or _on_start_turn(prob, graph, sol, total_needed, check, graphs, GRIDS[1:])
+        if found is None and shortest is not None and graph.clear.path_clear(shortest.pieces):
+            found = _airspace_turns(prob, graph, sol, shortest, total_needed, check, graphs)
     if found is None:
         raise InfeasibleError(
             f"the earliest intercept (t = {T:.6g} s) needs a delay of {(total_needed - sol.length) / prob.vp:.6g} s "
@@ -150,7 +153,7 @@ def absorb(prob: Problem, graph: Graph, sol: Solution, check=None, graphs: dict 
 
 
 def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: float, check=None,
-                   graphs: dict | None = None) -> Solution | None:
+                   graphs: dict | None = None, grids=GRIDS) -> Solution | None:
     """The hold as k whole turns plus an angle on a start circle, then the shortest path
     from there, flying `total_needed` in all; None if no such hold is clear."""
     gx, gy = prob.target_at(sol.time)
@@ -189,7 +192,7 @@ def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: flo
                 return _assemble(prob, sol, c, ci, phi0, d, k, root, *found, total_needed)
             return None
 
-        for n in GRIDS:
+        for n in grids:
             # scanned in order and stopped at the first root: the least extra turning
             alphas = np.linspace(0.0, extent * (1 - 1e-9), n + 1)
             f1 = total(float(alphas[0]))[0] - want
