@@ -89,6 +89,9 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
     if k == 0:
         return _solve_at(prob, graph, 0.0, g, m, evals)
     lo, hi = ts[k - 1], ts[k]
+    crossed = _crossing(prob, graph, lo, hi, m, evals)
+    if crossed is not None:
+        return crossed
     for _ in range(REFINE_LEVELS):
         sub = np.linspace(lo, hi, REFINE_POINTS)
         gs, *_ = g(sub)
@@ -173,15 +176,9 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and graph.end_turn_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
 
-    note = ["shortest admissible path is shorter than V_P T at the earliest intercept"]
-    # Mostly the meeting point becomes admissible as the target leaves a clearance circle
-    # it is inside at lo: nothing before that crossing is (but the last eps of it, where
-    # rounding decides), so the crossing itself is the time, solved exactly.
-    for t in sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi):
-        if admissible(t):
-            _, pieces = f(t)
-            length = float(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
-            return Solution(t, route, pieces, length, prob.vp * t - length, m, evals, notes=note)
+    crossed = _crossing(prob, graph, lo, hi, m, evals)
+    if crossed is not None:
+        return crossed
     a, b = lo, hi
     for _ in range(200):
         c = 0.5 * (a + b)
@@ -193,7 +190,34 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
             a = c
     _, pieces = f(b)
     length = sum(p.length for p in pieces)
-    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals, notes=note)
+    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals, notes=[EARLY])
+
+
+EARLY = "shortest admissible path is shorter than V_P T at the earliest intercept"
+
+
+def _crossing(prob: Problem, graph: Graph, lo: float, hi: float, m, evals) -> Solution | None:
+    """The intercept at the first time in (lo, hi] the target leaves a clearance circle it is
+    inside at lo, if the pursuer can be there by then (the rest is a delay).
+
+    Mostly that is how a meeting point becomes admissible; nothing before the crossing is
+    (but its last eps, where rounding decides), so it is the earliest intercept, solved
+    exactly. None if there is no such crossing or the pursuer cannot make it.
+    """
+    times = sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi)
+    if not times:
+        return None
+    t = times[0]
+    gx, gy = prob.target_at(t)
+    reach = graph.lengths_to(np.atleast_1d(gx), np.atleast_1d(gy))
+    length = float(reach.length[0])
+    if not (math.isfinite(length) and length <= prob.vp * t):
+        return None
+    route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
+    pieces = build_path(prob, graph, route, gx, gy)
+    if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
+        return None
+    return Solution(t, route, pieces, length, prob.vp * t - length, m, evals, notes=[EARLY])
 
 
 def leave_time(prob: Problem, o) -> float | None:
