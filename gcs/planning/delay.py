@@ -19,6 +19,7 @@ absorbed, in this order of preference:
 3. As k whole turns on the circle the path follows around an airspace, where that whole
    circle is clear, the rest on the start turn (1) or as loops (2).
 
+Loops cost no graph, so they are tried between the start turn's coarse and fine grids.
 Each keeps the intercept at the earliest T. The meeting point is first put exactly on
 the clearance circle the target leaves (exit_crossing), so rounding decides none of
 this (docs/planner.md). The planner meets the target later only when none applies.
