@@ -340,3 +340,19 @@ def test_a_delay_flown_as_loops_on_a_straight_is_timed_through_the_wind():
     assert loop.t_end - loop.t_start == pytest.approx(round(turns) * circle_s, rel=1e-12)
     assert loop.t_end - loop.t_start == pytest.approx(plan.delay.delay_s, rel=1e-9)
     assert "flight time in the wind" in plan.solver.nlp.note
+
+
+@pytest.mark.parametrize("from_theta", [3.1, 4.7])
+def test_whole_turns_around_an_airspace_take_a_delay_timed_through_the_wind(monkeypatch, from_theta):
+    from gcs.planning import delay
+    from test_delay_elsewhere import BOXED_IN
+    monkeypatch.setattr(delay, "_loops", lambda *args: None)  # as where no straight has room for a loop
+    w = 0.4
+    plan = plan_scenario({**BOXED_IN, "wind": {"speed": w, "from_theta": from_theta}})
+    assert plan.delay.absorbed_by == "start-turn extension and 1 whole turn(s) around airspace airspace-1"
+    assert plan.verification.ok and plan.solver.nlp.max_relative_difference < 1e-6
+    assert plan.intercept.time_s == pytest.approx(3 / 0.7, rel=1e-12)
+    va = BOXED_IN["pursuer"]["speed"]
+    around = next(s for s in plan.segments if s.role == "hold" and s.airspace)
+    circle_s = 4 * around.radius * va * ellipe((w / va) ** 2) / (va**2 - w**2)
+    assert around.t_end - around.t_start == pytest.approx(circle_s, rel=1e-12)
