@@ -195,18 +195,21 @@ def test_etas_never_decrease():
         assert all(b >= a for a, b in zip(etas, etas[1:]))
 
 
-def test_arc_followed_by_arc_is_a_loiter_exiting_toward_a_waypoint_where_the_arcs_meet():
+def test_arc_followed_by_arc_is_a_loiter_exiting_toward_an_aim_point_reached_at_once():
     plan = hand_plan([("L", 150.0, 60.0), ("R", 150.0, 60.0), ("S", 300.0)])
     m = build_mission(plan, lim_bank_deg=45.0)
     path = m.items[2:m.intercept_seq + 1]
     assert [i.command for i in path] == [LOITER, WAYPOINT, LOITER, WAYPOINT]
-    # Both exit on the tangent: ArduPlane leaves a loiter only once heading for the next waypoint. The
-    # second counts 20 deg less (60 - 20 = 40 deg = 28.4/256 turn): it starts counting past the junction.
+    # Both exit on the tangent: ArduPlane leaves a loiter only once heading for the next waypoint.
+    # Each counts its own arc (60 deg = 42.7/256 turn, rounded down): the second starts on its
+    # circle where the arcs meet.
     assert [(i.param1 * 256, i.param3, i.param4) for i in (path[0], path[2])] == [(42.0, -150.0, 1.0),
-                                                                                (28.0, 150.0, 1.0)]
-    # The junction waypoint: on the first arc's end tangent, 0.05 radii (7.5 m) past its end.
+                                                                                (42.0, 150.0, 1.0)]
+    # The aim point: on the first arc's end tangent, 120 m past its end, so a few metres of
+    # cross-track turn its bearing by a few degrees only; its 255 m acceptance radius (the most
+    # ArduPlane stores) covers every exit point, so it is reached at once.
     end = plan.segments[0].end_latlon
-    assert ground(latlon(path[1]), end) == pytest.approx(7.5, abs=0.02) and path[1].param2 == 1.0
+    assert ground(latlon(path[1]), end) == pytest.approx(120.0, abs=0.05) and path[1].param2 == 255.0
     az = GEOD.inv(end[1], end[0], path[1].y * 1e-7, path[1].x * 1e-7)[0]
     assert abs((az - (90.0 - math.degrees(plan.segments[0].end_heading)) + 180) % 360 - 180) < 0.5
     assert any("arc 0: another arc follows" in line for line in m.report) and m.fallbacks == 0
@@ -221,7 +224,7 @@ def test_a_hold_of_whole_turns_and_an_angle_flies_as_loiters():
     path = m.items[2:m.intercept_seq + 1]
     assert [(i.command, i.param1, i.param3, i.param4) for i in path] == [
         (LOITER, 2.0, -150.0, 0.0), (LOITER, 85 / 256, -150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0),
-        (LOITER, 17 / 256, 150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0)]  # 45 - 20 deg counted
+        (LOITER, 32 / 256, 150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0)]  # 45 deg counted
     assert m.fallbacks == 0
 
 

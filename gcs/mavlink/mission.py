@@ -30,10 +30,10 @@ ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
 # ArduPlane (navigation.cpp update_loiter) flies a loiter radius of 1 m or less as WP_LOITER_RAD.
 SMALLEST_RADIUS_M = 1.0
-JUNCTION_AHEAD = 0.05  # where a loiter followed by another arc exits toward, in radii (_junction)
-# Arc a loiter entered from a junction waypoint leaves uncounted: the straight to the waypoint
-# and the circle's capture (tuned on the mock: 10-40 deg all fly the delayed cases alike).
-JUNCTION_LEAD = math.radians(20.0)
+# A loiter followed by another arc exits toward an aim waypoint AIM_AHEAD_M along the tangent
+# where the arcs meet, "reached" within AIM_ACCEPT_M, i.e. at once (_aim).
+AIM_AHEAD_M = 120.0
+AIM_ACCEPT_M = 255.0  # the largest acceptance radius ArduPlane stores (a uint8)
 # An arc that ends a path or exit leg exits toward a waypoint at its own end: a count that ran
 # past that point would leave the waypoint behind and circle again, so it stops this much short
 # (more than the few degrees a late start of the count costs) and the heading check, which
@@ -226,13 +226,13 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
     The last item exits on the tangent (param4 = 1): once its turns are done ArduPlane waits
     for the heading to line up with the next waypoint, so the fraction is rounded down and
     the heading check finishes it at the tangent point. `lead` (radians) shortens the count
-    further (to 0 turns at least: then the heading check alone ends it): JUNCTION_LEAD for an
-    arc entered from a junction waypoint (`_junction`), which starts counting only after that
-    waypoint and the circle's capture; END_LEAD for an arc that ends at its own waypoint.
+    further (to 0 turns at least: then the heading check alone ends it): END_LEAD for an arc
+    that ends at its own waypoint. An arc entered from another arc's aim waypoint (`_aim`)
+    starts on its circle where the arcs meet and counts from there, so it needs no lead.
     """
     prof = ctx.profile
     planned_m = _radius_m(ctx, arc)
-    after_junction = lead > 0.0
+    shortened = lead > 0.0
     turns = max(0.0, _sweep(arc) - lead) / (2.0 * math.pi)
     label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
     radius, note = _loiter_radius(ctx, planned_m)
@@ -249,7 +249,7 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
         return MissionItem(0, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                            f32(n_turns), 0.0, f32(signed), exit_flag, x, y, f32(ctx.alt), eta_s=eta)
 
-    if not prof.quantised or (after_junction and turns < 1.0 / 256.0):
+    if not prof.quantised or (shortened and turns < 1.0 / 256.0):
         ctx.reserve(1, f"{label} as a loiter")
         return [item(turns if not prof.quantised else 0.0, 1.0, arc.t_end)]
     whole = math.floor(turns + 1e-9)
@@ -273,20 +273,24 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
     return out
 
 
-def _junction(ctx: _Context, arc: ArcSegment, idx: int) -> MissionItem:
-    """The waypoint an arc's loiter exits toward when another arc follows.
+def _aim(ctx: _Context, arc: ArcSegment, idx: int) -> MissionItem:
+    """The waypoint a loiter exits toward when another arc follows it.
 
-    ArduPlane leaves a loiter only once heading for the next waypoint (verify_loiter_heading),
-    and the next arc's centre lies across the turn. A waypoint on the tangent, JUNCTION_AHEAD
-    radii past the point where the arcs meet, lines the heading up at that point, and still
-    does when the turn count finishes a little late (it starts after the circle is captured).
-    The straight to it strays JUNCTION_AHEAD^2 / 2 radii (0.1 %) from the next arc; farther
-    ahead (0.25 radii) the mock's delayed cases arrived 0.4-1.3 s late instead of 0.2-0.7 s.
+    ArduPlane leaves a loiter once its turns are done and its course is within 10 deg of the
+    bearing to the next waypoint (verify_loiter_heading, ModeLoiter::isHeadingLinedUp). The
+    next arc's centre lies across the turn, so the builder aims the exit at a point on the
+    tangent where the arcs meet, AIM_AHEAD_M ahead: far enough that a few metres of
+    cross-track at the exit turn the bearing by a few degrees only (a point 7.5 m ahead
+    turned it by 28 deg for 4 m, so the exit was missed and a whole circle flown). Its
+    acceptance radius AIM_ACCEPT_M is larger than its distance from any exit point, so it is
+    reached at the next mission update and the next loiter starts where the arcs meet.
     """
-    d = JUNCTION_AHEAD * arc.radius
+    d = AIM_AHEAD_M / ctx.unit
     ahead = (arc.end[0] + d * math.cos(arc.end_heading), arc.end[1] + d * math.sin(arc.end_heading))
     ctx.reserve(1, f"the waypoint joining arc {idx} to the next arc")
-    return ctx.waypoint(ahead, None, arc.t_end + d * ctx.unit / ctx.speed, d * ctx.unit)
+    x, y = ctx.latlon_ints(ahead)
+    return MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0,
+                       AIM_ACCEPT_M, 0.0, 0.0, x, y, f32(ctx.alt), eta_s=arc.t_end)
 
 
 def _same_circle(a: ArcSegment, b: ArcSegment) -> bool:
@@ -313,23 +317,21 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
             counts: dict[str, int]) -> list[MissionItem]:
     out: list[MissionItem] = []
     segments = _merge_arcs(segments) if arc_mode == "loiter" else segments
-    junction = False  # the previous arc's loiter ended at a junction waypoint
     for i, seg in enumerate(segments):
         if isinstance(seg, LineSegment):
             ctx.reserve(1, "a straight segment")
             out.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end, seg.length * ctx.unit))
-            junction = False
             continue
         items = None
         if arc_mode == "loiter":
             nxt = segments[i + 1] if i + 1 < len(segments) else None
             if nxt is not None:
-                items = _loiter(ctx, seg, i, report, lead=JUNCTION_LEAD if junction else 0.0)
-                junction = items is not None and not isinstance(nxt, LineSegment)
-                if junction:
-                    items.append(_junction(ctx, seg, i))
-                    report.append(f"arc {i}: another arc follows; its loiter exits on the tangent toward a "
-                                  f"waypoint {JUNCTION_AHEAD:g} x its radius ahead of the point where the arcs meet")
+                items = _loiter(ctx, seg, i, report)
+                if items is not None and not isinstance(nxt, LineSegment):
+                    items.append(_aim(ctx, seg, i))
+                    report.append(f"arc {i}: another arc follows; its loiter exits toward a waypoint "
+                                  f"{AIM_AHEAD_M:g} m ahead on the tangent where the arcs meet, reached at once "
+                                  f"(acceptance {AIM_ACCEPT_M:g} m)")
             else:
                 # The last arc ends at a point that must be a waypoint (the intercept, or
                 # the end of the exit leg before the final loiter).
