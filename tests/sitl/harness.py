@@ -5,7 +5,8 @@ The flight, all in simulated time:
      wait until the aircraft is straight and level on the far leg;
   2. predict the state `lead_s` ahead on that leg, build the scenario from it, plan with gcs
      (the simulation slowed to SLOW_SPEEDUP meanwhile, so planning does not eat the lead);
-  3. upload the plan's mission with gcs on its own link (SERIAL1), without starting it;
+  3. upload the plan's mission with gcs on its own link (SERIAL1), without starting it,
+     its airspeed commanded with the ratio `FlightSetup.airspeed_ratio` names (below);
   4. send the MISSION_SET_CURRENT message (item 1) as the aircraft passes the predicted
      start point, and record the track through the intercept, the exit leg and part of the
      final loiter;
@@ -22,6 +23,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.frame import GEOD
+from gcs.mavlink.airdata import MEASURED, AirspeedRatio
 from gcs.mavlink.link import Vehicle
 from gcs.mavlink.session import VehicleSession
 from gcs.mavlink.items import MissionItem
@@ -41,6 +43,8 @@ FAR_LEG_M = 40_000.0
 TAKEOFF_SIM_S = 150.0
 SETTLE_S = 8.0  # straight and level this long before the start state is predicted
 LEAD_S = 15.0  # the planned start lies this far (simulated seconds) ahead of the aircraft
+LIM_BANK_DEG = 45.0  # NAVL1_LIM_BANK with the "commanded" ratio: no loiter radius scaling at 150 m and up
+RATIO_SAMPLE_S, RATIO_SETTLE_S, RATIO_ROUNDS = 10.0, 20.0, 2  # commanded_ratio
 START_TRIES = 3  # a start point passed before the upload finished is predicted again
 
 
@@ -65,6 +69,17 @@ class FlightSetup:
     wind_from_deg: float = 0.0
     params: dict[str, float] = field(default_factory=dict)  # any further parameters
     loiter_turns_after: float = 1.0  # final-loiter circles recorded after the exit leg
+    # The ratio k the mission's airspeed is commanded with (planned TAS / k):
+    #  "commanded": measured by the harness on the settled far leg as true airspeed over the
+    #     airspeed the aircraft was told to hold (AIRSPEED_CRUISE). This SITL's airspeed sensor
+    #     model applies EAS2TAS twice (its README): TECS holds the commanded EAS on a reading
+    #     VFR_HUD does not show, so the aircraft flies EAS x EAS2TAS^2 while TAS / VFR_HUD.airspeed
+    #     gives EAS2TAS (+0.3 % at 100 m, 8 % at 1,600 m). On a real aircraft the two agree.
+    #     With this ratio the harness also sets NAVL1_LIM_BANK (LIM_BANK_DEG) and tells gcs so:
+    #     ArduPlane then flies loiter radii as commanded, since its radius scaling uses its own
+    #     EAS2TAS, not the doubled one this k measures.
+    #  "link": gcs measures TAS / VFR_HUD.airspeed itself on its link (the product's rule).
+    airspeed_ratio: str = "commanded"
 
 
 @dataclass
@@ -109,9 +124,11 @@ def upload_items(url: str, items: list[MissionItem]) -> None:
         v.upload(items)
 
 
-def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float):
+def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float,
+                      eas2tas: AirspeedRatio | None = None):
     """The plan's mission, uploaded and read back by gcs; not started. Returns the Mission."""
-    with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
+    extra = {"eas2tas": eas2tas, "lim_bank_deg": LIM_BANK_DEG} if eas2tas is not None else {}
+    with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m, **extra) as session:
         return session.connect(url, timeout_s=20.0).run(verify=True, start=False).mission
 
 
@@ -137,7 +154,8 @@ def take_off(sitl: Sitl, setup: FlightSetup) -> None:
     """Parameters, takeoff mission, AUTO, arm; returns once settled on the far leg."""
     params = {"ARMING_CHECK": 0, "AIRSPEED_CRUISE": setup.speed_mps,
               "AIRSPEED_MAX": max(30.0, setup.speed_mps + 5.0),
-              "SIM_WIND_SPD": setup.wind_mps, "SIM_WIND_DIR": setup.wind_from_deg, **setup.params}
+              "SIM_WIND_SPD": setup.wind_mps, "SIM_WIND_DIR": setup.wind_from_deg,
+              **({"NAVL1_LIM_BANK": LIM_BANK_DEG} if setup.airspeed_ratio == "commanded" else {}), **setup.params}
     for name, value in params.items():
         sitl.set_param(name, value)
     lat, lon, alt, hdg = sitl.home
@@ -178,6 +196,57 @@ def take_off(sitl: Sitl, setup: FlightSetup) -> None:
                         + ", ".join(f"{k} {v:.2f}" for k, v in stats.items())) from None
 
 
+def true_airspeed(p: dict, wind: tuple[float, float]) -> float:
+    """|ground velocity - wind| from a position report and the simulated wind (from deg, m/s).
+
+    The simulation's own wind, not the autopilot's WIND estimate: with this SITL's airspeed
+    sensor model the estimate absorbs the sensor's error (1.8 m/s of "tailwind" at 1,600 m
+    in still air), and ground speed minus it gives back the sensor's airspeed.
+    """
+    frm, spd = wind
+    wn, we = -spd * math.cos(math.radians(frm)), -spd * math.sin(math.radians(frm))
+    return math.hypot(p["vn"] - wn, p["ve"] - we)
+
+
+def mean_true_airspeed(sitl: Sitl, setup: FlightSetup, sim_s: float) -> float:
+    """Mean true airspeed over the next sim_s simulated seconds."""
+    seen: dict[int, float] = {}
+
+    def collect() -> bool:
+        p = sitl.tm.position
+        if p is not None:
+            seen.setdefault(p["time_boot_ms"], true_airspeed(p, (setup.wind_from_deg, setup.wind_mps)))
+        return len(seen) > 1 and max(seen) - min(seen) >= 1000.0 * sim_s
+
+    sitl.wait(collect, sim_s + 5.0, "measuring the true airspeed on the far leg")
+    return float(np.mean(list(seen.values())))
+
+
+def commanded_ratio(sitl: Sitl, setup: FlightSetup) -> AirspeedRatio | None:
+    """The ratio setup.airspeed_ratio names (None: gcs measures its own on its link).
+
+    "commanded": k = true airspeed / AIRSPEED_CRUISE on the far leg, measured once at the
+    cruise speed, then again after AIRSPEED_CRUISE is set to planned TAS / k, so the final k is
+    measured at the mission's own airspeed (the airframe's throttle and the sensor model are
+    not quite linear) and the aircraft reaches the start point at the planned speed.
+    """
+    if setup.airspeed_ratio == "link":
+        return None
+    if setup.airspeed_ratio != "commanded":
+        raise ValueError(f"airspeed_ratio must be 'commanded' or 'link', not {setup.airspeed_ratio!r}")
+    cruise = setup.speed_mps
+    tas = mean_true_airspeed(sitl, setup, RATIO_SAMPLE_S)
+    for _ in range(RATIO_ROUNDS):
+        cruise = setup.speed_mps * cruise / tas
+        sitl.set_param("AIRSPEED_CRUISE", cruise)
+        sitl.sleep_sim(RATIO_SETTLE_S, "settling on the new cruise airspeed")
+        tas = mean_true_airspeed(sitl, setup, RATIO_SAMPLE_S)
+    k = tas / cruise
+    return AirspeedRatio(k, MEASURED, f"true airspeed {tas:.3f} m/s over the commanded AIRSPEED_CRUISE "
+                                      f"{cruise:.3f} m/s on the settled far leg (the SITL harness: this SITL's "
+                                      "airspeed sensor model applies EAS2TAS twice)")
+
+
 def predict(sitl: Sitl, lead_s: float, alt_m: float) -> Start:
     p = sitl.tm.position
     course = math.degrees(math.atan2(p["ve"], p["vn"]))
@@ -199,6 +268,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
     home_amsl_m = sitl.home[2] if home_amsl_m is None else home_amsl_m
     wait_ready(sitl)
     take_off(sitl, setup)
+    ratio = commanded_ratio(sitl, setup)
     tm = sitl.tm
     for _ in range(START_TRIES):
         sitl.set_param("SIM_SPEEDUP", SLOW_SPEEDUP)
@@ -206,7 +276,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
         plan = plan_scenario(parse_scenario(scenario_at(start)))
         if not plan.ok:
             raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
-        mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m)
+        mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m, ratio)
         sitl.pump()
         if along(start, tm.position) < -2.0 * start.ground_speed_mps:
             break

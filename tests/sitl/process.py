@@ -220,7 +220,7 @@ class Sitl:
             tm.wind = (msg.direction % 360.0, msg.speed)
         elif kind == "GLOBAL_POSITION_INT":
             pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat * 1e-7, "lon": msg.lon * 1e-7,
-                   "alt_m": msg.relative_alt * 1e-3, "vn": msg.vx * 0.01, "ve": msg.vy * 0.01}
+                   "alt_m": msg.relative_alt * 1e-3, "vn": msg.vx * 0.01, "ve": msg.vy * 0.01, "airspeed": tm.airspeed}
             tm.position = pos
             if tm.recording:
                 tm.track.append(pos)
