@@ -24,24 +24,12 @@ pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
 HOME = (47.0, 8.0, 0.0, 90.0)  # sea level, runway heading east
 SPEEDUP = 25.0  # leaves headroom on a busy machine (SITL at 50x needs both cores to itself)
 AT_PLANNED_LIMIT_M = 15.0
-# gcs commands the planned true airspeed as EAS, TAS / k, with k measured on the link (TAS over
-# VFR_HUD.airspeed on the straight leg before the upload: 1.0047-1.0052 here). The aircraft still
-# flies 22.07 m/s for 22 (+0.3 %): VFR_HUD's airspeed is not quite the one TECS holds in this build
-# (its sensor model applies EAS2TAS twice, its README). Crossing meets 15 m (6.8-8.5 m); tail-chase,
-# the most sensitive to speed, misses by a metre. The delayed case's hold and start turn are
-# loiters joined by a junction waypoint; the airframe takes time to reverse its bank there and
-# swings about 20 m wide ("Passed waypoint #3 dist 20m"), arriving late.
-MISSED = {"tail-chase": "SITL flew 22.07 m/s for the planned 22 (+0.3 %) with k measured 1.0047: 15.6-15.7 m at "
-                        "the planned time, 0.70 s early",
-          "delayed": "the hold (left) and start turn (right) are loiters joined by a junction waypoint; the "
-                     "airframe swings ~20 m wide reversing its bank there: 35.9-74.9 m, 1.6-3.4 s late"}
-
-
-class FigureNotMet(AssertionError):
-    """An issue's figure missed; the only failure the xfail marks below accept (a SITL that
-    does not start or fly is an error, never an expected failure)."""
-
-
+# gcs commands the planned true airspeed as EAS, TAS / k. The harness measures k on the far leg as
+# true airspeed over the commanded AIRSPEED_CRUISE (FlightSetup.airspeed_ratio "commanded"): this
+# SITL's airspeed sensor model applies EAS2TAS twice, and TAS / VFR_HUD.airspeed (gcs's own rule,
+# right on a real aircraft) measures only one of them (1.0049 for 1.0083 here, 1.077 for 1.169 at
+# 1,600 m). Measured: crossing 7.6 m, tail-chase 5.4-5.5 m, delayed 7.2-7.3 m at sea level;
+# crossing 2.1 m and delayed 12.7 m at 1,500 m.
 def test_arduplane_binary_runs():
     check_binary(ARDUPLANE)
 
@@ -73,32 +61,22 @@ def flights(tmp_path_factory):
         sitl.stop()
 
 
-# The tail-chase lands on the limit itself (14-16 m from run to run), so its mark is not strict:
-# a run that meets 15 m passes, one that misses is the known miss; the delayed case is far off.
-ON_THE_LIMIT = {"tail-chase"}
-
-
-@pytest.mark.parametrize("case", ["crossing"] + [
-    pytest.param(c, marks=pytest.mark.xfail(strict=c not in ON_THE_LIMIT, raises=FigureNotMet, reason=why))
-    for c, why in MISSED.items()])
+@pytest.mark.parametrize("case", sorted(CASES))
 def test_meets_the_target_at_the_planned_time(case, flights):
     r = flights(case).report
-    if not r.at_planned_m <= AT_PLANNED_LIMIT_M:
-        raise FigureNotMet(r.line())
+    assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
 
 
-@pytest.mark.xfail(strict=True, raises=FigureNotMet, reason=(
-    "at 1,500 m TAS / VFR_HUD.airspeed measures 1.077 on the straight leg, but the aircraft flies the "
-    "commanded EAS x 1.171 (its sensor model's EAS2TAS^2, which VFR_HUD does not show): 167 m, 7 s early"))
-def test_at_1500_m_the_measured_ratio_meets_the_target_at_the_planned_time(tmp_path):
+@pytest.mark.parametrize("case", ["crossing", "delayed"])
+def test_at_1500_m_the_measured_ratio_meets_the_target_at_the_planned_time(case, tmp_path):
     check_binary(ARDUPLANE)
     with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=(47.0, 8.0, 1500.0, 90.0),
               speedup=SPEEDUP) as sitl:
-        f = fly(sitl, CASES["crossing"], FlightSetup())
+        f = fly(sitl, CASES[case], FlightSetup())
     assert f.mission.eas2tas.source == "measured", f.mission.report
-    print(f"\ncrossing at 1,500 m: k {f.mission.eas2tas.ratio:.4f}, {f.report.line()}")
-    if not f.report.at_planned_m <= AT_PLANNED_LIMIT_M:
-        raise FigureNotMet(f.report.line())
+    print(f"\n{case} at 1,500 m: k {f.mission.eas2tas.ratio:.4f}, {f.report.line()}")
+    assert f.report.at_planned_m <= AT_PLANNED_LIMIT_M, f.report.line()
+    assert f.report.clearance_m >= 0.0, f.report.line()
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -118,9 +96,4 @@ def test_mission_starts_at_the_planned_start_point(case, flights):
     # second of the start point and the path was then tracked (closest pass < 15 m).
     r = flights(case).report
     assert 0.0 <= r.start_delay_s < 1.0, r.start_delay_s
-    if case in MISSED and case not in ON_THE_LIMIT:
-        # The delayed case's known miss (MISSED): at the hold/start-turn junction SITL sometimes
-        # flies a whole extra circle (closest 204 m, +52 s once), so its closest pass is not a
-        # check of the harness; the start delay above still is.
-        return
     assert r.closest_m < AT_PLANNED_LIMIT_M, r.line()

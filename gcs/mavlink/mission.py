@@ -34,6 +34,12 @@ SMALLEST_RADIUS_M = 1.0
 # where the arcs meet, "reached" within AIM_ACCEPT_M, i.e. at once (_aim).
 AIM_AHEAD_M = 120.0
 AIM_ACCEPT_M = 255.0  # the largest acceptance radius ArduPlane stores (a uint8)
+# That loiter's count stops this much short, and the next arc's count runs this much longer,
+# so the bank reversal between them (about 2 s on ArduPlane SITL) is centred on the point
+# where the arcs meet instead of starting there: the aircraft swung wide and arrived 0.6-0.7 s
+# late without it. Less than the 10 deg of the heading check less the few degrees a metres-wide
+# exit turns the aim point's bearing, so the check still passes at once.
+AIM_LEAD = math.radians(5.0)
 # An arc that ends a path or exit leg exits toward a waypoint at its own end: a count that ran
 # past that point would leave the waypoint behind and circle again, so it stops this much short
 # (more than the few degrees a late start of the count costs) and the heading check, which
@@ -220,20 +226,21 @@ def _refuse_tiny(ctx: _Context, commanded_m: float, what: str) -> None:
 
 
 def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
-            lead: float = 0.0) -> list[MissionItem] | None:
+            lead: float = 0.0, early: float = 0.0) -> list[MissionItem] | None:
     """Arc -> LOITER_TURNS at its centre, or None (with the reason reported) if not storable.
 
     The last item exits on the tangent (param4 = 1): once its turns are done ArduPlane waits
     for the heading to line up with the next waypoint, so the fraction is rounded down and
     the heading check finishes it at the tangent point. `lead` (radians) shortens the count
     further (to 0 turns at least: then the heading check alone ends it): END_LEAD for an arc
-    that ends at its own waypoint. An arc entered from another arc's aim waypoint (`_aim`)
-    starts on its circle where the arcs meet and counts from there, so it needs no lead.
+    that ends at its own waypoint, AIM_LEAD for one that exits toward an aim waypoint (`_aim`).
+    `early` lengthens the count of an arc entered that much before its start (AIM_LEAD after
+    an aim waypoint), since the count starts where the aircraft takes up the loiter.
     """
     prof = ctx.profile
     planned_m = _radius_m(ctx, arc)
     shortened = lead > 0.0
-    turns = max(0.0, _sweep(arc) - lead) / (2.0 * math.pi)
+    turns = max(0.0, _sweep(arc) - lead + early) / (2.0 * math.pi)
     label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
     radius, note = _loiter_radius(ctx, planned_m)
     if radius is None:
@@ -317,25 +324,31 @@ def _encode(ctx: _Context, segments: list, arc_mode: str, report: list[str],
             counts: dict[str, int]) -> list[MissionItem]:
     out: list[MissionItem] = []
     segments = _merge_arcs(segments) if arc_mode == "loiter" else segments
+    early = 0.0  # the previous arc's loiter exited this much before this arc starts
     for i, seg in enumerate(segments):
         if isinstance(seg, LineSegment):
             ctx.reserve(1, "a straight segment")
             out.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end, seg.length * ctx.unit))
+            early = 0.0
             continue
         items = None
+        entered_early, early = early, 0.0
         if arc_mode == "loiter":
             nxt = segments[i + 1] if i + 1 < len(segments) else None
-            if nxt is not None:
-                items = _loiter(ctx, seg, i, report)
-                if items is not None and not isinstance(nxt, LineSegment):
+            if nxt is not None and not isinstance(nxt, LineSegment):
+                items = _loiter(ctx, seg, i, report, lead=AIM_LEAD, early=entered_early)
+                if items is not None:
                     items.append(_aim(ctx, seg, i))
-                    report.append(f"arc {i}: another arc follows; its loiter exits toward a waypoint "
-                                  f"{AIM_AHEAD_M:g} m ahead on the tangent where the arcs meet, reached at once "
-                                  f"(acceptance {AIM_ACCEPT_M:g} m)")
+                    early = AIM_LEAD
+                    report.append(f"arc {i}: another arc follows; its loiter exits {math.degrees(AIM_LEAD):g} deg "
+                                  f"early toward a waypoint {AIM_AHEAD_M:g} m ahead on the tangent where the arcs "
+                                  f"meet, reached at once (acceptance {AIM_ACCEPT_M:g} m)")
+            elif nxt is not None:
+                items = _loiter(ctx, seg, i, report, early=entered_early)
             else:
                 # The last arc ends at a point that must be a waypoint (the intercept, or
                 # the end of the exit leg before the final loiter).
-                items = _loiter(ctx, seg, i, report, lead=END_LEAD)
+                items = _loiter(ctx, seg, i, report, lead=END_LEAD, early=entered_early)
                 if items is not None:
                     ctx.reserve(1, f"the waypoint ending arc {i}")
                     items.append(ctx.waypoint(seg.end, seg.end_latlon, seg.t_end,
