@@ -1,13 +1,18 @@
 """Point-mass kinematics of a fixed-wing aircraft at constant speed.
 
 Lateral acceleration is limited to V^2 / R_min (so the turn rate never exceeds
-V / R_min) and follows the demand through a first-order lag standing in for the
-roll response. Height moves toward its target at a bounded climb rate.
+V / R_min). The bank angle (a = g tan(bank)) follows the demanded one through a
+first-order lag, at most `roll_rate_dps` fast, and reaches `turn_gain` of the demand
+in steady state: ArduPlane's roll loop and airframe (calibrated against ArduPlane SITL,
+docs/sitl_mock.md). Height moves toward its
+target at a bounded climb rate.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+GRAVITY = 9.80665
 
 
 @dataclass
@@ -33,16 +38,22 @@ class AircraftState:
 class Limits:
     min_turn_radius: float  # metres
     roll_tau_s: float = 0.3
+    roll_rate_dps: float = 0.0  # the fastest bank change, deg/s (0: no limit)
+    turn_gain: float = 1.0  # lateral acceleration achieved per unit demanded, in steady state
     climb_rate: float = 5.0  # m/s, up and down
 
 
 def step(s: AircraftState, lim: Limits, dt: float, accel_demand: float, target_alt: float) -> None:
     """Advance `s` by dt seconds, in place."""
     a_max = s.speed * s.speed / lim.min_turn_radius
-    demand = max(-a_max, min(a_max, accel_demand))
+    demand = max(-a_max, min(a_max, accel_demand * lim.turn_gain))
     k = 1.0 if lim.roll_tau_s <= 0 else min(1.0, dt / lim.roll_tau_s)
-    s.accel += (demand - s.accel) * k
-    s.accel = max(-a_max, min(a_max, s.accel))
+    bank, bank_demand = math.atan(s.accel / GRAVITY), math.atan(demand / GRAVITY)
+    change = (bank_demand - bank) * k
+    if lim.roll_rate_dps > 0:
+        most = math.radians(lim.roll_rate_dps) * dt
+        change = max(-most, min(most, change))
+    s.accel = max(-a_max, min(a_max, GRAVITY * math.tan(bank + change)))
     rate = -s.accel / max(s.speed, 0.1)  # positive accel turns right = clockwise
     psi_mid = s.psi + 0.5 * rate * dt
     s.e += s.speed * math.cos(psi_mid) * dt

@@ -58,6 +58,8 @@ class NavSettings:
     loiter_radius: float = 60.0  # WP_LOITER_RAD, m
     min_turn_radius: float = 50.0  # aircraft limit (SIM_TURN_RAD), m
     roll_tau_s: float = 0.3
+    roll_rate_dps: float = 0.0  # 0: no limit
+    turn_gain: float = 1.0
     l1: guidance.L1Params = field(default_factory=guidance.L1Params)
 
 
@@ -213,7 +215,8 @@ class Autopilot:
         s = self.state
         s.speed = max(self.airspeed * self._eas2tas(), self.min_groundspeed)
         accel = self._guidance()
-        lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s)
+        lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s, self.nav.roll_rate_dps,
+                              turn_gain=self.nav.turn_gain)
         aircraft.step(s, lim, dt, accel, self.target_alt)
         self._check_fence()
 

@@ -40,6 +40,12 @@ from .wire import Codec, Endpoint, mavlink
 C = mavlink
 
 
+# Settings that make the mock fly like ArduPlane 4.7 SITL with its plane.parm (NAVL1_PERIOD 15,
+# WP_LOITER_RAD 80): it reverses its bank in about 2 s and flies 150 m loiters about 6.5 m wide
+# (docs/sitl_mock.md "Calibrated against ArduPlane SITL"). The defaults stay the kinder vehicle.
+SITL_CALIBRATION = {"roll_tau_s": 0.8, "turn_gain": 0.85, "l1_period_s": 15.0, "loiter_radius_m": 80.0}
+
+
 @dataclass
 class VehicleConfig:
     listen: str = "udpin:127.0.0.1:14550"
@@ -54,6 +60,9 @@ class VehicleConfig:
     turn_radius_m: float = 50.0
     lim_bank_deg: float = 0.0
     l1_period_s: float = 17.0  # NAVL1_PERIOD
+    roll_tau_s: float = 0.3  # bank response: first-order lag...
+    roll_rate_dps: float = 0.0  # ...at most this fast (0: no limit)...
+    turn_gain: float = 1.0  # ...reaching this much of the demanded turn in steady state
     wp_radius_m: float = 50.0
     loiter_radius_m: float = 60.0
     loss: float = 0.0
@@ -73,10 +82,10 @@ class VehicleConfig:
         if self.profile not in PROFILES:
             raise ValueError(f"profile: {self.profile!r} is not one of {', '.join(PROFILES)}")
         for name in ("speedup", "airspeed_mps", "turn_radius_m", "sim_step_s", "position_rate_hz", "air_data_rate_hz",
-                     "max_wall_rate_hz", "request_resend_s", "upload_timeout_s", "l1_period_s"):
+                     "max_wall_rate_hz", "request_resend_s", "upload_timeout_s", "l1_period_s", "turn_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
-        for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms"):
+        for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms", "roll_tau_s", "roll_rate_dps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
         lat, lon, _ = self.home
@@ -111,7 +120,8 @@ class MockVehicle:
         self._plane = LocalPlane(lat, lon)
         self.nav = NavSettings(profile=cfg.profile, airspeed=cfg.airspeed_mps, wp_radius=cfg.wp_radius_m,
                                loiter_radius=cfg.loiter_radius_m, min_turn_radius=cfg.turn_radius_m,
-                               l1=L1Params(period_s=cfg.l1_period_s, lim_bank_deg=cfg.lim_bank_deg))
+                               roll_tau_s=cfg.roll_tau_s, roll_rate_dps=cfg.roll_rate_dps,
+                               turn_gain=cfg.turn_gain, l1=L1Params(period_s=cfg.l1_period_s, lim_bank_deg=cfg.lim_bank_deg))
         start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
                                        cfg.airspeed_mps)
         self.autopilot = Autopilot(self._plane, cfg.home, start, self.nav)

@@ -27,7 +27,7 @@ from pyproj import Geod, Transformer
 
 from test_mission_plans import PAPER_MARGIN_M, scaled_example
 
-from gcs.mavlink.mission import build_mission
+from gcs.mavlink.mission import AIM_LEAD, build_mission
 from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -221,8 +221,9 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
     assert plan.delay is not None and plan.delay.needed and plan.segments[0].role == "hold"
     mission = build_mission(plan)
     hold = [it for it in mission.items[2:] if it.command == 18 and it.param3 < 0]  # left turns: the hold
+    # The hold's count: its arc less AIM_LEAD (it exits toward the start turn's aim point).
     assert mission.items[2] is hold[0] and sum(it.param1 for it in hold) == pytest.approx(
-        plan.segments[0].length / (2 * math.pi * plan.segments[0].radius), abs=1 / 512)
+        (plan.segments[0].length / plan.segments[0].radius - AIM_LEAD) / (2 * math.pi), abs=1 / 256)
     assert not any(line.startswith("arc 0") and "waypoints" in line for line in mission.report)
     r = _fly(scenario, "loiter", speedup=100.0, home_amsl_m=home_amsl_m, l1_period_s=PAPER_L1_PERIOD_S)
     summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r

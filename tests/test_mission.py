@@ -201,10 +201,10 @@ def test_arc_followed_by_arc_is_a_loiter_exiting_toward_an_aim_point_reached_at_
     path = m.items[2:m.intercept_seq + 1]
     assert [i.command for i in path] == [LOITER, WAYPOINT, LOITER, WAYPOINT]
     # Both exit on the tangent: ArduPlane leaves a loiter only once heading for the next waypoint.
-    # The first stops 5 deg short (55 deg = 39.1/256 turn, rounded down) so the bank reversal is
-    # centred where the arcs meet; the second, taken up 5 deg early, counts 5 deg more (46.2/256).
-    assert [(i.param1 * 256, i.param3, i.param4) for i in (path[0], path[2])] == [(39.0, -150.0, 1.0),
-                                                                                (46.0, 150.0, 1.0)]
+    # The first stops 2.5 deg short (57.5 deg = 40.9/256 turn, rounded down) so the bank reversal
+    # starts before the arcs meet; the second, taken up that early, counts 2.5 deg more (44.4/256).
+    assert [(i.param1 * 256, i.param3, i.param4) for i in (path[0], path[2])] == [(40.0, -150.0, 1.0),
+                                                                                (44.0, 150.0, 1.0)]
     # The aim point: on the first arc's end tangent, 120 m past its end, so a few metres of
     # cross-track turn its bearing by a few degrees only; its 255 m acceptance radius (the most
     # ArduPlane stores) covers every exit point, so it is reached at once.
@@ -223,8 +223,8 @@ def test_a_hold_of_whole_turns_and_an_angle_flies_as_loiters():
     m = build_mission(plan, lim_bank_deg=45.0)
     path = m.items[2:m.intercept_seq + 1]
     assert [(i.command, i.param1, i.param3, i.param4) for i in path] == [
-        (LOITER, 2.0, -150.0, 0.0), (LOITER, 81 / 256, -150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0),
-        (LOITER, 35 / 256, 150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0)]  # 120 - 5 and 45 + 5 deg counted
+        (LOITER, 2.0, -150.0, 0.0), (LOITER, 83 / 256, -150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0),
+        (LOITER, 33 / 256, 150.0, 1.0), (WAYPOINT, 0.0, 0.0, 0.0)]  # 120 - 2.5 and 45 + 2.5 deg counted
     assert m.fallbacks == 0
 
 

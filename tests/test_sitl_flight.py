@@ -7,7 +7,7 @@ plans from the predicted start state, uploads with gcs on SERIAL1 and starts the
 as the aircraft passes the start point (tests/sitl/harness.py); it is flown once and
 its figures are checked by several tests. Home at sea level, loiter encoding.
 
-Thresholds are the issues': within 15 m of the target at the planned time (sea level, and one case at 1,500 m),
+Thresholds are the issues': within 15 m of the target at the planned time (sea level, and two cases at 1,500 m),
 and the flown track never inside an airspace, the exit leg and final loiter included.
 """
 from __future__ import annotations
@@ -30,6 +30,8 @@ AT_PLANNED_LIMIT_M = 15.0
 # right on a real aircraft) measures only one of them (1.0049 for 1.0083 here, 1.077 for 1.169 at
 # 1,600 m). Measured: crossing 7.6 m, tail-chase 5.4-5.5 m, delayed 7.2-7.3 m at sea level;
 # crossing 2.1 m and delayed 12.7 m at 1,500 m.
+
+
 def test_arduplane_binary_runs():
     check_binary(ARDUPLANE)
 

@@ -35,11 +35,12 @@ SMALLEST_RADIUS_M = 1.0
 AIM_AHEAD_M = 120.0
 AIM_ACCEPT_M = 255.0  # the largest acceptance radius ArduPlane stores (a uint8)
 # That loiter's count stops this much short, and the next arc's count runs this much longer,
-# so the bank reversal between them (about 2 s on ArduPlane SITL) is centred on the point
-# where the arcs meet instead of starting there: the aircraft swung wide and arrived 0.6-0.7 s
-# late without it. Less than the 10 deg of the heading check less the few degrees a metres-wide
-# exit turns the aim point's bearing, so the check still passes at once.
-AIM_LEAD = math.radians(5.0)
+# so the bank reversal between them (about 2 s on ArduPlane SITL) starts before the point where
+# the arcs meet: its delayed case arrived 0.70 s late without it, 0.55 s with it (5 deg: 0.45 s,
+# but the mock, which reverses its bank in a fraction of a second, then cut the corners of the
+# paper cases and arrived up to 0.75 s early). It also stays well inside the 10 deg heading check
+# less the few degrees a metres-wide exit turns the aim point's bearing.
+AIM_LEAD = math.radians(2.5)
 # An arc that ends a path or exit leg exits toward a waypoint at its own end: a count that ran
 # past that point would leave the waypoint behind and circle again, so it stops this much short
 # (more than the few degrees a late start of the count costs) and the heading check, which
