@@ -2,7 +2,7 @@
 
     ARDUPLANE=../shared/ardupilot-sitl/arduplane python bench/flight_matrix.py \
         [--cases crossing,tail-chase,ex1a,...] [--arc loiter,waypoints] [--elev 0,1500] \
-        [--wind 0,5@270,10@0] [--jobs 2] [--speedup 50]
+        [--wind 0,5@270,10@0] [--jobs 2] [--speedup 50] [--mock calibrated|default] [--ratio commanded|link]
 
 Each row: SITL takes off, settles on a straight leg, plans from its predicted start state
 and flies the plan (tests/sitl/harness.py); the mock (sitl_mock.MockVehicle, in process)
@@ -10,8 +10,11 @@ then flies the very same plan from its start state. Paper cases are scaled as
 tests/test_flight_acceptance.py scales them (x100 lengths, x5 speeds, 15 m margin) and
 re-placed at the start state (those faster than SITL_MAX_LEVEL_MPS flown slower, same paths). Wind rows (`SPEED@FROM_DEG`) fly the still-air plan (gcs has no
 wind model yet); the mock has no wind, so it flies those rows in still air. The mock is
-configured with SITL's own parameters: NAVL1_PERIOD 15 s (plane.parm) and its airframe's turn
-limit at ROLL_LIMIT_DEG 65.
+configured with SITL's own parameters: NAVL1_PERIOD 15 s and WP_LOITER_RAD 80 m (plane.parm),
+its airframe's turn limit at ROLL_LIMIT_DEG 65, and (`--mock calibrated`, the default) its roll
+response and turn deficit (sitl_mock.SITL_CALIBRATION); `--mock default` flies the kinder
+default mock. `--ratio` picks how SITL's airspeed is commanded (tests/sitl/harness.py
+FlightSetup.airspeed_ratio); with "commanded" both vehicles fly NAVL1_LIM_BANK 45 (no radius scaling).
 """
 from __future__ import annotations
 
@@ -31,10 +34,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 from gcs.commands.demo import mission_start_ms  # noqa: E402
 from gcs.mavlink.session import VehicleSession  # noqa: E402
 from sitl.cases import CASES, CRUISE_MPS, local_at  # noqa: E402
-from sitl.harness import FlightSetup, fly  # noqa: E402
+from sitl.harness import LIM_BANK_DEG, FlightSetup, fly  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
 from sitl.score import score  # noqa: E402
-from sitl_mock import MockVehicle  # noqa: E402
+from sitl_mock import SITL_CALIBRATION, MockVehicle  # noqa: E402
 from test_flight_acceptance import PAPER_CASES, scaled_paper_case  # noqa: E402
 
 SITL_L1_PERIOD_S, SITL_ROLL_LIMIT_DEG = 15.0, 65.0  # plane.parm
@@ -58,16 +61,17 @@ def scenario_for(case: str):
     return local_at(local), local["pursuer"]["speed"]
 
 
-def fly_mock(plan, arc_mode: str, home_amsl_m: float):
+def fly_mock(plan, arc_mode: str, home_amsl_m: float, *, calibrated: bool = True, lim_bank_deg: float = 0.0):
     p = plan.pursuer
     turn = p.speed_mps ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
+    like_sitl = SITL_CALIBRATION if calibrated else {"l1_period_s": SITL_L1_PERIOD_S, "loiter_radius_m": 80.0}
     with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, home_amsl_m), heading_deg=p.heading_deg,
-                     start_alt_m=p.alt_m, airspeed_mps=p.speed_mps, turn_radius_m=turn,
-                     l1_period_s=SITL_L1_PERIOD_S, speedup=MOCK_SPEEDUP, position_rate_hz=10.0,
-                     max_wall_rate_hz=1000.0) as v:
+                     start_alt_m=p.alt_m, airspeed_mps=p.speed_mps, turn_radius_m=turn, lim_bank_deg=lim_bank_deg,
+                     speedup=MOCK_SPEEDUP, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **like_sitl) as v:
         url = f"udpout:127.0.0.1:{v.port}"
         # One connection: upload, verify, start and track, as gcs's own commands do.
-        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
+        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m,
+                                     lim_bank_deg=lim_bank_deg) as session:
             mission = session.connect(url, timeout_s=5).run(verify=True, start=True).mission
             exit_end = mission.items[-2].seq
             flight_s = plan.intercept.time_s + plan.exit.length / p.speed_mps
@@ -79,10 +83,10 @@ def fly_mock(plan, arc_mode: str, home_amsl_m: float):
     return score(plan, track, mission_start_ms(plan, track), exit_flown=exit_end in reached)
 
 
-def run_row(binary: Path, row: tuple, speedup: float, scratch: Path) -> dict:
+def run_row(binary: Path, row: tuple, speedup: float, scratch: Path, mock: str, ratio: str) -> dict:
     case, arc, elev, (wind, wind_from) = row
     build, speed = scenario_for(case)
-    setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from)
+    setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from, airspeed_ratio=ratio)
     out = {"row": row}
     work = Path(tempfile.mkdtemp(prefix=f"{case}-", dir=scratch))
     t = time.monotonic()
@@ -92,7 +96,8 @@ def run_row(binary: Path, row: tuple, speedup: float, scratch: Path) -> dict:
         out["sitl"] = flight.report
         print(f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}: SITL {flight.report.line()}, "
               f"start {flight.report.start_delay_s:+.2f} s", file=sys.stderr)
-        out["mock"] = fly_mock(flight.plan, arc, elev)
+        out["mock"] = fly_mock(flight.plan, arc, elev, calibrated=mock == "calibrated",
+                               lim_bank_deg=LIM_BANK_DEG if ratio == "commanded" else 0.0)
         print(f"{case}/{arc}/{elev:g} m: mock {out['mock'].line()}", file=sys.stderr)
     except Exception as err:  # a row that fails is reported, the matrix goes on
         out["error"] = f"{type(err).__name__}: {err}"[:700]
@@ -133,6 +138,8 @@ def main() -> int:
     ap.add_argument("--wind", default="0,5@270,10@0,10@135", help="SPEED[@FROM_DEG],... m/s, compass")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--speedup", type=float, default=50.0)
+    ap.add_argument("--mock", choices=("calibrated", "default"), default="calibrated")
+    ap.add_argument("--ratio", choices=("commanded", "link"), default="commanded")
     args = ap.parse_args()
     binary = binary_from_env()
     if binary is None:
@@ -147,7 +154,7 @@ def main() -> int:
     scratch = Path(tempfile.mkdtemp(prefix="flight-matrix-"))
     t = time.monotonic()
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(lambda r: run_row(binary, r, args.speedup, scratch), rows))
+        results = list(pool.map(lambda r: run_row(binary, r, args.speedup, scratch, args.mock, args.ratio), rows))
     shutil.rmtree(scratch, ignore_errors=True)
     print(table(results))
     print(f"\n{len(rows)} rows in {time.monotonic() - t:.0f} s wall")
