@@ -206,10 +206,9 @@ def delayed_case(name: str) -> dict:
             "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
 
 
-# At sea level the delayed cases meet the 10 m (6.0 m, 9.8 m). At 1,500 m they miss it (measured
-# 10.8 m and 21.1 m, 0.4-0.7 s late): their
-# 100 m circles are commanded 86 m (flown 99.57 m at x1.158 scaling), and each loiter entered from a
-# junction waypoint starts its turn count only after capturing the circle. Bounded here, not met.
+# At sea level the delayed cases meet the 10 m (1.6 m, 8.6 m). At 1,500 m "turns" misses it
+# (11.0 m; 15.9-20.8 m in earlier runs): its 100 m circles are commanded 86 m (flown 99.57 m at x1.158
+# scaling), a shortfall its two whole holding turns add up. Bounded here, not met.
 DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): 15.0,
                     ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 30.0}
 

@@ -74,3 +74,12 @@ def test_an_offset_late_track_scores_its_offset_and_delay():
     assert r.time_error_s == pytest.approx(2.0, abs=0.3)
     # Two seconds late at 22 m/s against a 12 m/s crossing target: tens of metres.
     assert 30.0 < r.at_planned_m < 60.0
+
+
+def test_true_airspeed_takes_the_simulated_wind_blowing_from_its_direction():
+    from sitl.harness import true_airspeed
+    # 5 m/s from the west pushes an aircraft flying east at 22 m/s to 27 m/s over the ground,
+    # and one flying north sideways: its true airspeed is what it flies through the air.
+    assert true_airspeed({"vn": 0.0, "ve": 27.0}, (270.0, 5.0)) == pytest.approx(22.0)
+    assert true_airspeed({"vn": 22.0, "ve": 5.0}, (270.0, 5.0)) == pytest.approx(22.0)
+    assert true_airspeed({"vn": -17.0, "ve": 0.0}, (180.0, 5.0)) == pytest.approx(22.0)
