@@ -14,7 +14,7 @@ configured with SITL's own parameters: NAVL1_PERIOD 15 s and WP_LOITER_RAD 80 m 
 its airframe's turn limit at ROLL_LIMIT_DEG 65, and (`--mock calibrated`, the default) its roll
 response and turn deficit (sitl_mock.SITL_CALIBRATION); `--mock default` flies the kinder
 default mock. `--ratio` picks how SITL's airspeed is commanded (tests/sitl/harness.py
-FlightSetup.airspeed_ratio); with "commanded" both vehicles fly NAVL1_LIM_BANK 45 (no radius scaling).
+FlightSetup.airspeed_ratio); with "commanded" both vehicles fly NAVL1_LIM_BANK 80 (no radius scaling above ~11 m).
 """
 from __future__ import annotations
 

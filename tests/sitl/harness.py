@@ -43,7 +43,7 @@ FAR_LEG_M = 40_000.0
 TAKEOFF_SIM_S = 150.0
 SETTLE_S = 8.0  # straight and level this long before the start state is predicted
 LEAD_S = 15.0  # the planned start lies this far (simulated seconds) ahead of the aircraft
-LIM_BANK_DEG = 45.0  # NAVL1_LIM_BANK with the "commanded" ratio: no loiter radius scaling at 150 m and up
+LIM_BANK_DEG = 80.0  # NAVL1_LIM_BANK with the "commanded" ratio: no loiter radius scaling above ~11 m
 RATIO_SAMPLE_S, RATIO_SETTLE_S, RATIO_ROUNDS = 10.0, 20.0, 2  # commanded_ratio
 START_TRIES = 3  # a start point passed before the upload finished is predicted again
 
