@@ -1,11 +1,10 @@
 """Point-mass kinematics of a fixed-wing aircraft at constant speed.
 
 Lateral acceleration is limited to V^2 / R_min (so the turn rate never exceeds
-V / R_min). The bank angle (a = g tan(bank)) follows the demanded one through a
-first-order lag, at most `roll_rate_dps` fast, and reaches `turn_gain` of the demand
-in steady state: ArduPlane's roll loop and airframe (calibrated against ArduPlane SITL,
-docs/sitl_mock.md). Height moves toward its
-target at a bounded climb rate.
+V / R_min). It follows `turn_gain` of the demand through a first-order lag, the bank
+it takes (a = g tan(bank)) changing at most `roll_rate_dps` fast: ArduPlane's roll
+loop and airframe (calibrated against ArduPlane SITL, docs/sitl_mock.md). Height
+moves toward its target at a bounded climb rate.
 """
 from __future__ import annotations
 
@@ -48,12 +47,11 @@ def step(s: AircraftState, lim: Limits, dt: float, accel_demand: float, target_a
     a_max = s.speed * s.speed / lim.min_turn_radius
     demand = max(-a_max, min(a_max, accel_demand * lim.turn_gain))
     k = 1.0 if lim.roll_tau_s <= 0 else min(1.0, dt / lim.roll_tau_s)
-    bank, bank_demand = math.atan(s.accel / GRAVITY), math.atan(demand / GRAVITY)
-    change = (bank_demand - bank) * k
-    if lim.roll_rate_dps > 0:
-        most = math.radians(lim.roll_rate_dps) * dt
-        change = max(-most, min(most, change))
-    s.accel = max(-a_max, min(a_max, GRAVITY * math.tan(bank + change)))
+    accel = s.accel + (demand - s.accel) * k
+    if lim.roll_rate_dps > 0:  # the bank it takes, g tan(bank) = accel, changes at most this fast
+        bank, most = math.atan(s.accel / GRAVITY), math.radians(lim.roll_rate_dps) * dt
+        accel = GRAVITY * math.tan(max(bank - most, min(bank + most, math.atan(accel / GRAVITY))))
+    s.accel = max(-a_max, min(a_max, accel))
     rate = -s.accel / max(s.speed, 0.1)  # positive accel turns right = clockwise
     psi_mid = s.psi + 0.5 * rate * dt
     s.e += s.speed * math.cos(psi_mid) * dt

@@ -206,11 +206,12 @@ def delayed_case(name: str) -> dict:
             "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
 
 
-# At sea level the delayed cases meet the 10 m (1.6 m, 8.6 m). At 1,500 m "turns" misses it
-# (11.0 m; 15.9-20.8 m in earlier runs): its 100 m circles are commanded 86 m (flown 99.57 m at x1.158
-# scaling), a shortfall its two whole holding turns add up. Bounded here, not met.
-DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): 15.0,
-                    ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 30.0}
+# The delayed cases meet the 10 m at sea level (leaves 1.6-5.4 m, turns 0.6-8.6 m) and "leaves"
+# at 1,500 m (1.5-4.6 m). "turns" at 1,500 m is on the limit (9.7-11.2 m over three runs): its 100 m
+# circles are commanded 86 m (flown 99.57 m at x1.158 scaling), a shortfall its two whole holding turns
+# add up. Bounded here, not met.
+DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): AT_PLANNED_LIMIT_M,
+                    ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 15.0}
 
 
 @pytest.mark.parametrize("case, home_amsl_m", sorted(DELAYED_LIMITS_M))
