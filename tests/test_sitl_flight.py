@@ -28,8 +28,9 @@ AT_PLANNED_LIMIT_M = 15.0
 # true airspeed over the commanded AIRSPEED_CRUISE (FlightSetup.airspeed_ratio "commanded"): this
 # SITL's airspeed sensor model applies EAS2TAS twice, and TAS / VFR_HUD.airspeed (gcs's own rule,
 # right on a real aircraft) measures only one of them (1.0049 for 1.0083 here, 1.077 for 1.169 at
-# 1,600 m). Measured: crossing 7.6 m, tail-chase 5.4-5.5 m, delayed 7.2-7.3 m at sea level;
-# crossing 2.1 m and delayed 12.7 m at 1,500 m.
+# 1,600 m). Measured: crossing 3.0 m, tail-chase 5.3-5.5 m, delayed 11.9-12.1 m at sea level;
+# crossing 2.1-3.1 m and delayed 10.4-11.8 m at 1,500 m (the delayed case 0.45-0.55 s late: SITL
+# flies its 150 m loiters about 6.5 m wide).
 
 
 def test_arduplane_binary_runs():
