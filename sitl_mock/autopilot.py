@@ -10,8 +10,8 @@ verify_loiter_turns, verify_loiter_heading, do_change_speed), ArduPlane/navigati
 - Loiters: L1 circle tracking at the (altitude-scaled) radius; the turn count starts
   once the aircraft is on the circle; the loiter ends when the turns are done and the
   course is within 10 degrees of the bearing to the next waypoint (10 degrees wider for
-  every further full circle), or at once when that waypoint is within WP_LOITER_RAD of
-  the centre; the tangent-exit flag (param4) only makes the next leg start at the exit
+  every further full circle), or at once when that waypoint is within WP_LOITER_RAD
+  + 5 % of the centre; the tangent-exit flag (param4) only makes the next leg start at the exit
   point instead of the centre.
 - Airspeed is equivalent airspeed (EAS), as ArduPlane's is: DO_CHANGE_SPEED type 0 and
   AIRSPEED_CRUISE set it, and the aircraft flies the true airspeed EAS x EAS2TAS of the
@@ -419,7 +419,9 @@ class Autopilot:
         only decides where the next leg is tracked from: the exit point, or the loiter's centre.
         """
         nxt = self._next_nav_location(self.current_seq + 1)
-        if nxt is None or dist(self.next_wp, nxt) < abs(self.nav.loiter_radius):
+        # ModeLoiter::isHeadingLinedUp: a next waypoint within WP_LOITER_RAD + 5 % of the centre
+        # could never be pointed at from the circle, so the loiter ends at once.
+        if nxt is None or dist(self.next_wp, nxt) < 1.05 * abs(self.nav.loiter_radius):
             return True
         s = self.state
         bearing = bearing_cd(s.pos, nxt)
