@@ -6,7 +6,7 @@ import sys
 
 from .storage import PROFILES
 from .traffic import TargetScript
-from .vehicle import MockVehicle
+from .vehicle import SITL_CALIBRATION, MockVehicle
 
 
 def _home(text: str) -> tuple[float, float, float]:
@@ -70,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="NAVL1_LIM_BANK: 0 (default) enlarges loiter radii with altitude as ArduPlane does")
     p.add_argument("--l1-period", type=float, default=17.0, metavar="S", help="NAVL1_PERIOD")
     p.add_argument("--wp-radius", type=float, default=50.0, metavar="M", help="WP_RADIUS")
+    p.add_argument("--like-sitl", action="store_true",
+                   help="fly like ArduPlane SITL: its roll response, turn deficit, NAVL1_PERIOD and WP_LOITER_RAD "
+                        "(SITL_CALIBRATION; overrides --l1-period)")
     p.add_argument("--loss", type=float, default=0.0, metavar="P", help="drop each datagram, each way, with probability P")
     p.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send datagrams twice with probability P")
     p.add_argument("--reorder", type=float, default=0.0, metavar="P", help="swap a datagram with the next one with probability P")
@@ -94,12 +97,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         target = target_script(args)
-        vehicle = MockVehicle(target=target, listen=args.listen, outs=tuple(args.out), home=args.home, heading_deg=args.heading,
-                              start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
-                              boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
-                              turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,
-                              wp_radius_m=args.wp_radius, loss=args.loss, duplicate=args.duplicate,
-                              reorder=args.reorder, delay_ms=args.delay_ms, seed=args.seed)
+        options = dict(start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
+                       boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
+                       turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,
+                       wp_radius_m=args.wp_radius, loss=args.loss, duplicate=args.duplicate,
+                       reorder=args.reorder, delay_ms=args.delay_ms, seed=args.seed)
+        options.update(SITL_CALIBRATION if args.like_sitl else {})
+        vehicle = MockVehicle(target=target, listen=args.listen, outs=tuple(args.out), home=args.home,
+                              heading_deg=args.heading, **options)
         vehicle.bind()
     except ValueError as err:
         print(f"sitl_mock: {err}", file=sys.stderr)

@@ -43,3 +43,22 @@ def test_bad_options_exit_2_with_the_reason(args, message):
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_like_sitl_flies_with_arduplane_sitls_navigation_parameters():
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_mock", "--listen", "udpin:127.0.0.1:0", "--like-sitl"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        match = re.fullmatch(r"listening on udpin:127\.0\.0\.1:(\d+)\n", proc.stdout.readline())
+        assert match
+        with GroundClient(int(match.group(1))) as g:
+            assert g.hello(timeout=10) is not None
+            values = {}
+            for name in ("NAVL1_PERIOD", "WP_LOITER_RAD"):
+                g.send(C.MAVLink_param_request_read_message(1, 1, name.encode(), -1))
+                msg = g.recv("PARAM_VALUE", timeout=5, where=lambda m, n=name: m.param_id.rstrip("\x00") == n)
+                values[name] = msg.param_value
+            assert values == {"NAVL1_PERIOD": 15.0, "WP_LOITER_RAD": 80.0}  # plane.parm's, not 17 and 60
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
