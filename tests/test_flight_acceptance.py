@@ -206,10 +206,10 @@ def delayed_case(name: str) -> dict:
             "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
 
 
-# The delayed cases meet the 10 m at sea level (leaves 1.6-5.4 m, turns 0.6-8.6 m) and "leaves"
-# at 1,500 m (1.5-4.6 m). "turns" at 1,500 m is on the limit (9.7-11.2 m over three runs): its 100 m
-# circles are commanded 86 m (flown 99.57 m at x1.158 scaling), a shortfall its two whole holding turns
-# add up. Bounded here, not met.
+# The delayed cases meet the 10 m at sea level (over four runs: leaves 1.6-5.4 m, once 11.0 m on
+# a busy machine; turns 0.6-8.6 m) and "leaves" at 1,500 m (1.5-4.6 m). "turns" at 1,500 m is on the
+# limit (5.5-11.2 m): its 100 m circles are commanded 86 m (flown 99.57 m at x1.158 scaling), a
+# shortfall its two whole holding turns add up. Bounded here, not met.
 DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): AT_PLANNED_LIMIT_M,
                     ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 15.0}
 
