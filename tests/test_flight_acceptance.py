@@ -27,7 +27,7 @@ from pyproj import Geod, Transformer
 
 from test_mission_plans import PAPER_MARGIN_M, scaled_example
 
-from gcs.mavlink.mission import build_mission
+from gcs.mavlink.mission import AIM_LEAD, build_mission
 from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -206,12 +206,12 @@ def delayed_case(name: str) -> dict:
             "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
 
 
-# At sea level the delayed cases meet the 10 m (6.0 m, 9.8 m). At 1,500 m they miss it (measured
-# 10.8 m and 21.1 m, 0.4-0.7 s late): their
-# 100 m circles are commanded 86 m (flown 99.57 m at x1.158 scaling), and each loiter entered from a
-# junction waypoint starts its turn count only after capturing the circle. Bounded here, not met.
-DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): 15.0,
-                    ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 30.0}
+# The delayed cases meet the 10 m at sea level (over four runs: leaves 1.6-5.4 m, once 11.0 m on
+# a busy machine; turns 0.6-8.6 m) and "leaves" at 1,500 m (1.5-4.6 m). "turns" at 1,500 m is on the
+# limit (5.5-11.2 m): its 100 m circles are commanded 86 m (flown 99.57 m at x1.158 scaling), a
+# shortfall its two whole holding turns add up. Bounded here, not met.
+DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): AT_PLANNED_LIMIT_M,
+                    ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 15.0}
 
 
 @pytest.mark.parametrize("case, home_amsl_m", sorted(DELAYED_LIMITS_M))
@@ -221,8 +221,9 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
     assert plan.delay is not None and plan.delay.needed and plan.segments[0].role == "hold"
     mission = build_mission(plan)
     hold = [it for it in mission.items[2:] if it.command == 18 and it.param3 < 0]  # left turns: the hold
+    # The hold's count: its arc less AIM_LEAD (it exits toward the start turn's aim point).
     assert mission.items[2] is hold[0] and sum(it.param1 for it in hold) == pytest.approx(
-        plan.segments[0].length / (2 * math.pi * plan.segments[0].radius), abs=1 / 512)
+        (plan.segments[0].length / plan.segments[0].radius - AIM_LEAD) / (2 * math.pi), abs=1 / 256)
     assert not any(line.startswith("arc 0") and "waypoints" in line for line in mission.report)
     r = _fly(scenario, "loiter", speedup=100.0, home_amsl_m=home_amsl_m, l1_period_s=PAPER_L1_PERIOD_S)
     summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r
