@@ -11,7 +11,6 @@ import json
 import math
 import random
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -46,8 +45,8 @@ def scaling_scenario(n: int, seed: int) -> dict:
             "target": {"x": 110, "y": 40, "theta": -2.0, "speed": 2}, "airspaces": air}
 
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-DELAYED = json.loads((Path(__file__).resolve().parent.parent / "tests" / "data" / "delayed-sweep.json").read_text())
+DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
+DELAYED = json.loads((DATA / "delayed-sweep.json").read_text())
 
 
 def delayed_pairs():
@@ -67,12 +66,12 @@ def delayed_pairs():
     three = {**base, "airspaces": base["airspaces"] + [{"x": 1200, "y": 700, "radius": 250},
                                                        {"x": 1300, "y": -800, "radius": 300}]}
     yield "local, 3 air", three, {**three, "target": outside}
-    # both start turns blocked at once: the delay is flown as loops on a straight
-    from test_delay_elsewhere import LOOPED, leaving_time
-    t = LOOPED["target"]
-    ahead = leaving_time(LOOPED) * t["speed"] + 1.0
-    moved = {**t, "x": t["x"] + ahead * math.cos(t["theta"]), "y": t["y"] + ahead * math.sin(t["theta"])}
-    yield "loops", LOOPED, {**LOOPED, "target": moved}
+    # no start-turn hold flies exactly on time: the delay is flown as loops on a straight;
+    # 8 units along its course the target is outside (its track passes 1.9 from the centre)
+    looped = json.loads((DATA / "delayed-loops.json").read_text())
+    t = looped["target"]
+    moved = {**t, "x": t["x"] + 8 * math.cos(t["theta"]), "y": t["y"] + 8 * math.sin(t["theta"])}
+    yield "loops", looped, {**looped, "target": moved}
 
 
 def main():

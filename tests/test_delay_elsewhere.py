@@ -6,9 +6,10 @@ every airspace, so the intercept stays at the earliest time instead of a later o
 delayed scenarios (a target starting inside an airspace, among others) never put anything
 flown inside an airspace, holds included.
 """
+import json
 import math
+from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
@@ -23,12 +24,7 @@ from test_delay_sweep import assert_never_inside
 # The pursuer starts 2.1 units from an airspace the target is leaving: the left start turn
 # runs into it after 104 degrees, and on the right one (whole turns and an angle) the total
 # jumps over V_P T, so no start-turn hold flies exactly on time.
-LOOPED = {"frame": "local", "mode": "tour", "safety_margin": 0.2, "time_budget_s": 60,
-          "pursuer": {"x": 0, "y": 0, "theta": 4.89433265625946, "speed": 7.509799364841866,
-                      "min_turn_radius": 0.38041214019608627},
-          "target": {"x": 5.613628676907529, "y": -4.649592863068674, "theta": 2.8555373566763067,
-                     "speed": 2.1595943173977594},
-          "airspaces": [{"x": 5.189657703847187, "y": -2.792587621669899, "radius": 5.094361980530453}]}
+LOOPED = json.loads((Path(__file__).resolve().parent / "data" / "delayed-loops.json").read_text())
 
 
 def leaving_time(scn) -> float:
