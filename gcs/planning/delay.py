@@ -41,7 +41,9 @@ from gcs.planning.search import Solution, at_time, illinois, leave_time
 # nearly monotonically with alpha), the fine one only when the coarse one's brackets
 # all straddle jumps of L and no loop fits on a straight.
 GRIDS = (16, 64)
-ROOT_STEPS = 100  # Illinois steps on a bracket; it converges in a few dozen
+# Illinois steps on a bracket of a fixed structure: a root took at most 10 over 200 random
+# delayed scenarios; a jump of the structure (a wrapped arc coming round) some 50, wasted.
+ROOT_STEPS = 24
 # Illinois on the graph itself (a graph per step), after the fixed structures found no
 # root: it rarely finds one then (3 times in the planner tests, none in 300 random delayed
 # scenarios), and on a jump of L it would take forty-odd steps to narrow the bracket to
