@@ -70,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="NAVL1_LIM_BANK: 0 (default) enlarges loiter radii with altitude as ArduPlane does")
     p.add_argument("--l1-period", type=float, default=17.0, metavar="S", help="NAVL1_PERIOD")
     p.add_argument("--wp-radius", type=float, default=50.0, metavar="M", help="WP_RADIUS")
+    p.add_argument("--wind", type=lambda v: _numbers("--wind", v, 2, "SPEED,FROM_DEG"), default=(0.0, 0.0),
+                   metavar="SPEED,FROM_DEG", help="steady wind: m/s, and the compass direction it blows from "
+                   "(as SIM_WIND_SPD, SIM_WIND_DIR; also settable as those PARAMs)")
     p.add_argument("--loss", type=float, default=0.0, metavar="P", help="drop each datagram, each way, with probability P")
     p.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="send datagrams twice with probability P")
     p.add_argument("--reorder", type=float, default=0.0, metavar="P", help="swap a datagram with the next one with probability P")
@@ -98,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
                               start_alt_m=args.start_alt, speedup=args.speedup, profile=args.profile,
                               boot_delay_s=args.boot_delay, airspeed_mps=args.airspeed,
                               turn_radius_m=args.turn_radius, lim_bank_deg=args.lim_bank, l1_period_s=args.l1_period,
-                              wp_radius_m=args.wp_radius, loss=args.loss, duplicate=args.duplicate,
+                              wp_radius_m=args.wp_radius, wind_mps=args.wind[0], wind_from_deg=args.wind[1],
+                              loss=args.loss, duplicate=args.duplicate,
                               reorder=args.reorder, delay_ms=args.delay_ms, seed=args.seed)
         vehicle.bind()
     except ValueError as err:

@@ -17,7 +17,11 @@ verify_loiter_turns, verify_loiter_heading, do_change_speed), ArduPlane/navigati
   AIRSPEED_CRUISE set it, and the aircraft flies the true airspeed EAS x EAS2TAS of the
   ISA atmosphere at its altitude above sea level (the physical ratio a real airspeed
   sensor gives; not ArduPlane SITL's doubled one). Type 1 (ground speed) only sets a
-  minimum ground speed. With no wind, ground speed = true airspeed.
+  minimum ground speed (the airspeed is raised by the shortfall, as ArduPlane's
+  groundspeed_undershoot does).
+- Wind (SIM_WIND_SPD, SIM_WIND_DIR: the compass direction it blows from) moves the air
+  mass: the aircraft flies its true airspeed through it, and guidance, as ArduPlane's L1,
+  works on the ground velocity and the ground course.
 - When the last item is done the mission is complete and the aircraft flies home
   in RTL and circles there.
 Until it is armed the aircraft is held at its start state (position, course,
@@ -58,6 +62,8 @@ class NavSettings:
     loiter_radius: float = 60.0  # WP_LOITER_RAD, m
     min_turn_radius: float = 50.0  # aircraft limit (SIM_TURN_RAD), m
     roll_tau_s: float = 0.3
+    wind_speed: float = 0.0  # SIM_WIND_SPD, m/s, at every height
+    wind_from_deg: float = 0.0  # SIM_WIND_DIR, compass direction it blows from
     l1: guidance.L1Params = field(default_factory=guidance.L1Params)
 
 
@@ -92,6 +98,7 @@ class Autopilot:
         """Back to the start state, disarmed (after boot or a restart)."""
         s = self._start
         self.state = aircraft.AircraftState(s.e, s.n, s.alt, s.psi, self.nav.airspeed * guidance.eas2tas(s.alt))
+        self._hold_start()
         self.t = 0.0
         self.armed = False
         self.mode = MODES["MANUAL"]
@@ -209,13 +216,33 @@ class Autopilot:
     def step(self, dt: float) -> None:
         self.t += dt
         if not self.armed:
-            return  # held at the start state
+            self._hold_start()
+            return
         s = self.state
-        s.speed = max(self.airspeed * self._eas2tas(), self.min_groundspeed)
+        self._blow(s)
+        s.speed = self.airspeed * self._eas2tas()
+        shortfall = self.min_groundspeed - s.ground_speed
+        if shortfall > 0:
+            s.speed += shortfall
         accel = self._guidance()
         lim = aircraft.Limits(self.nav.min_turn_radius, self.nav.roll_tau_s)
         aircraft.step(s, lim, dt, accel, self.target_alt)
         self._check_fence()
+
+    def _blow(self, s: aircraft.AircraftState) -> None:
+        """The wind vector from SIM_WIND_SPD / SIM_WIND_DIR (they may change at any time)."""
+        if self.nav.wind_speed == 0:
+            s.wind_e = s.wind_n = 0.0  # exactly calm (WIND then reports -180 degrees, as ArduPlane)
+            return
+        towards = math.radians(90.0 - self.nav.wind_from_deg) + math.pi  # maths angle it blows towards
+        s.wind_e = self.nav.wind_speed * math.cos(towards)
+        s.wind_n = self.nav.wind_speed * math.sin(towards)
+
+    def _hold_start(self) -> None:
+        """Disarmed: held at the start state, its ground course the start course in the current wind."""
+        s = self.state
+        self._blow(s)
+        s.crab_into_wind(self._start.psi)
 
     def _guidance(self) -> float:
         mode = self.mode
@@ -321,7 +348,7 @@ class Autopilot:
             accept = self._wp_accept
         elif self._wp_passby == 0:
             accept = guidance.turn_distance(self.nav.l1, self.nav.wp_radius, self._next_turn_deg,
-                                            s.speed, self._eas2tas())
+                                            s.ground_speed, self._eas2tas())
         else:
             accept = 0.0
         d = dist(s.pos, target)
@@ -467,7 +494,7 @@ class Autopilot:
 
     @property
     def eas(self) -> float:
-        """Equivalent airspeed now (VFR_HUD.airspeed): true airspeed / EAS2TAS, no wind."""
+        """Equivalent airspeed now (VFR_HUD.airspeed): true airspeed / EAS2TAS."""
         return self.state.speed / self._eas2tas()
 
     def _home_en(self):

@@ -39,6 +39,9 @@ TABLE = {
     "NAVL1_PERIOD": (lambda n: n.l1.period_s, _set_l1("period_s", 1.0, 60.0)),
     "NAVL1_DAMPING": (lambda n: n.l1.damping, _set_l1("damping", 0.6, 1.0)),
     "SIM_TURN_RAD": (lambda n: n.min_turn_radius, _set("min_turn_radius", 0.0, 100_000.0, low_open=True)),
+    # SITL documents no range for these; the mock keeps the wind below any airspeed it flies.
+    "SIM_WIND_SPD": (lambda n: n.wind_speed, _set("wind_speed", 0.0, 100.0)),
+    "SIM_WIND_DIR": (lambda n: n.wind_from_deg, _set("wind_from_deg", -360.0, 360.0)),
 }
 NAMES = tuple(TABLE)
 

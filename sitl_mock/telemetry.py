@@ -68,17 +68,20 @@ def _ms(t: float) -> int:
 def vfr_hud(ap: Autopilot):
     """VFR_HUD as ArduPlane fills it: airspeed is the EAS estimate, alt AMSL (GCS_Common.cpp send_vfr_hud)."""
     s = ap.state
-    return C.MAVLink_vfr_hud_message(ap.eas, s.speed, int(round(compass_deg(s.psi))) % 360, 50 if ap.armed else 0,
-                                     s.alt, s.climb)
+    return C.MAVLink_vfr_hud_message(ap.eas, s.ground_speed, int(round(compass_deg(s.psi))) % 360,
+                                     50 if ap.armed else 0, s.alt, s.climb)
 
 
 def wind(ap: Autopilot):
     """WIND (ardupilotmega 168): direction the wind comes from (degrees), speed, vertical speed.
 
-    No wind is modelled: the vector is zero, and the direction is ArduPilot's
-    degrees(atan2(-wind.y, -wind.x)) of it (GCS_Common.cpp send_wind).
+    As GCS_Common.cpp send_wind fills it from the NED wind vector (where it blows towards):
+    direction degrees(atan2(-wind.y, -wind.x)), in (-180, 180] (from the west is -90; calm
+    is -180, the angle of a zero vector), speed its length. The mock reports the true wind
+    (ArduPlane reports its EKF's estimate, which converges within a few turns).
     """
-    we, wn, wd = 0.0, 0.0, 0.0
+    s = ap.state
+    we, wn, wd = s.wind_e, s.wind_n, 0.0
     return C.MAVLink_wind_message(math.degrees(math.atan2(-we, -wn)), math.hypot(we, wn), wd)
 
 

@@ -132,6 +132,11 @@ class GroundClient:
         self.send(mavlink.MAVLink_mission_ack_message(1, 1, mavlink.MAV_MISSION_ACCEPTED, mission_type))
         return items if len(items) == count else None
 
+    def set_param(self, name: str, value: float, timeout: float = 2.0):
+        """PARAM_SET; the PARAM_VALUE the vehicle answers with (its value after the set), else None."""
+        self.send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32))
+        return self.recv("PARAM_VALUE", timeout=timeout, where=lambda m: m.param_id == name)
+
     def command(self, command: int, *params: float, timeout: float = 2.0):
         p = list(params) + [0.0] * (7 - len(params))
         self.send(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p))

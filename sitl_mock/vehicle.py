@@ -25,7 +25,7 @@ import select
 import socket
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from . import aircraft, params, telemetry
 from .autopilot import MODE_NAMES, Autopilot, NavSettings
@@ -56,6 +56,9 @@ class VehicleConfig:
     l1_period_s: float = 17.0  # NAVL1_PERIOD
     wp_radius_m: float = 50.0
     loiter_radius_m: float = 60.0
+    wind_mps: float = 0.0  # SIM_WIND_SPD: steady wind at every height ...
+    wind_from_deg: float = 0.0  # ... SIM_WIND_DIR: the compass direction it blows from
+    wind_message: bool = True  # False: a vehicle with no WIND message at all (no wind estimate, as PX4)
     loss: float = 0.0
     duplicate: float = 0.0
     reorder: float = 0.0
@@ -79,6 +82,12 @@ class VehicleConfig:
         for name in ("boot_delay_s", "wp_radius_m", "loiter_radius_m", "delay_ms"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.wind_mps) and math.isfinite(self.wind_from_deg)):
+            raise ValueError(f"wind: speed and direction must be finite, got {self.wind_mps}, {self.wind_from_deg}")
+        if not 0 <= self.wind_mps < self.airspeed_mps:
+            # At or above the airspeed the aircraft cannot hold a course against it.
+            raise ValueError(f"wind_mps: must be >= 0 and below the airspeed {self.airspeed_mps:g} m/s, "
+                             f"got {self.wind_mps:g}")
         lat, lon, _ = self.home
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise ValueError(f"home: {self.home} is not a valid lat, lon, alt")
@@ -111,6 +120,7 @@ class MockVehicle:
         self._plane = LocalPlane(lat, lon)
         self.nav = NavSettings(profile=cfg.profile, airspeed=cfg.airspeed_mps, wp_radius=cfg.wp_radius_m,
                                loiter_radius=cfg.loiter_radius_m, min_turn_radius=cfg.turn_radius_m,
+                               wind_speed=cfg.wind_mps, wind_from_deg=cfg.wind_from_deg % 360.0,
                                l1=L1Params(period_s=cfg.l1_period_s, lim_bank_deg=cfg.lim_bank_deg))
         start = aircraft.AircraftState(0.0, 0.0, alt + cfg.start_alt_m, maths_rad(cfg.heading_deg),
                                        cfg.airspeed_mps)
@@ -131,6 +141,8 @@ class MockVehicle:
         self._rates = {C.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: cfg.position_rate_hz,
                        C.MAVLINK_MSG_ID_VFR_HUD: cfg.air_data_rate_hz, C.MAVLINK_MSG_ID_WIND: cfg.air_data_rate_hz,
                        C.MAVLINK_MSG_ID_HOME_POSITION: 0.0}
+        if not cfg.wind_message:
+            del self._rates[C.MAVLINK_MSG_ID_WIND]  # not streamed, and refused when asked for
         self._default_rates = dict(self._rates)
         self._next_due = dict.fromkeys(self._rates, 0.0)
 
@@ -205,6 +217,15 @@ class MockVehicle:
     @property
     def sim_time(self) -> float:
         return self.autopilot.t
+
+    def set_wind(self, speed_mps: float, from_deg: float) -> None:
+        """Change the wind now (as PARAM_SET of SIM_WIND_SPD and SIM_WIND_DIR); ValueError if unusable."""
+        trial = replace(self.nav)
+        if not (params.set_value(trial, "SIM_WIND_SPD", speed_mps) and params.set_value(trial, "SIM_WIND_DIR", from_deg)):
+            raise ValueError(f"wind {speed_mps:g} m/s from {from_deg:g}: speed must be 0..100 m/s and "
+                             "the direction -360..360 degrees")
+        with self._lock:
+            self.nav.wind_speed, self.nav.wind_from_deg = trial.wind_speed, trial.wind_from_deg
 
     def mission(self, mission_type: int = MISSION) -> list:
         with self._lock:
