@@ -278,6 +278,8 @@ class Plan(_Doc):
     pursuer: PursuerDoc | None = None
     target: TargetDoc | None = None
     airspaces: list[AirspaceDoc] | None = Field(None, description="as planned: centre, radius, inflated radius")
+    notes: list[str] | None = Field(
+        None, description="where inputs came from, e.g. a wind read from the vehicle (`--wind-from`)")
     delay: Delay | None = Field(None, description="present when the intercept needed a delay")
     exit: ExitLeg | None = Field(None, description="exit leg past the intercept and the loiter it ends on")
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")

@@ -132,13 +132,17 @@ def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
 
     The mock holds the aircraft at the start until armed; the first position away from
     it and its distance from the start, flown at the planned speed, place the arming
-    instant between two position reports.
+    instant between two position reports. In wind the ground speed is not the planned
+    (true air) speed: the report's own ground velocity is used when it has one.
     """
     lat0, lon0 = plan.pursuer.lat, plan.pursuer.lon
     for p in positions:
         _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
-            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer.speed_mps
+            speed = plan.pursuer.speed_mps
+            if getattr(plan, "wind", None) is not None and "vx_mps" in p:
+                speed = math.hypot(p["vx_mps"], p["vy_mps"]) or speed
+            return p["time_boot_ms"] - 1000.0 * d / speed
     return None
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
-from gcs.commands import options
+from gcs.commands import options, wind_from
 from gcs.commands.files import write_output
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_scenario, load_scenario
@@ -21,6 +21,7 @@ def register(sub):
     p.add_argument("--time-budget", type=options.positive, metavar="S", help="planning time budget in seconds")
     p.add_argument("--out", metavar="FILE", help="write the plan JSON here as well")
     options.vehicle_limits(p, default=None)
+    wind_from.add_options(p)
     p.set_defaults(func=run)
 
 
@@ -39,13 +40,16 @@ def _stdin_is_terminal() -> bool:
 
 
 def run(args) -> int:
-    scn = _scenario(args.scenario)
+    scn, notes = wind_from.apply(args, _scenario(args.scenario))
     plan = plan_scenario(scn, mode=args.mode, time_budget_s=args.time_budget, limits=options.limits_for(args, scn))
+    plan = wind_from.noted(plan, notes)
     text = json.dumps(plan.model_dump(mode="json"), indent=1)
     if args.out:
         write_output(args.out, text + "\n")
     if args.format == "table":
         print(format_table(plan))
+        for note in notes:
+            print(f"note: {note}")
     else:
         sys.stdout.write(text + "\n")
     return 0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from gcs.commands import options
+from gcs.commands import options, wind_from
 from gcs.errors import ScenarioError, SessionDamagedError, UsageError
 from gcs.mavlink.link import GCS_COMPONENT
 from gcs.mavlink.mission import ARC_MODES
@@ -60,18 +60,25 @@ def register(sub):
                           "in the current directory, NAME-upload-2.mcap etc. if taken)")
     log.add_argument("--no-log", action="store_true", help="write no session log")
     p.add_argument("--json", action="store_true", help="print the full result (mission items included) as JSON")
+    wind_from.add_options(p)
     p.set_defaults(func=run)
 
 
-def load_plan(path: str) -> Plan:
+def load_plan(path: str, args=None) -> Plan:
+    """The plan document, or the scenario planned (in the vehicle's wind with `args.wind_from`)."""
     data = read_json(path)
+    wind_asked = getattr(args, "wind_from", None) is not None
     if isinstance(data, dict) and "segments" in data:
+        if wind_asked:
+            raise UsageError(f"--wind-from plans a scenario in the vehicle's wind, but {path} is a plan "
+                             "document (already planned): give the scenario")
         try:
             return Plan.model_validate(data)
         except ValidationError as err:
             raise ScenarioError(issues_from(err)) from None
     from gcs.planning.planner import plan_scenario
-    return plan_scenario(parse_scenario(data))
+    scn, notes = wind_from.apply(args, parse_scenario(data)) if wind_asked else (parse_scenario(data), [])
+    return wind_from.noted(plan_scenario(scn), notes)
 
 
 class ProgressLine:
@@ -124,7 +131,7 @@ def default_log(input_path: str, directory: Path = Path(".")) -> Path:
 def run(args) -> int:
     if args.track and not args.start:
         raise UsageError("--track records the flight after --start; add --start or drop --track")
-    plan = load_plan(args.input)
+    plan = load_plan(args.input, args)
     log = None if args.no_log else (args.log or default_log(args.input))
     note = ""
     if log is not None and args.log is None and log.name != f"{Path(args.input).stem}-upload.mcap":
@@ -159,6 +166,8 @@ def run(args) -> int:
     print(f"retries {res.retries}, time {res.duration_s:.2f} s, verified {verified}, "
           f"started {'yes' if res.started else 'no'}")
     print(f"intercept waypoint: item {m.intercept_seq}; arcs as waypoints instead of loiters: {m.fallbacks}")
+    for note in plan.notes or []:
+        print(f"  - plan: {note}")
     for line in res.report:
         print(f"  - {line}")
     if done.track is not None:

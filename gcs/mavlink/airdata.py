@@ -152,3 +152,41 @@ def resolve(alt_rel_m: float, *, measured: Measurement | None = None, home_posit
              HOME_OPTION: f"home {home:.0f} m from --home-amsl" if home is not None else "",
              SEA_LEVEL: "home assumed at sea level"}[home_src]
     return AirspeedRatio(isa, home_src, f"ISA EAS2TAS at {h:.0f} m AMSL ({where} + {alt_rel_m:.0f} m)"), home
+
+
+# --- the wind the vehicle reports ---------------------------------------------------------
+
+WIND_SAMPLES = 10  # WIND messages averaged (1 s at the 10 Hz asked for)
+
+
+@dataclass(frozen=True)
+class WindReading:
+    """The vehicle's wind estimate: the mean of its WIND messages (ardupilotmega 168) over a window.
+
+    ArduPilot's WIND.direction is where the wind comes *from* (degrees, -180..180), as
+    the scenario's `from_deg`; the mean is taken of the vectors, not of the angles.
+    """
+
+    speed_mps: float
+    from_deg: float  # compass, [0, 360)
+    samples: int
+    spread_mps: float  # largest distance of one sample's vector from the mean
+    source: str  # the vehicle it came from
+
+    def note(self) -> str:
+        return (f"wind {self.speed_mps:.1f} m/s from {self.from_deg:.0f} deg: the vehicle's WIND estimate "
+                f"({self.source}, mean of {self.samples} messages, spread {self.spread_mps:.1f} m/s)")
+
+
+def mean_wind(messages: list[tuple[float, float]], source: str) -> WindReading:
+    """The WindReading of (direction_deg, speed_mps) pairs as WIND carries them; at least one."""
+    if not messages:
+        raise ValueError("no WIND messages to average")
+    # Vector components of where the wind comes from, (north, east).
+    vecs = [(s * math.cos(math.radians(d)), s * math.sin(math.radians(d))) for d, s in messages]
+    n = statistics.fmean(v[0] for v in vecs)
+    e = statistics.fmean(v[1] for v in vecs)
+    spread = max(math.hypot(v[0] - n, v[1] - e) for v in vecs)
+    speed = math.hypot(n, e)
+    from_deg = math.degrees(math.atan2(e, n)) % 360.0 if speed > 0 else 0.0
+    return WindReading(speed, from_deg, len(messages), spread, source)

@@ -16,7 +16,8 @@ from typing import Any, Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
-from gcs.mavlink.airdata import STEADY_SAMPLES, AirSample, Measurement, measure, MIN_AIRSPEED_MPS
+from gcs.mavlink.airdata import (STEADY_SAMPLES, WIND_SAMPLES, AirSample, Measurement, WindReading, measure,
+                                 mean_wind, MIN_AIRSPEED_MPS)
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
@@ -366,6 +367,34 @@ class Vehicle:
             if home is not None and (found is not None or slow >= STEADY_SAMPLES):
                 break
         return AirData(home, found, len(samples))
+
+    def read_wind(self, window_s: float) -> WindReading:
+        """The vehicle's wind estimate: WIND messages (asked for at 10 Hz) over up to `window_s` of wall
+        time, averaged (airdata.mean_wind); stops after WIND_SAMPLES of them.
+
+        No WIND message in the window is a LinkError: the wind is then unknown, never taken as calm
+        (a vehicle that reports calm sends WIND with speed 0).
+        """
+        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
+        self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                           mavlink.MAVLINK_MSG_ID_WIND, AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
+        end = self.clock() + window_s
+        if self.deadline is not None:
+            end = min(end, self.deadline)
+        got: list[tuple[float, float]] = []
+        while self.clock() < end and len(got) < WIND_SAMPLES:
+            self._heartbeat_if_due()
+            msg = self._recv(POLL_S)
+            if msg is None or msg.get_type() != "WIND" or \
+                    (self.target_system and msg.get_srcSystem() != self.target_system):
+                continue
+            if math.isfinite(msg.direction) and math.isfinite(msg.speed) and msg.speed >= 0:
+                got.append((float(msg.direction), float(msg.speed)))
+        if not got:
+            raise LinkError(f"no WIND message from {self.label} within {window_s:g} s: the wind is unknown, "
+                            "not calm (an ArduPilot vehicle streams WIND, ardupilotmega id 168; give the wind "
+                            "in the scenario instead)")
+        return mean_wind(got, self.label)
 
     def set_current(self, seq: int) -> None:
         """The MISSION_SET_CURRENT message (no reply; MISSION_CURRENT shows it). ArduPlane in AUTO
