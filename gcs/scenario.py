@@ -42,10 +42,28 @@ MAX_SPEED_MPS = 1000.0
 Mode = Literal["avoid", "tour"]
 
 
+# Keys an example may carry at any level without being a field: a name, a note, the paper's
+# reported figures, and anything starting with "_". Every other unknown key is refused at its
+# path, so a typo ("wnd", "speed_mph") is never silently dropped.
+ANNOTATIONS = frozenset({"name", "note", "paper_reported"})
+
+
+def annotation(key: Any) -> bool:
+    return isinstance(key, str) and (key in ANNOTATIONS or key.startswith("_"))
+
+
 class _Model(BaseModel):
-    # Unknown keys (names, notes, the paper's reported figures) are tolerated;
-    # NaN and infinity never are. Strict: a number is a JSON number ("7" is refused, 7 for 7.0 is fine).
-    model_config = ConfigDict(extra="ignore", allow_inf_nan=False, strict=True)
+    # NaN and infinity are refused; strict: a number is a JSON number ("7" is refused, 7 for 7.0 is fine).
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _drop_annotations(cls, data: Any) -> Any:
+        # Annotations that are not fields of this model are dropped before validation (they
+        # are still checked for lone surrogates by _Common._text, which sees the raw input).
+        if isinstance(data, dict) and any(annotation(k) and k not in cls.model_fields for k in data):
+            return {k: v for k, v in data.items() if not (annotation(k) and k not in cls.model_fields)}
+        return data
 
 
 def _encodable(v: str) -> str:
@@ -230,6 +248,11 @@ class GeoScenario(_Common):
     exit_leg_m: float | None = Field(
         None, ge=0, le=1000000, description="straight leg flown past the intercept; default max(1 km, 4 R_min)")
 
+    @model_validator(mode="after")
+    def _flyable_wind(self):
+        _wind_below_airspeed(self.wind and self.wind.speed_mps, self.pursuer.speed_mps, "speed_mps")
+        return self
+
     def exit_distance(self) -> float:
         if self.exit_leg_m is not None:
             return self.exit_leg_m
@@ -255,6 +278,11 @@ class LocalScenario(_Common):
     origin: GeoOrigin = Field(default_factory=GeoOrigin)
     unit_m: float = Field(1.0, gt=0, description="metres per local unit, for maps and missions")
     exit_leg: float | None = Field(None, ge=0, description="straight leg past the intercept; default 4 R_min")
+
+    @model_validator(mode="after")
+    def _flyable_wind(self):
+        _wind_below_airspeed(self.wind and self.wind.speed, self.pursuer.speed, "speed")
+        return self
 
     def exit_distance(self) -> float:
         return self.exit_leg if self.exit_leg is not None else 4 * self.pursuer.min_turn_radius
@@ -300,6 +328,13 @@ class LocalScenario(_Common):
         return self
 
 
+def _wind_below_airspeed(wind: float | None, airspeed: float, field: str) -> None:
+    # At W >= Va the aircraft cannot hold every ground course (it is blown backwards on some).
+    if wind is not None and wind >= airspeed:
+        _raise("Scenario", [_error(("wind", field), "wind_too_strong", f"a {wind:g} wind is at least the pursuer's "
+                                   f"airspeed ({airspeed:g}): it could not fly every ground course", wind)])
+
+
 def default_margin(min_turn_radius_m: float) -> float:
     """Default clearance: ArduPlane tracking at 150 m radius needed about 10 m."""
     return max(10.0, min_turn_radius_m / 15.0)
@@ -328,8 +363,11 @@ def _loc(loc: tuple) -> str:
     return out
 
 
+UNKNOWN_FIELD = "unknown field (only name, note, paper_reported and keys starting with _ may be added)"
+
+
 def issues_from(err: ValidationError) -> list[tuple[str, str]]:
-    return [(_loc(e["loc"]), e["msg"]) for e in err.errors()]
+    return [(_loc(e["loc"]), UNKNOWN_FIELD if e["type"] == "extra_forbidden" else e["msg"]) for e in err.errors()]
 
 
 def parse_scenario(data: Any) -> GeoScenario | LocalScenario:
