@@ -2,16 +2,19 @@
 
     ARDUPLANE=../shared/ardupilot-sitl/arduplane python bench/flight_matrix.py \
         [--cases crossing,tail-chase,ex1a,...] [--arc loiter,waypoints] [--elev 0,1500] \
-        [--wind 0,5@270,10@0] [--jobs 2] [--speedup 50]
+        [--wind 0,5@270,10@0] [--plans wind,still] [--jobs 2] [--speedup 50] [--mock-only]
 
 Each row: SITL takes off, settles on a straight leg, plans from its predicted start state
 and flies the plan (tests/sitl/harness.py); the mock (sitl_mock.MockVehicle, in process)
-then flies the very same plan from its start state. Paper cases are scaled as
+then flies the very same plan from its start state, in the same wind. Paper cases are scaled as
 tests/test_flight_acceptance.py scales them (x100 lengths, x5 speeds, 15 m margin) and
-re-placed at the start state (those faster than SITL_MAX_LEVEL_MPS flown slower, same paths). Wind rows (`SPEED@FROM_DEG`) fly the still-air plan (gcs has no
-wind model yet); the mock has no wind, so it flies those rows in still air. The mock is
-configured with SITL's own parameters: NAVL1_PERIOD 15 s (plane.parm) and its airframe's turn
-limit at ROLL_LIMIT_DEG 65.
+re-placed at the start state (those faster than SITL_MAX_LEVEL_MPS flown slower, same paths);
+the geographic cases (tests/sitl/cases.py GEO_CASES) likewise. Wind rows (`SPEED@FROM_DEG`,
+SIM_WIND_SPD / SIM_WIND_DIR, flown 100 m above ground where SITL's wind is at full strength)
+fly two plans: the wind-aware one (`wind`) and the same scenario planned as if in still air
+(`still`). The mock is configured with SITL's own parameters: NAVL1_PERIOD 15 s (plane.parm)
+and its airframe's turn limit at ROLL_LIMIT_DEG 65. `--mock-only` flies the mock alone, from a
+start state on an eastbound leg (no SITL needed).
 """
 from __future__ import annotations
 
@@ -28,27 +31,24 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from gcs.commands.demo import mission_start_ms  # noqa: E402
-from gcs.mavlink.session import VehicleSession  # noqa: E402
-from sitl.cases import CASES, CRUISE_MPS, local_at  # noqa: E402
+from gcs.planning.planner import plan_scenario  # noqa: E402
+from gcs.scenario import parse_scenario  # noqa: E402
+from sitl.cases import CASES, CRUISE_MPS, GEO_CASES, local_at  # noqa: E402
 from sitl.harness import FlightSetup, fly  # noqa: E402
+from sitl.mock import MOCK_START, fly_mock  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
-from sitl.score import score  # noqa: E402
-from sitl_mock import MockVehicle  # noqa: E402
 from test_flight_acceptance import PAPER_CASES, scaled_paper_case  # noqa: E402
 
-SITL_L1_PERIOD_S, SITL_ROLL_LIMIT_DEG = 15.0, 65.0  # plane.parm
 # The SITL airframe cannot hold 35 m/s level (29.8 m/s at full throttle, sinking): the ex2 cases
 # (7 units x 5) are flown at 28 m/s instead, every speed scaled alike.
 SITL_MAX_LEVEL_MPS = 28.0
-MOCK_SPEEDUP = 100.0
 FIGURES = ("at_planned_m", "closest_m", "time_error_s", "xtrack_max_m", "clearance_m")
 HEAD = ("at planned time m", "closest m", "time error s", "max cross-track m", "min clearance m")
 
 
 def scenario_for(case: str):
-    if case in CASES:
-        return CASES[case], CRUISE_MPS
+    if case in CASES or case in GEO_CASES:
+        return {**CASES, **GEO_CASES}[case], CRUISE_MPS
     local = scaled_paper_case(case)
     if local["pursuer"]["speed"] > SITL_MAX_LEVEL_MPS:
         # Same geometry, slower clock: every speed scaled alike keeps the paths.
@@ -58,42 +58,33 @@ def scenario_for(case: str):
     return local_at(local), local["pursuer"]["speed"]
 
 
-def fly_mock(plan, arc_mode: str, home_amsl_m: float):
-    p = plan.pursuer
-    turn = p.speed_mps ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
-    with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, home_amsl_m), heading_deg=p.heading_deg,
-                     start_alt_m=p.alt_m, airspeed_mps=p.speed_mps, turn_radius_m=turn,
-                     l1_period_s=SITL_L1_PERIOD_S, speedup=MOCK_SPEEDUP, position_rate_hz=10.0,
-                     max_wall_rate_hz=1000.0) as v:
-        url = f"udpout:127.0.0.1:{v.port}"
-        # One connection: upload, verify, start and track, as gcs's own commands do.
-        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m) as session:
-            mission = session.connect(url, timeout_s=5).run(verify=True, start=True).mission
-            exit_end = mission.items[-2].seq
-            flight_s = plan.intercept.time_s + plan.exit.length / p.speed_mps
-            loiter_s = 2 * math.pi * abs(mission.items[-1].param3) / p.speed_mps
-            track = session.track(until_seq=exit_end, timeout_s=3.0 * flight_s / MOCK_SPEEDUP + 10.0)
-            track += session.track(until_seq=10 ** 6, timeout_s=loiter_s / MOCK_SPEEDUP + 0.5)
-            reached = session.reached
-    track = [dict(q, vn=q["vx_mps"], ve=q["vy_mps"]) for q in track]
-    return score(plan, track, mission_start_ms(plan, track), exit_flown=exit_end in reached)
 
-
-def run_row(binary: Path, row: tuple, speedup: float, scratch: Path) -> dict:
-    case, arc, elev, (wind, wind_from) = row
+def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path) -> dict:
+    case, arc, elev, (wind, wind_from), model = row
     build, speed = scenario_for(case)
-    setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from)
+    setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from,
+                        plan_wind=model == "wind")
     out = {"row": row}
+    name = f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}/{model}"
     work = Path(tempfile.mkdtemp(prefix=f"{case}-", dir=scratch))
     t = time.monotonic()
     try:
-        with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0), speedup=speedup) as sitl:
-            flight = fly(sitl, build, setup)
-        out["sitl"] = flight.report
-        print(f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}: SITL {flight.report.line()}, "
-              f"start {flight.report.start_delay_s:+.2f} s", file=sys.stderr)
-        out["mock"] = fly_mock(flight.plan, arc, elev)
-        print(f"{case}/{arc}/{elev:g} m: mock {out['mock'].line()}", file=sys.stderr)
+        if binary is None:
+            scenario = build(MOCK_START)
+            if setup.plan_wind and wind > 0:
+                scenario["wind"] = {"speed_mps": wind, "from_deg": wind_from}
+            plan = plan_scenario(parse_scenario(scenario))
+        else:
+            with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0),
+                      speedup=speedup) as sitl:
+                flight = fly(sitl, build, setup)
+            out["sitl"], plan = flight.report, flight.plan
+            est = "" if flight.wind_estimate is None else \
+                f", its WIND {flight.wind_estimate[1]:.1f} m/s from {flight.wind_estimate[0]:.0f}"
+            print(f"{name}: SITL {flight.report.line()}, start {flight.report.start_delay_s:+.2f} s{est}",
+                  file=sys.stderr)
+        out["mock"] = fly_mock(plan, arc, elev, (wind, wind_from))
+        print(f"{name}: mock {out['mock'].line()}", file=sys.stderr)
     except Exception as err:  # a row that fails is reported, the matrix goes on
         out["error"] = f"{type(err).__name__}: {err}"[:700]
     out["wall_s"] = time.monotonic() - t
@@ -107,16 +98,17 @@ def cell(report, name: str) -> str:
 
 
 def table(results: list[dict]) -> str:
-    head = ["case", "arcs", "home m", "wind"] + [f"SITL {h}" for h in HEAD] + [f"mock {h}" for h in HEAD]
+    head = ["case", "arcs", "home m", "wind", "plan"] + [f"SITL {h}" for h in HEAD] + [f"mock {h}" for h in HEAD]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in results:
-        case, arc, elev, (wind, wfrom) = r["row"]
-        left = [case, arc, f"{elev:g}", "calm" if wind == 0 else f"{wind:g} m/s from {wfrom:g}°"]
+        case, arc, elev, (wind, wfrom), model = r["row"]
+        left = [case, arc, f"{elev:g}", "calm" if wind == 0 else f"{wind:g} m/s from {wfrom:g}°",
+                "-" if wind == 0 else {"wind": "wind-aware", "still": "as if still air"}[model]]
         if "error" in r:
             lines.append("| " + " | ".join(left + [r["error"]] + [""] * (2 * len(HEAD) - 1)) + " |")
             continue
-        mock = [cell(r["mock"], f) for f in FIGURES] if wind == 0 else ["(no wind model)"] + [""] * 4
-        lines.append("| " + " | ".join(left + [cell(r["sitl"], f) for f in FIGURES] + mock) + " |")
+        sitl = [cell(r["sitl"], f) for f in FIGURES] if "sitl" in r else ["(not flown)"] + [""] * 4
+        lines.append("| " + " | ".join(left + sitl + [cell(r["mock"], f) for f in FIGURES]) + " |")
     return "\n".join(lines)
 
 
@@ -127,23 +119,29 @@ def parse_wind(text: str) -> tuple[float, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cases", default=",".join(list(CASES) + list(PAPER_CASES)))
+    ap.add_argument("--cases", default=",".join(list(CASES) + list(GEO_CASES) + list(PAPER_CASES)))
     ap.add_argument("--arc", default="loiter,waypoints")
     ap.add_argument("--elev", default="0,1500", help="home elevations above sea level, m")
-    ap.add_argument("--wind", default="0,5@270,10@0,10@135", help="SPEED[@FROM_DEG],... m/s, compass")
+    eight = ",".join(f"{w}@{d}" for w in (5, 10) for d in range(0, 360, 45))
+    ap.add_argument("--wind", default="0," + eight, help="SPEED[@FROM_DEG],... m/s, compass (default: calm, "
+                    "5 and 10 m/s from 8 directions)")
+    ap.add_argument("--plans", default="wind,still", help="wind rows: the wind-aware plan, the still-air one, or both")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--speedup", type=float, default=50.0)
+    ap.add_argument("--mock-only", action="store_true", help="fly the mock alone (no SITL)")
     args = ap.parse_args()
-    binary = binary_from_env()
-    if binary is None:
-        print("ARDUPLANE not set: point it at the ArduPlane SITL binary", file=sys.stderr)
+    binary = None if args.mock_only else binary_from_env()
+    if binary is None and not args.mock_only:
+        print("ARDUPLANE not set: point it at the ArduPlane SITL binary (or use --mock-only)", file=sys.stderr)
         return 2
-    check_binary(binary)
+    if binary is not None:
+        check_binary(binary)
     rows = list(itertools.product(args.cases.split(","), args.arc.split(","),
                                   [float(e) for e in args.elev.split(",")],
-                                  [parse_wind(w) for w in args.wind.split(",")]))
-    # Wind and elevation are varied one at a time: calm rows at every elevation, windy at 0.
-    rows = [r for r in rows if r[2] == 0.0 or r[3][0] == 0.0]
+                                  [parse_wind(w) for w in args.wind.split(",")], args.plans.split(",")))
+    # Wind and elevation are varied one at a time: calm rows at every elevation, windy at 0;
+    # a calm row is flown once (both plans are the same).
+    rows = [r for r in rows if (r[2] == 0.0 or r[3][0] == 0.0) and (r[3][0] > 0 or r[4] == rows[0][4])]
     scratch = Path(tempfile.mkdtemp(prefix="flight-matrix-"))
     t = time.monotonic()
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:

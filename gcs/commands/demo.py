@@ -140,7 +140,7 @@ def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
         _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
             speed = plan.pursuer.speed_mps
-            if getattr(plan, "wind", None) is not None and "vx_mps" in p:
+            if plan.wind is not None and "vx_mps" in p:
                 speed = math.hypot(p["vx_mps"], p["vy_mps"]) or speed
             return p["time_boot_ms"] - 1000.0 * d / speed
     return None

@@ -326,8 +326,11 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
 
-    def air_data(self, window_s: float) -> AirData:
+    def air_data(self, window_s: float, wind: tuple[float, float] | None = None) -> AirData:
         """Ask for HOME_POSITION and the air-data streams, and listen up to `window_s` (wall time).
+
+        True airspeed is ground velocity minus the vehicle's WIND estimate, or minus `wind`
+        (speed m/s, compass degrees it blows from) when given: the wind a plan was made for.
 
         Stops early once home is known and either the ratio is measured (airdata.measure) or
         the aircraft is evidently not flying (STEADY_SAMPLES samples below flying speed).
@@ -344,7 +347,9 @@ class Vehicle:
         if self.deadline is not None:
             end = min(end, self.deadline)
         home: float | None = None
-        hud = wind = None
+        hud = None
+        given = None if wind is None else _WindMsg(wind[1], wind[0])
+        reported = None
         samples: list[AirSample] = []
         found: Measurement | None = None
         slow = 0
@@ -359,9 +364,9 @@ class Vehicle:
             elif kind == "VFR_HUD":
                 hud = msg
             elif kind == "WIND":
-                wind = msg
-            elif kind == "GLOBAL_POSITION_INT" and hud is not None and wind is not None:
-                samples.append(_air_sample(msg, hud, wind))
+                reported = msg
+            elif kind == "GLOBAL_POSITION_INT" and hud is not None and (given or reported) is not None:
+                samples.append(_air_sample(msg, hud, given or reported))
                 slow = slow + 1 if hud.airspeed < MIN_AIRSPEED_MPS else 0
                 found = measure(samples) if len(samples) >= STEADY_SAMPLES else None
             if home is not None and (found is not None or slow >= STEADY_SAMPLES):
@@ -434,6 +439,15 @@ class Vehicle:
                 if msg.seq >= until_seq:
                     break
         return out
+
+
+@dataclass(frozen=True)
+class _WindMsg:
+    """A wind given as the WIND message carries it (direction it comes from, degrees; speed)."""
+
+    direction: float
+    speed: float
+    speed_z: float = 0.0
 
 
 def _air_sample(pos, hud, wind) -> AirSample:

@@ -75,6 +75,9 @@ class VehicleSession:
         self.vehicle: Vehicle | None = None
         self.report = list(mission.report) if mission is not None else []
         self.results: list[TransferResult] = []
+        # The wind a plan was made for: true airspeed is measured against it (airdata), so the
+        # commanded EAS flies the planned airspeed in the wind the plan assumes.
+        self._plan_wind: tuple[float, float] | None = None
         self.verified: bool | None = None
         self.started = False
         self._t0 = 0.0
@@ -95,6 +98,8 @@ class VehicleSession:
         fence_items = build_fence(plan) if fence else []
         session = cls(None, fence_items, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
                       home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
+        if plan.wind is not None:
+            session._plan_wind = (plan.wind.speed_mps, plan.wind.from_deg)
         session._build_from_options_check()
         return session
 
@@ -118,13 +123,16 @@ class VehicleSession:
         self.report = list(mission.report) + self.report
 
     def _build_with_link(self, window_s: float) -> None:
-        seen = self._vehicle().air_data(window_s)
+        seen = self._vehicle().air_data(window_s, wind=self._plan_wind)
         air, home = airdata.resolve(self._alt_rel_m, measured=seen.measured,
                                     home_position_amsl_m=seen.home_amsl_m, home_amsl_m=self._home_amsl_m)
         if seen.home_amsl_m is not None and self._home_amsl_m is not None \
                 and abs(seen.home_amsl_m - self._home_amsl_m) > 5.0:
             self.report.append(f"home elevation: the vehicle's HOME_POSITION says {seen.home_amsl_m:.0f} m, "
                                f"--home-amsl {self._home_amsl_m:.0f} m; the vehicle's is used")
+        if seen.measured is not None and self._plan_wind is not None:
+            self.report.append(f"airspeed ratio measured against the planned wind, {self._plan_wind[0]:.1f} m/s "
+                               f"from {self._plan_wind[1]:.0f} deg, not the vehicle's WIND estimate")
         if seen.measured is None:
             self.report.append(f"airspeed ratio not measured on the link ({seen.samples} samples in "
                                f"{window_s:g} s, not {airdata.STEADY_SAMPLES} in a row in steady flight)")

@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+from gcs.frame import GEOD
+
 from .harness import Start, relative_scenario
 
 CRUISE_MPS, TURN_RADIUS_M = 22.0, 150.0  # plane.parm's AIRSPEED_CRUISE; 150 m is ~ 18 deg of bank
@@ -58,3 +60,51 @@ def local_at(local: dict) -> Callable[[Start], dict]:
             mode=local.get("mode", "avoid"), safety_margin_m=local.get("safety_margin", 0.0),
             name=local.get("name"))
     return build
+
+
+def geographic_at(scenario: dict, length_scale: float, speed_scale: float,
+                  margin_m: float | None = None) -> Callable[[Start], dict]:
+    """A wgs84 scenario scaled (lengths, speeds) and re-placed at the start state, as `local_at`:
+    every position is taken as distance and bearing from the pursuer relative to its course."""
+    p, t = scenario["pursuer"], scenario["target"]
+
+    def rel(q: dict) -> tuple[float, float]:
+        az, _, d = GEOD.inv(p["lon"], p["lat"], q["lon"], q["lat"])
+        a = math.radians(az - p["heading_deg"])
+        return d * math.cos(a) * length_scale, d * math.sin(a) * length_scale
+
+    extra = {"mode": scenario.get("mode", "avoid"), "name": scenario.get("name")}
+    if margin_m is not None:
+        extra["safety_margin_m"] = margin_m
+
+    def build(start: Start) -> dict:
+        return relative_scenario(
+            start, speed_mps=p["speed_mps"] * speed_scale, turn_radius_m=p["min_turn_radius_m"] * length_scale,
+            target=(*rel(t), t["heading_deg"] - p["heading_deg"], t["speed_mps"] * speed_scale),
+            airspaces=[(*rel(a), a["radius_m"] * length_scale) for a in scenario["airspaces"]], **extra)
+    return build
+
+
+# Two geographic cases for a small UAV (22 m/s, 150 m turns), re-placed at the start state.
+# Bangladesh (222 m/s, 10 km turns, 20 km airspaces; examples/bangladesh.json) at lengths x 0.015 and
+# speeds x 0.1: 300 m airspaces, a 2.7 min flight. Lake Zurich: a survey UAV launched at Rapperswil
+# intercepts a 14 m/s drone coming down the lake past the Pfaeffikon and Freienbach helipads.
+LAKE_ZURICH = {
+    "name": "lake-zurich", "frame": "wgs84", "mode": "avoid",
+    "pursuer": {"lat": 47.2262, "lon": 8.8169, "alt_m": 100, "heading_deg": 270.0, "speed_mps": 22.0,
+                "min_turn_radius_m": 150.0},
+    "target": {"lat": 47.2420, "lon": 8.7670, "heading_deg": 150.0, "speed_mps": 14.0},
+    "airspaces": [{"name": "Pfaeffikon", "lat": 47.2280, "lon": 8.7890, "radius_m": 300.0},
+                  {"name": "Freienbach", "lat": 47.2370, "lon": 8.7700, "radius_m": 200.0}]}
+
+
+def _bangladesh() -> dict:
+    import json
+    from pathlib import Path
+    return json.loads((Path(__file__).resolve().parents[2] / "examples" / "bangladesh.json").read_text())
+
+
+GEO_CASES: dict[str, Callable[[Start], dict]] = {
+    "bangladesh-uav": geographic_at(_bangladesh(), 0.015, 0.1, margin_m=15.0),
+    "lake-zurich": geographic_at(LAKE_ZURICH, 1.0, 1.0),
+}

@@ -61,8 +61,9 @@ class FlightSetup:
     speed_mps: float = 22.0  # AIRSPEED_CRUISE, and the plan's speed
     alt_m: float = 100.0
     arc_mode: str = "loiter"
-    wind_mps: float = 0.0
-    wind_from_deg: float = 0.0
+    wind_mps: float = 0.0  # SIM_WIND_SPD (full strength from SIM_WIND_T_ALT, 60 m, up: fly higher)
+    wind_from_deg: float = 0.0  # SIM_WIND_DIR
+    plan_wind: bool = True  # plan in that wind; False: the same scenario planned as if in still air
     params: dict[str, float] = field(default_factory=dict)  # any further parameters
     loiter_turns_after: float = 1.0  # final-loiter circles recorded after the exit leg
 
@@ -75,6 +76,7 @@ class Flight:
     track: list[dict]
     report: FlightReport
     texts: list[str]
+    wind_estimate: tuple[float, float] | None = None  # the autopilot's WIND (from deg, m/s) when planning
 
 
 def relative_scenario(start: Start, *, speed_mps: float, turn_radius_m: float,
@@ -203,7 +205,11 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
     for _ in range(START_TRIES):
         sitl.set_param("SIM_SPEEDUP", SLOW_SPEEDUP)
         start = predict(sitl, LEAD_S, setup.alt_m)
-        plan = plan_scenario(parse_scenario(scenario_at(start)))
+        scenario = scenario_at(start)
+        if setup.plan_wind and setup.wind_mps > 0:
+            scenario["wind"] = {"speed_mps": setup.wind_mps, "from_deg": setup.wind_from_deg}
+        wind_estimate = tm.wind
+        plan = plan_scenario(parse_scenario(scenario))
         if not plan.ok:
             raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
         mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m)
@@ -240,7 +246,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
         tm.recording = False
     t0 = passed_start_ms(start, tm.track)
     report = score(plan, tm.track, t0, exit_flown=reached(), start_delay_s=(started_ms - t0) / 1000.0)
-    return Flight(plan, mission, start, list(tm.track), report, list(tm.texts))
+    return Flight(plan, mission, start, list(tm.track), report, list(tm.texts), wind_estimate)
 
 
 def passed_start_ms(start: Start, track: list[dict]) -> float:
