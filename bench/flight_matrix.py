@@ -92,23 +92,34 @@ def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path) -> d
     return out
 
 
+AGREE = ("at_planned_m", "closest_m", "xtrack_max_m")  # issue 18's figures for "errors of the same size"
+
+
+def agree(sitl, mock) -> str:
+    """Whether each AGREE figure of the mock is within +-50 % or +-5 m of SITL's ("3/3")."""
+    ok = sum(abs(getattr(mock, f) - getattr(sitl, f)) <= max(5.0, 0.5 * abs(getattr(sitl, f))) for f in AGREE)
+    return f"{ok}/{len(AGREE)}"
+
+
 def cell(report, name: str) -> str:
     v = getattr(report, name)
     return "n/a" if v is None or not math.isfinite(v) else (f"{v:+.2f}" if name == "time_error_s" else f"{v:.1f}")
 
 
 def table(results: list[dict]) -> str:
-    head = ["case", "arcs", "home m", "wind", "plan"] + [f"SITL {h}" for h in HEAD] + [f"mock {h}" for h in HEAD]
+    head = (["case", "arcs", "home m", "wind", "plan"] + [f"SITL {h}" for h in HEAD] + [f"mock {h}" for h in HEAD]
+            + ["mock within ±50 % / ±5 m"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in results:
         case, arc, elev, (wind, wfrom), model = r["row"]
         left = [case, arc, f"{elev:g}", "calm" if wind == 0 else f"{wind:g} m/s from {wfrom:g}°",
                 "-" if wind == 0 else {"wind": "wind-aware", "still": "as if still air"}[model]]
         if "error" in r:
-            lines.append("| " + " | ".join(left + [r["error"]] + [""] * (2 * len(HEAD) - 1)) + " |")
+            lines.append("| " + " | ".join(left + [r["error"]] + [""] * (2 * len(HEAD))) + " |")
             continue
         sitl = [cell(r["sitl"], f) for f in FIGURES] if "sitl" in r else ["(not flown)"] + [""] * 4
-        lines.append("| " + " | ".join(left + sitl + [cell(r["mock"], f) for f in FIGURES]) + " |")
+        same = agree(r["sitl"], r["mock"]) if "sitl" in r else ""
+        lines.append("| " + " | ".join(left + sitl + [cell(r["mock"], f) for f in FIGURES] + [same]) + " |")
     return "\n".join(lines)
 
 

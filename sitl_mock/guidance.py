@@ -4,7 +4,11 @@ Transcribed from libraries/AP_L1_Control/AP_L1_Control.cpp (update_waypoint,
 update_loiter, loiter_radius, turn_distance). Vectors here are (east, north) in
 metres; the helpers convert to ArduPilot's (north, east) conventions, so the
 returned lateral acceleration is ArduPilot's: positive = turn right (clockwise).
-The cross-track integrator is left out: with no wind and no trim error it stays 0.
+`vel` is the ground velocity, as ArduPilot's `_groundspeed_vector`, wind or not.
+The cross-track integrator (NAVL1_XTRACK_I) is left out: it corrects trim errors,
+which the mock has none of. A steady wind needs none either: on a straight line L1
+steers the ground course (Nu2), so the crab into a crosswind carries no standing
+cross-track error for the integrator to take up (tests/test_mock_wind.py: < 0.5 m).
 """
 from __future__ import annotations
 
