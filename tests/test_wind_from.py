@@ -99,3 +99,19 @@ def test_a_local_scenario_gets_the_wind_in_its_own_units():
     got = with_wind(scn.model_copy(update={"unit_m": 100.0}), mean_wind([(-90.0, 5.0)], "test"))
     # From the west = from -x in the local plane (x east); 5 m/s = 0.05 units of 100 m per second.
     assert got.wind.speed == pytest.approx(0.05) and math.cos(got.wind.from_theta) == pytest.approx(-1.0)
+
+
+def test_gcs_upload_wind_from_plans_the_scenario_in_that_wind_and_says_so(capsys):
+    with _mock(wind_mps=2.0, wind_from_deg=0.0) as v:
+        url = f"udpout:127.0.0.1:{v.port}"
+        assert main(["upload", str(EXAMPLES / "ex1a.json"), "--connect", url, "--wind-from", url, "--no-log"]) == 0
+    out = capsys.readouterr().out
+    assert "  - plan: wind 2.0 m/s from 0 deg: the vehicle's WIND estimate" in out
+
+
+def test_a_reported_wind_the_aircraft_cannot_fly_in_is_refused_with_its_field(capsys):
+    # ex1a's pursuer flies 6 units/s (m/s at unit_m 1): a 7 m/s wind is at least its airspeed.
+    with _mock(wind_mps=7.0, wind_from_deg=0.0) as v:
+        code = main(["plan", str(EXAMPLES / "ex1a.json"), "--wind-from", f"udpout:127.0.0.1:{v.port}"])
+    err = capsys.readouterr().err
+    assert code == 2 and "wind" in err and "Traceback" not in err
