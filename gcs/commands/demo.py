@@ -187,9 +187,10 @@ def load_demo_scenario(path: Path | None):
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
     p = plan.pursuer
+    wind = {} if plan.wind is None else dict(wind_mps=plan.wind.speed_mps, wind_from_deg=plan.wind.from_deg)
     return dict(home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg, start_alt_m=p.alt_m,
                 airspeed_mps=p.speed_mps, turn_radius_m=TURN_HEADROOM * p.min_turn_radius_m,
-                speedup=speedup)
+                speedup=speedup, **wind)  # the mock flies in the wind the scenario gives
 
 
 def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
