@@ -5,7 +5,9 @@ the planned time on the mock (tests/test_sitl_wind.py: 25 m on ArduPlane SITL), 
 100 m for the same scenario planned as if in still air. The mock is configured as the SITL airframe
 (tests/sitl/mock.py: NAVL1_PERIOD 15 s, 65 degree bank), the missions are built and uploaded on the
 link (the airspeed ratio measured against the planned wind), and the flights are scored as SITL's
-(tests/sitl/score.py). Flown 100 m above ground from an eastbound start.
+(tests/sitl/score.py). Flown 100 m above ground from an eastbound start. In wind the start turn's
+enlarged radius (R_min ((Va + W)/Va)^2 = 317.4 m for 150 m) is not a storable loiter radius, so it
+falls back to waypoints; the other arcs are loiters.
 """
 from __future__ import annotations
 
@@ -37,15 +39,16 @@ def _fly(case: str, from_deg: float, plan_wind: bool = True):
     return plan, fly_mock(plan, "loiter", 0.0, (W, from_deg))
 
 
-# Downwind starts miss: the start turn of the crossing case at 10 m/s from 270 is a 33 degree arc
-# of a 317 m circle flown at 31 m/s over the ground; L1 (15 s period: a 111 m L1 distance) cuts in
-# and swings out at its two joins and arrives 0.5 s late, 15 m at that speed. ArduPlane SITL does
-# the same (20.2 m, +0.64 s, same plan).
-DOWNWIND = "L1 swings at the joins of a short start arc flown at 31 m/s over the ground: 15-19 m, +0.5 s"
+# Downwind starts miss: the crossing case at 10 m/s from 270 starts with a 33 degree arc of a 317 m
+# circle (not storable: flown as waypoints) and then its airspace loiter, at 31 m/s over the ground;
+# L1 (15 s period: a 111 m L1 distance) cuts in and swings out at the joins and arrives 0.5 s late,
+# 15 m at that speed. ArduPlane SITL flies the same plan 12.6-20.2 m off (+0.4-0.6 s).
+DOWNWIND = "L1 swings at the joins of a short start arc flown at 31 m/s over the ground: 15-18 m, +0.5 s"
 
 
 @pytest.mark.parametrize("case, from_deg", [
-    ("crossing", 0.0), ("crossing", 90.0), ("crossing", 135.0), ("lake-zurich", 0.0), ("bangladesh-uav", 90.0),
+    ("crossing", 0.0), ("crossing", 90.0), ("crossing", 135.0), ("lake-zurich", 0.0), ("lake-zurich", 270.0),
+    ("delayed", 90.0),
     pytest.param("crossing", 270.0, marks=pytest.mark.xfail(strict=True, raises=FigureNotMet, reason=DOWNWIND)),
 ])
 def test_the_wind_aware_plan_meets_the_target_at_the_planned_time(case, from_deg):
