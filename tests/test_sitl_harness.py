@@ -2,6 +2,7 @@
 flight figures measure what they say on tracks whose answers are known."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -74,3 +75,26 @@ def test_an_offset_late_track_scores_its_offset_and_delay():
     assert r.time_error_s == pytest.approx(2.0, abs=0.3)
     # Two seconds late at 22 m/s against a 12 m/s crossing target: tens of metres.
     assert 30.0 < r.at_planned_m < 60.0
+
+
+def test_a_geographic_case_is_scaled_and_replaced_at_the_start_state():
+    import json
+    from pathlib import Path
+
+    from gcs.frame import GEOD
+    from sitl.cases import GEO_CASES
+    src = json.loads((Path(__file__).resolve().parent.parent / "examples" / "bangladesh.json").read_text())
+    start = Start(47.0, 8.05, 90.0, 22.0, 100.0, 0.0)
+    got = GEO_CASES["bangladesh-uav"](start)
+    p, q = src["pursuer"], got["pursuer"]
+    assert (q["lat"], q["lon"], q["heading_deg"]) == (47.0, 8.05, 90.0)
+    assert q["speed_mps"] == pytest.approx(p["speed_mps"] * 0.1) and q["min_turn_radius_m"] == pytest.approx(150.0)
+    assert got["mode"] == "tour" and got["safety_margin_m"] == 15.0
+    # Every point keeps its distance (x 0.015) and its bearing relative to the pursuer's course.
+    for a, b in zip([src["target"], *src["airspaces"]], [got["target"], *got["airspaces"]]):
+        az0, _, d0 = GEOD.inv(p["lon"], p["lat"], a["lon"], a["lat"])
+        az1, _, d1 = GEOD.inv(q["lon"], q["lat"], b["lon"], b["lat"])
+        assert d1 == pytest.approx(0.015 * d0, rel=1e-3)
+        assert math.remainder((az1 - 90.0) - (az0 - p["heading_deg"]), 360.0) == pytest.approx(0.0, abs=0.05)
+    assert got["target"]["heading_deg"] == pytest.approx((src["target"]["heading_deg"] - p["heading_deg"] + 90.0) % 360)
+    assert [a["radius_m"] for a in got["airspaces"]] == pytest.approx([300.0, 300.0])
