@@ -1,8 +1,8 @@
 """Planning latency: per-case medians of the whole plan_scenario() call and its NLP share,
-delayed plans against undelayed plans of the same size, and how avoid mode scales with the
-number of airspaces.
+delayed plans against undelayed plans of the same size, the time-weighted search in wind
+against still air, and how avoid mode scales with the number of airspaces.
 
-    python bench/plan_latency.py [--repeat N]
+    python bench/plan_latency.py [--repeat N] [--wind-only]
 """
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import json
 import math
 import random
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -45,6 +46,7 @@ def scaling_scenario(n: int, seed: int) -> dict:
             "target": {"x": 110, "y": 40, "theta": -2.0, "speed": 2}, "airspaces": air}
 
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 DELAYED = json.loads((Path(__file__).resolve().parent.parent / "tests" / "data" / "delayed-sweep.json").read_text())
 
 
@@ -65,12 +67,66 @@ def delayed_pairs():
     three = {**base, "airspaces": base["airspaces"] + [{"x": 1200, "y": 700, "radius": 250},
                                                        {"x": 1300, "y": -800, "radius": 300}]}
     yield "local, 3 air", three, {**three, "target": outside}
+    # both start turns blocked at once: the delay is flown as loops on a straight
+    from test_delay_elsewhere import LOOPED, leaving_time
+    t = LOOPED["target"]
+    ahead = leaving_time(LOOPED) * t["speed"] + 1.0
+    moved = {**t, "x": t["x"] + ahead * math.cos(t["theta"]), "y": t["y"] + ahead * math.sin(t["theta"])}
+    yield "loops", LOOPED, {**LOOPED, "target": moved}
+
+
+def windy(data: dict, ratio: float, from_deg: float) -> dict:
+    """The scenario in a wind of `ratio` times the pursuer's airspeed, blowing from `from_deg`
+    (compass for wgs84, the same angle as a maths angle for local scenarios)."""
+    p = data["pursuer"]
+    if data.get("frame") == "local":
+        return {**data, "wind": {"speed": ratio * p["speed"], "from_theta": math.radians(from_deg)}}
+    return {**data, "wind": {"speed_mps": ratio * p["speed_mps"], "from_deg": from_deg}}
+
+
+def wind_cases():
+    for path in sorted(EXAMPLES.glob("*.json")):
+        yield path.stem, json.loads(path.read_text())
+    for name, slow, _ in delayed_pairs():
+        yield "delayed " + name, slow
+
+
+def interleaved(scenarios, repeat: int) -> list[float]:
+    """Median times of plans made in turn, so a change in the machine's load hits each alike."""
+    for scn in scenarios:
+        plan_scenario(scn, mode="avoid")  # warm
+    times = [[] for _ in scenarios]
+    for _ in range(repeat):
+        for scn, ts in zip(scenarios, times):
+            t0 = time.perf_counter()
+            plan_scenario(scn, mode="avoid")
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) for ts in times]
+
+
+def wind_table(repeat: int) -> None:
+    print("wind (avoid mode): still air and the time-weighted search on the same paths (W = 1e-9 Va), "
+          "timed in turn; W = 0.2 Va, median of 4 directions")
+    print(f"{'case':20} {'still ms':>9} {'timed ms':>9} {'ratio':>6} {'0.2 Va ms':>10} {'ratio':>6}")
+    for name, data in wind_cases():
+        t0, t1 = interleaved([parse_scenario(data), parse_scenario(windy(data, 1e-9, 0.0))], repeat)
+        ts = []
+        for from_deg in (0, 90, 180, 270):
+            try:
+                ts.append(timed(parse_scenario(windy(data, 0.2, from_deg)), "avoid", max(3, repeat // 4))[0])
+            except GcsError as err:
+                print(f"{name:20} from {from_deg}: {err.code}: {err.reason}")
+        t2 = statistics.median(ts) if ts else math.nan
+        print(f"{name:20} {t0 * 1e3:9.2f} {t1 * 1e3:9.2f} {t1 / t0:6.2f} {t2 * 1e3:10.2f} {t2 / t0:6.2f}")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=50)
+    ap.add_argument("--wind-only", action="store_true", help="only the wind comparison")
     args = ap.parse_args()
+    if args.wind_only:
+        return wind_table(args.repeat)
     print(f"{'case':12} {'mode':6} {'route':16} {'median ms':>10} {'NLP ms':>8} {'NLP %':>6}")
     for path in sorted(EXAMPLES.glob("*.json")):
         scn = load_scenario(path)
@@ -80,10 +136,12 @@ def main():
     print()
     print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6}")
     for name, slow, plain in delayed_pairs():
-        t_d, _, plan = timed(parse_scenario(slow), "avoid", args.repeat)
-        t_u, _, _ = timed(parse_scenario(plain), "avoid", args.repeat)
+        t_d, _, plan = timed(parse_scenario(slow), None, args.repeat)
+        t_u, _, _ = timed(parse_scenario(plain), None, args.repeat)
         assert plan.delay is not None, name
         print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f}")
+    print()
+    wind_table(args.repeat)
     print()
     print(f"{'airspaces':>9} {'wrapped':>8} {'median ms':>10} {'NLP ms':>8}   (avoid mode, 5 seeds each)")
     for n in range(0, 13):

@@ -47,7 +47,7 @@ class ArcSegment(_Doc):
     end_heading: float
     t_start: float = Field(description="planned time at the segment start, s")
     t_end: float
-    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay, at the start) or 'exit'")
+    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay: on the start turn, loops on a straight, or whole turns around an airspace) or 'exit'")
     airspace: str | None = Field(None, description="name of the airspace this arc wraps")
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
@@ -102,7 +102,9 @@ class FrameDoc(_Doc):
 
 class PursuerDoc(_Doc):
     """Start pose and limits in plane units and as given. For wgs84 plans `speed` is the
-    ground speed times the path's mean scale factor."""
+    ground speed times the path's mean scale factor; in wind it is the true airspeed (so
+    scaled), `theta` the ground course, and `min_turn_radius` the still-air R_min (the
+    enlarged radius is `Plan.wind.turn_radius`)."""
 
     x: float
     y: float

@@ -189,6 +189,170 @@ def test_geographic_wind_plan_times_the_ground_track(from_deg):
     az, _, dist = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     rel = np.radians(az - (from_deg + 180.0))
     vg = 6.0 * np.cos(rel) + np.sqrt(22.0**2 - (6.0 * np.sin(rel)) ** 2)
-    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=5e-5)
+    # (the GeoJSON's 2-degree chords are a few 1e-6 shorter than the arcs)
+    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=1e-5)
     assert plan.wind.turn_radius_m == pytest.approx(150 * (28 / 22) ** 2, rel=1e-12)
     assert plan.wind.from_deg == from_deg and plan.wind.speed_mps == pytest.approx(6.0, rel=1e-14)
+
+
+# --- delays -------------------------------------------------------------------------
+
+DELAYED = json.loads((Path(__file__).resolve().parent / "data" / "delayed-sweep.json").read_text())
+
+
+@pytest.mark.parametrize("pose, from_theta, turns", [((0.0, 0.0, 0.0), 3.2, 0), ((2500.0, 1400.0, -1.0), 1.0, 2)],
+                         ids=["hold", "two-turns"])
+def test_delayed_intercept_in_wind_holds_for_the_wind_timed_delay(pose, from_theta, turns):
+    x, y, theta = pose
+    scn = {**DELAYED, "time_budget_s": 60, "pursuer": {**DELAYED["pursuer"], "x": x, "y": y, "theta": theta},
+           "wind": {"speed": 4.0, "from_theta": from_theta}}
+    plan = plan_scenario(scn)
+    assert plan.delay is not None and plan.delay.full_turns == turns
+    assert plan.verification.ok and plan.solver.nlp.max_relative_difference < 1e-6
+    hold = next(s for s in plan.segments if s.role == "hold")
+    assert hold.radius == pytest.approx(150 * (26 / 22) ** 2, rel=1e-12)
+    # the hold's own time, through the wind, is what its planned times say
+    assert hold.t_end - hold.t_start == pytest.approx(
+        Wind(4 / 22, from_theta + math.pi).arc_cost(hold.radius, hold.start_heading, 1 if hold.turn == "L" else -1,
+                                             hold.length / hold.radius) / 22, rel=1e-12)
+
+
+def test_scalar_piece_costs_match_the_vectorised_ones():
+    from gcs.planning.geometry import Arc, Circle, Line
+    from gcs.planning.wind import piece_cost
+    wind = Wind(0.37, 2.1)
+    for d in (1, -1):
+        arc = Arc(Circle(3.0, -1.0, 2.5, d), 0.4, 4.0)
+        assert piece_cost(wind, arc) == pytest.approx(wind.arc_cost(2.5, arc.start_heading, d, 4.0), rel=1e-14)
+    line = Line((0.0, 0.0), (3.0, 4.0))
+    assert piece_cost(wind, line) == pytest.approx(wind.line_cost(5.0, line.heading), rel=1e-15)
+
+
+def test_graph_distances_are_the_direct_arc_and_line_costs():
+    """Dijkstra's shortcut (course integrals at every exit, whole turns added) against each
+    arc costed on its own."""
+    from gcs.planning.geometry import TWO_PI
+    from gcs.planning.graph import Graph, Obstacle, Problem
+    wind = Wind(0.6, 2.0)
+    obs = [Obstacle(6, 8, 4.5, 4.5, "a"), Obstacle(15, 15, 4.5, 4.5, "b"), Obstacle(-5, 9, 3, 3, "c")]
+    prob = Problem(0, 0, 3.0, 7.0, 1.0 * wind.radius_factor(), 0, 25, 5, 0, obs, "avoid", wind=wind)
+    g = Graph(prob)
+    checked = 0
+    for v, u in enumerate(g.pred):
+        if u < 0:
+            continue
+        e = g.edges[v - 2]
+        c = g.circles[e.a]
+        sweep = c.sweep(g.node_phi[u], e.phi_exit)
+        sweep = 0.0 if sweep > TWO_PI - 1e-9 else sweep
+        direct = wind.arc_cost(c.r, c.heading_at(g.node_phi[u]), c.d, sweep) + e.cost
+        assert g.dist[v] == pytest.approx(g.dist[u] + direct, rel=1e-12, abs=1e-12)
+        checked += 1
+    assert checked > 5
+
+
+# --- random scenarios -------------------------------------------------------------------
+
+def test_every_ok_wind_plan_passes_the_verifier_and_the_nlp():
+    """Random local scenarios in random winds: an ok plan verifies with its wind and agrees with
+    IPOPT; anything else is a specific refusal."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from gcs.errors import PlanningTimeout
+    from gcs.scenario import parse_scenario
+
+    coord = st.floats(-40, 40, allow_nan=False)
+    scenario = st.fixed_dictionaries({
+        "frame": st.just("local"), "mode": st.sampled_from(["avoid", "tour"]),
+        "pursuer": st.fixed_dictionaries({
+            "x": st.just(0.0), "y": st.just(0.0), "theta": st.floats(0, 2 * math.pi),
+            "speed": st.just(8.0), "min_turn_radius": st.floats(0.3, 3)}),
+        "target": st.fixed_dictionaries({
+            "x": coord, "y": coord, "theta": st.floats(0, 2 * math.pi), "speed": st.floats(0, 6)}),
+        "airspaces": st.lists(st.fixed_dictionaries({"x": coord, "y": coord, "radius": st.floats(0.3, 6)}),
+                              max_size=3),
+        "wind": st.fixed_dictionaries({"speed": st.floats(0.05, 5), "from_theta": st.floats(-4, 4)}),
+    })
+
+    @settings(max_examples=60, deadline=None)
+    @given(scenario)
+    def check(data):
+        try:
+            plan = plan_scenario(parse_scenario(data))
+        except (InfeasibleError, PlanningTimeout) as err:
+            assert err.reason
+            return
+        assert verify(plan.segments, plan.pursuer, plan.target, plan.airspaces, plan.intercept.time_s,
+                      wind=plan.wind).ok
+        assert plan.solver.nlp.max_relative_difference < 1e-6
+        assert min(s.radius for s in plan.segments if s.type == "arc") >= plan.wind.turn_radius * (1 - 1e-12)
+
+    check()
+
+
+def test_enlarged_airspace_arcs_still_land_on_storable_radii():
+    """The radius rule first, the vehicle's storable radii on top."""
+    from gcs.mavlink.profiles import get_profile
+    limits = get_profile().limits(100.0)
+    # a 260 m airspace circle: in 8 m/s of wind the 150 m turn becomes 279 m, above it
+    scn = {"frame": "local", "safety_margin": 10, "time_budget_s": 60,
+           "origin": {"lat": -35.36, "lon": 149.16, "alt_m": 100.0},
+           "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 22, "min_turn_radius": 150},
+           "target": {"x": 1800, "y": -1200, "theta": math.pi / 2, "speed": 12},
+           "airspaces": [{"name": "west", "x": 900, "y": -150, "radius": 250}],
+           "wind": {"speed": 8.0, "from_theta": 2.0}}
+    plan = plan_scenario(scn, limits=limits)
+    arcs = [s for s in plan.segments if s.type == "arc" and s.role == "airspace"]
+    assert arcs and plan.verification.ok
+    for arc in arcs:
+        assert arc.radius >= 150 * (30 / 22) ** 2
+        assert limits.storable_radius(round(arc.radius_m / limits.loiter_radius_scale, 6))
+
+
+def test_a_long_geographic_case_is_timed_with_the_wind_on_the_ground():
+    """300 km across (Bangladesh): the wind keeps its compass direction while the plane's grid
+    turns with meridian convergence; the correction loop times the ground track against it."""
+    scn = json.loads((Path(__file__).resolve().parent.parent / "gcs" / "data" / "bangladesh.json").read_text())
+    va, w = scn["pursuer"]["speed_mps"], 40.0
+    plan = plan_scenario({**scn, "wind": {"speed_mps": w, "from_deg": 0}})
+    assert plan.verification.ok and plan.verification.geodesic.ok
+    track = next(f for f in plan.geojson["features"] if f["properties"]["role"] == "pursuer")["geometry"]["coordinates"]
+    lon, lat = np.array(track).T
+    az, _, dist = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    rel = np.radians(az - 180.0)
+    vg = w * np.cos(rel) + np.sqrt(va**2 - (w * np.sin(rel)) ** 2)
+    assert np.sum(dist / vg) == pytest.approx(plan.intercept.time_s, rel=2e-5)  # 3e-4 with one plane direction
+
+
+def test_a_delay_flown_as_loops_on_a_straight_is_timed_through_the_wind():
+    from test_delay_elsewhere import LOOPED
+    w, from_theta = 1.5, 0.0
+    plan = plan_scenario({**LOOPED, "wind": {"speed": w, "from_theta": from_theta}})
+    assert "loop(s) on a straight" in plan.delay.absorbed_by and plan.verification.ok
+    va = LOOPED["pursuer"]["speed"]
+    loop = next(s for s in plan.segments if s.role == "hold")
+    assert loop.radius >= LOOPED["pursuer"]["min_turn_radius"] * ((va + w) / va) ** 2
+    turns = loop.length / (2 * math.pi * loop.radius)
+    assert turns == pytest.approx(round(turns), abs=1e-9)
+    # whole loops take the full-circle time through the wind, and that is the delay
+    circle_s = 4 * loop.radius * va * ellipe((w / va) ** 2) / (va**2 - w**2)
+    assert loop.t_end - loop.t_start == pytest.approx(round(turns) * circle_s, rel=1e-12)
+    assert loop.t_end - loop.t_start == pytest.approx(plan.delay.delay_s, rel=1e-9)
+    assert "flight time in the wind" in plan.solver.nlp.note
+
+
+@pytest.mark.parametrize("from_theta", [3.1, 4.7])
+def test_whole_turns_around_an_airspace_take_a_delay_timed_through_the_wind(monkeypatch, from_theta):
+    from gcs.planning import delay
+    from test_delay_elsewhere import BOXED_IN
+    monkeypatch.setattr(delay, "_loops", lambda *args: None)  # as where no straight has room for a loop
+    w = 0.4
+    plan = plan_scenario({**BOXED_IN, "wind": {"speed": w, "from_theta": from_theta}})
+    assert plan.delay.absorbed_by == "start-turn extension and 1 whole turn(s) around airspace airspace-1"
+    assert plan.verification.ok and plan.solver.nlp.max_relative_difference < 1e-6
+    assert plan.intercept.time_s == pytest.approx(3 / 0.7, rel=1e-12)
+    va = BOXED_IN["pursuer"]["speed"]
+    around = next(s for s in plan.segments if s.role == "hold" and s.airspace)
+    circle_s = 4 * around.radius * va * ellipe((w / va) ** 2) / (va**2 - w**2)
+    assert around.t_end - around.t_start == pytest.approx(circle_s, rel=1e-12)

@@ -28,7 +28,7 @@ from gcs import densify
 from gcs.planning import document, nlp
 from gcs.errors import InfeasibleError, PlanningTimeout, ScenarioError, SolverError, VerificationError
 from gcs.frame import GEOD, Frame, target_position, wrap_lon
-from gcs.planning.geometry import Arc
+from gcs.planning.geometry import Arc, Line
 from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
@@ -37,7 +37,7 @@ from gcs.planning.search import Solution, at_time, default_horizon, earliest_int
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
 from gcs.planning.verify import verify, verify_geodesic
-from gcs.planning.wind import Wind, path_cost, wind_of
+from gcs.planning.wind import Wind, path_cost, piece_cost, wind_of
 
 MAX_GEO_ITERATIONS = 8
 NLP_AGREEMENT = 1e-6
@@ -225,13 +225,14 @@ def _later_delay(prob: Problem, graph: Graph, sol: Solution, clock: "_Clock") ->
     is the first later time a hold can be flown, stepped on the search grid
     and bisected on whether the hold exists."""
     step, horizon = time_step(prob), prob.horizon or default_horizon(prob)
+    graphs = {}  # the graphs from poses on the start turn serve every trial time
 
     def held(t):
         at = at_time(prob, graph, t)
         if at is None or at.slack < 0:
             return None
         try:
-            return absorb(prob, graph, at, clock.check)
+            return absorb(prob, graph, at, clock.check, graphs)
         except InfeasibleError:
             return None
 
@@ -336,7 +337,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
         glat, glon = (float(v) for v in target_position(t.lat, t.lon, t.heading_deg, t.speed_mps, T))
         gx, gy = (float(v) for v in frame.forward(glat, glon))
         # (2) the pursuer's planar speed from the path's mean scale factor
-        kbar, true_len = _mean_scale(frame, sol, wind)
+        kbar, true_len = _mean_scale(frame, sol, wind, scn.wind and (scn.wind.from_deg + 180.0) % 360.0)
         end = sol.pieces[-1].end if sol.pieces else (x0, y0)
         miss = _ground_distance(frame, end, (glat, glon))
         timing = true_len / p.speed_mps - T
@@ -385,23 +386,29 @@ def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
     return {"max_line_deviation_m": worst, "max_scale_error": scale_err, "line_deviation_limit_m": limit}
 
 
-def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None) -> tuple[float, float]:
+def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None,
+                wind_to_deg: float | None = None) -> tuple[float, float]:
     """(planar / ground length ratio of the path, ground length of the path).
 
     In wind both are timed: (planar time / ground time at the same airspeed, V_P x the ground
-    time), each chord at the ground speed on its course, so scaling the planar speeds by the
-    ratio makes the planar timing the ground timing."""
+    time). A planar chord is timed as the planner times it (its plane heading against the wind's
+    plane direction), a geodesic chord at the ground speed on its azimuth against the wind's
+    compass direction `wind_to_deg` (which turns against the plane's grid with meridian
+    convergence), so scaling the planar speeds by the ratio makes the planar timing the ground
+    timing."""
     plane_len = sum(p.length for p in sol.pieces)
     if plane_len == 0:
         return 1.0, 0.0
     step = max(plane_len / 2000, 1.0)
     pts = densify.join(densify.along(p.at, p.length, densify.count(p.length, step), p.end) for p in sol.pieces)
     lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
-    _, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    az, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
     if wind is not None:
         g = wind.ground_factor(np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0])))
-        kbar = float(np.sum(chords / g) / np.sum(d / g))
+        # the same wind triangle on the ground: the compass angle between course and wind
+        on_ground = Wind(wind.ratio, 0.0).ground_factor(np.radians(az - wind_to_deg))
+        kbar = float(np.sum(chords / g) / np.sum(d / on_ground))
         return kbar, path_cost(wind, sol.pieces) / kbar
     kbar = float(chords.sum() / np.sum(d))
     return kbar, float(plane_len / kbar)
@@ -423,9 +430,10 @@ def _cross_check(pl: Planned) -> NlpCheck:
     pieces = list(sol.pieces)
     hold = None
     h = sol.hold
-    if h is not None and not h.merged:
+    if h is not None and h.on_start and not h.merged:
         hold_arc = pieces.pop(0)
         hold = (hold_arc.length, h.next_direction)
+    pieces, along = _without_extras(pieces, prob.wind)
     turn = pieces.pop(-2).length if sol.route.ending else None  # the C C ending's second arc
     arcs = [p.length for p in pieces[0::2]]
     lines = [p.length for p in pieces[1::2]]
@@ -433,7 +441,7 @@ def _cross_check(pl: Planned) -> NlpCheck:
     res = nlp.solve((prob.x0, prob.y0, prob.theta0), prob.rmin, circles[0].d,
                     [(c.cx, c.cy, c.r, c.d) for c in circles[1:]],
                     (prob.tx, prob.ty), math.atan2(prob.tvy, prob.tvx), prob.vt / prob.vp,
-                    (arcs, lines, lt), hold, turn,
+                    (arcs, lines, lt), hold, turn, along,
                     None if prob.wind is None else (prob.wind.ratio, prob.wind.toward, h.full_turns if h else 0))
     extra = ([hold[0]] if hold else []) + ([turn] if turn is not None else [])
     geo_x = np.array(arcs + lines + [lt] + extra)
@@ -444,10 +452,26 @@ def _cross_check(pl: Planned) -> NlpCheck:
     if res.constraint_violation > NLP_MAX_VIOLATION or diff > NLP_AGREEMENT:
         raise SolverError(f"IPOPT ({res.status}) disagrees with the geometric solution by {diff:.3g} relative "
                           f"(constraint violation {res.constraint_violation:.3g})")
+    notes = ["delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
+             if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
+             if turn is not None else "", f"a length of {along:.6g} flown as loops or whole turns along the path, "
+             "in the timing constraint" + (" (V_P x its flight time in the wind)" if prob.wind else "") if along else ""]
     return NlpCheck(status=res.status, success=res.success, iterations=res.iterations, solve_s=res.solve_s,
                     max_relative_difference=diff, constraint_violation=res.constraint_violation,
                     f_nlp=float(nlp_x.sum()), f_geometric=float(geo_x.sum()),
-                    note="; ".join(n for n in (
-                        "delayed intercept: C C S first pair (hold, then turn) with l_T fixed at the delay time"
-                        if hold else "", "C C ending: the last pair's second arc, its line fixed at zero"
-                        if turn is not None else "") if n) or None)
+                    note="; ".join(n for n in notes if n) or None)
+
+
+def _without_extras(pieces: list, wind: Wind | None = None) -> tuple[list, float]:
+    """The path without the loops and whole turns a delay added along it (hold arcs after
+    the first piece), the straights a loop split joined again, and their total length
+    (in wind: V_P x their flight time)."""
+    out, extra = [], 0.0
+    for i, p in enumerate(pieces):
+        if i > 0 and p.role == "hold":
+            extra += piece_cost(wind, p)
+        elif out and isinstance(p, Line) and isinstance(out[-1], Line):
+            out[-1] = Line(out[-1].start, p.end)
+        else:
+            out.append(p)
+    return out, extra

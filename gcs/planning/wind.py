@@ -7,7 +7,8 @@ ground course chi the wind triangle gives the ground speed
     Vg(chi) = W cos(chi - psi_w) + sqrt(Va^2 - (W sin(chi - psi_w))^2),
 
 and an arc of radius r from course chi0 to chi1 takes r |int dchi / Vg|, in closed form with
-the incomplete elliptic integral of the second kind (phi = chi - psi_w, k = W / Va):
+the incomplete elliptic integral of the second kind (phi = chi - psi_w, k = W / Va; scipy's
+ellipeinc(phi, k^2)):
 
     int dphi / Vg = (Va E(phi, k) - W sin phi) / (Va^2 - W^2).
 
@@ -45,9 +46,25 @@ class Wind:
         k = self.ratio
         return (ellipeinc(phi, k * k) - k * np.sin(phi)) / (1.0 - k * k)
 
+    def course_integral(self, chi):
+        """Va int_0^(chi - psi_w) dphi / Vg per unit radius: an arc's cost is r d times its
+        difference between the arc's end and start courses (unwrapped)."""
+        return self._course_integral(np.asarray(chi, dtype=float) - self.toward)
+
+    def turn(self) -> float:
+        """The cost of a whole turn per unit radius, from any start: 4 E(k) / (1 - k^2)."""
+        return float(self._course_integral(2 * math.pi) - self._course_integral(0.0))
+
     def arc_cost(self, r, heading0, d, sweep):
         """Va x time of a ground arc: radius r, starting course heading0, direction d, sweep >= 0
         (floats or broadcastable arrays)."""
+        if all(isinstance(v, (float, int)) for v in (r, heading0, d, sweep)):
+            # one arc (the root finders' trials): scalar maths, without array overhead
+            k = self.ratio
+            phi0 = heading0 - self.toward
+            phi1 = phi0 + d * sweep
+            e = float(ellipeinc(phi1, k * k)) - float(ellipeinc(phi0, k * k))
+            return r * d * (e - k * (math.sin(phi1) - math.sin(phi0))) / (1.0 - k * k)
         phi0 = np.asarray(heading0, dtype=float) - self.toward
         phi1 = phi0 + np.asarray(d) * np.asarray(sweep)
         out = np.asarray(r) * np.asarray(d) * (self._course_integral(phi1) - self._course_integral(phi0))
@@ -89,13 +106,18 @@ def line_cost(wind: Wind | None, length, heading):
 
 
 def piece_cost(wind: Wind | None, piece) -> float:
-    """Va x flight time of one Arc or Line (its length with no wind)."""
+    """Va x flight time of one Arc or Line (its length with no wind). Scalar maths: the root
+    finders call this for every trial path."""
     if wind is None:
         return piece.length
     if hasattr(piece, "circle"):
         c = piece.circle
-        return wind.arc_cost(c.r, piece.start_heading, c.d, piece.sweep)
-    return wind.line_cost(piece.length, piece.heading) if piece.length > 0 else 0.0
+        return wind.arc_cost(float(c.r), float(piece.start_heading), int(c.d), float(piece.sweep))
+    if piece.length == 0:
+        return 0.0
+    k = wind.ratio
+    a = piece.heading - wind.toward
+    return piece.length / (k * math.cos(a) + math.sqrt(1.0 - (k * math.sin(a)) ** 2))
 
 
 def path_cost(wind: Wind | None, pieces) -> float:
