@@ -132,13 +132,17 @@ def mission_start_ms(plan: Plan, positions: list[dict]) -> float | None:
 
     The mock holds the aircraft at the start until armed; the first position away from
     it and its distance from the start, flown at the planned speed, place the arming
-    instant between two position reports.
+    instant between two position reports. In wind the ground speed is not the planned
+    (true air) speed: the report's own ground velocity is used when it has one.
     """
     lat0, lon0 = plan.pursuer.lat, plan.pursuer.lon
     for p in positions:
         _, _, d = GEOD.inv(lon0, lat0, p["lon"], p["lat"])
         if d > 0.5:
-            return p["time_boot_ms"] - 1000.0 * d / plan.pursuer.speed_mps
+            speed = plan.pursuer.speed_mps
+            if plan.wind is not None and "vx_mps" in p:
+                speed = math.hypot(p["vx_mps"], p["vy_mps"]) or speed
+            return p["time_boot_ms"] - 1000.0 * d / speed
     return None
 
 
@@ -183,9 +187,10 @@ def load_demo_scenario(path: Path | None):
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
     p = plan.pursuer
+    wind = {} if plan.wind is None else dict(wind_mps=plan.wind.speed_mps, wind_from_deg=plan.wind.from_deg)
     return dict(home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg, start_alt_m=p.alt_m,
                 airspeed_mps=p.speed_mps, turn_radius_m=TURN_HEADROOM * p.min_turn_radius_m,
-                speedup=speedup)
+                speedup=speedup, **wind)  # the mock flies in the wind the scenario gives
 
 
 def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:

@@ -16,7 +16,8 @@ from typing import Any, Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
-from gcs.mavlink.airdata import STEADY_SAMPLES, AirSample, Measurement, measure, MIN_AIRSPEED_MPS
+from gcs.mavlink.airdata import (STEADY_SAMPLES, WIND_SAMPLES, AirSample, Measurement, WindReading, measure,
+                                 mean_wind, MIN_AIRSPEED_MPS)
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
@@ -325,8 +326,11 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
 
-    def air_data(self, window_s: float) -> AirData:
+    def air_data(self, window_s: float, wind: tuple[float, float] | None = None) -> AirData:
         """Ask for HOME_POSITION and the air-data streams, and listen up to `window_s` (wall time).
+
+        True airspeed is ground velocity minus the vehicle's WIND estimate, or minus `wind`
+        (speed m/s, compass degrees it blows from) when given: the wind a plan was made for.
 
         Stops early once home is known and either the ratio is measured (airdata.measure) or
         the aircraft is evidently not flying (STEADY_SAMPLES samples below flying speed).
@@ -343,7 +347,9 @@ class Vehicle:
         if self.deadline is not None:
             end = min(end, self.deadline)
         home: float | None = None
-        hud = wind = None
+        hud = None
+        given = None if wind is None else _WindMsg(wind[1], wind[0])
+        reported = None
         samples: list[AirSample] = []
         found: Measurement | None = None
         slow = 0
@@ -358,14 +364,42 @@ class Vehicle:
             elif kind == "VFR_HUD":
                 hud = msg
             elif kind == "WIND":
-                wind = msg
-            elif kind == "GLOBAL_POSITION_INT" and hud is not None and wind is not None:
-                samples.append(_air_sample(msg, hud, wind))
+                reported = msg
+            elif kind == "GLOBAL_POSITION_INT" and hud is not None and (given or reported) is not None:
+                samples.append(_air_sample(msg, hud, given or reported))
                 slow = slow + 1 if hud.airspeed < MIN_AIRSPEED_MPS else 0
                 found = measure(samples) if len(samples) >= STEADY_SAMPLES else None
             if home is not None and (found is not None or slow >= STEADY_SAMPLES):
                 break
         return AirData(home, found, len(samples))
+
+    def read_wind(self, window_s: float) -> WindReading:
+        """The vehicle's wind estimate: WIND messages (asked for at 10 Hz) over up to `window_s` of wall
+        time, averaged (airdata.mean_wind); stops after WIND_SAMPLES of them.
+
+        No WIND message in the window is a LinkError: the wind is then unknown, never taken as calm
+        (a vehicle that reports calm sends WIND with speed 0).
+        """
+        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
+        self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                           mavlink.MAVLINK_MSG_ID_WIND, AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
+        end = self.clock() + window_s
+        if self.deadline is not None:
+            end = min(end, self.deadline)
+        got: list[tuple[float, float]] = []
+        while self.clock() < end and len(got) < WIND_SAMPLES:
+            self._heartbeat_if_due()
+            msg = self._recv(POLL_S)
+            if msg is None or msg.get_type() != "WIND" or \
+                    (self.target_system and msg.get_srcSystem() != self.target_system):
+                continue
+            if math.isfinite(msg.direction) and math.isfinite(msg.speed) and msg.speed >= 0:
+                got.append((float(msg.direction), float(msg.speed)))
+        if not got:
+            raise LinkError(f"no WIND message from {self.label} within {window_s:g} s: the wind is unknown, "
+                            "not calm (an ArduPilot vehicle streams WIND, ardupilotmega id 168; give the wind "
+                            "in the scenario instead)")
+        return mean_wind(got, self.label)
 
     def set_current(self, seq: int) -> None:
         """The MISSION_SET_CURRENT message (no reply; MISSION_CURRENT shows it). ArduPlane in AUTO
@@ -405,6 +439,15 @@ class Vehicle:
                 if msg.seq >= until_seq:
                     break
         return out
+
+
+@dataclass(frozen=True)
+class _WindMsg:
+    """A wind given as the WIND message carries it (direction it comes from, degrees; speed)."""
+
+    direction: float
+    speed: float
+    speed_z: float = 0.0
 
 
 def _air_sample(pos, hud, wind) -> AirSample:
