@@ -138,6 +138,17 @@ class AirspaceDoc(_Doc):
     lon: float
     radius_m: float
     margin_m: float
+    # Polygon zones: x, y, radius and radius_m are then the circle about the vertices' centre
+    # that encloses the polygon (a conservative stand-in for readers that draw circles only).
+    polygon: list[Point] | None = Field(None, description="polygon zones: vertices in plane units, "
+                                        "counter-clockwise (geographic edges densified as planned)")
+    polygon_latlon: list[LatLon] | None = Field(None, description="polygon zones: the vertices as given, degrees")
+    convex_hull: bool | None = Field(None, description="true when the polygon was planned as its convex hull")
+
+
+class IgnoredAirspace(_Doc):
+    name: str
+    reason: str
 
 
 # --- what the planner did ---------------------------------------------------------
@@ -278,6 +289,9 @@ class Plan(_Doc):
     pursuer: PursuerDoc | None = None
     target: TargetDoc | None = None
     airspaces: list[AirspaceDoc] | None = Field(None, description="as planned: centre, radius, inflated radius")
+    ignored_airspaces: list[IgnoredAirspace] | None = Field(
+        None, description="airspaces left out of planning and why (outside the flight's altitude band, or not "
+        "active at the start time); omitted when none")
     delay: Delay | None = Field(None, description="present when the intercept needed a delay")
     exit: ExitLeg | None = Field(None, description="exit leg past the intercept and the loiter it ends on")
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")

@@ -10,11 +10,13 @@ from __future__ import annotations
 import json
 import math
 import sys
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
     AfterValidator,
+    AwareDatetime,
     BaseModel,
     ConfigDict,
     Discriminator,
@@ -32,6 +34,10 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 from gcs.errors import ScenarioError
 
 MAX_AIRSPACES = 64
+MAX_VERTICES = 1000  # per polygon zone
+# A zone counts when its vertical limits meet the flight's band: the pursuer's altitude
+# above home, plus or minus this margin (altimetry and the climb/descent of a turn).
+VERTICAL_MARGIN_M = 30.0
 MAX_NAME = 200  # characters in a name or note
 # Bounds that keep every derived number meaningful (docs/api.md "Bounds"): a scenario is
 # Earth-sized, turns are at least a millimetre, and speeds are an aircraft's.
@@ -120,11 +126,113 @@ class GeoTarget(_Model):
         return _compass(v)
 
 
-class GeoAirspace(_Model):
+class Window(_Model):
+    """A time the zone is active: [start, end), UTC (ISO 8601 with an offset)."""
+
+    start: Annotated[AwareDatetime, Field(strict=False)]
+    end: Annotated[AwareDatetime, Field(strict=False)]
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        self.start, self.end = self.start.astimezone(timezone.utc), self.end.astimezone(timezone.utc)
+        if self.end <= self.start:
+            raise PydanticCustomError("window", "end must be after start")
+        return self
+
+
+# Fields added to airspaces after documents were first recorded: left out while unset.
+ZONE_OPTIONAL = ("lower_m", "upper_m", "reference", "active")
+
+
+class _Zone(_Model):
+    """What every airspace entry has: a name, vertical limits and when it is active.
+
+    Limits are metres; `reference` "AGL" (the default) takes them relative to home (the
+    planner has no terrain model), "AMSL" above mean sea level (the scenario's home_amsl_m
+    converts them). No lower limit is the ground, no upper limit is unlimited; no `active`
+    list is always active."""
+
     name: Name | None = None
+    lower_m: float | None = Field(None, ge=-1000, le=100000, description="lower limit, metres")
+    upper_m: float | None = Field(None, ge=-1000, le=100000, description="upper limit, metres")
+    reference: Literal["AGL", "AMSL"] | None = Field(None, description="what the limits are measured from "
+                                                     "(AGL: above home; default)")
+    active: list[Window] | None = Field(None, max_length=100, description="when the zone is active, UTC")
+
+    @model_validator(mode="after")
+    def _band(self):
+        if self.lower_m is not None and self.upper_m is not None and self.upper_m < self.lower_m:
+            raise PydanticCustomError("limits", "upper_m must not be below lower_m")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_unset(self, handler):
+        return {k: v for k, v in handler(self).items() if not (k in ZONE_OPTIONAL and v is None)}
+
+    @property
+    def is_polygon(self) -> bool:
+        return False
+
+
+class GeoAirspace(_Zone):
     lat: float = Field(ge=-90, le=90)
     lon: float = Field(ge=-180, le=180)
     radius_m: float = Field(gt=0, le=500000)
+
+
+class LatLon(_Model):
+    lat: float = Field(ge=-90, le=90)
+    lon: float = Field(ge=-180, le=180)
+
+
+def simple_ring(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The ring without a repeated closing vertex; refused unless it is a simple polygon
+    (at least 3 distinct vertices, no edge crossing another, a non-zero area)."""
+    from shapely.geometry import LinearRing, Polygon
+
+    if len(points) > 1 and points[0] == points[-1]:
+        points = points[:-1]
+    if len(points) < 3:
+        raise PydanticCustomError("polygon", "a polygon needs at least 3 distinct vertices")
+    if any(points[i] == points[i - 1] for i in range(len(points))):
+        raise PydanticCustomError("polygon", "repeats a vertex (two consecutive vertices are equal)")
+    if Polygon(points).convex_hull.area <= 0:
+        raise PydanticCustomError("polygon", "has no area (its vertices are on one line)")
+    if not LinearRing(points).is_simple:
+        raise PydanticCustomError("polygon", "crosses itself (edges of a polygon zone may not intersect)")
+    return points
+
+
+class GeoPolygonAirspace(_Zone):
+    """A polygon zone: vertices in order (either sense), edges are geodesics. One outer
+    ring; holes are not taken (a zone with a hole is refused by the zone importers)."""
+
+    polygon: list[LatLon] = Field(min_length=3, max_length=MAX_VERTICES + 1)
+
+    @field_validator("polygon")
+    @classmethod
+    def _simple(cls, v: list[LatLon]) -> list[LatLon]:
+        # crossing is judged with longitudes unwrapped around the first vertex (antimeridian)
+        lon0 = v[0].lon
+        pts = [(p.lat, lon0 + ((p.lon - lon0 + 180.0) % 360.0 - 180.0)) for p in v]
+        ring = simple_ring(pts)
+        return v[:len(ring)]
+
+    @property
+    def is_polygon(self) -> bool:
+        return True
+
+
+def _zone_kind(v: Any) -> str:
+    if isinstance(v, dict):
+        return "polygon" if "polygon" in v else "circle"
+    return "polygon" if getattr(v, "is_polygon", False) else "circle"
+
+
+GeoZone = Annotated[
+    Union[Annotated[GeoAirspace, Tag("circle")], Annotated[GeoPolygonAirspace, Tag("polygon")]],
+    Discriminator(_zone_kind),
+]
 
 
 # Local units are free, but not unbounded: beyond these the planner's floating point
@@ -147,11 +255,34 @@ class LocalTarget(_Model):
     speed: float = Field(ge=0, le=_BIG)
 
 
-class LocalAirspace(_Model):
-    name: Name | None = None
+class LocalAirspace(_Zone):
     x: float = Field(ge=-_BIG, le=_BIG)
     y: float = Field(ge=-_BIG, le=_BIG)
     radius: float = Field(gt=0, le=_BIG)
+
+
+class XY(_Model):
+    x: float = Field(ge=-_BIG, le=_BIG)
+    y: float = Field(ge=-_BIG, le=_BIG)
+
+
+class LocalPolygonAirspace(_Zone):
+    polygon: list[XY] = Field(min_length=3, max_length=MAX_VERTICES + 1)
+
+    @field_validator("polygon")
+    @classmethod
+    def _simple(cls, v: list[XY]) -> list[XY]:
+        return v[:len(simple_ring([(p.x, p.y) for p in v]))]
+
+    @property
+    def is_polygon(self) -> bool:
+        return True
+
+
+LocalZone = Annotated[
+    Union[Annotated[LocalAirspace, Tag("circle")], Annotated[LocalPolygonAirspace, Tag("polygon")]],
+    Discriminator(_zone_kind),
+]
 
 
 class GeoWind(_Model):
@@ -179,7 +310,7 @@ class GeoOrigin(_Model):
     alt_m: float = Field(100.0, ge=0, le=20000)
 
 
-OMITTED_WHEN_UNSET = frozenset({"allow_no_exit", "wind"})
+OMITTED_WHEN_UNSET = frozenset({"allow_no_exit", "wind", "start_time", "home_amsl_m"})
 
 
 class _Common(_Model):
@@ -190,6 +321,10 @@ class _Common(_Model):
     allow_no_exit: bool | None = Field(
         None, description="plan even when no continuation after the intercept is clear of the airspaces "
         "(the plan then says so); by default such a plan is refused")
+    start_time: Annotated[AwareDatetime, Field(strict=False)] | None = Field(
+        None, description="UTC start of the flight (ISO 8601 with an offset): zones not active then are ignored")
+    home_amsl_m: float | None = Field(
+        None, ge=-500, le=9000, description="home elevation above mean sea level, metres (for AMSL zone limits)")
 
     @model_validator(mode="before")
     @classmethod
@@ -214,14 +349,45 @@ class _Common(_Model):
         for i, a in enumerate(self.airspaces):
             if not a.name:
                 a.name = f"airspace-{i + 1}"
+        if self.start_time is not None:
+            self.start_time = self.start_time.astimezone(timezone.utc)
+        if self.home_amsl_m is None:
+            _raise("Scenario", [_error(("airspaces", i, "reference"), "amsl",
+                                       "AMSL limits need the scenario's home_amsl_m (home elevation)", a.reference)
+                                for i, a in enumerate(self.airspaces) if a.reference == "AMSL"])
         return self
+
+    def applicable(self) -> tuple[list[int], list[tuple[str, str]]]:
+        """The airspaces planned around (indices) and those ignored, as (name, reason).
+
+        A zone is ignored when its vertical limits miss the flight's band (the mission
+        altitude above home +- VERTICAL_MARGIN_M; AGL limits are relative to home) or when
+        the scenario gives a start_time at which none of its active windows is open."""
+        alt = self.altitude_m()
+        lo_f, hi_f = alt - VERTICAL_MARGIN_M, alt + VERTICAL_MARGIN_M
+        kept, ignored = [], []
+        for i, a in enumerate(self.airspaces):
+            shift = self.home_amsl_m if a.reference == "AMSL" else 0.0
+            lower = -math.inf if a.lower_m is None else a.lower_m - shift
+            upper = math.inf if a.upper_m is None else a.upper_m - shift
+            band = f"the flight's band {lo_f:g} to {hi_f:g} m above home ({alt:g} m +- {VERTICAL_MARGIN_M:g} m)"
+            if upper < lo_f:
+                ignored.append((a.name, f"its upper limit ({upper:g} m above home) is below {band}"))
+            elif lower > hi_f:
+                ignored.append((a.name, f"its lower limit ({lower:g} m above home) is above {band}"))
+            elif self.start_time is not None and a.active is not None and \
+                    not any(w.start <= self.start_time < w.end for w in a.active):
+                ignored.append((a.name, f"not active at the start time {self.start_time.isoformat()}"))
+            else:
+                kept.append(i)
+        return kept, ignored
 
 
 class GeoScenario(_Common):
     frame: Literal["wgs84"] = "wgs84"
     pursuer: GeoPursuer
     target: GeoTarget
-    airspaces: list[GeoAirspace] = Field(default_factory=list, max_length=MAX_AIRSPACES)
+    airspaces: list[GeoZone] = Field(default_factory=list, max_length=MAX_AIRSPACES)
     wind: GeoWind | None = Field(None, description="steady wind; pursuer speed is then true airspeed and heading its "
                                  "ground course")
     safety_margin_m: float | None = Field(
@@ -249,7 +415,7 @@ class LocalScenario(_Common):
     frame: Literal["local"]
     pursuer: LocalPursuer
     target: LocalTarget
-    airspaces: list[LocalAirspace] = Field(default_factory=list, max_length=MAX_AIRSPACES)
+    airspaces: list[LocalZone] = Field(default_factory=list, max_length=MAX_AIRSPACES)
     wind: LocalWind | None = Field(None, description="steady wind in local units")
     safety_margin: float = Field(0.0, ge=0, description="extra clearance, local units")
     origin: GeoOrigin = Field(default_factory=GeoOrigin)
@@ -284,6 +450,10 @@ class LocalScenario(_Common):
         if self.exit_leg is not None:
             lengths[("exit_leg",)] = self.exit_leg
         for i, a in enumerate(self.airspaces):
+            if a.is_polygon:
+                for j, v in enumerate(a.polygon):
+                    lengths.update({("airspaces", i, "polygon", j, "x"): v.x, ("airspaces", i, "polygon", j, "y"): v.y})
+                continue
             lengths.update({("airspaces", i, "x"): a.x, ("airspaces", i, "y"): a.y,
                             ("airspaces", i, "radius"): a.radius})
         for loc, v in lengths.items():
@@ -321,7 +491,7 @@ _ADAPTER: TypeAdapter = TypeAdapter(Scenario)
 
 def _loc(loc: tuple) -> str:
     # Drop the union tag pydantic inserts ("wgs84"/"local") so paths read as the input.
-    parts = [str(p) for p in loc if p not in ("wgs84", "local")]
+    parts = [str(p) for p in loc if p not in ("wgs84", "local", "circle", "polygon")]
     out = ""
     for p in parts:
         out += f"[{p}]" if p.isdigit() else (("." if out else "") + p)

@@ -17,7 +17,8 @@ from gcs.planning.exit_leg import ExitLeg as PlannedExit
 from gcs.planning.geometry import Arc, Line
 from gcs.planning.graph import Problem
 from gcs.planning.search import Solution
-from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
+from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, IgnoredAirspace, Intercept,
+                      LineSegment, Loiter,
                       NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification)
 from gcs.scenario import GeoScenario, LocalScenario
 from gcs.vehicle import VehicleLimits
@@ -41,6 +42,8 @@ class Solved:
     nlp: NlpCheck
     timings: dict[str, float]
     limits: VehicleLimits | None = None  # the vehicle's, when planned for one
+    zones: tuple = ()  # the scenario's airspaces planned around, in the order of `names`
+    ignored: tuple = ()  # (name, reason) of the airspaces left out
 
 
 @dataclass(frozen=True)
@@ -155,8 +158,7 @@ def track_points(pl) -> np.ndarray:
 
 
 def _ring(pl, name_idx) -> list:
-    scn = pl.scenario
-    a = scn.airspaces[name_idx]
+    a = pl.zones[name_idx]
     if pl.frame.kind == "local":
         ring = densify.circle((a.x, a.y), a.radius, POLYGON_VERTICES)
         lat, lon = pl.frame.inverse(ring[:, 0], ring[:, 1])
@@ -247,7 +249,7 @@ def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
                        speed_mps=p.speed_mps, min_turn_radius_m=p.min_turn_radius_m)
         target.update(lat=t.lat, lon=t.lon, heading_deg=t.heading_deg, speed_mps=t.speed_mps)
     airspaces = []
-    for o, a in zip(prob.obstacles, scn.airspaces):
+    for o, a in zip(prob.obstacles, pl.zones):
         d = {"name": o.name, "x": o.cx, "y": o.cy, "clearance_radius": o.rc, "tour_radius": o.rho}
         if pl.frame.kind == "local":
             u = pl.frame.unit_m
@@ -287,4 +289,5 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
         scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits,
+        ignored_airspaces=[IgnoredAirspace(name=n, reason=r) for n, r in pl.ignored] or None,
     )

@@ -63,6 +63,8 @@ class Planned:
     timings: dict
     exit: ExitLeg | None = None  # the clear continuation after the intercept
     geo: dict | None = None  # the ellipsoid correction's residuals (wgs84 scenarios)
+    zones: tuple = ()  # the scenario's airspaces planned around, in the order of `names`
+    ignored: tuple = ()  # (name, reason) of the airspaces left out (Scenario.applicable)
 
 
 class _Clock:
@@ -101,7 +103,8 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     exit_leg = planned.exit
     nlp_check = _cross_check(planned)
     solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
-                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits)
+                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits,
+                             planned.zones, planned.ignored)
     parts = document.parts(solved)
     verification = _verify(parts, planned.geo)
     return document.build(solved, parts, verification)
@@ -152,20 +155,33 @@ def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) ->
     return radius if flown is None else max(radius, flown / metres_per_unit)
 
 
+def _zones(scn: GeoScenario | LocalScenario) -> tuple[list, list, tuple]:
+    """The circle and polygon airspaces planned around, and the ignored ones (name, reason)."""
+    kept, ignored = scn.applicable()
+    zones = [scn.airspaces[i] for i in kept]
+    circles = [z for z in zones if not z.is_polygon]
+    polygons = [z for z in zones if z.is_polygon]
+    if polygons:
+        raise ScenarioError([("airspaces", "polygon airspaces are not planned by this version")])
+    return circles, polygons, tuple(ignored)
+
+
 def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
+    circles, polygons, ignored = _zones(scn)
     obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, p.min_turn_radius), scn.unit_m, limits),
-                          a.radius + margin, a.name, a.radius) for a in scn.airspaces]
+                          a.radius + margin, a.name, a.radius) for a in circles]
     prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
                    given_speeds=(p.speed, t.speed), speed_unit="units/s")
-    _check_start(prob, [a.radius for a in scn.airspaces])
+    _check_start(prob, [a.radius for a in circles])
     t0 = time.perf_counter()
     graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
-    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t0}, exit_leg)
+    zones = circles + polygons
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
+                   {"search_s": time.perf_counter() - t0}, exit_leg, zones=tuple(zones), ignored=ignored)
 
 
 def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
@@ -253,8 +269,10 @@ def _check_start(prob: Problem, radii: list[float]):
 
 def _centre(scn: GeoScenario) -> tuple[float, float]:
     lon_ref = scn.pursuer.lon
-    lats = [scn.pursuer.lat, scn.target.lat] + [a.lat for a in scn.airspaces]
-    lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(a.lon, lon_ref) for a in scn.airspaces]
+    pts = [(a.lat, a.lon) for a in scn.airspaces if not a.is_polygon] + \
+        [(v.lat, v.lon) for a in scn.airspaces if a.is_polygon for v in a.polygon]
+    lats = [scn.pursuer.lat, scn.target.lat] + [la for la, _ in pts]
+    lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(lo, lon_ref) for _, lo in pts]
     return 0.5 * (min(lats) + max(lats)), wrap_lon(0.5 * (min(lons) + max(lons)))
 
 
@@ -289,6 +307,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
+    circles, polygons, ignored = _zones(scn)
     x0, y0 = (float(v) for v in frame.forward(p.lat, p.lon))
     th0 = frame.plane_angle(p.lat, p.lon, p.heading_deg)
     tx, ty = (float(v) for v in frame.forward(t.lat, t.lon))
@@ -296,7 +315,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     tth = frame.plane_angle(t.lat, t.lon, t.heading_deg)
     obstacles, radii = [], []
     ks = [frame.scale(p.lat, p.lon), k_t]
-    for a in scn.airspaces:
+    for a in circles:
         cx, cy, rc = _circumscribed(frame, a.lat, a.lon, a.radius_m + margin)
         _, _, r_true = _circumscribed(frame, a.lat, a.lon, a.radius_m)
         ks.append(frame.scale(a.lat, a.lon))
@@ -337,8 +356,9 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"],
            **_projection_accuracy(frame, sol, margin)}
-    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo)
+    zones = circles + polygons
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
+                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo, tuple(zones), ignored)
 
 
 def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:
