@@ -141,9 +141,9 @@ class AirspaceDoc(_Doc):
     # Polygon zones: x, y, radius and radius_m are then the circle about the vertices' centre
     # that encloses the polygon (a conservative stand-in for readers that draw circles only).
     polygon: list[Point] | None = Field(None, description="polygon zones: vertices in plane units, "
-                                        "counter-clockwise (geographic edges densified as planned)")
+                                        "counter-clockwise (geographic edges densified as planned); the path "
+                                        "keeps clearance_radius - radius from this polygon")
     polygon_latlon: list[LatLon] | None = Field(None, description="polygon zones: the vertices as given, degrees")
-    convex_hull: bool | None = Field(None, description="true when the polygon was planned as its convex hull")
 
 
 class IgnoredAirspace(_Doc):

@@ -12,6 +12,9 @@ intervals (lo, length) of the circle that lie inside some clearance circle. They
 depend on the circle only, so the graph computes them once per circle and tests every
 arc on it with two comparisons per interval.
 
+Polygon airspaces (polygon.py) join every test: a problem's clearance is the union of
+its clearance circles and its rounded polygons.
+
 The independent verifier (verify.py) keeps its own distance check on the plan
 document and does not use this module (docs/planner.md, "Verification").
 """
@@ -22,17 +25,20 @@ import math
 import numpy as np
 
 from gcs.planning.geometry import TWO_PI, Arc, Circle, Line, Piece, point_segment_distance, wrap
+from gcs.planning.polygon import PolygonSet
 
 
 class Clearance:
     """The clearance circles of a problem's airspaces, and every clearance test on them.
 
-    `obstacles` are anything with `cx`, `cy` and `rc` (graph.Obstacle).
+    `obstacles` are anything with `cx`, `cy` and `rc` (graph.Obstacle); `polygons` are
+    polygon.PolygonZone (all with one margin).
     """
 
-    def __init__(self, obstacles, eps: float):
+    def __init__(self, obstacles, eps: float, polygons=()):
         self.circles = [(o.cx, o.cy, o.rc) for o in obstacles]
         self.eps = eps
+        self.poly = PolygonSet(list(polygons), eps) if polygons else None
         self.ox = np.array([c[0] for c in self.circles])
         self.oy = np.array([c[1] for c in self.circles])
         self.orc = np.array([c[2] for c in self.circles])
@@ -41,14 +47,18 @@ class Clearance:
     # --- scalar --------------------------------------------------------------------
 
     def point_clear(self, x: float, y: float) -> bool:
-        return all(math.hypot(x - cx, y - cy) >= rc - self.eps for cx, cy, rc in self.circles)
+        return all(math.hypot(x - cx, y - cy) >= rc - self.eps for cx, cy, rc in self.circles) and \
+            (self.poly is None or bool(self.poly.points_clear(x, y)))
 
     def line_clear(self, p, q) -> bool:
-        return all(point_segment_distance(cx, cy, *p, *q) >= rc - self.eps for cx, cy, rc in self.circles)
+        return all(point_segment_distance(cx, cy, *p, *q) >= rc - self.eps for cx, cy, rc in self.circles) and \
+            (self.poly is None or bool(self.poly.segments_clear(*p, *q)))
 
     def circle_clear(self, centre, r: float) -> bool:
-        """The whole circle of radius r about `centre` (a loiter) clear?"""
-        return all(math.hypot(cx - centre[0], cy - centre[1]) >= rc + r - self.eps for cx, cy, rc in self.circles)
+        """The whole circle of radius r about `centre` (a loiter) clear? Its disc must keep
+        out of every clearance circle, and at least the margin from every polygon."""
+        return all(math.hypot(cx - centre[0], cy - centre[1]) >= rc + r - self.eps for cx, cy, rc in self.circles) \
+            and (self.poly is None or bool(self.poly.discs_clear(*centre, r)))
 
     def blocked(self, c: Circle) -> list[tuple[float, float]]:
         """CCW angular intervals (lo, length) of circle c inside some clearance circle."""
@@ -72,6 +82,8 @@ class Clearance:
             if half > shrink:
                 psi = math.atan2(oy - c.cy, ox - c.cx)
                 out.append((wrap(psi - half + shrink), 2 * (half - shrink)))
+        if self.poly is not None:
+            out += self.poly.intervals(c.cx, c.cy, c.r)
         return out
 
     def arc_clear(self, c: Circle, phi_from: float, sweep: float) -> bool:
@@ -92,19 +104,31 @@ class Clearance:
     def inside(self, x, y) -> np.ndarray:
         """Points (arrays of any shape) inside each clearance circle: shape + (airspaces,)."""
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        return np.hypot(x[..., None] - self.ox, y[..., None] - self.oy) < self.orc - self.eps
+        out = np.hypot(x[..., None] - self.ox, y[..., None] - self.oy) < self.orc - self.eps
+        return out if self.poly is None else np.concatenate([out, self.poly.inside(x, y)], axis=-1)
 
     def points_clear(self, x, y) -> np.ndarray:
-        return ~self.inside(x, y).any(axis=-1)
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        out = ~(np.hypot(x[..., None] - self.ox, y[..., None] - self.oy) < self.orc - self.eps).any(axis=-1)
+        return out if self.poly is None else out & self.poly.points_clear(x, y)
 
     def circles_clear(self, cx, cy, r: float) -> np.ndarray:
         """Whole circles of radius r about (cx, cy) (arrays of any shape) clear? (circle_clear)"""
         cx, cy = np.asarray(cx, dtype=float), np.asarray(cy, dtype=float)
-        return (np.hypot(cx[..., None] - self.ox, cy[..., None] - self.oy) >= self.orc + r - self.eps).all(axis=-1)
+        out = (np.hypot(cx[..., None] - self.ox, cy[..., None] - self.oy) >= self.orc + r - self.eps).all(axis=-1)
+        return out if self.poly is None else out & self.poly.discs_clear(cx, cy, r)
 
     def segments_clear(self, px, py, qx, qy) -> np.ndarray:
         """Segments p->q (arrays broadcasting to one shape) clear of every clearance circle?"""
         px, py, qx, qy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (px, py, qx, qy)))
+        if self.poly is not None:
+            out = self._segments_clear_circles(px, py, qx, qy)
+            if out.any():
+                out[out] = self.poly.segments_clear(px[out], py[out], qx[out], qy[out])
+            return out
+        return self._segments_clear_circles(px, py, qx, qy)
+
+    def _segments_clear_circles(self, px, py, qx, qy) -> np.ndarray:
         if not self.circles:
             return np.ones(px.shape, dtype=bool)
         vx, vy = (qx - px)[..., None], (qy - py)[..., None]
@@ -120,6 +144,16 @@ class Clearance:
         `lo`, `sweep`; arrays broadcasting to one shape): the blocked intervals of
         `_intervals`, computed on the fly for every circle at once."""
         cx, cy, r, lo, sweep = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (cx, cy, r, lo, sweep)))
+        out = self._arcs_clear_circles(cx, cy, r, lo, sweep)
+        if self.poly is not None:
+            for i in np.flatnonzero(out.ravel()):
+                j = np.unravel_index(i, out.shape)
+                blocked = self.poly.intervals(float(cx[j]), float(cy[j]), float(r[j]))
+                if blocked:
+                    out[j] = arc_free(blocked, float(lo[j]), float(sweep[j]), 1)
+        return out
+
+    def _arcs_clear_circles(self, cx, cy, r, lo, sweep) -> np.ndarray:
         if not self.circles:
             return np.ones(cx.shape, dtype=bool)
         eps, r_ = self.eps, r[..., None]

@@ -159,7 +159,11 @@ def track_points(pl) -> np.ndarray:
 
 def _ring(pl, name_idx) -> list:
     a = pl.zones[name_idx]
-    if pl.frame.kind == "local":
+    n_circles = len(pl.prob.obstacles)
+    if name_idx >= n_circles:  # a polygon zone: its vertices as planned, counter-clockwise and closed
+        xy = pl.prob.polygons[name_idx - n_circles].xy
+        lat, lon = pl.frame.inverse(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]))
+    elif pl.frame.kind == "local":
         ring = densify.circle((a.x, a.y), a.radius, POLYGON_VERTICES)
         lat, lon = pl.frame.inverse(ring[:, 0], ring[:, 1])
     else:
@@ -259,6 +263,17 @@ def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
         else:
             d.update(radius=o.r, lat=a.lat, lon=a.lon, radius_m=a.radius_m, margin_m=scn.margin())
         airspaces.append(AirspaceDoc(**d))
+    for z, a in zip(prob.polygons, pl.zones[len(prob.obstacles):]):
+        cx, cy, r = z.centre_radius()
+        lat, lon = pl.frame.latlon((cx, cy))
+        k = _scale(pl, (lat, lon))
+        given = [(v.x, v.y) for v in a.polygon] if pl.frame.kind == "local" else None
+        airspaces.append(AirspaceDoc(
+            name=z.name, x=cx, y=cy, clearance_radius=r + z.margin, tour_radius=r + z.margin, radius=r,
+            lat=lat, lon=lon, radius_m=r * pl.frame.unit_m / k,
+            margin_m=z.margin * pl.frame.unit_m if given else scn.margin(),
+            polygon=[(float(x), float(y)) for x, y in z.xy],
+            polygon_latlon=[pl.frame.latlon(v) for v in given] if given else [(v.lat, v.lon) for v in a.polygon]))
     return PursuerDoc(**pursuer), TargetDoc(**target), airspaces
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -37,6 +37,10 @@ class Obstacle:
     rc: float  # clearance radius: airspace radius + margin
     name: str
     r: float = 0.0  # the airspace's own radius (without margin)
+    zone: int = -1  # Problem.turns: the index (in the plan's airspace order) of the zone it turns around
+    # Problem.turns: the clearance circle it turns about (x, y, radius) and, at a polygon
+    # corner, the cone (start, width) of directions it may touch it in (turns.py)
+    about: tuple | None = None
 
 
 @dataclass
@@ -59,6 +63,11 @@ class Problem:
     # unit (wgs84 plans scale speeds by the projection's k; a user never saw those numbers).
     given_speeds: tuple[float, float] | None = None
     speed_unit: str = "units/s"
+    # Polygon airspaces (polygon.PolygonZone; their zone indices follow the circles'), and
+    # further circles a path may turn on (Obstacle with `zone`): the circles about polygon
+    # corners and the minimum-radius circles tangent to small clearance boundaries (turns.py).
+    polygons: list = field(default_factory=list)
+    turns: list = field(default_factory=list)
 
     def speed_text(self, which: int) -> str:
         """Pursuer (0) or target (1) speed in the scenario's own numbers and unit."""
@@ -79,7 +88,10 @@ class Problem:
 
     @property
     def scale(self) -> float:
-        return max([self.rmin] + [o.rho for o in self.obstacles])
+        return max([self.rmin] + [o.rho for o in self.obstacles] + [o.rho for o in self.turns])
+
+    def zone_names(self) -> list[str]:
+        return [o.name for o in self.obstacles] + [z.name for z in self.polygons]
 
 
 @dataclass(frozen=True)
@@ -135,7 +147,11 @@ class Graph:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
                 self.obstacle_of.append(i)
-        self.clear = base.clear if base is not None else Clearance(obs, self.eps)
+        for o in prob.turns:
+            for d in (1, -1):
+                self.circles.append(Circle(o.cx, o.cy, o.rho, d))
+                self.obstacle_of.append(o.zone)
+        self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
         tour = prob.mode == "tour"
         self._vectorise(base)
         self._build_edges(tour, base)
@@ -150,8 +166,9 @@ class Graph:
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
+        group = np.arange(n_c) // 2  # the geometric circle: no tangent from a circle to itself
         a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
-        keep = (obs_of[b] >= 0) & (obs_of[b] != obs_of[a])
+        keep = (group[b] >= 1) & (group[b] != group[a])
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
         a, b = a[keep], b[keep]

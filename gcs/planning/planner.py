@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+import shapely
 
 from gcs import densify
 from gcs.planning import document, nlp
@@ -33,6 +34,8 @@ from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
+from gcs.planning.polygon import PolygonZone
+from gcs.planning.turns import STEPS, corner_circles, more_circles
 from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
@@ -46,6 +49,10 @@ NLP_AGREEMENT = 1e-6
 # constraints and agree with the geometric solution. The status is reported as is.
 NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
 CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
+# Polygon zones keep at least this clearance (of the problem's scale) even with a zero
+# margin, so that every clearance test on them is a distance test (polygon.py).
+MIN_POLYGON_CLEARANCE = 1e-6
+EDGE_TOLERANCE_M = 1e-3  # geodesic polygon edges: largest chord sagitta left (_projected_polygon)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
 
@@ -155,29 +162,44 @@ def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) ->
     return radius if flown is None else max(radius, flown / metres_per_unit)
 
 
-def _zones(scn: GeoScenario | LocalScenario) -> tuple[list, list, tuple]:
+def _zones(scn: GeoScenario | LocalScenario, mode: str | None = None) -> tuple[list, list, tuple]:
     """The circle and polygon airspaces planned around, and the ignored ones (name, reason)."""
     kept, ignored = scn.applicable()
     zones = [scn.airspaces[i] for i in kept]
     circles = [z for z in zones if not z.is_polygon]
     polygons = [z for z in zones if z.is_polygon]
-    if polygons:
-        raise ScenarioError([("airspaces", "polygon airspaces are not planned by this version")])
+    if polygons and (scn.mode if mode is None else mode) == "tour":
+        raise ScenarioError([("mode", "tour mode wraps circle airspaces in order; polygon airspaces are planned "
+                              "in avoid mode only")])
     return circles, polygons, tuple(ignored)
+
+
+def _add_polygons(prob: Problem, polygons: list[tuple[str, np.ndarray]], margin: float, rho) -> None:
+    """Polygon zones (name, planar vertices) with clearance `margin` into the problem, with
+    the circles about their convex corners (radius rho(max(margin, R_min)))."""
+    if not polygons:
+        return
+    m = max(margin, MIN_POLYGON_CLEARANCE * prob.scale)
+    prob.polygons = [PolygonZone(name, xy, m) for name, xy in polygons]
+    r = rho(max(m, prob.rmin))
+    n = len(prob.obstacles)
+    prob.turns = [c for j, z in enumerate(prob.polygons) for c in corner_circles(z, n + j, r)]
 
 
 def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
-    circles, polygons, ignored = _zones(scn)
+    circles, polygons, ignored = _zones(scn, mode)
     obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, p.min_turn_radius), scn.unit_m, limits),
                           a.radius + margin, a.name, a.radius) for a in circles]
     prob = Problem(p.x, p.y, p.theta, p.speed, p.min_turn_radius, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
                    given_speeds=(p.speed, t.speed), speed_unit="units/s")
+    _add_polygons(prob, [(a.name, np.array([(v.x, v.y) for v in a.polygon])) for a in polygons], margin,
+                  lambda r: _hug(r, scn.unit_m, limits))
     _check_start(prob, [a.radius for a in circles])
     t0 = time.perf_counter()
-    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
+    prob, graph, sol, exit_leg = _solve_turns(prob, clock, scn.exit_distance(), bool(scn.allow_no_exit))
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     zones = circles + polygons
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
@@ -214,6 +236,29 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
         raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
                               "airspaces; set allow_no_exit to plan without one")
     return graph, sol, exit_leg
+
+
+def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
+                 allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
+    """`_solve`, then again with minimum-radius circles tangent to the small clearance
+    circles the path turns around (turns.py), kept while they make the intercept earlier.
+    Returns the problem with the circles that were kept."""
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, exit_distance, allow_no_exit)
+    if prob.mode == "tour":
+        return prob, graph, sol, exit_leg
+    for step in STEPS:
+        extra = more_circles(prob, graph, sol.pieces, step)
+        if not extra:
+            break
+        clock.check("the tangent circles")
+        trial = replace(prob, turns=prob.turns + extra)
+        try:
+            found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
+        except InfeasibleError:
+            continue
+        if found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None):
+            prob, (graph, sol, exit_leg) = trial, found
+    return prob, graph, sol, exit_leg
 
 
 def _earliest(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
@@ -263,6 +308,12 @@ def _check_start(prob: Problem, radii: list[float]):
             raise InfeasibleError(f"the pursuer starts inside airspace {o.name}")
         if d < o.rc:
             raise InfeasibleError(f"the pursuer starts within the safety margin of airspace {o.name}")
+    for z in prob.polygons:
+        start = shapely.Point(prob.x0, prob.y0)
+        if z.shape.covers(start):
+            raise InfeasibleError(f"the pursuer starts inside airspace {z.name}")
+        if z.shape.distance(start) < z.margin:
+            raise InfeasibleError(f"the pursuer starts within the safety margin of airspace {z.name}")
 
 
 # --- geographic scenarios ---------------------------------------------------------
@@ -302,12 +353,40 @@ def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, floa
     return float(cx), float(cy), r
 
 
+def _projected_polygon(frame: Frame, vertices) -> tuple[np.ndarray, float]:
+    """A polygon zone's geodesic edges in the plane, as chords, and a bound on how far the
+    projected edges leave their chords.
+
+    Each edge is sampled at 2^j + 1 points along its geodesic (j from 0 up) until the
+    projected geodesic's points halfway between samples are within EDGE_TOLERANCE_M of the
+    chords; the bound is twice the largest such distance (the projected geodesic is
+    nearly a circular arc between samples, whose sagitta the midpoint measures)."""
+    out, bound = [], 0.0
+    n = len(vertices)
+    for i in range(n):
+        a, b = vertices[i], vertices[(i + 1) % n]
+        for j in range(13):
+            fine = 2 ** (j + 1)
+            pts = GEOD.npts(a.lon, a.lat, b.lon, b.lat, fine - 1) if fine > 1 else []
+            lon = np.array([a.lon] + [q[0] for q in pts] + [b.lon])
+            lat = np.array([a.lat] + [q[1] for q in pts] + [b.lat])
+            x, y = (np.asarray(v, dtype=float) for v in frame.forward(lat, lon))
+            ex, ey, mx, my = x[0::2], y[0::2], x[1::2], y[1::2]
+            vx, vy = ex[1:] - ex[:-1], ey[1:] - ey[:-1]
+            dev = np.abs((mx - ex[:-1]) * vy - (my - ey[:-1]) * vx) / np.maximum(np.hypot(vx, vy), 1e-300)
+            if float(dev.max()) <= EDGE_TOLERANCE_M or j == 12:
+                break
+        bound = max(bound, 2 * float(dev.max()))
+        out += list(zip(ex[:-1], ey[:-1]))
+    return np.array(out), bound
+
+
 def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     lat0, lon0 = _centre(scn)
     frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
-    circles, polygons, ignored = _zones(scn)
+    circles, polygons, ignored = _zones(scn, mode)
     x0, y0 = (float(v) for v in frame.forward(p.lat, p.lon))
     th0 = frame.plane_angle(p.lat, p.lon, p.heading_deg)
     tx, ty = (float(v) for v in frame.forward(t.lat, t.lon))
@@ -321,6 +400,11 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
         ks.append(frame.scale(a.lat, a.lon))
         obstacles.append([cx, cy, rc, a.name, r_true, ks[-1]])
         radii.append(r_true)
+    rings = [_projected_polygon(frame, a.polygon) for a in polygons]
+    if rings:  # the scale factor grows away from the projection's centre: its largest is at the farthest vertex
+        far = max((xy for xy, _ in rings), key=lambda xy: float(np.max(np.hypot(xy[:, 0], xy[:, 1]))))
+        i = int(np.argmax(np.hypot(far[:, 0], far[:, 1])))
+        ks.append(frame.scale(*frame.latlon(far[i])))
     rmin = p.min_turn_radius_m * max(ks)  # planar radius never below R_min on the ground
     # a planar length is k times the ground length at the airspace (k: its scale factor)
     obs = [Obstacle(cx, cy, _hug(max(rc, rmin), 1.0 / k, limits), rc, name, r)
@@ -329,10 +413,14 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s,
                    given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s")
+    # planar distance >= k_max times the ground distance's bound, plus what the chords leave of the edges
+    poly_margin = margin * max(ks) + max([bound for _, bound in rings], default=0.0)
+    _add_polygons(prob, [(a.name, xy) for a, (xy, _) in zip(polygons, rings)], poly_margin,
+                  lambda r: _hug(r, 1.0 / max(ks), limits))
     _check_start(prob, radii)
     t_search = time.perf_counter()
     distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
-    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
+    prob, graph, sol, exit_leg = _solve_turns(prob, clock, distance, allow)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")

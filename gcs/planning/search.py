@@ -40,7 +40,8 @@ class Solution:
 
 def default_horizon(prob: Problem) -> float:
     d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
-    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles)
+    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
+        sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
     if prob.vp > prob.vt:
         return 2.0 * (d0 + detour) / (prob.vp - prob.vt) + 1e-9
     return 10.0 * (d0 + detour) / prob.vp
@@ -182,9 +183,9 @@ def time_step(prob: Problem) -> float:
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
     ts = np.linspace(0.0, horizon, 257)
     gx, gy = prob.target_at(ts)
-    for o, always in zip(prob.obstacles, graph.clear.inside(gx, gy).all(axis=0)):
+    for name, always in zip(prob.zone_names(), graph.clear.inside(gx, gy).all(axis=0)):
         if always:
-            return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
+            return f"the target stays inside airspace {name} for the whole {horizon:.6g} s horizon"
     if prob.vp <= prob.vt:
         return (f"the target ({prob.speed_text(1)}) is at least as fast as the pursuer ({prob.speed_text(0)}) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from gcs.frame import line_vertices
-from gcs.plan import AirspaceDoc, Loiter, PursuerDoc, Segment, TargetDoc, Verification
+from gcs.plan import AirspaceDoc, LineSegment, Loiter, PursuerDoc, Segment, TargetDoc, Verification
 
 STEPS_PER_SEGMENT = 64
 
@@ -55,6 +55,82 @@ def _dist_segment(px, py, seg) -> float:
     return min(math.hypot(px - ax, py - ay), math.hypot(px - bx, py - by))
 
 
+def _seg_seg(a, b, c, d) -> float:
+    """Distance between segments ab and cd (0 when they cross)."""
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    if o1 * o2 < 0 and o3 * o4 < 0:  # a proper crossing; touching gives 0 below
+        return 0.0
+    return min(_point_line(c, a, b), _point_line(d, a, b), _point_line(a, c, d), _point_line(b, c, d))
+
+
+def _point_line(p, a, b) -> float:
+    vx, vy = b[0] - a[0], b[1] - a[1]
+    vv = vx * vx + vy * vy
+    t = 0.0 if vv == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * vx + (p[1] - a[1]) * vy) / vv))
+    return math.hypot(p[0] - a[0] - t * vx, p[1] - a[1] - t * vy)
+
+
+def _on_arc(seg, x, y) -> bool:
+    """Is the direction of (x, y) from the arc's centre within the arc?"""
+    cx, cy = seg.center
+    d = 1.0 if seg.turn == "L" else -1.0
+    phi0 = math.atan2(seg.start[1] - cy, seg.start[0] - cx)
+    return (d * (math.atan2(y - cy, x - cx) - phi0)) % (2 * math.pi) <= seg.length / seg.radius
+
+
+def _arc_edge(seg, a, b) -> float:
+    """Distance between an arc segment and the edge ab: the smallest over the candidate
+    closest pairs (an end of either against the other, the edge's crossings of the
+    circle, and the edge's point nearest the centre against the circle)."""
+    cx, cy = seg.center
+    r = seg.radius
+    best = min(_point_line(seg.start, a, b), _point_line(seg.end, a, b),
+               _dist_segment(a[0], a[1], seg), _dist_segment(b[0], b[1], seg))
+    vx, vy = b[0] - a[0], b[1] - a[1]
+    vv = vx * vx + vy * vy
+    if vv == 0:
+        return best
+    t = ((cx - a[0]) * vx + (cy - a[1]) * vy) / vv
+    fx, fy = a[0] + t * vx, a[1] + t * vy
+    h = math.hypot(fx - cx, fy - cy)
+    if 0 <= t <= 1 and h >= r and _on_arc(seg, fx, fy):
+        best = min(best, h - r)
+    if h < r:  # the edge's line crosses the circle
+        w = math.sqrt(r * r - h * h) / math.sqrt(vv)
+        for tt in (t - w, t + w):
+            if 0 <= tt <= 1 and _on_arc(seg, a[0] + tt * vx, a[1] + tt * vy):
+                return 0.0
+    return best
+
+
+def _inside_polygon(x, y, poly) -> bool:
+    inside = False
+    for i in range(len(poly)):
+        (ax, ay), (bx, by) = poly[i - 1], poly[i]
+        if (ay > y) != (by > y) and x < ax + (y - ay) * (bx - ax) / (by - ay):
+            inside = not inside
+    return inside
+
+
+def polygon_distance(seg, poly) -> float:
+    """Distance from a segment (line or arc) to a polygon's region (0 when it enters)."""
+    if _inside_polygon(seg.start[0], seg.start[1], poly):
+        return 0.0
+    edges = [(poly[i - 1], poly[i]) for i in range(len(poly))]
+    if seg.type == "line":
+        return min(_seg_seg(seg.start, seg.end, a, b) for a, b in edges)
+    return min(_arc_edge(seg, a, b) for a, b in edges)
+
+
+def _clearance(a: AirspaceDoc, s) -> float:
+    if a.polygon:
+        return polygon_distance(s, a.polygon) - (a.clearance_radius - a.radius)
+    return _dist_segment(a.x, a.y, s) - a.clearance_radius
+
+
 def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
            intercept_time: float, *, loiter: Loiter | None = None, tol: float | None = None,
            unit: str = "units") -> Verification:
@@ -67,7 +143,8 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
     """
     x0, y0, th0 = pursuer.x, pursuer.y, pursuer.theta
     vp, rmin = pursuer.speed, pursuer.min_turn_radius
-    scale = max([rmin] + [a.clearance_radius for a in airspaces])
+    scale = max([rmin] + [a.clearance_radius for a in airspaces if not a.polygon] +
+                [a.clearance_radius - a.radius for a in airspaces if a.polygon])
     tol = tol if tol is not None else 1e-6 * scale
     ang_tol = 1e-6
     # the report's figures, accumulated as the path is walked
@@ -118,7 +195,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         prev_end, prev_heading = end, h1
 
     for a in airspaces:
-        cl = min((_dist_segment(a.x, a.y, s) for s in segments), default=math.inf) - a.clearance_radius
+        cl = min((_clearance(a, s) for s in segments), default=math.inf)
         rep["clearance"][a.name] = cl
         rep["min_clearance"] = cl if rep["min_clearance"] is None else min(rep["min_clearance"], cl)
         if cl < -tol:
@@ -129,7 +206,11 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         if lr < rmin * (1 - 1e-9):
             fail(f"exit loiter radius {lr:.6g} {unit} < minimum {rmin:.6g} {unit}")
         for a in airspaces:
-            cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
+            if a.polygon:
+                centre = LineSegment(start=(lx, ly), end=(lx, ly), length=0.0, heading=0.0, t_start=0.0, t_end=0.0)
+                cl = polygon_distance(centre, a.polygon) - lr - (a.clearance_radius - a.radius)
+            else:
+                cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
             if cl < -tol:
                 fail(f"exit loiter enters airspace {a.name} by {-cl:.3g} {unit}")
     rep["pursuer_length"] = sum(s.length for s in path)
@@ -144,6 +225,35 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
     if miss > tol:
         fail(f"path ends {miss:.3g} {unit} from the target at the intercept time")
     return Verification(ok=not failures, failures=failures, tolerance=tol, **rep)
+
+
+def _polygon_clearance(geod, a: AirspaceDoc, track: list, d_centre) -> float:
+    """Geodesic clearance of track vertices (lon, lat) from a polygon zone given as lat/lon
+    vertices with geodesic edges: negative when a vertex is inside. The edges are sampled
+    every `step` metres along their geodesics; a vertex's distance to the boundary is at
+    least its distance to the nearest sample minus step / 2. Inside-ness is the crossing
+    number on those samples in longitude (unwrapped about the first vertex) and latitude."""
+    ring = a.polygon_latlon
+    step = max(1.0, a.margin_m / 4)
+    lon0 = ring[0][1]
+    pts = []
+    for i in range(len(ring)):
+        (la1, lo1), (la2, lo2) = ring[i], ring[(i + 1) % len(ring)]
+        length = geod.inv(lo1, la1, lo2, la2)[2]
+        mid = geod.npts(lo1, la1, lo2, la2, int(length // step)) if length > step else []
+        pts += [(lo1, la1)] + list(mid)
+    pts = [(lon0 + ((lo - lon0 + 180.0) % 360.0 - 180.0), la) for lo, la in pts]
+    reach = a.radius_m + a.margin_m + step  # beyond it a vertex is farther than the margin from the zone
+    near = [c for c, dc in zip(track, d_centre) if dc < reach]
+    best = math.inf
+    for lo, la in near:
+        lo = lon0 + ((lo - lon0 + 180.0) % 360.0 - 180.0)
+        if _inside_polygon(lo, la, pts):
+            return -1.0
+        _, _, dist = geod.inv([lo] * len(pts), [la] * len(pts), [p[0] for p in pts], [p[1] for p in pts])
+        best = min(best, float(min(dist)) - step / 2)
+    far = min((dc for dc in d_centre if dc >= reach), default=math.inf) - a.radius_m
+    return min(best, far)
 
 
 def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
@@ -172,7 +282,11 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
         n = len(both)
         _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
         cl = float(min(d)) - a.radius_m
-        if cl < 0:
+        if a.polygon_latlon and cl < 0:  # inside the enclosing circle: measure to the polygon itself
+            cl = _polygon_clearance(geod, a, both, d)
+            if cl < 0:
+                failures.append(f"track vertex inside airspace {a.name}")
+        elif cl < 0:
             failures.append(f"track vertex {-cl:.3f} m inside airspace {a.name}")
         if loiter is not None:
             # every point of the loiter ring is at least (centre distance - its radius) from

@@ -1,0 +1,210 @@
+"""Polygon airspaces: the rounded polygon a path keeps out of, and its clearance tests.
+
+A polygon zone with clearance distance m is the Minkowski sum of the polygon and a
+disc of radius m: straight edges offset by m, joined by arcs of radius m about the
+convex vertices. A point is inside it when it is inside the polygon or within m of an
+edge. Every test here is exact up to rounding:
+
+* points and segments: shapely's `dwithin` on the polygons (GEOS computes exact
+  segment distances), through an STRtree, so only zones near a query are measured;
+* arcs: a circle's blocked intervals (the angular intervals of the circle inside the
+  rounded polygon). The circle can only enter or leave it where it crosses a vertex
+  circle (radius m), an offset line (+-m) or an edge's line, so those crossings are the
+  critical angles; between two consecutive ones membership is constant, and the
+  middle of each sub-arc decides it.
+
+Touching is allowed within `eps`, like the circle airspaces (clearance.py). The
+verifier (verify.py) measures polygons with its own code.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely import STRtree
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True, eq=False)
+class PolygonZone:
+    """A polygon airspace in the plane: vertices counter-clockwise, clearance distance m."""
+
+    name: str
+    xy: np.ndarray  # (k, 2)
+    margin: float  # the clearance distance the path keeps from the polygon (its margin)
+    shape: shapely.Polygon = field(init=False, repr=False)
+
+    def __post_init__(self):
+        xy = np.asarray(self.xy, dtype=float)
+        if _area2(xy) < 0:
+            xy = xy[::-1].copy()
+        object.__setattr__(self, "xy", xy)
+        object.__setattr__(self, "shape", shapely.Polygon(xy))
+
+    def convex_vertices(self) -> list[int]:
+        """Indices of the vertices where the boundary turns left (interior angle < pi): the
+        only places a shortest path outside the polygon can touch it."""
+        xy, n = self.xy, len(self.xy)
+        out = []
+        for i in range(n):
+            a, b, c = xy[i - 1], xy[i], xy[(i + 1) % n]
+            if (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]) > 0:
+                out.append(i)
+        return out
+
+    def normal_cone(self, i: int) -> tuple[float, float]:
+        """(start angle, width) of the outward normals at vertex i: the directions in which
+        the rounded polygon's arc about that vertex lies."""
+        xy, n = self.xy, len(self.xy)
+        a, b, c = xy[i - 1], xy[i], xy[(i + 1) % n]
+        n_in = math.atan2(b[1] - a[1], b[0] - a[0]) - math.pi / 2  # outward normal of the incoming edge
+        n_out = math.atan2(c[1] - b[1], c[0] - b[0]) - math.pi / 2
+        return n_in % TWO_PI, (n_out - n_in) % TWO_PI
+
+    def centre_radius(self) -> tuple[float, float, float]:
+        """Centre of the vertices' bounding box and the radius about it enclosing the polygon."""
+        lo, hi = self.xy.min(axis=0), self.xy.max(axis=0)
+        c = 0.5 * (lo + hi)
+        return float(c[0]), float(c[1]), float(np.max(np.hypot(*(self.xy - c).T)))
+
+
+def _area2(xy: np.ndarray) -> float:
+    x, y = xy[:, 0], xy[:, 1]
+    return float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+class PolygonSet:
+    """The clearance tests on a problem's polygon zones (all with the same margin m)."""
+
+    def __init__(self, zones: list[PolygonZone], eps: float):
+        self.zones = zones
+        self.eps = eps
+        self.margin = zones[0].margin if zones else 0.0
+        self.reach = self.margin - eps  # closer than this is inside
+        self.tree = STRtree([z.shape for z in zones])
+        self._edges = [(z.xy, np.roll(z.xy, -1, axis=0)) for z in zones]
+
+    def __len__(self) -> int:
+        return len(self.zones)
+
+    # --- points, segments, discs -------------------------------------------------
+
+    def _hits(self, geoms, distance) -> np.ndarray:
+        """Indices of the query geometries within `distance` of some zone."""
+        if not self.zones or len(geoms) == 0:
+            return np.zeros(0, dtype=int)
+        pairs = self.tree.query(geoms, predicate="dwithin", distance=distance)
+        return np.unique(pairs[0])
+
+    def points_clear(self, x, y) -> np.ndarray:
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = np.ones(x.size, dtype=bool)
+        out[self._hits(shapely.points(x.ravel(), y.ravel()), self.reach)] = False
+        return out.reshape(x.shape)
+
+    def inside(self, x, y) -> np.ndarray:
+        """Points inside each zone's rounded polygon: shape + (zones,)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        out = np.zeros((x.size, len(self.zones)), dtype=bool)
+        if self.zones:
+            pairs = self.tree.query(shapely.points(x.ravel(), y.ravel()), predicate="dwithin", distance=self.reach)
+            out[pairs[0], pairs[1]] = True
+        return out.reshape(x.shape + (len(self.zones),))
+
+    def segments_clear(self, px, py, qx, qy) -> np.ndarray:
+        px, py, qx, qy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (px, py, qx, qy)))
+        out = np.ones(px.size, dtype=bool)
+        if not self.zones or px.size == 0:
+            return out.reshape(px.shape)
+        coords = np.stack([np.column_stack([px.ravel(), py.ravel()]), np.column_stack([qx.ravel(), qy.ravel()])],
+                          axis=1)
+        lines = shapely.linestrings(coords)
+        out[self._hits(lines, self.reach)] = False
+        return out.reshape(px.shape)
+
+    def discs_clear(self, cx, cy, r: float) -> np.ndarray:
+        """Whole discs of radius r about (cx, cy) at least m from every polygon (a loiter)."""
+        cx, cy = np.broadcast_arrays(np.asarray(cx, dtype=float), np.asarray(cy, dtype=float))
+        out = np.ones(cx.size, dtype=bool)
+        out[self._hits(shapely.points(cx.ravel(), cy.ravel()), self.reach + r)] = False
+        return out.reshape(cx.shape)
+
+    # --- arcs ----------------------------------------------------------------------
+
+    def near(self, cx: float, cy: float, r: float) -> np.ndarray:
+        """Zones that may meet the circle (its bounding box grown by the margin)."""
+        if not self.zones:
+            return np.zeros(0, dtype=int)
+        g = r + self.margin
+        return self.tree.query(shapely.box(cx - g, cy - g, cx + g, cy + g))
+
+    def intervals(self, cx: float, cy: float, r: float) -> list[tuple[float, float]]:
+        """CCW angular intervals (lo, length) of the circle inside some rounded polygon."""
+        out = []
+        for k in self.near(cx, cy, r):
+            out += self._zone_intervals(int(k), cx, cy, r)
+        return out
+
+    def _zone_intervals(self, k: int, cx: float, cy: float, r: float) -> list[tuple[float, float]]:
+        a, b = self._edges[k]
+        m, eps = self.margin, self.eps
+        crit = []
+        # crossings with the vertex circles (radius m)
+        dx, dy = a[:, 0] - cx, a[:, 1] - cy
+        d = np.hypot(dx, dy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_h = (r * r + d * d - m * m) / (2 * r * d)
+        ok = np.abs(cos_h) < 1
+        h, psi = np.arccos(np.clip(cos_h[ok], -1, 1)), np.arctan2(dy[ok], dx[ok])
+        crit += [psi - h, psi + h]
+        # crossings with each edge's line and its two offset lines
+        t = b - a
+        ln = np.hypot(t[:, 0], t[:, 1])
+        nx, ny = t[:, 1] / ln, -t[:, 0] / ln  # outward normal (counter-clockwise polygon)
+        alpha = np.arctan2(ny, nx)
+        base = (cx - a[:, 0]) * nx + (cy - a[:, 1]) * ny
+        for s in (-m, 0.0, m):
+            c = (s - base) / r
+            ok = np.abs(c) < 1
+            g = np.arccos(c[ok])
+            crit += [alpha[ok] - g, alpha[ok] + g]
+        ang = np.sort(np.mod(np.concatenate(crit), TWO_PI)) if crit else np.zeros(0)
+        if ang.size == 0:
+            ang = np.array([0.0])
+        nxt = np.append(ang[1:], ang[0] + TWO_PI)
+        mid = 0.5 * (ang + nxt)
+        inside = self._inside_zone(k, cx + r * np.cos(mid), cy + r * np.sin(mid))
+        if inside.all():
+            return [(0.0, TWO_PI)]
+        # merge runs of blocked sub-arcs, starting after a free one (the runs may wrap past 0),
+        # then shrink each by eps at both ends: touching is allowed
+        order = np.roll(np.arange(ang.size), -int(np.flatnonzero(~inside)[0]))
+        out, lo, length, shrink = [], 0.0, 0.0, eps / r
+        for j in list(order) + [order[0]]:
+            if inside[j]:
+                lo, length = (ang[j], 0.0) if length == 0.0 else (lo, length)
+                length += nxt[j] - ang[j]
+            elif length > 0.0:
+                if length > 2 * shrink:
+                    out.append((float((lo + shrink) % TWO_PI), float(length - 2 * shrink)))
+                length = 0.0
+        return out
+
+    def _inside_zone(self, k: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Points within m - eps of zone k's polygon, or inside it (exact distances)."""
+        a, b = self._edges[k]
+        px, py = x[:, None], y[:, None]
+        vx, vy = (b - a)[:, 0], (b - a)[:, 1]
+        wx, wy = px - a[:, 0], py - a[:, 1]
+        t = np.clip((wx * vx + wy * vy) / (vx * vx + vy * vy), 0, 1)
+        dist = np.hypot(wx - t * vx, wy - t * vy).min(axis=1)
+        # crossing number: edges straddling the point's horizontal, crossed to its right
+        ay, by = a[:, 1], b[:, 1]
+        straddle = (ay > py) != (by > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = a[:, 0] + (py - ay) * vx / (by - ay)
+        odd = (straddle & (xc > px)).sum(axis=1) % 2 == 1
+        return odd | (dist < self.reach)
