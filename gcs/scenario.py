@@ -33,7 +33,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from gcs.errors import ScenarioError
 
-MAX_AIRSPACES = 64
+MAX_AIRSPACES = 1000
 MAX_VERTICES = 1000  # per polygon zone
 # A zone counts when its vertical limits meet the flight's band: the pursuer's altitude
 # above home, plus or minus this margin (altimetry and the climb/descent of a turn).

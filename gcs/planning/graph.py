@@ -37,7 +37,9 @@ class Obstacle:
     rc: float  # clearance radius: airspace radius + margin
     name: str
     r: float = 0.0  # the airspace's own radius (without margin)
-    zone: int = -1  # Problem.turns: the index (in the plan's airspace order) of the zone it turns around
+    # the index of the zone in the plan's airspace order: for Problem.turns the zone it turns
+    # around; for an airspace circle its own place when the problem holds only some (-1: its index)
+    zone: int = -1
     # Problem.turns: the clearance circle it turns about (x, y, radius) and, at a polygon
     # corner, the cone (start, width) of directions it may touch it in (turns.py)
     about: tuple | None = None
@@ -122,6 +124,9 @@ class Reach(NamedTuple):
     ending: np.ndarray
 
 
+DOMINANCE_FROM = 8  # nodes on a circle: from this many, dominated ones are dropped (Graph._undominated)
+
+
 def snap_sweep(sw: float) -> float:
     # A zero-length arc must not turn into a full loop through rounding.
     return 0.0 if sw > TWO_PI - 1e-9 else sw
@@ -146,7 +151,7 @@ class Graph:
         for i, o in enumerate(obs):
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
-                self.obstacle_of.append(i)
+                self.obstacle_of.append(o.zone if o.zone >= 0 else i)
         for o in prob.turns:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
@@ -184,10 +189,14 @@ class Graph:
         px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
         qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
         length = dist * np.sqrt(1.0 - s * s)
-        ok &= self.clear.segments_clear(px, py, qx, qy)
+        phi_a = np.arctan2(py - cy[a], px - cx[a])
+        phi_b = np.arctan2(qy - cy[b], qx - cx[b])
+        # a line whose end lies on a blocked part of its circle starts or ends inside an airspace:
+        # dropped before the (costlier) segment test
+        ok &= ~self._on_blocked(a, phi_a) & ~self._on_blocked(b, phi_b)
+        ok[ok] = self.clear.segments_clear(px[ok], py[ok], qx[ok], qy[ok])
         idx = np.flatnonzero(ok)
-        phi_exit = np.arctan2(py - cy[a], px - cx[a])
-        phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
+        phi_exit, phi_entry = phi_a, phi_b
         self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
                       for i in idx]
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
@@ -201,6 +210,12 @@ class Graph:
             es = np.array(self.out[k], dtype=int)
             self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
                                   np.array([self.edges[e].length for e in es])))
+
+    def _on_blocked(self, k, phi) -> np.ndarray:
+        """Is angular position phi of circle k (arrays) strictly inside a blocked interval?"""
+        b_lo, b_len = self.b_lo[k], self.b_len[k]
+        rel = np.mod(phi[:, None] - b_lo, TWO_PI)
+        return ((rel > 1e-9) & (rel < b_len - 1e-9)).any(axis=1)
 
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
@@ -240,7 +255,33 @@ class Graph:
         self.pred = pred.tolist()
         goal = np.zeros(len(self.circles), dtype=bool)
         goal[self.goal_circles] = True
-        self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+        self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
+
+    def _undominated(self, nodes: np.ndarray) -> np.ndarray:
+        """The nodes no other node on the same circle reaches more cheaply along a clear arc.
+
+        A node u is dominated by w when flying from w along the circle to u is clear and
+        shorter than dist[u]: every continuation from u is then at least as short from w (it
+        passes u, or leaves before it), so u can be left out of the lengths to meeting points.
+        Only circles with many nodes are examined (the savings are there)."""
+        keep = np.ones(nodes.size, dtype=bool)
+        nc = self.node_circle[nodes]
+        order = np.argsort(nc, kind="stable")
+        bounds = np.flatnonzero(np.diff(nc[order])) + 1
+        tol = 1e-12 * self.prob.scale
+        for grp in np.split(order, bounds):
+            if grp.size < DOMINANCE_FROM:
+                continue
+            k = nc[grp[0]]
+            u = nodes[grp]
+            phi, dist = self.node_phi[u], self.dist[u]
+            sw = np.mod(self.cd[k] * (phi[None, :] - phi[:, None]), TWO_PI)  # from w (rows) to u (columns)
+            lo = phi[:, None] if self.cd[k] > 0 else np.mod(phi[None, :], TWO_PI)
+            b_lo, b_len = self._blocked[k]
+            clear = arcs_free(b_lo, b_len, lo, sw) if b_lo.size else np.ones(sw.shape, dtype=bool)
+            better = clear & (dist[:, None] + self.cr[k] * sw < dist[None, :] - tol) & (sw > 0)
+            keep[grp[better.any(axis=0)]] = False
+        return nodes[keep]
 
     def _vectorise(self, base: "Graph | None" = None):
         c = self.circles
@@ -290,7 +331,10 @@ class Graph:
         line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
         theta = np.arctan2(dy, dx) + np.arctan2(d * r, line)
         px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
-        ok &= self.clear.segments_clear(px, py, gx[None, :], gy[None, :])
+        rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - self.b_lo[:, None, :], TWO_PI)
+        ok &= ~((rel > 1e-9) & (rel < self.b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
+        gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
+        ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
         if self.prob.exit_turn:
             ok &= self.turn_clear(gx[None, :], gy[None, :], theta)
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)

@@ -52,6 +52,9 @@ CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 # Polygon zones keep at least this clearance (of the problem's scale) even with a zero
 # margin, so that every clearance test on them is a distance test (polygon.py).
 MIN_POLYGON_CLEARANCE = 1e-6
+PRUNE_START, PRUNE_SAMPLES, PRUNE_SLACK = 1.25, 256, 0.02  # zones a path can come near (_solve_near)
+PRUNE_ABOVE = 16  # zones: up to this many, every zone is kept (the graph is small anyway)
+TURN_ROUNDS = 3  # tangent-circle rounds per step (_solve_turns)
 EDGE_TOLERANCE_M = 1e-3  # geodesic polygon edges: largest chord sagitta left (_projected_polygon)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
@@ -199,7 +202,8 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLim
                   lambda r: _hug(r, scn.unit_m, limits))
     _check_start(prob, [a.radius for a in circles])
     t0 = time.perf_counter()
-    prob, graph, sol, exit_leg = _solve_turns(prob, clock, scn.exit_distance(), bool(scn.allow_no_exit))
+    solved, graph, sol, exit_leg = _solve_near(prob, clock, scn.exit_distance(), bool(scn.allow_no_exit))
+    prob = _carry(prob, solved)
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
     zones = circles + polygons
     return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
@@ -238,6 +242,66 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
     return graph, sol, exit_leg
 
 
+def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
+                allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
+    """`_solve_turns` on the zones a path of at most T_g can come near, for growing T_g.
+
+    A path flown in time T <= T_g to the target's position G(T), and its exit leg (length
+    at most E), stay where |p - P0| + |p - G(T)| <= V_P T + 2E, so a zone whose enclosing
+    disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V_P T for every
+    T <= T_g cannot touch any of them: with the horizon cut to T_g, the problem without
+    such zones has exactly the same admissible paths, and the same earliest intercept.
+    T_g starts at 1.25 times the intercept time without zones and doubles until an
+    intercept is found (or the whole horizon is searched with every zone).
+    Returns the problem solved (with `zone` indices into the full problem's names).
+    """
+    horizon = prob.horizon or default_horizon(prob)
+    if len(prob.obstacles) + len(prob.polygons) <= PRUNE_ABOVE:
+        return _solve_turns(prob, clock, exit_distance, allow_no_exit)
+    free = _free_time(prob)
+    t_g = PRUNE_START * free if free is not None else horizon
+    while True:
+        if t_g >= horizon:
+            return _solve_turns(prob, clock, exit_distance, allow_no_exit)
+        near = _near(prob, t_g, exit_distance)
+        try:
+            return _solve_turns(near, clock, exit_distance, allow_no_exit)
+        except InfeasibleError:
+            t_g *= 2
+
+
+def _free_time(prob: Problem) -> float | None:
+    """The earliest intercept without any zone (a lower bound on the real one)."""
+    try:
+        return earliest_intercept(replace(prob, obstacles=[], polygons=[], turns=[])).time
+    except InfeasibleError:
+        return None
+
+
+def _near(prob: Problem, t_g: float, exit_distance: float) -> Problem:
+    """The problem with only the zones a path of time <= t_g can come near (_solve_near)."""
+    ts = np.linspace(0.0, t_g, PRUNE_SAMPLES + 1)
+    gx, gy = prob.target_at(ts)
+    discs = [(o.cx, o.cy, o.rc) for o in prob.obstacles] + \
+        [(cx, cy, r + z.margin) for z in prob.polygons for cx, cy, r in [z.centre_radius()]]
+    if not discs:
+        return replace(prob, horizon=t_g)
+    c = np.array(discs)
+    e = exit_distance + (math.pi + 3) * prob.rmin
+    f = np.hypot(c[:, :1] - prob.x0, c[:, 1:2] - prob.y0) + np.hypot(c[:, :1] - gx, c[:, 1:2] - gy) - \
+        2 * c[:, 2:] - 2 * e - prob.vp * ts
+    # between samples f falls at most (V_P + V_T) h / 2 below them; and a few per cent for the
+    # ellipsoid correction's later changes of the speeds
+    slack = (prob.vp + prob.vt) * (t_g / PRUNE_SAMPLES) / 2 + PRUNE_SLACK * prob.vp * t_g
+    keep = f.min(axis=1) <= slack
+    n = len(prob.obstacles)
+    obstacles = [replace(o, zone=i) for i, o in enumerate(prob.obstacles) if keep[i]]
+    polygons = [z for j, z in enumerate(prob.polygons) if keep[n + j]]
+    zones = {i for i in range(len(keep)) if keep[i]}
+    return replace(prob, obstacles=obstacles, polygons=polygons, turns=[t for t in prob.turns if t.zone in zones],
+                   horizon=t_g)
+
+
 def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
                  allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
     """`_solve`, then again with minimum-radius circles tangent to the small clearance
@@ -247,18 +311,29 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
     if prob.mode == "tour":
         return prob, graph, sol, exit_leg
     for step in STEPS:
-        extra = more_circles(prob, graph, sol.pieces, step)
-        if not extra:
-            break
-        clock.check("the tangent circles")
-        trial = replace(prob, turns=prob.turns + extra)
-        try:
-            found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
-        except InfeasibleError:
-            continue
-        if found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None):
-            prob, (graph, sol, exit_leg) = trial, found
+        improved = False
+        for _ in range(TURN_ROUNDS):  # again while it helps: the new path may turn about other small circles
+            extra = more_circles(prob, graph, sol.pieces, step)
+            if not extra:
+                break
+            clock.check("the tangent circles")
+            trial = replace(prob, turns=prob.turns + extra)
+            try:
+                found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
+            except InfeasibleError:
+                break
+            if not (found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None)):
+                break
+            prob, (graph, sol, exit_leg), improved = trial, found, True
+        if not improved:
+            break  # the finer step refines only where the coarser one helped
     return prob, graph, sol, exit_leg
+
+
+def _carry(full: Problem, solved: Problem) -> Problem:
+    """The full problem (every zone, for the document and the verifier) in the state the
+    solved one ended in (speeds, target line, exit rule)."""
+    return replace(full, vp=solved.vp, tvx=solved.tvx, tvy=solved.tvy, exit_turn=solved.exit_turn)
 
 
 def _earliest(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
@@ -420,7 +495,8 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     _check_start(prob, radii)
     t_search = time.perf_counter()
     distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
-    prob, graph, sol, exit_leg = _solve_turns(prob, clock, distance, allow)
+    full = prob
+    prob, graph, sol, exit_leg = _solve_near(prob, clock, distance, allow)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -440,6 +516,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
         graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
+    prob = _carry(full, prob)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"],

@@ -5,8 +5,10 @@ disc of radius m: straight edges offset by m, joined by arcs of radius m about t
 convex vertices. A point is inside it when it is inside the polygon or within m of an
 edge. Every test here is exact up to rounding:
 
-* points and segments: shapely's `dwithin` on the polygons (GEOS computes exact
-  segment distances), through an STRtree, so only zones near a query are measured;
+* points and segments, many at once: only the zones whose enclosing disc (grown by m)
+  a segment comes near are measured, with exact segment-to-edge distances and a
+  crossing number for "inside";
+* loiter discs: shapely's `dwithin` (GEOS's exact distance) through an STRtree;
 * arcs: a circle's blocked intervals (the angular intervals of the circle inside the
   rounded polygon). The circle can only enter or leave it where it crosses a vertex
   circle (radius m), an offset line (+-m) or an edge's line, so those crossings are the
@@ -26,6 +28,7 @@ import shapely
 from shapely import STRtree
 
 TWO_PI = 2.0 * math.pi
+TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +74,15 @@ class PolygonZone:
         return float(c[0]), float(c[1]), float(np.max(np.hypot(*(self.xy - c).T)))
 
 
+def _pt_seg(px, py, ax, ay, bx, by):
+    """Distances from points p to segments ab (arrays broadcasting together)."""
+    vx, vy = bx - ax, by - ay
+    vv = vx * vx + vy * vy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.where(vv > 0, ((px - ax) * vx + (py - ay) * vy) / vv, 0.0), 0, 1)
+    return np.hypot(px - ax - t * vx, py - ay - t * vy)
+
+
 def _area2(xy: np.ndarray) -> float:
     x, y = xy[:, 0], xy[:, 1]
     return float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
@@ -86,50 +98,113 @@ class PolygonSet:
         self.reach = self.margin - eps  # closer than this is inside
         self.tree = STRtree([z.shape for z in zones])
         self._edges = [(z.xy, np.roll(z.xy, -1, axis=0)) for z in zones]
+        # every zone's edges padded to one length (a repeated last vertex is a zero edge), and
+        # each zone's bounding box grown by m: the vectorised tests' first, cheap filter
+        k = max([len(z.xy) for z in zones] + [1])
+        self.ax = np.array([np.pad(z.xy[:, 0], (0, k - len(z.xy)), mode="edge") for z in zones]).reshape(-1, k)
+        self.ay = np.array([np.pad(z.xy[:, 1], (0, k - len(z.xy)), mode="edge") for z in zones]).reshape(-1, k)
+        self.bx = np.array([np.pad(np.roll(z.xy[:, 0], -1), (0, k - len(z.xy)), mode="edge") for z in zones]
+                           ).reshape(-1, k)
+        self.by = np.array([np.pad(np.roll(z.xy[:, 1], -1), (0, k - len(z.xy)), mode="edge") for z in zones]
+                           ).reshape(-1, k)
+        # the padding repeats the closing edge, which changes no distance and, counted twice,
+        # would flip the crossing number: it is masked there
+        self.real = np.array([np.arange(k) < len(z.xy) for z in zones]).reshape(-1, k)
+        lo = np.array([z.xy.min(axis=0) for z in zones]).reshape(-1, 2) - self.margin
+        hi = np.array([z.xy.max(axis=0) for z in zones]).reshape(-1, 2) + self.margin
+        self.bx0, self.by0, self.bx1, self.by1 = lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]
+        self.box_tree = STRtree(shapely.box(self.bx0, self.by0, self.bx1, self.by1))
+        cr = [z.centre_radius() for z in zones]
+        self.dx, self.dy = np.array([c[0] for c in cr]), np.array([c[1] for c in cr])
+        self.dr = np.array([c[2] for c in cr]) + self.margin  # the disc about each zone that holds it
 
     def __len__(self) -> int:
         return len(self.zones)
 
     # --- points, segments, discs -------------------------------------------------
 
-    def _hits(self, geoms, distance) -> np.ndarray:
-        """Indices of the query geometries within `distance` of some zone."""
-        if not self.zones or len(geoms) == 0:
-            return np.zeros(0, dtype=int)
-        pairs = self.tree.query(geoms, predicate="dwithin", distance=distance)
-        return np.unique(pairs[0])
-
     def points_clear(self, x, y) -> np.ndarray:
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        out = np.ones(x.size, dtype=bool)
-        out[self._hits(shapely.points(x.ravel(), y.ravel()), self.reach)] = False
-        return out.reshape(x.shape)
+        return self.segments_clear(x, y, x, y)
 
     def inside(self, x, y) -> np.ndarray:
         """Points inside each zone's rounded polygon: shape + (zones,)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         out = np.zeros((x.size, len(self.zones)), dtype=bool)
-        if self.zones:
-            pairs = self.tree.query(shapely.points(x.ravel(), y.ravel()), predicate="dwithin", distance=self.reach)
-            out[pairs[0], pairs[1]] = True
+        i, k = self._candidates(x.ravel(), y.ravel(), x.ravel(), y.ravel())
+        hit = self._pairs_blocked(i, k, x.ravel(), y.ravel(), x.ravel(), y.ravel())
+        out[i[hit], k[hit]] = True
         return out.reshape(x.shape + (len(self.zones),))
 
     def segments_clear(self, px, py, qx, qy) -> np.ndarray:
+        """Segments p->q at least m - eps from every polygon, and not inside one."""
         px, py, qx, qy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (px, py, qx, qy)))
+        shape = px.shape
+        px, py, qx, qy = (v.ravel() for v in (px, py, qx, qy))
         out = np.ones(px.size, dtype=bool)
         if not self.zones or px.size == 0:
-            return out.reshape(px.shape)
-        coords = np.stack([np.column_stack([px.ravel(), py.ravel()]), np.column_stack([qx.ravel(), qy.ravel()])],
-                          axis=1)
-        lines = shapely.linestrings(coords)
-        out[self._hits(lines, self.reach)] = False
-        return out.reshape(px.shape)
+            return out.reshape(shape)
+        i, k = self._candidates(px, py, qx, qy)
+        # of those, the pairs whose segment comes within the zone's enclosing disc
+        vx, vy = qx[i] - px[i], qy[i] - py[i]
+        wx, wy = self.dx[k] - px[i], self.dy[k] - py[i]
+        vv = vx * vx + vy * vy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(np.where(vv > 0, (wx * vx + wy * vy) / vv, 0.0), 0, 1)
+        ex, ey = wx - t * vx, wy - t * vy
+        near = ex * ex + ey * ey < self.dr[k] * self.dr[k]
+        i, k = i[near], k[near]
+        out[i[self._pairs_blocked(i, k, px, py, qx, qy)]] = False
+        return out.reshape(shape)
+
+    def _candidates(self, px, py, qx, qy, chunk: int = 1 << 22) -> tuple[np.ndarray, np.ndarray]:
+        """(segment, zone) pairs whose bounding boxes overlap (the zone's grown by m):
+        by broadcasting for a few zones, through the STRtree for many."""
+        x0, x1 = np.minimum(px, qx), np.maximum(px, qx)
+        y0, y1 = np.minimum(py, qy), np.maximum(py, qy)
+        if len(self.zones) > TREE_ABOVE:
+            pairs = self.box_tree.query(shapely.box(x0, y0, x1, y1))
+            return pairs[0], pairs[1]
+        ii, kk = [], []
+        step = max(1, chunk // max(1, len(self.zones)))
+        for s in range(0, px.size, step):
+            sl = slice(s, s + step)
+            m = (x0[sl, None] <= self.bx1) & (x1[sl, None] >= self.bx0) & \
+                (y0[sl, None] <= self.by1) & (y1[sl, None] >= self.by0)
+            i, k = np.nonzero(m)
+            ii.append(i + s), kk.append(k)
+        return np.concatenate(ii), np.concatenate(kk)
+
+    def _pairs_blocked(self, i, k, px, py, qx, qy) -> np.ndarray:
+        """Per (segment i, zone k) pair: is the segment within m - eps of the polygon or
+        inside it? Exact segment-segment distances (a proper crossing is distance 0)."""
+        if i.size == 0:
+            return np.zeros(0, dtype=bool)
+        p_x, p_y, q_x, q_y = (v[i][:, None] for v in (px, py, qx, qy))
+        a_x, a_y, b_x, b_y = self.ax[k], self.ay[k], self.bx[k], self.by[k]
+        d = np.minimum(np.minimum(_pt_seg(p_x, p_y, a_x, a_y, b_x, b_y), _pt_seg(q_x, q_y, a_x, a_y, b_x, b_y)),
+                       np.minimum(_pt_seg(a_x, a_y, p_x, p_y, q_x, q_y), _pt_seg(b_x, b_y, p_x, p_y, q_x, q_y)))
+        o1 = (q_x - p_x) * (a_y - p_y) - (q_y - p_y) * (a_x - p_x)
+        o2 = (q_x - p_x) * (b_y - p_y) - (q_y - p_y) * (b_x - p_x)
+        o3 = (b_x - a_x) * (p_y - a_y) - (b_y - a_y) * (p_x - a_x)
+        o4 = (b_x - a_x) * (q_y - a_y) - (b_y - a_y) * (q_x - a_x)
+        cross = (o1 * o2 < 0) & (o3 * o4 < 0)
+        near = ((d < self.reach) | cross).any(axis=1)
+        # the start point inside the polygon (crossing number of its horizontal ray)
+        straddle = ((a_y > p_y) != (b_y > p_y)) & self.real[k]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = a_x + (p_y - a_y) * (b_x - a_x) / (b_y - a_y)
+        odd = (straddle & (xc > p_x)).sum(axis=1) % 2 == 1
+        return near | odd
 
     def discs_clear(self, cx, cy, r: float) -> np.ndarray:
         """Whole discs of radius r about (cx, cy) at least m from every polygon (a loiter)."""
         cx, cy = np.broadcast_arrays(np.asarray(cx, dtype=float), np.asarray(cy, dtype=float))
         out = np.ones(cx.size, dtype=bool)
-        out[self._hits(shapely.points(cx.ravel(), cy.ravel()), self.reach + r)] = False
+        if self.zones and cx.size:
+            pairs = self.tree.query(shapely.points(cx.ravel(), cy.ravel()), predicate="dwithin",
+                                    distance=self.reach + r)
+            out[np.unique(pairs[0])] = False
         return out.reshape(cx.shape)
 
     # --- arcs ----------------------------------------------------------------------

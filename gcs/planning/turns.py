@@ -73,7 +73,7 @@ def more_circles(prob, graph, pieces, step: float) -> list[Obstacle]:
     out = []
     for o, about, psi0 in small_arcs(prob, graph, pieces):
         for psi in candidates(psi0, step, about[3]):
-            out.append(tangent_circle(about, o.rho, psi, o.name, o.zone if o.about is not None else
+            out.append(tangent_circle(about, o.rho, psi, o.name, o.zone if o.zone >= 0 else
                                       prob.obstacles.index(o)))
     return out
 

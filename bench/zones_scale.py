@@ -1,0 +1,101 @@
+"""Planning time against the number of zones: polygon zones by the hundred, and the
+circle airspaces of earlier releases for comparison.
+
+A city-like field (local frame, metres): zones 80 to 400 m across (triangles to
+octagons, a quarter of them concave), scattered without overlap over a square whose
+side grows with the count so the density stays that of a city (about 3 zones per km^2);
+the pursuer (20 m/s, R_min 60 m, margin 10 m) starts at one edge and the target
+(5 m/s) crosses the field 4 to 6 km ahead. Medians of whole plan_scenario() calls.
+
+    python bench/zones_scale.py [--repeat N] [--counts 50,100,...] [--seeds K]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import statistics
+import time
+
+from gcs.errors import GcsError
+from gcs.planning.planner import plan_scenario
+from gcs.scenario import parse_scenario
+
+DENSITY_PER_KM2 = 3.0
+
+
+def _polygon(rng: random.Random, x: float, y: float, r: float) -> list[dict]:
+    n = rng.randint(3, 8)
+    angles = sorted(rng.uniform(0, 2 * math.pi) for _ in range(n))
+    concave = n >= 5 and rng.random() < 0.25
+    pts = []
+    for k, a in enumerate(angles):
+        rr = r * (0.45 if concave and k % 2 else rng.uniform(0.8, 1.0))
+        pts.append({"x": x + rr * math.cos(a), "y": y + rr * math.sin(a)})
+    return pts
+
+
+def field(n: int, seed: int, polygons: bool = True) -> dict:
+    """n zones (polygons, or circles of the same sizes) around a pursuer and a target."""
+    rng = random.Random(seed)
+    side = 1000.0 * math.sqrt(max(n, 1) / DENSITY_PER_KM2)
+    side = max(side, 7000.0)
+    pursuer = (0.0, 0.0)
+    target = (rng.uniform(4000, 6000), rng.uniform(-1500, 1500))
+    zones, placed = [], []
+    while len(zones) < n:
+        x, y = rng.uniform(-0.3 * side, 0.7 * side), rng.uniform(-0.5 * side, 0.5 * side)
+        r = rng.uniform(40, 200)
+        if math.hypot(x - pursuer[0], y - pursuer[1]) < r + 300 or math.hypot(x - target[0], y - target[1]) < r + 100:
+            continue
+        if any(math.hypot(x - px, y - py) < r + pr + 30 for px, py, pr in placed):
+            continue
+        placed.append((x, y, r))
+        name = f"zone-{len(zones) + 1}"
+        zones.append({"name": name, "polygon": _polygon(rng, x, y, r)} if polygons else
+                     {"name": name, "x": x, "y": y, "radius": r})
+    return {"frame": "local", "time_budget_s": 60, "safety_margin": 10.0,
+            "pursuer": {"x": pursuer[0], "y": pursuer[1], "theta": 0.0, "speed": 20, "min_turn_radius": 60},
+            "target": {"x": target[0], "y": target[1], "theta": rng.uniform(0, 2 * math.pi), "speed": 5},
+            "airspaces": zones}
+
+
+def timed(scn, repeat: int) -> tuple[float, object]:
+    plan = plan_scenario(scn)  # warm: the NLP for this shape is built once
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        plan = plan_scenario(scn)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), plan
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--counts", default="10,50,100,200,300,500,1000")
+    ap.add_argument("--circles", action="store_true", help="circle airspaces of the same sizes instead")
+    args = ap.parse_args()
+    kind = "circles" if args.circles else "polygons"
+    print(f"{'zones':>6} {'kind':8} {'planned':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8}   ({args.seeds} seeds)")
+    for n in (int(c) for c in args.counts.split(",")):
+        ts, wrapped = [], []
+        for seed in range(args.seeds):
+            scn = parse_scenario(field(n, seed, not args.circles))
+            try:
+                t, plan = timed(scn, args.repeat)
+            except GcsError as err:
+                print(f"{n:6d} seed {seed}: {err.code}: {err.reason}")
+                continue
+            assert plan.verification.ok
+            ts.append(t)
+            wrapped.append(sum(1 for s in plan.segments if s.type == "arc" and s.role == "airspace"))
+            planned = len(plan.airspaces)
+        if ts:
+            print(f"{n:6d} {kind:8} {planned:8d} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
+                  f"{max(ts):8.3f}")
+
+
+if __name__ == "__main__":
+    main()
