@@ -35,7 +35,7 @@ class ExitLeg:
 
 
 def plan_exit(prob: Problem, end: tuple[float, float], heading: float, distance: float) -> ExitLeg | None:
-    clear = Clearance(prob.obstacles, 1e-9 * prob.scale)
+    clear = Clearance(prob.obstacles, 1e-9 * prob.scale, prob.polygons)
     r = prob.rmin
     steps = [0] + [s * k for k in range(TURN_STEP_DEG, 181, TURN_STEP_DEG) for s in (1, -1)]
     for frac in SHORTEN:

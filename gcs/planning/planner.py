@@ -54,7 +54,7 @@ CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 MIN_POLYGON_CLEARANCE = 1e-6
 PRUNE_START, PRUNE_SAMPLES, PRUNE_SLACK = 1.25, 256, 0.02  # zones a path can come near (_solve_near)
 PRUNE_ABOVE = 16  # zones: up to this many, every zone is kept (the graph is small anyway)
-TURN_ROUNDS = 3  # tangent-circle rounds per step (_solve_turns)
+TURN_ROUNDS = 2  # tangent-circle rounds per step (_solve_turns)
 EDGE_TOLERANCE_M = 1e-3  # geodesic polygon edges: largest chord sagitta left (_projected_polygon)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
@@ -310,6 +310,7 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
     graph, sol, exit_leg = _solve(prob, Graph(prob), clock, exit_distance, allow_no_exit)
     if prob.mode == "tour":
         return prob, graph, sol, exit_leg
+    base, used = prob.turns, []  # the circles before, and the tangent circles the best path flies on
     for step in STEPS:
         improved = False
         for _ in range(TURN_ROUNDS):  # again while it helps: the new path may turn about other small circles
@@ -317,7 +318,7 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
             if not extra:
                 break
             clock.check("the tangent circles")
-            trial = replace(prob, turns=prob.turns + extra)
+            trial = replace(prob, turns=base + used + extra)
             try:
                 found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
             except InfeasibleError:
@@ -325,6 +326,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
             if not (found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None)):
                 break
             prob, (graph, sol, exit_leg), improved = trial, found, True
+            flown = {(p.circle.cx, p.circle.cy, p.circle.r) for p in sol.pieces if isinstance(p, Arc)}
+            used = [t for t in used + extra if (t.cx, t.cy, t.rho) in flown]
         if not improved:
             break  # the finer step refines only where the coarser one helped
     return prob, graph, sol, exit_leg

@@ -125,9 +125,37 @@ def polygon_distance(seg, poly) -> float:
     return min(_arc_edge(seg, a, b) for a, b in edges)
 
 
+def enters_polygon(seg, poly) -> bool:
+    """Does the segment reach strictly inside the polygon (not only touch it)? An end inside,
+    a line crossing an edge, or an arc whose circle crosses an edge on both."""
+    if _inside_polygon(*seg.start, poly) or _inside_polygon(*seg.end, poly):
+        return True
+    for i in range(len(poly)):
+        a, b = poly[i - 1], poly[i]
+        if seg.type == "line":
+            if _seg_seg(seg.start, seg.end, a, b) == 0.0 and min(
+                    _point_line(seg.start, a, b), _point_line(seg.end, a, b), _point_line(a, seg.start, seg.end),
+                    _point_line(b, seg.start, seg.end)) > 0.0:
+                return True
+            continue
+        (cx, cy), r = seg.center, seg.radius
+        vx, vy = b[0] - a[0], b[1] - a[1]
+        vv = vx * vx + vy * vy
+        t = ((cx - a[0]) * vx + (cy - a[1]) * vy) / vv
+        h = math.hypot(a[0] + t * vx - cx, a[1] + t * vy - cy)
+        if h < r * (1 - 1e-12):
+            w = math.sqrt(r * r - h * h) / math.sqrt(vv)
+            if any(0 < tt < 1 and _on_arc(seg, a[0] + tt * vx, a[1] + tt * vy) for tt in (t - w, t + w)):
+                return True
+    return False
+
+
 def _clearance(a: AirspaceDoc, s) -> float:
     if a.polygon:
-        return polygon_distance(s, a.polygon) - (a.clearance_radius - a.radius)
+        margin = a.clearance_radius - a.radius
+        if enters_polygon(s, a.polygon):
+            return -margin - max(1.0, margin)  # inside the zone itself, whatever its margin: fails
+        return polygon_distance(s, a.polygon) - margin
     return _dist_segment(a.x, a.y, s) - a.clearance_radius
 
 
