@@ -59,7 +59,9 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="GCS_")
 
     data_dir: Path = Field(Path("gcs-data"), description="SQLite index and MCAP session files")
-    max_body_bytes: int = Field(1 << 20, gt=0, description="larger request bodies get 413")
+    # 4 MiB fits a scenario at the scenario bounds (1,000 airspaces, 20,000 polygon vertices,
+    # 200-character names, active windows) pretty-printed with an indent of 4: 3.1 MB
+    max_body_bytes: int = Field(4 << 20, gt=0, description="larger request bodies get 413")
     # Planning is CPU-bound: processes plan in parallel on every core, threads share the
     # interpreter lock (see api/planning.py and docs/api.md).
     plan_executor: Literal["thread", "process"] = "process"

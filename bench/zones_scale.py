@@ -2,8 +2,8 @@
 circle airspaces of earlier releases for comparison.
 
 A city-like field (local frame, metres): zones 80 to 400 m across (triangles to
-octagons, a quarter of them concave), scattered without overlap over a square whose
-side grows with the count so the density stays that of a city (about 3 zones per km^2);
+octagons, a quarter of them concave), scattered without overlap over a square of side
+max(7 km, sqrt(n / 3) km) (from 150 zones on, the density of a city: 3 zones per km^2);
 the pursuer (20 m/s, R_min 60 m, margin 10 m) starts at one edge and the target
 (5 m/s) crosses the field 4 to 6 km ahead. Medians of whole plan_scenario() calls.
 
@@ -26,7 +26,8 @@ DENSITY_PER_KM2 = 3.0
 
 def _polygon(rng: random.Random, x: float, y: float, r: float) -> list[dict]:
     n = rng.randint(3, 8)
-    angles = sorted(rng.uniform(0, 2 * math.pi) for _ in range(n))
+    a0 = rng.uniform(0, 2 * math.pi)  # star-shaped about (x, y), no angular gap near pi: simple
+    angles = [a0 + 2 * math.pi * (k + rng.uniform(-0.3, 0.3)) / n for k in range(n)]
     concave = n >= 5 and rng.random() < 0.25
     pts = []
     for k, a in enumerate(angles):
@@ -78,9 +79,9 @@ def main():
     ap.add_argument("--circles", action="store_true", help="circle airspaces of the same sizes instead")
     args = ap.parse_args()
     kind = "circles" if args.circles else "polygons"
-    print(f"{'zones':>6} {'kind':8} {'planned':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8}   ({args.seeds} seeds)")
+    print(f"{'zones':>6} {'kind':8} {'in reach':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8}   ({args.seeds} seeds)")
     for n in (int(c) for c in args.counts.split(",")):
-        ts, wrapped = [], []
+        ts, wrapped, reach = [], [], []
         for seed in range(args.seeds):
             scn = parse_scenario(field(n, seed, not args.circles))
             try:
@@ -91,9 +92,10 @@ def main():
             assert plan.verification.ok
             ts.append(t)
             wrapped.append(sum(1 for s in plan.segments if s.type == "arc" and s.role == "airspace"))
-            planned = len(plan.airspaces)
+            note = next((n for n in plan.solver.search.notes if n.startswith("planned around the")), None)
+            reach.append(int(note.split()[3]) if note else len(plan.airspaces))
         if ts:
-            print(f"{n:6d} {kind:8} {planned:8d} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
+            print(f"{n:6d} {kind:8} {statistics.mean(reach):8.1f} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
                   f"{max(ts):8.3f}")
 
 

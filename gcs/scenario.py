@@ -33,8 +33,11 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from gcs.errors import ScenarioError
 
+# Zones by the hundred (docs/planner.md "Many zones"): planning time follows the zones within
+# reach of the intercept, which the time budget bounds; these bound the input itself.
 MAX_AIRSPACES = 1000
 MAX_VERTICES = 1000  # per polygon zone
+MAX_TOTAL_VERTICES = 20000  # over all polygon zones of a scenario
 # A zone counts when its vertical limits meet the flight's band: the pursuer's altitude
 # above home, plus or minus this margin (altimetry and the climb/descent of a turn).
 VERTICAL_MARGIN_M = 30.0
@@ -351,6 +354,10 @@ class _Common(_Model):
                 a.name = f"airspace-{i + 1}"
         if self.start_time is not None:
             self.start_time = self.start_time.astimezone(timezone.utc)
+        total = sum(len(a.polygon) for a in self.airspaces if a.is_polygon)
+        if total > MAX_TOTAL_VERTICES:
+            _raise("Scenario", [_error(("airspaces",), "vertices", f"{total} polygon vertices in all: at most "
+                                       f"{MAX_TOTAL_VERTICES} per scenario", total)])
         if self.home_amsl_m is None:
             _raise("Scenario", [_error(("airspaces", i, "reference"), "amsl",
                                        "AMSL limits need the scenario's home_amsl_m (home elevation)", a.reference)

@@ -49,7 +49,7 @@ def test_bad_airspace_radius_is_named_by_index():
 def test_too_many_airspaces_is_refused():
     air = [{"lat": 47 + i * 0.01, "lon": 9.0, "radius_m": 100} for i in range(MAX_AIRSPACES + 1)]
     issues = field_error(geo(airspaces=air))
-    assert "airspaces" in issues and "64" in issues["airspaces"]
+    assert "airspaces" in issues and str(MAX_AIRSPACES) in issues["airspaces"]
 
 
 @pytest.mark.parametrize("given,normal", [(370.0, 10.0), (-90.0, 270.0), (360.0, 0.0)])

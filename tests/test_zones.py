@@ -1,4 +1,6 @@
 """Airspace entries as circles or polygons, with vertical limits and active times."""
+import math
+
 import pytest
 
 from gcs.errors import ScenarioError
@@ -58,3 +60,14 @@ def test_zones_outside_the_band_or_inactive_are_ignored_with_reasons():
     assert "upper limit (60 m above home) is below" in reasons["low"]
     assert "not active at the start time 2026-12-15T11:00:00+00:00" in reasons["later"]
     assert "ignored_airspaces" not in plan_scenario({**BASE, "airspaces": scn["airspaces"][3:]}).model_dump()
+
+
+def test_polygon_vertices_are_bounded_in_all():
+    from gcs.scenario import MAX_TOTAL_VERTICES, MAX_VERTICES
+    ring = [{"x": 100 + 10 * math.cos(2 * math.pi * k / MAX_VERTICES), "y": 10 * math.sin(2 * math.pi * k / MAX_VERTICES)}
+            for k in range(MAX_VERTICES)]
+    zones = [{"polygon": [{"x": v["x"] + 30 * i, "y": v["y"]} for v in ring]}
+             for i in range(MAX_TOTAL_VERTICES // MAX_VERTICES + 1)]
+    found = issues({**BASE, "airspaces": zones})
+    assert found == [("airspaces", f"{len(zones) * MAX_VERTICES} polygon vertices in all: at most "
+                                   f"{MAX_TOTAL_VERTICES} per scenario")]

@@ -227,27 +227,39 @@ class Graph:
         dist[0] = dist[1] = 0.0
         done = np.zeros(n_nodes, dtype=bool)
         heap = [(0.0, 0), (0.0, 1)]
+        # per circle, the cost from each node on it to each of its out-edges' far ends: the arc
+        # along the circle (inf where it is blocked) plus the line, computed for all nodes at once
+        members = np.argsort(self.node_circle, kind="stable")
+        cuts = np.searchsorted(self.node_circle[members], np.arange(len(self.circles) + 1))
+        local = np.empty(n_nodes, dtype=int)
+        cost = []
+        for k in range(len(self.circles)):
+            nodes_k = members[cuts[k]:cuts[k + 1]]
+            local[nodes_k] = np.arange(nodes_k.size)
+            es, pe, ln = self._out_arr[k]
+            if es.size == 0 or nodes_k.size == 0:
+                cost.append(None)
+                continue
+            dirn, phi_u = self.cd[k], self.node_phi[nodes_k][:, None]
+            sw = np.mod(dirn * (pe[None, :] - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            b_lo, b_len = self._blocked[k]
+            c = self.cr[k] * sw + ln[None, :]
+            if b_lo.size:
+                lo = np.broadcast_to(phi_u, sw.shape) if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
+                c = np.where(arcs_free(b_lo, b_len, lo, sw), c, np.inf)
+            cost.append(c)
         while heap:
             du, u = heapq.heappop(heap)
             if done[u]:
                 continue
             done[u] = True
             a = self.node_circle[u]
-            es, pe, ln = self._out_arr[a]
-            if es.size == 0:
+            if cost[a] is None:
                 continue
-            dirn, phi_u = self.cd[a], self.node_phi[u]
-            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
-            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            b_lo, b_len = self._blocked[a]
-            if b_lo.size:
-                lo = phi_u if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
-                clear = arcs_free(b_lo, b_len, lo, sw)
-            else:
-                clear = True
-            nd = du + self.cr[a] * sw + ln
-            v = es + 2
-            better = clear & (nd < dist[v])
+            nd = du + cost[a][local[u]]
+            v = self._out_arr[a][0] + 2
+            better = nd < dist[v]
             for vi, di in zip(v[better], nd[better]):
                 dist[vi], pred[vi] = di, u
                 heapq.heappush(heap, (float(di), int(vi)))

@@ -52,9 +52,10 @@ CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 # Polygon zones keep at least this clearance (of the problem's scale) even with a zero
 # margin, so that every clearance test on them is a distance test (polygon.py).
 MIN_POLYGON_CLEARANCE = 1e-6
-PRUNE_START, PRUNE_SAMPLES, PRUNE_SLACK = 1.25, 256, 0.02  # zones a path can come near (_solve_near)
+PRUNE_START, PRUNE_GROWTH, PRUNE_SAMPLES, PRUNE_SLACK = 1.25, 1.5, 256, 0.02  # zones a path can come near (_solve_near)
 PRUNE_ABOVE = 16  # zones: up to this many, every zone is kept (the graph is small anyway)
-TURN_ROUNDS = 2  # tangent-circle rounds per step (_solve_turns)
+TURN_GAIN = 1e-5  # a round of tangent circles that gains less (of T) is the last one
+TURN_ROUNDS = 1  # tangent-circle rounds per step (_solve_turns)
 EDGE_TOLERANCE_M = 1e-3  # geodesic polygon edges: largest chord sagitta left (_projected_polygon)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
@@ -251,7 +252,7 @@ def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
     disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V_P T for every
     T <= T_g cannot touch any of them: with the horizon cut to T_g, the problem without
     such zones has exactly the same admissible paths, and the same earliest intercept.
-    T_g starts at 1.25 times the intercept time without zones and doubles until an
+    T_g starts at 1.25 times the intercept time without zones and grows by half until an
     intercept is found (or the whole horizon is searched with every zone).
     Returns the problem solved (with `zone` indices into the full problem's names).
     """
@@ -265,9 +266,14 @@ def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
             return _solve_turns(prob, clock, exit_distance, allow_no_exit)
         near = _near(prob, t_g, exit_distance)
         try:
-            return _solve_turns(near, clock, exit_distance, allow_no_exit)
+            found = _solve_turns(near, clock, exit_distance, allow_no_exit)
         except InfeasibleError:
-            t_g *= 2
+            t_g *= PRUNE_GROWTH
+            continue
+        kept, total = len(near.obstacles) + len(near.polygons), len(prob.obstacles) + len(prob.polygons)
+        found[2].notes.append(f"planned around the {kept} of {total} airspaces a path of at most {t_g:.6g} s can "
+                              "come near")
+        return found
 
 
 def _free_time(prob: Problem) -> float | None:
@@ -325,7 +331,10 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
                 break
             if not (found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None)):
                 break
+            gain = (sol.time - found[1].time) / sol.time
             prob, (graph, sol, exit_leg), improved = trial, found, True
+            if gain < TURN_GAIN:
+                break
             flown = {(p.circle.cx, p.circle.cy, p.circle.r) for p in sol.pieces if isinstance(p, Arc)}
             used = [t for t in used + extra if (t.cx, t.cy, t.rho) in flown]
         if not improved:

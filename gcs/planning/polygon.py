@@ -28,6 +28,7 @@ import shapely
 from shapely import STRtree
 
 TWO_PI = 2.0 * math.pi
+ROUNDS = 3  # segment tests: zones measured one at a time along the segment before the rest at once
 TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree
 
 
@@ -153,8 +154,18 @@ class PolygonSet:
             t = np.clip(np.where(vv > 0, (wx * vx + wy * vy) / vv, 0.0), 0, 1)
         ex, ey = wx - t * vx, wy - t * vy
         near = ex * ex + ey * ey < self.dr[k] * self.dr[k]
-        i, k = i[near], k[near]
-        out[i[self._pairs_blocked(i, k, px, py, qx, qy)]] = False
+        i, k, t = i[near], k[near], t[near]
+        # most blocked segments are blocked by the first zone along them: the pairs are measured
+        # in rounds by their zone's order along the segment, dropping segments already blocked
+        order = np.lexsort((t, i))
+        i, k = i[order], k[order]
+        first = np.r_[0, np.flatnonzero(np.diff(i)) + 1]
+        rank = np.arange(i.size) - np.repeat(first, np.diff(np.r_[first, i.size]))
+        for r in range(ROUNDS + 1):
+            sel = (rank == r) if r < ROUNDS else (rank >= r)
+            sel &= out[i]
+            if sel.any():
+                out[i[sel][self._pairs_blocked(i[sel], k[sel], px, py, qx, qy)]] = False
         return out.reshape(shape)
 
     def _candidates(self, px, py, qx, qy, chunk: int = 1 << 22) -> tuple[np.ndarray, np.ndarray]:
