@@ -20,7 +20,7 @@ class BodyLimit:
         if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
             return await self._refuse(send, 413, "too_large", f"request body exceeds {self.max_bytes} bytes")
         # Without a (truthful) Content-Length, read the body up to the limit first, then
-        # hand it to the app; 1 MiB in memory is cheap and the app parses it whole anyway.
+        # hand it to the app; 4 MiB in memory is cheap and the app parses it whole anyway.
         chunks, size, more = [], 0, True
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.timeout_s

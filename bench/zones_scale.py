@@ -36,13 +36,14 @@ def _polygon(rng: random.Random, x: float, y: float, r: float) -> list[dict]:
     return pts
 
 
-def field(n: int, seed: int, polygons: bool = True) -> dict:
-    """n zones (polygons, or circles of the same sizes) around a pursuer and a target."""
+def field(n: int, seed: int, polygons: bool = True, reach_m: tuple[float, float] = (4000, 6000)) -> dict:
+    """n zones (polygons, or circles of the same sizes) around a pursuer and a target
+    `reach_m` ahead."""
     rng = random.Random(seed)
     side = 1000.0 * math.sqrt(max(n, 1) / DENSITY_PER_KM2)
     side = max(side, 7000.0)
     pursuer = (0.0, 0.0)
-    target = (rng.uniform(4000, 6000), rng.uniform(-1500, 1500))
+    target = (rng.uniform(*reach_m), rng.uniform(-1500, 1500) * reach_m[0] / 4000)
     zones, placed = [], []
     while len(zones) < n:
         x, y = rng.uniform(-0.3 * side, 0.7 * side), rng.uniform(-0.5 * side, 0.5 * side)

@@ -213,7 +213,9 @@ def test_projected_edges_stay_within_the_stated_bound_of_their_chords():
 # --- scale (not timed: bench/zones_scale.py measures) -------------------------------------
 
 def test_hundreds_of_polygon_zones_plan_and_verify():
-    plan = plan_scenario(field(300, 0))
+    plan = plan_scenario(field(300, 0, reach_m=(1500, 2000)))
     assert plan.status == "ok" and plan.verification.ok
-    assert len(plan.airspaces) == 300
+    assert len(plan.airspaces) == 300 and len(plan.verification.clearance) == 300  # every zone verified
     assert min(plan.verification.clearance.values()) >= -1e-6
+    note = next(n for n in plan.solver.search.notes if n.startswith("planned around the"))
+    assert int(note.split()[3]) < 300

@@ -52,7 +52,7 @@ CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
 # Polygon zones keep at least this clearance (of the problem's scale) even with a zero
 # margin, so that every clearance test on them is a distance test (polygon.py).
 MIN_POLYGON_CLEARANCE = 1e-6
-PRUNE_START, PRUNE_GROWTH, PRUNE_SAMPLES, PRUNE_SLACK = 1.25, 1.5, 256, 0.02  # zones a path can come near (_solve_near)
+PRUNE_START, PRUNE_GROWTH, PRUNE_SAMPLES, PRUNE_SLACK = 1.1, 1.25, 256, 0.02  # zones a path can come near (_solve_near)
 PRUNE_ABOVE = 16  # zones: up to this many, every zone is kept (the graph is small anyway)
 TURN_GAIN = 1e-5  # a round of tangent circles that gains less (of T) is the last one
 TURN_ROUNDS = 1  # tangent-circle rounds per step (_solve_turns)
@@ -184,9 +184,9 @@ def _add_polygons(prob: Problem, polygons: list[tuple[str, np.ndarray]], margin:
     if not polygons:
         return
     m = max(margin, MIN_POLYGON_CLEARANCE * prob.scale)
-    prob.polygons = [PolygonZone(name, xy, m) for name, xy in polygons]
-    r = rho(max(m, prob.rmin))
     n = len(prob.obstacles)
+    prob.polygons = [PolygonZone(name, xy, m, n + j) for j, (name, xy) in enumerate(polygons)]
+    r = rho(max(m, prob.rmin))
     prob.turns = [c for j, z in enumerate(prob.polygons) for c in corner_circles(z, n + j, r)]
 
 
@@ -252,7 +252,7 @@ def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
     disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V_P T for every
     T <= T_g cannot touch any of them: with the horizon cut to T_g, the problem without
     such zones has exactly the same admissible paths, and the same earliest intercept.
-    T_g starts at 1.25 times the intercept time without zones and grows by half until an
+    T_g starts at 1.1 times the intercept time without zones and grows by a quarter until an
     intercept is found (or the whole horizon is searched with every zone).
     Returns the problem solved (with `zone` indices into the full problem's names).
     """
@@ -301,9 +301,9 @@ def _near(prob: Problem, t_g: float, exit_distance: float) -> Problem:
     slack = (prob.vp + prob.vt) * (t_g / PRUNE_SAMPLES) / 2 + PRUNE_SLACK * prob.vp * t_g
     keep = f.min(axis=1) <= slack
     n = len(prob.obstacles)
-    obstacles = [replace(o, zone=i) for i, o in enumerate(prob.obstacles) if keep[i]]
+    obstacles = [replace(o, zone=o.zone if o.zone >= 0 else i) for i, o in enumerate(prob.obstacles) if keep[i]]
     polygons = [z for j, z in enumerate(prob.polygons) if keep[n + j]]
-    zones = {i for i in range(len(keep)) if keep[i]}
+    zones = {o.zone for o in obstacles} | {z.zone for z in polygons}
     return replace(prob, obstacles=obstacles, polygons=polygons, turns=[t for t in prob.turns if t.zone in zones],
                    horizon=t_g)
 
@@ -324,7 +324,13 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
             if not extra:
                 break
             clock.check("the tangent circles")
-            trial = replace(prob, turns=base + used + extra)
+            present = {o.zone if o.zone >= 0 else i for i, o in enumerate(prob.obstacles)} | \
+                {z.zone for z in prob.polygons}
+            trial = replace(prob, turns=[t for t in base if t.zone in present] + used + extra)
+            if len(trial.obstacles) + len(trial.polygons) > PRUNE_ABOVE:
+                # only an earlier intercept is kept: the zones a path of at most T can come near
+                # (with the slack the ellipsoid correction may need)
+                trial = _near(trial, sol.time * (1 + PRUNE_SLACK), exit_distance)
             try:
                 found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
             except InfeasibleError:

@@ -39,6 +39,7 @@ class PolygonZone:
     name: str
     xy: np.ndarray  # (k, 2)
     margin: float  # the clearance distance the path keeps from the polygon (its margin)
+    zone: int = -1  # its index in the plan's airspace order
     shape: shapely.Polygon = field(init=False, repr=False)
 
     def __post_init__(self):
