@@ -112,7 +112,8 @@ def test_body_over_the_limit_is_413_with_a_clear_body(client):
 
 def test_more_airspaces_than_the_model_allows_is_422(client):
     sc = scenario("ex1a")
-    sc["airspaces"] = [{"x": 100 + 5 * i, "y": 100, "radius": 1} for i in range(65)]
+    from gcs.scenario import MAX_AIRSPACES
+    sc["airspaces"] = [{"x": 100 + 5 * i, "y": 100, "radius": 1} for i in range(MAX_AIRSPACES + 1)]
     r = client.post("/v1/plans", json=sc)
     assert r.status_code == 422 and r.json()["issues"][0]["loc"] == "airspaces"
 
