@@ -7,7 +7,7 @@ max(7 km, sqrt(n / 3) km) (from 150 zones on, the density of a city: 3 zones per
 the pursuer (20 m/s, R_min 60 m, margin 10 m) starts at one edge and the target
 (5 m/s) crosses the field 4 to 6 km ahead. Medians of whole plan_scenario() calls.
 
-    python bench/zones_scale.py [--repeat N] [--counts 50,100,...] [--seeds K]
+    python bench/zones_scale.py [--repeat N] [--counts 50,100,...] [--seeds K] [--reach-km 4,6] [--circles]
 """
 from __future__ import annotations
 
@@ -78,13 +78,15 @@ def main():
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--counts", default="10,50,100,200,300,500,1000")
     ap.add_argument("--circles", action="store_true", help="circle airspaces of the same sizes instead")
+    ap.add_argument("--reach-km", default="4,6", help="how far ahead the target starts, km (from,to)")
     args = ap.parse_args()
     kind = "circles" if args.circles else "polygons"
     print(f"{'zones':>6} {'kind':8} {'in reach':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8}   ({args.seeds} seeds)")
     for n in (int(c) for c in args.counts.split(",")):
-        ts, wrapped, reach = [], [], []
+        ts, wrapped, in_reach = [], [], []
         for seed in range(args.seeds):
-            scn = parse_scenario(field(n, seed, not args.circles))
+            reach = tuple(1000 * float(v) for v in args.reach_km.split(","))
+            scn = parse_scenario(field(n, seed, not args.circles, reach))
             try:
                 t, plan = timed(scn, args.repeat)
             except GcsError as err:
@@ -94,9 +96,9 @@ def main():
             ts.append(t)
             wrapped.append(sum(1 for s in plan.segments if s.type == "arc" and s.role == "airspace"))
             note = next((n for n in plan.solver.search.notes if n.startswith("planned around the")), None)
-            reach.append(int(note.split()[3]) if note else len(plan.airspaces))
+            in_reach.append(int(note.split()[3]) if note else len(plan.airspaces))
         if ts:
-            print(f"{n:6d} {kind:8} {statistics.mean(reach):8.1f} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
+            print(f"{n:6d} {kind:8} {statistics.mean(in_reach):8.1f} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
                   f"{max(ts):8.3f}")
 
 

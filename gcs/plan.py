@@ -47,13 +47,15 @@ class ArcSegment(_Doc):
     end_heading: float
     t_start: float = Field(description="planned time at the segment start, s")
     t_end: float
-    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay, at the start) or 'exit'")
+    role: str = Field("path", description="'start-turn', 'airspace', 'path', 'end-turn' (the second arc of a C C ending), 'hold' (a delay: on the start turn, loops on a straight, or whole turns around an airspace) or 'exit'")
     airspace: str | None = Field(None, description="name of the airspace this arc wraps")
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
     center_latlon: LatLon | None = None
     radius_m: float | None = Field(None, description="radius on the ground, metres")
     ell: int | None = Field(None, description="the paper's l-index of this arc; None after the intercept")
+    ground_speed_start_mps: float | None = Field(None, description="in wind: ground speed at the start, m/s")
+    ground_speed_end_mps: float | None = Field(None, description="in wind: ground speed at the end, m/s")
 
 
 class LineSegment(_Doc):
@@ -68,6 +70,8 @@ class LineSegment(_Doc):
     start_latlon: LatLon | None = None
     end_latlon: LatLon | None = None
     ell: int | None = Field(None, description="the paper's l-index of this straight; None after the intercept")
+    ground_speed_start_mps: float | None = Field(None, description="in wind: ground speed along the line, m/s")
+    ground_speed_end_mps: float | None = None
 
 
 Segment = ArcSegment | LineSegment
@@ -98,7 +102,9 @@ class FrameDoc(_Doc):
 
 class PursuerDoc(_Doc):
     """Start pose and limits in plane units and as given. For wgs84 plans `speed` is the
-    ground speed times the path's mean scale factor."""
+    ground speed times the path's mean scale factor; in wind it is the true airspeed (so
+    scaled), `theta` the ground course, and `min_turn_radius` the still-air R_min (the
+    enlarged radius is `Plan.wind.turn_radius`)."""
 
     x: float
     y: float
@@ -125,6 +131,24 @@ class TargetDoc(_Doc):
     lon: float
     heading_deg: float
     speed_mps: float
+
+
+class WindDoc(_Doc):
+    """The steady wind a plan was made for (docs/planner.md "Wind"); absent in still air.
+
+    Paths are ground lines and circles timed at the ground speed the wind triangle gives on
+    each course; every ground circle has at least `turn_radius` (the enlarged radius)."""
+
+    speed: float = Field(description="wind speed as planned, plane units/s (scaled like the pursuer's speed)")
+    toward: float = Field(description="where it blows to, radians counter-clockwise from +x in the plane")
+    speed_mps: float
+    from_deg: float = Field(description="compass direction it blows from, degrees")
+    airspeed_mps: float = Field(description="the pursuer's true airspeed")
+    ground_speed_min_mps: float = Field(description="airspeed - wind: flying straight upwind")
+    ground_speed_max_mps: float = Field(description="airspeed + wind: flying straight downwind")
+    turn_radius: float = Field(description="smallest ground circle planned, plane units")
+    turn_radius_m: float
+    radius_rule: str = Field(description="how turn_radius follows from the still-air minimum")
 
 
 class AirspaceDoc(_Doc):
@@ -297,6 +321,7 @@ class Plan(_Doc):
     scenario: dict[str, Any] | None = Field(None, description="the validated scenario as received")
     limits: VehicleLimits | None = Field(
         None, description="the vehicle limits the plan was made for (airspace arcs on storable loiter radii)")
+    wind: WindDoc | None = Field(None, description="the steady wind planned for; absent in still air")
 
     @property
     def ok(self) -> bool:

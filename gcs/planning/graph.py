@@ -27,6 +27,7 @@ import numpy as np
 from gcs.planning.clearance import Clearance, arcs_free
 from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turn_to_point,
                                   turning_circle)
+from gcs.planning.wind import Wind, arc_cost, line_cost
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,9 @@ class Problem:
     # side or the other, clear of every airspace (a loiter reachable from the intercept).
     # Set when the first plan found no clear exit after the intercept.
     exit_turn: bool = False
+    # A steady wind (planning over the ground, timed in the air mass, wind.py); None in still air.
+    # Every cost below is then V_P times a flight time instead of a length.
+    wind: Wind | None = None
 
     @property
     def vt(self) -> float:
@@ -103,6 +107,7 @@ class Edge:
     phi_exit: float  # angular position where the line leaves circle a
     phi_entry: float  # where it joins circle b
     length: float
+    cost: float  # V_P x its flight time (its length in still air)
 
 
 @dataclass
@@ -189,6 +194,7 @@ class Graph:
         px, py = cx[a] + d[a] * r[a] * sin, cy[a] - d[a] * r[a] * cos
         qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
         length = dist * np.sqrt(1.0 - s * s)
+        cost = line_cost(self.prob.wind, length, theta)
         phi_a = np.arctan2(py - cy[a], px - cx[a])
         phi_b = np.arctan2(qy - cy[b], qx - cx[b])
         # a line whose end lies on a blocked part of its circle starts or ends inside an airspace:
@@ -197,8 +203,8 @@ class Graph:
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], qx[ok], qy[ok])
         idx = np.flatnonzero(ok)
         phi_exit, phi_entry = phi_a, phi_b
-        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]))
-                      for i in idx]
+        self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]),
+                           float(cost[i])) for i in idx]
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
             self.edges += [e for e in base.edges if e.a >= 2]
         self.out = [[] for _ in self.circles]
@@ -209,7 +215,11 @@ class Graph:
         for k in range(n_c):
             es = np.array(self.out[k], dtype=int)
             self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
-                                  np.array([self.edges[e].length for e in es])))
+                                  np.array([self.edges[e].cost for e in es])))
+        wind = self.prob.wind
+        if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
+            self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
+                                  for k, (_, pe, _) in enumerate(self._out_arr)]
 
     def _on_blocked(self, k, phi) -> np.ndarray:
         """Is angular position phi of circle k (arrays) strictly inside a blocked interval?"""
@@ -227,6 +237,10 @@ class Graph:
         dist[0] = dist[1] = 0.0
         done = np.zeros(n_nodes, dtype=bool)
         heap = [(0.0, 0), (0.0, 1)]
+        wind = self.prob.wind
+        if wind is not None:
+            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
+            turn = wind.turn()
         # per circle, the cost from each node on it to each of its out-edges' far ends: the arc
         # along the circle (inf where it is blocked) plus the line, computed for all nodes at once
         members = np.argsort(self.node_circle, kind="stable")
@@ -243,8 +257,14 @@ class Graph:
             dirn, phi_u = self.cd[k], self.node_phi[nodes_k][:, None]
             sw = np.mod(dirn * (pe[None, :] - phi_u), TWO_PI)
             sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            if wind is None:
+                arc = self.cr[k] * sw
+            else:  # the integral between the two courses, with the whole turns the sweep adds
+                turns = np.round((dirn * sw + phi_u - pe[None, :]) / TWO_PI)
+                arc = self.cr[k] * dirn * (self._out_integral[k][None, :] + turns * turn -
+                                           node_integral[nodes_k][:, None])
+            c = arc + ln[None, :]
             b_lo, b_len = self._blocked[k]
-            c = self.cr[k] * sw + ln[None, :]
             if b_lo.size:
                 lo = np.broadcast_to(phi_u, sw.shape) if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
                 c = np.where(arcs_free(b_lo, b_len, lo, sw), c, np.inf)
@@ -275,7 +295,9 @@ class Graph:
         A node u is dominated by w when flying from w along the circle to u is clear and
         shorter than dist[u]: every continuation from u is then at least as short from w (it
         passes u, or leaves before it), so u can be left out of the lengths to meeting points.
-        Only circles with many nodes are examined (the savings are there)."""
+        Only circles with many nodes are examined (the savings are there), in still air."""
+        if self.prob.wind is not None:  # arcs then cost by their courses, not their lengths: not used
+            return nodes
         keep = np.ones(nodes.size, dtype=bool)
         nc = self.node_circle[nodes]
         order = np.argsort(nc, kind="stable")
@@ -358,6 +380,7 @@ class Graph:
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
         first = self._first_arcs(nc, nphi, phi_exit, ok)
+        line = line_cost(self.prob.wind, line, theta)
         total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
         ending = np.zeros(total.shape, dtype=int)
         cc = self._turn_endings(gx, gy, dist, dx, dy)
@@ -386,7 +409,7 @@ class Graph:
         sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
         lo = np.where(ndir > 0, nphi, np.mod(pe, TWO_PI))
         valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
-        return self.cr[nc][:, None] * sw, valid
+        return arc_cost(self.prob.wind, self.cr[nc][:, None], nphi + ndir * (math.pi / 2), ndir, sw), valid
 
     def _turn_endings(self, gx, gy, dist, dx, dy):
         """The C C endings of the circles some point is within reach of: those circles,
@@ -414,13 +437,15 @@ class Graph:
             lo = np.where(d > 0, np.mod(psi, TWO_PI), np.mod(ph + math.pi, TWO_PI))
             if ok.any():
                 ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
+            # the second circle turns -d from angular position ph + pi
+            cost = arc_cost(self.prob.wind, rmin, ph + math.pi - d * (math.pi / 2), -d, v)
             if phi is None:
-                phi, second, reach = np.mod(ph, TWO_PI), rmin * v, ok
+                phi, second, reach = np.mod(ph, TWO_PI), cost, ok
                 branch = np.full(ok.shape, b)
             else:
-                use = ok & (~reach | (rmin * v < second))
+                use = ok & (~reach | (cost < second))
                 phi = np.where(use, np.mod(ph, TWO_PI), phi)
-                second = np.where(use, rmin * v, second)
+                second = np.where(use, cost, second)
                 branch = np.where(use, b, branch)
                 reach = reach | ok
         return near, phi, second, branch, reach

@@ -16,7 +16,8 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
-from gcs.planning.graph import Graph, Problem, Route, build_path
+from gcs.planning.graph import Graph, Problem, Reach, Route, build_path
+from gcs.planning.wind import path_cost
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128
@@ -30,7 +31,7 @@ class Solution:
     time: float
     route: Route
     pieces: list[Piece]
-    length: float
+    length: float  # its cost: V_P x flight time, the length in still air (graph.Problem.wind)
     slack: float  # V_P T - L: > 0 means the pursuer must absorb a delay
     grid_points: int = 0
     evaluations: int = 0
@@ -38,13 +39,20 @@ class Solution:
     hold: object = None  # delay.Hold when a delay was absorbed
 
 
+def _ground_speeds(prob: Problem) -> tuple[float, float]:
+    """The pursuer's slowest and fastest ground speeds (V_P both in still air)."""
+    k = prob.wind.ratio if prob.wind else 0.0
+    return prob.vp * (1.0 - k), prob.vp * (1.0 + k)
+
+
 def default_horizon(prob: Problem) -> float:
     d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
     detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
         sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
-    if prob.vp > prob.vt:
-        return 2.0 * (d0 + detour) / (prob.vp - prob.vt) + 1e-9
-    return 10.0 * (d0 + detour) / prob.vp
+    slowest = _ground_speeds(prob)[0]
+    if slowest > prob.vt:
+        return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
+    return 10.0 * (d0 + detour) / slowest
 
 
 def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) -> Solution:
@@ -63,7 +71,16 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
         nonlocal evals
         evals += len(ts)
         gx, gy = prob.target_at(ts)
-        reach = graph.lengths_to(gx, gy)
+        clear = graph.clear.points_clear(gx, gy)
+        if clear.all():
+            reach = graph.lengths_to(gx, gy)
+        else:  # a target inside an airspace has no admissible path: only the others are solved
+            none = np.full(ts.shape, -1)
+            reach = Reach(np.full(ts.shape, np.inf), none, none.copy(), np.zeros(ts.shape, dtype=int))
+            if clear.any():
+                part = graph.lengths_to(gx[clear], gy[clear])
+                for whole, some in zip(reach, part):
+                    whole[clear] = some
         return reach.length - prob.vp * ts, reach
 
     ts = np.linspace(0.0, horizon, m)
@@ -81,6 +98,9 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
     if k == 0:
         return _solve_at(prob, graph, 0.0, g, m, evals)
     lo, hi = ts[k - 1], ts[k]
+    crossed = _crossing(prob, graph, lo, hi, m, evals)
+    if crossed is not None:
+        return crossed
     for _ in range(REFINE_LEVELS):
         sub = np.linspace(lo, hi, REFINE_POINTS)
         gs, *_ = g(sub)
@@ -109,7 +129,7 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
         pieces = build_path(prob, graph, route, gx, gy)
         if pieces is None:
             return math.inf, None
-        return sum(p.length for p in pieces) - prob.vp * t, pieces
+        return path_cost(prob.wind, pieces) - prob.vp * t, pieces
 
     f_lo, _ = f(lo)
     f_hi, _ = f(hi)
@@ -117,29 +137,46 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
         # The structure only becomes admissible inside the bracket: L(T) jumps down,
         # and the pursuer arrives early. Bisect for where it becomes admissible.
         return _jump(prob, graph, route, lo, hi, f, m, evals)
-    a, b, fa, fb, side = lo, hi, f_lo, f_hi, 0
-    tol = 1e-14 * max(1.0, hi)
-    for _ in range(200):
-        c = (a * fb - b * fa) / (fb - fa)
-        fc, _ = f(c)
-        if fc > 0:
-            a, fa = c, fc
-            if side == -1:
-                fb /= 2
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa /= 2
-            side = 1
-        if abs(b - a) < tol or fc == 0:
-            break
+    # L - V_P T falls through zero: the root finder wants the rising function
+    a, b, fa, fb = illinois(lambda t: -f(t)[0], lo, hi, -f_lo, -f_hi, 1e-14)
+    fa, fb = -fa, -fb
     t = b if abs(fb) <= abs(fa) else a
     _, pieces = f(t)
     if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length, m, evals)
+
+
+def illinois(f, lo: float, hi: float, f_lo: float, f_hi: float, rtol: float,
+             steps: int = 200) -> tuple[float, float, float, float]:
+    """Regula falsi (Illinois) on a bracket with f(lo) < 0 <= f(hi); returns the final
+    bracket (lo, hi, f(lo), f(hi)), narrower than rtol * max(1, hi) unless f is zero at
+    hi or the steps ran out. It keeps the bracket, so a jump of f is converged on too and
+    the caller tells it from a root by the value. A non-finite f(hi) (no path there) is
+    bisected, and so is a secant that rounding puts on an end of the bracket.
+    """
+    side = 0
+    for _ in range(steps):
+        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if math.isfinite(f_hi) else 0.5 * (lo + hi)
+        if not lo < c < hi:
+            c = 0.5 * (lo + hi)
+            if not lo < c < hi:
+                break
+        fc = f(c)
+        if fc < 0:
+            lo, f_lo = c, fc
+            if side == -1:
+                f_hi /= 2
+            side = -1
+        else:
+            hi, f_hi = c, fc
+            if side == 1:
+                f_lo /= 2
+            side = 1
+        if fc == 0 or hi - lo < rtol * max(1.0, hi):
+            break
+    return lo, hi, f_lo, f_hi
 
 
 def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
@@ -148,6 +185,9 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         return pieces is not None and val <= 0 and graph.clear.path_clear(pieces) and graph.end_turn_clear(pieces) and \
             math.isfinite(graph.lengths_to(*map(np.atleast_1d, prob.target_at(t))).length[0])
 
+    crossed = _crossing(prob, graph, lo, hi, m, evals)
+    if crossed is not None:
+        return crossed
     a, b = lo, hi
     for _ in range(200):
         c = 0.5 * (a + b)
@@ -158,9 +198,57 @@ def _jump(prob, graph, route, lo, hi, f, m, evals) -> Solution:
         else:
             a = c
     _, pieces = f(b)
-    length = sum(p.length for p in pieces)
-    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals,
-                    notes=["shortest admissible path is shorter than V_P T at the earliest intercept"])
+    length = path_cost(prob.wind, pieces)
+    return Solution(b, route, pieces, length, prob.vp * b - length, m, evals, notes=[EARLY])
+
+
+EARLY = "shortest admissible path is shorter than V_P T at the earliest intercept"
+
+
+def _crossing(prob: Problem, graph: Graph, lo: float, hi: float, m, evals) -> Solution | None:
+    """The intercept at the first time in (lo, hi] the target leaves a clearance circle it is
+    inside at lo, if the pursuer can be there by then (the rest is a delay).
+
+    Mostly that is how a meeting point becomes admissible; nothing before the crossing is
+    (but its last eps, where rounding decides), so it is the earliest intercept, solved
+    exactly. None if there is no such crossing or the pursuer cannot make it.
+    """
+    times = sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi)
+    if not times:
+        return None
+    t = times[0]
+    gx, gy = prob.target_at(t)
+    reach = graph.lengths_to(np.atleast_1d(gx), np.atleast_1d(gy))
+    length = float(reach.length[0])
+    if not (math.isfinite(length) and length <= prob.vp * t):
+        return None
+    route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
+    pieces = build_path(prob, graph, route, gx, gy)
+    if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
+        return None
+    return Solution(t, route, pieces, length, prob.vp * t - length, m, evals, notes=[EARLY])
+
+
+def leave_time(prob: Problem, o) -> float | None:
+    """When the target leaves obstacle o's clearance circle (the later root of
+    |p0 + v t - c| = rc), or None if its track misses the circle."""
+    vx, vy = prob.tvx, prob.tvy
+    vv = vx * vx + vy * vy
+    wx, wy = prob.tx - o.cx, prob.ty - o.cy
+    b = wx * vx + wy * vy
+    disc = b * b - vv * (wx * wx + wy * wy - o.rc * o.rc)
+    if vv == 0 or disc < 0:
+        return None
+    return (-b + math.sqrt(disc)) / vv
+
+
+def _leaving(prob: Problem, o, t0: float) -> float | None:
+    """The time after t0 the target leaves o's clearance circle, if it is inside at t0."""
+    t = leave_time(prob, o)
+    if t is None or t <= t0:
+        return None
+    gx, gy = prob.target_at(t0)
+    return t if math.hypot(gx - o.cx, gy - o.cy) < o.rc else None
 
 
 def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
@@ -171,13 +259,13 @@ def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
         return None
     route = graph.route_to(int(reach.node[0]), int(reach.circle[0]), int(reach.ending[0]))
     pieces = build_path(prob, graph, route, *prob.target_at(t))
-    length = sum(p.length for p in pieces)
+    length = path_cost(prob.wind, pieces)
     return Solution(t, route, pieces, length, prob.vp * t - length)
 
 
 def time_step(prob: Problem) -> float:
     """The search grid's spacing: half the smallest radius over the closing speed."""
-    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (prob.vp + prob.vt) / 2
+    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (_ground_speeds(prob)[1] + prob.vt) / 2
 
 
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
@@ -186,6 +274,12 @@ def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
     for name, always in zip(prob.zone_names(), graph.clear.inside(gx, gy).all(axis=0)):
         if always:
             return f"the target stays inside airspace {name} for the whole {horizon:.6g} s horizon"
+    if prob.wind is not None and prob.vt > 0:
+        along = prob.vp * prob.wind.ground_factor(math.atan2(prob.tvy, prob.tvx))
+        if along <= prob.vt:
+            return (f"in this wind the pursuer's ground speed along the target's course ({along / prob.vp:.4g} of its "
+                    f"airspeed {prob.speed_text(0)}) is not above the target's ({prob.speed_text(1)}): it cannot be "
+                    f"caught from behind within the {horizon:.6g} s horizon")
     if prob.vp <= prob.vt:
         return (f"the target ({prob.speed_text(1)}) is at least as fast as the pursuer ({prob.speed_text(0)}) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")
