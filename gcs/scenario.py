@@ -533,7 +533,9 @@ _ADAPTER: TypeAdapter = TypeAdapter(Scenario)
 
 def _loc(loc: tuple) -> str:
     # Drop the union tag pydantic inserts ("wgs84"/"local") so paths read as the input.
-    parts = [str(p) for p in loc if p not in ("wgs84", "local", "circle", "polygon")]
+    # (and the zone union's tag, "circle" or "polygon", right after an airspace's index)
+    parts = [str(p) for i, p in enumerate(loc) if p not in ("wgs84", "local") and
+             not (p in ("circle", "polygon") and i > 0 and isinstance(loc[i - 1], int))]
     out = ""
     for p in parts:
         out += f"[{p}]" if p.isdigit() else (("." if out else "") + p)

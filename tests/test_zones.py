@@ -31,6 +31,7 @@ def test_polygon_closing_vertex_dropped_and_unset_fields_omitted():
     ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 1, "y": 0}, {"x": 0, "y": 1}]}, "airspaces[0]", "crosses itself"),
     ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 0, "y": 0}]}, "airspaces[0]", "at least 3"),
     ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 2, "y": 2}]}, "airspaces[0]", "no area"),
+    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": "1"}, {"x": 2, "y": 0}]}, "airspaces[0].polygon[1].y", "number"),
     ({"x": 1, "y": 1, "radius": 1, "reference": "AMSL", "upper_m": 300}, "airspaces[0].reference", "home_amsl_m"),
     ({"x": 1, "y": 1, "radius": 1, "lower_m": 100, "upper_m": 50}, "airspaces[0]", "upper_m"),
     ({"x": 1, "y": 1, "radius": 1, "active": [{"start": "2026-01-01T00:00:00", "end": "2026-01-02T00:00:00Z"}]},
