@@ -28,9 +28,9 @@ def test_polygon_closing_vertex_dropped_and_unset_fields_omitted():
 
 
 @pytest.mark.parametrize("zone, where, words", [
-    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 1, "y": 0}, {"x": 0, "y": 1}]}, "airspaces[0]", "crosses itself"),
-    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 0, "y": 0}]}, "airspaces[0]", "at least 3"),
-    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 2, "y": 2}]}, "airspaces[0]", "no area"),
+    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 1, "y": 0}, {"x": 0, "y": 1}]}, "airspaces[0].polygon", "crosses itself"),
+    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 0, "y": 0}]}, "airspaces[0].polygon", "at least 3"),
+    ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": 1}, {"x": 2, "y": 2}]}, "airspaces[0].polygon", "no area"),
     ({"polygon": [{"x": 0, "y": 0}, {"x": 1, "y": "1"}, {"x": 2, "y": 0}]}, "airspaces[0].polygon[1].y", "number"),
     ({"x": 1, "y": 1, "radius": 1, "reference": "AMSL", "upper_m": 300}, "airspaces[0].reference", "home_amsl_m"),
     ({"x": 1, "y": 1, "radius": 1, "lower_m": 100, "upper_m": 50}, "airspaces[0]", "upper_m"),
