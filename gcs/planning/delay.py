@@ -416,7 +416,7 @@ def _airspace_turns(prob: Problem, graph: Graph, sol: Solution, shortest: Soluti
             p = held.pieces[j]
             pieces = held.pieces[:j] + [Arc(c, p.phi0, TWO_PI * k, "hold", p.airspace)] + held.pieces[j:]
             return _with_extra(prob, held, pieces, extra, total_needed, held.hold,
-                               f"{k} whole turn(s) on the circle around airspace {prob.obstacles[arc.airspace].name}")
+                               f"{k} whole turn(s) on the circle around airspace {prob.zone_name(arc.airspace)}")
     return None
 
 

@@ -99,6 +99,13 @@ class Problem:
     def zone_names(self) -> list[str]:
         return [o.name for o in self.obstacles] + [z.name for z in self.polygons]
 
+    def zone_name(self, k: int) -> str:
+        """The name of zone k (an arc's `airspace`: the zone's index in the plan's order)."""
+        for i, o in enumerate(self.obstacles):
+            if (o.zone if o.zone >= 0 else i) == k:
+                return o.name
+        return next(t.name for t in list(self.polygons) + list(self.turns) if t.zone == k)
+
 
 @dataclass(frozen=True)
 class Edge:
