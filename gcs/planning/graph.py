@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -152,7 +152,11 @@ class Graph:
     are built again (the delay search moves the start along a turn many times).
     """
 
-    def __init__(self, prob: Problem, base: "Graph | None" = None):
+    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None):
+        """`reuse`: a graph of the same start whose airspaces include all of this one's; its
+        tangents between circles both graphs have are kept without testing them again (one
+        blocked only by an airspace this problem leaves out is missing, which is exact when
+        that airspace is out of reach of every path that matters: planner._solve_turns)."""
         self.prob = prob
         self.eps = 1e-9 * prob.scale
         obs = prob.obstacles
@@ -171,7 +175,7 @@ class Graph:
         self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
         tour = prob.mode == "tour"
         self._vectorise(base)
-        self._build_edges(tour, base)
+        self._build_edges(tour, base, reuse)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -179,13 +183,18 @@ class Graph:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
 
-    def _build_edges(self, tour: bool, base: "Graph | None" = None):
+    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None):
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
         group = np.arange(n_c) // 2  # the geometric circle: no tangent from a circle to itself
         a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
         keep = (group[b] >= 1) & (group[b] != group[a])
+        old = None
+        if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
+            where = {c: k for k, c in enumerate(reuse.circles)}
+            old = np.array([where.get(c, -1) for c in self.circles])
+            keep &= (old[a] < 0) | (old[b] < 0)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
         a, b = a[keep], b[keep]
@@ -214,6 +223,11 @@ class Graph:
                            float(cost[i])) for i in idx]
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
             self.edges += [e for e in base.edges if e.a >= 2]
+        if old is not None:
+            new = np.full(len(reuse.circles), -1)
+            new[old[old >= 0]] = np.flatnonzero(old >= 0)
+            self.edges += [replace(e, a=int(new[e.a]), b=int(new[e.b])) for e in reuse.edges
+                           if new[e.a] >= 0 and new[e.b] >= 0]
         self.out = [[] for _ in self.circles]
         for e, edge in enumerate(self.edges):
             self.out[edge.a].append(e)

@@ -341,7 +341,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
                 # (with the slack the ellipsoid correction may need)
                 trial = _near(trial, sol.time * (1 + PRUNE_SLACK), exit_distance)
             try:
-                found = _solve(trial, Graph(trial), clock, exit_distance, allow_no_exit)
+                # trial's zones are prob's or fewer (those out of reach of any earlier intercept)
+                found = _solve(trial, Graph(trial, reuse=graph), clock, exit_distance, allow_no_exit)
             except InfeasibleError:
                 break
             if not (found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None)):
