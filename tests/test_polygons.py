@@ -219,3 +219,18 @@ def test_hundreds_of_polygon_zones_plan_and_verify():
     assert min(plan.verification.clearance.values()) >= -1e-6
     note = next(n for n in plan.solver.search.notes if n.startswith("planned around the"))
     assert int(note.split()[3]) < 300
+
+
+@pytest.mark.parametrize("wind", [None, {"speed": 4.0, "from_theta": 2.5}])
+def test_leaving_out_zones_out_of_reach_changes_no_plan(monkeypatch, wind):
+    import gcs.planning.planner as planner
+    scn = field(30, 2, reach_m=(1500, 2000))
+    if wind:
+        scn["wind"] = wind
+    pruned = plan_scenario(scn)
+    note = next(n for n in pruned.solver.search.notes if n.startswith("planned around the"))
+    assert int(note.split()[3]) < 30
+    monkeypatch.setattr(planner, "PRUNE_ABOVE", 10 ** 6)  # every zone in the graph
+    full = plan_scenario(scn)
+    assert pruned.route == full.route
+    assert abs(pruned.intercept.time_s - full.intercept.time_s) < 1e-9 * full.intercept.time_s

@@ -257,8 +257,9 @@ def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
     """`_solve_turns` on the zones a path of at most T_g can come near, for growing T_g.
 
     A path flown in time T <= T_g to the target's position G(T), and its exit leg (length
-    at most E), stay where |p - P0| + |p - G(T)| <= V_P T + 2E, so a zone whose enclosing
-    disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V_P T for every
+    at most E), stay where |p - P0| + |p - G(T)| <= V T + 2E (V the fastest ground speed,
+    V_P in still air), so a zone whose enclosing
+    disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V T for every
     T <= T_g cannot touch any of them: with the horizon cut to T_g, the problem without
     such zones has exactly the same admissible paths, and the same earliest intercept.
     T_g starts at 1.1 times the intercept time without zones and grows by a quarter until an
@@ -303,11 +304,12 @@ def _near(prob: Problem, t_g: float, exit_distance: float) -> Problem:
         return replace(prob, horizon=t_g)
     c = np.array(discs)
     e = exit_distance + (math.pi + 3) * prob.rmin
+    vg = prob.vp * (1.0 + (prob.wind.ratio if prob.wind else 0.0))  # the fastest ground speed (V_P in still air)
     f = np.hypot(c[:, :1] - prob.x0, c[:, 1:2] - prob.y0) + np.hypot(c[:, :1] - gx, c[:, 1:2] - gy) - \
-        2 * c[:, 2:] - 2 * e - prob.vp * ts
-    # between samples f falls at most (V_P + V_T) h / 2 below them; and a few per cent for the
+        2 * c[:, 2:] - 2 * e - vg * ts
+    # between samples f falls at most (V + V_T) h / 2 below them; and a few per cent for the
     # ellipsoid correction's later changes of the speeds
-    slack = (prob.vp + prob.vt) * (t_g / PRUNE_SAMPLES) / 2 + PRUNE_SLACK * prob.vp * t_g
+    slack = (vg + prob.vt) * (t_g / PRUNE_SAMPLES) / 2 + PRUNE_SLACK * vg * t_g
     keep = f.min(axis=1) <= slack
     n = len(prob.obstacles)
     obstacles = [replace(o, zone=o.zone if o.zone >= 0 else i) for i, o in enumerate(prob.obstacles) if keep[i]]
