@@ -18,8 +18,9 @@ from gcs.planning.geometry import Arc, Line
 from gcs.planning.graph import Problem
 from gcs.planning.search import Solution
 from gcs.planning.wind import RULE, piece_cost
-from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, Intercept, LineSegment, Loiter,
-                      NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc, Verification, WindDoc)
+from gcs.plan import (AirspaceDoc, ArcSegment, Delay, ExitLeg, FeatureCollection, IgnoredAirspace, Intercept,
+                      LineSegment, Loiter, NlpCheck, Plan, PursuerDoc, SearchStats, Segment, Solver, TargetDoc,
+                      Verification, WindDoc)
 from gcs.scenario import GeoScenario, LocalScenario
 from gcs.vehicle import VehicleLimits
 
@@ -42,6 +43,8 @@ class Solved:
     nlp: NlpCheck
     timings: dict[str, float]
     limits: VehicleLimits | None = None  # the vehicle's, when planned for one
+    zones: tuple = ()  # the scenario's airspaces planned around, in the order of `names`
+    ignored: tuple = ()  # (name, reason) of the airspaces left out
 
 
 @dataclass(frozen=True)
@@ -195,9 +198,12 @@ def track_points(pl) -> np.ndarray:
 
 
 def _ring(pl, name_idx) -> list:
-    scn = pl.scenario
-    a = scn.airspaces[name_idx]
-    if pl.frame.kind == "local":
+    a = pl.zones[name_idx]
+    n_circles = len(pl.prob.obstacles)
+    if name_idx >= n_circles:  # a polygon zone: its vertices as planned, counter-clockwise and closed
+        xy = pl.prob.polygons[name_idx - n_circles].xy
+        lat, lon = pl.frame.inverse(np.append(xy[:, 0], xy[0, 0]), np.append(xy[:, 1], xy[0, 1]))
+    elif pl.frame.kind == "local":
         ring = densify.circle((a.x, a.y), a.radius, POLYGON_VERTICES)
         lat, lon = pl.frame.inverse(ring[:, 0], ring[:, 1])
     else:
@@ -289,7 +295,7 @@ def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
                        speed_mps=p.speed_mps, min_turn_radius_m=p.min_turn_radius_m)
         target.update(lat=t.lat, lon=t.lon, heading_deg=t.heading_deg, speed_mps=t.speed_mps)
     airspaces = []
-    for o, a in zip(prob.obstacles, scn.airspaces):
+    for o, a in zip(prob.obstacles, pl.zones):
         d = {"name": o.name, "x": o.cx, "y": o.cy, "clearance_radius": o.rc, "tour_radius": o.rho}
         if pl.frame.kind == "local":
             u = pl.frame.unit_m
@@ -299,6 +305,17 @@ def context(pl: Solved) -> tuple[PursuerDoc, TargetDoc, list[AirspaceDoc]]:
         else:
             d.update(radius=o.r, lat=a.lat, lon=a.lon, radius_m=a.radius_m, margin_m=scn.margin())
         airspaces.append(AirspaceDoc(**d))
+    for z, a in zip(prob.polygons, pl.zones[len(prob.obstacles):]):
+        cx, cy, r = z.centre_radius()
+        lat, lon = pl.frame.latlon((cx, cy))
+        k = _scale(pl, (lat, lon))
+        given = [(v.x, v.y) for v in a.polygon] if pl.frame.kind == "local" else None
+        airspaces.append(AirspaceDoc(
+            name=z.name, x=cx, y=cy, clearance_radius=r + z.margin, tour_radius=r + z.margin, radius=r,
+            lat=lat, lon=lon, radius_m=r * pl.frame.unit_m / k,
+            margin_m=z.margin * pl.frame.unit_m if given else scn.margin(),
+            polygon=[(float(x), float(y)) for x, y in z.xy],
+            polygon_latlon=[pl.frame.latlon(v) for v in given] if given else [(v.lat, v.lon) for v in a.polygon]))
     return PursuerDoc(**pursuer), TargetDoc(**target), airspaces
 
 
@@ -329,4 +346,5 @@ def build(pl: Solved, p: Parts, verification: Verification) -> Plan:
         solver=Solver(nlp=pl.nlp, search=search, timings=pl.timings), verification=verification,
         pursuer=p.pursuer, target=p.target, airspaces=p.airspaces, delay=delay_doc(pl), exit=p.exit,
         scenario=pl.scenario.model_dump(mode="json"), limits=pl.limits, wind=p.wind,
+        ignored_airspaces=[IgnoredAirspace(name=n, reason=r) for n, r in pl.ignored] or None,
     )

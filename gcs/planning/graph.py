@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -38,6 +38,12 @@ class Obstacle:
     rc: float  # clearance radius: airspace radius + margin
     name: str
     r: float = 0.0  # the airspace's own radius (without margin)
+    # the index of the zone in the plan's airspace order: for Problem.turns the zone it turns
+    # around; for an airspace circle its own place when the problem holds only some (-1: its index)
+    zone: int = -1
+    # Problem.turns: the clearance circle it turns about (x, y, radius) and, at a polygon
+    # corner, the cone (start, width) of directions it may touch it in (turns.py)
+    about: tuple | None = None
 
 
 @dataclass
@@ -60,6 +66,11 @@ class Problem:
     # unit (wgs84 plans scale speeds by the projection's k; a user never saw those numbers).
     given_speeds: tuple[float, float] | None = None
     speed_unit: str = "units/s"
+    # Polygon airspaces (polygon.PolygonZone; their zone indices follow the circles'), and
+    # further circles a path may turn on (Obstacle with `zone`): the circles about polygon
+    # corners and the minimum-radius circles tangent to small clearance boundaries (turns.py).
+    polygons: list = field(default_factory=list)
+    turns: list = field(default_factory=list)
 
     def speed_text(self, which: int) -> str:
         """Pursuer (0) or target (1) speed in the scenario's own numbers and unit."""
@@ -83,7 +94,17 @@ class Problem:
 
     @property
     def scale(self) -> float:
-        return max([self.rmin] + [o.rho for o in self.obstacles])
+        return max([self.rmin] + [o.rho for o in self.obstacles] + [o.rho for o in self.turns])
+
+    def zone_names(self) -> list[str]:
+        return [o.name for o in self.obstacles] + [z.name for z in self.polygons]
+
+    def zone_name(self, k: int) -> str:
+        """The name of zone k (an arc's `airspace`: the zone's index in the plan's order)."""
+        for i, o in enumerate(self.obstacles):
+            if (o.zone if o.zone >= 0 else i) == k:
+                return o.name
+        return next(t.name for t in list(self.polygons) + list(self.turns) if t.zone == k)
 
 
 @dataclass(frozen=True)
@@ -115,6 +136,9 @@ class Reach(NamedTuple):
     ending: np.ndarray
 
 
+DOMINANCE_FROM = 8  # nodes on a circle: from this many, dominated ones are dropped (Graph._undominated)
+
+
 def snap_sweep(sw: float) -> float:
     # A zero-length arc must not turn into a full loop through rounding.
     return 0.0 if sw > TWO_PI - 1e-9 else sw
@@ -128,7 +152,11 @@ class Graph:
     are built again (the delay search moves the start along a turn many times).
     """
 
-    def __init__(self, prob: Problem, base: "Graph | None" = None):
+    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None):
+        """`reuse`: a graph of the same start whose airspaces include all of this one's; its
+        tangents between circles both graphs have are kept without testing them again (one
+        blocked only by an airspace this problem leaves out is missing, which is exact when
+        that airspace is out of reach of every path that matters: planner._solve_turns)."""
         self.prob = prob
         self.eps = 1e-9 * prob.scale
         obs = prob.obstacles
@@ -139,11 +167,15 @@ class Graph:
         for i, o in enumerate(obs):
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
-                self.obstacle_of.append(i)
-        self.clear = base.clear if base is not None else Clearance(obs, self.eps)
+                self.obstacle_of.append(o.zone if o.zone >= 0 else i)
+        for o in prob.turns:
+            for d in (1, -1):
+                self.circles.append(Circle(o.cx, o.cy, o.rho, d))
+                self.obstacle_of.append(o.zone)
+        self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
         tour = prob.mode == "tour"
         self._vectorise(base)
-        self._build_edges(tour, base)
+        self._build_edges(tour, base, reuse)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -151,12 +183,18 @@ class Graph:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
 
-    def _build_edges(self, tour: bool, base: "Graph | None" = None):
+    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None):
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
+        group = np.arange(n_c) // 2  # the geometric circle: no tangent from a circle to itself
         a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
-        keep = (obs_of[b] >= 0) & (obs_of[b] != obs_of[a])
+        keep = (group[b] >= 1) & (group[b] != group[a])
+        old = None
+        if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
+            where = {c: k for k, c in enumerate(reuse.circles)}
+            old = np.array([where.get(c, -1) for c in self.circles])
+            keep &= (old[a] < 0) | (old[b] < 0)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
         a, b = a[keep], b[keep]
@@ -173,14 +211,23 @@ class Graph:
         qx, qy = cx[b] + d[b] * r[b] * sin, cy[b] - d[b] * r[b] * cos
         length = dist * np.sqrt(1.0 - s * s)
         cost = line_cost(self.prob.wind, length, theta)
-        ok &= self.clear.segments_clear(px, py, qx, qy)
+        phi_a = np.arctan2(py - cy[a], px - cx[a])
+        phi_b = np.arctan2(qy - cy[b], qx - cx[b])
+        # a line whose end lies on a blocked part of its circle starts or ends inside an airspace:
+        # dropped before the (costlier) segment test
+        ok &= ~self._on_blocked(a, phi_a) & ~self._on_blocked(b, phi_b)
+        ok[ok] = self.clear.segments_clear(px[ok], py[ok], qx[ok], qy[ok])
         idx = np.flatnonzero(ok)
-        phi_exit = np.arctan2(py - cy[a], px - cx[a])
-        phi_entry = np.arctan2(qy - cy[b], qx - cx[b])
+        phi_exit, phi_entry = phi_a, phi_b
         self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]),
                            float(cost[i])) for i in idx]
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
             self.edges += [e for e in base.edges if e.a >= 2]
+        if old is not None:
+            new = np.full(len(reuse.circles), -1)
+            new[old[old >= 0]] = np.flatnonzero(old >= 0)
+            self.edges += [replace(e, a=int(new[e.a]), b=int(new[e.b])) for e in reuse.edges
+                           if new[e.a] >= 0 and new[e.b] >= 0]
         self.out = [[] for _ in self.circles]
         for e, edge in enumerate(self.edges):
             self.out[edge.a].append(e)
@@ -194,6 +241,12 @@ class Graph:
         if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
             self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
                                   for k, (_, pe, _) in enumerate(self._out_arr)]
+
+    def _on_blocked(self, k, phi) -> np.ndarray:
+        """Is angular position phi of circle k (arrays) strictly inside a blocked interval?"""
+        b_lo, b_len = self.b_lo[k], self.b_len[k]
+        rel = np.mod(phi[:, None] - b_lo, TWO_PI)
+        return ((rel > 1e-9) & (rel < b_len - 1e-9)).any(axis=1)
 
     def _dijkstra(self):
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
@@ -209,32 +262,45 @@ class Graph:
         if wind is not None:
             node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
             turn = wind.turn()
+        # per circle, the cost from each node on it to each of its out-edges' far ends: the arc
+        # along the circle (inf where it is blocked) plus the line, computed for all nodes at once
+        members = np.argsort(self.node_circle, kind="stable")
+        cuts = np.searchsorted(self.node_circle[members], np.arange(len(self.circles) + 1))
+        local = np.empty(n_nodes, dtype=int)
+        cost = []
+        for k in range(len(self.circles)):
+            nodes_k = members[cuts[k]:cuts[k + 1]]
+            local[nodes_k] = np.arange(nodes_k.size)
+            es, pe, ln = self._out_arr[k]
+            if es.size == 0 or nodes_k.size == 0:
+                cost.append(None)
+                continue
+            dirn, phi_u = self.cd[k], self.node_phi[nodes_k][:, None]
+            sw = np.mod(dirn * (pe[None, :] - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            if wind is None:
+                arc = self.cr[k] * sw
+            else:  # the integral between the two courses, with the whole turns the sweep adds
+                turns = np.round((dirn * sw + phi_u - pe[None, :]) / TWO_PI)
+                arc = self.cr[k] * dirn * (self._out_integral[k][None, :] + turns * turn -
+                                           node_integral[nodes_k][:, None])
+            c = arc + ln[None, :]
+            b_lo, b_len = self._blocked[k]
+            if b_lo.size:
+                lo = np.broadcast_to(phi_u, sw.shape) if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
+                c = np.where(arcs_free(b_lo, b_len, lo, sw), c, np.inf)
+            cost.append(c)
         while heap:
             du, u = heapq.heappop(heap)
             if done[u]:
                 continue
             done[u] = True
             a = self.node_circle[u]
-            es, pe, ln = self._out_arr[a]
-            if es.size == 0:
+            if cost[a] is None:
                 continue
-            dirn, phi_u = self.cd[a], self.node_phi[u]
-            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
-            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            b_lo, b_len = self._blocked[a]
-            if b_lo.size:
-                lo = phi_u if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
-                clear = arcs_free(b_lo, b_len, lo, sw)
-            else:
-                clear = True
-            if wind is None:
-                arc = self.cr[a] * sw
-            else:  # the integral between the two courses, with the whole turns the sweep adds
-                turns = np.round((dirn * sw + phi_u - pe) / TWO_PI)
-                arc = self.cr[a] * dirn * (self._out_integral[a] + turns * turn - node_integral[u])
-            nd = du + arc + ln
-            v = es + 2
-            better = clear & (nd < dist[v])
+            nd = du + cost[a][local[u]]
+            v = self._out_arr[a][0] + 2
+            better = nd < dist[v]
             for vi, di in zip(v[better], nd[better]):
                 dist[vi], pred[vi] = di, u
                 heapq.heappush(heap, (float(di), int(vi)))
@@ -242,7 +308,35 @@ class Graph:
         self.pred = pred.tolist()
         goal = np.zeros(len(self.circles), dtype=bool)
         goal[self.goal_circles] = True
-        self.gnodes = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+        self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
+
+    def _undominated(self, nodes: np.ndarray) -> np.ndarray:
+        """The nodes no other node on the same circle reaches more cheaply along a clear arc.
+
+        A node u is dominated by w when flying from w along the circle to u is clear and
+        shorter than dist[u]: every continuation from u is then at least as short from w (it
+        passes u, or leaves before it), so u can be left out of the lengths to meeting points.
+        Only circles with many nodes are examined (the savings are there), in still air."""
+        if self.prob.wind is not None:  # arcs then cost by their courses, not their lengths: not used
+            return nodes
+        keep = np.ones(nodes.size, dtype=bool)
+        nc = self.node_circle[nodes]
+        order = np.argsort(nc, kind="stable")
+        bounds = np.flatnonzero(np.diff(nc[order])) + 1
+        tol = 1e-12 * self.prob.scale
+        for grp in np.split(order, bounds):
+            if grp.size < DOMINANCE_FROM:
+                continue
+            k = nc[grp[0]]
+            u = nodes[grp]
+            phi, dist = self.node_phi[u], self.dist[u]
+            sw = np.mod(self.cd[k] * (phi[None, :] - phi[:, None]), TWO_PI)  # from w (rows) to u (columns)
+            lo = phi[:, None] if self.cd[k] > 0 else np.mod(phi[None, :], TWO_PI)
+            b_lo, b_len = self._blocked[k]
+            clear = arcs_free(b_lo, b_len, lo, sw) if b_lo.size else np.ones(sw.shape, dtype=bool)
+            better = clear & (dist[:, None] + self.cr[k] * sw < dist[None, :] - tol) & (sw > 0)
+            keep[grp[better.any(axis=0)]] = False
+        return nodes[keep]
 
     def _vectorise(self, base: "Graph | None" = None):
         c = self.circles
@@ -292,7 +386,10 @@ class Graph:
         line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
         theta = np.arctan2(dy, dx) + np.arctan2(d * r, line)
         px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
-        ok &= self.clear.segments_clear(px, py, gx[None, :], gy[None, :])
+        rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - self.b_lo[:, None, :], TWO_PI)
+        ok &= ~((rel > 1e-9) & (rel < self.b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
+        gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
+        ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
         if self.prob.exit_turn:
             ok &= self.turn_clear(gx[None, :], gy[None, :], theta)
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)

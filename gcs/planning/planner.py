@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+import shapely
 
 from gcs import densify
 from gcs.planning import document, nlp
@@ -33,6 +34,8 @@ from gcs.plan import GeodesicCheck, NlpCheck, Plan, Verification
 from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
+from gcs.planning.polygon import PolygonZone
+from gcs.planning.turns import STEPS, corner_circles, more_circles
 from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
@@ -47,6 +50,14 @@ NLP_AGREEMENT = 1e-6
 # constraints and agree with the geometric solution. The status is reported as is.
 NLP_MAX_VIOLATION = 1e-6  # in turn radii, like the 1e-6 agreement
 CIRCLE_SAMPLES = 2048  # azimuths per projected airspace circle (_circumscribed)
+# Polygon zones keep at least this clearance (of the problem's scale) even with a zero
+# margin, so that every clearance test on them is a distance test (polygon.py).
+MIN_POLYGON_CLEARANCE = 1e-6
+PRUNE_START, PRUNE_GROWTH, PRUNE_SAMPLES, PRUNE_SLACK = 1.1, 1.25, 256, 0.02  # zones a path can come near (_solve_near)
+PRUNE_ABOVE = 16  # zones: up to this many, every zone is kept (the graph is small anyway)
+TURN_GAIN = 1e-5  # a round of tangent circles that gains less (of T) is the last one
+TURN_ROUNDS = 1  # tangent-circle rounds per step (_solve_turns)
+EDGE_TOLERANCE_M = 1e-3  # geodesic polygon edges: largest chord sagitta left (_projected_polygon)
 BISECT_HOLD = 6  # the later intercept to 1/64 of the grid spacing
 
 
@@ -64,6 +75,8 @@ class Planned:
     timings: dict
     exit: ExitLeg | None = None  # the clear continuation after the intercept
     geo: dict | None = None  # the ellipsoid correction's residuals (wgs84 scenarios)
+    zones: tuple = ()  # the scenario's airspaces planned around, in the order of `names`
+    ignored: tuple = ()  # (name, reason) of the airspaces left out (Scenario.applicable)
 
 
 class _Clock:
@@ -102,7 +115,8 @@ def plan_scenario(scenario, *, mode: str | None = None, time_budget_s: float | N
     exit_leg = planned.exit
     nlp_check = _cross_check(planned)
     solved = document.Solved(scn, mode, planned.frame, planned.prob, planned.sol, planned.names, exit_leg,
-                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits)
+                             nlp_check, {**planned.timings, "total_s": clock.elapsed()}, limits,
+                             planned.zones, planned.ignored)
     parts = document.parts(solved)
     verification = _verify(parts, planned.geo)
     return document.build(solved, parts, verification)
@@ -153,6 +167,30 @@ def _hug(radius: float, metres_per_unit: float, limits: VehicleLimits | None) ->
     return radius if flown is None else max(radius, flown / metres_per_unit)
 
 
+def _zones(scn: GeoScenario | LocalScenario, mode: str | None = None) -> tuple[list, list, tuple]:
+    """The circle and polygon airspaces planned around, and the ignored ones (name, reason)."""
+    kept, ignored = scn.applicable()
+    zones = [scn.airspaces[i] for i in kept]
+    circles = [z for z in zones if not z.is_polygon]
+    polygons = [z for z in zones if z.is_polygon]
+    if polygons and (scn.mode if mode is None else mode) == "tour":
+        raise ScenarioError([("mode", "tour mode wraps circle airspaces in order; polygon airspaces are planned "
+                              "in avoid mode only")])
+    return circles, polygons, tuple(ignored)
+
+
+def _add_polygons(prob: Problem, polygons: list[tuple[str, np.ndarray]], margin: float, rho) -> None:
+    """Polygon zones (name, planar vertices) with clearance `margin` into the problem, with
+    the circles about their convex corners (radius rho(max(margin, R_min)))."""
+    if not polygons:
+        return
+    m = max(margin, MIN_POLYGON_CLEARANCE * prob.scale)
+    n = len(prob.obstacles)
+    prob.polygons = [PolygonZone(name, xy, m, n + j) for j, (name, xy) in enumerate(polygons)]
+    r = rho(max(m, prob.rmin))
+    prob.turns = [c for j, z in enumerate(prob.polygons) for c in corner_circles(z, n + j, r)]
+
+
 def _turn_radius(r_min: float, wind: Wind | None) -> float:
     """The smallest ground circle planned: R_min in still air, R_min ((Va + W) / Va)^2 in wind
     (start circles, airspace arcs, holds, C C endings and exit turns all use it)."""
@@ -162,19 +200,24 @@ def _turn_radius(r_min: float, wind: Wind | None) -> float:
 def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
+    circles, polygons, ignored = _zones(scn, mode)
     wind = scn.wind and wind_of(scn.wind.speed, scn.wind.from_theta + math.pi, p.speed)
     rmin = _turn_radius(p.min_turn_radius, wind)
     obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, rmin), scn.unit_m, limits),
-                          a.radius + margin, a.name, a.radius) for a in scn.airspaces]
+                          a.radius + margin, a.name, a.radius) for a in circles]
     prob = Problem(p.x, p.y, p.theta, p.speed, rmin, t.x, t.y,
                    t.speed * math.cos(t.theta), t.speed * math.sin(t.theta), obstacles, mode, scn.horizon_s,
                    given_speeds=(p.speed, t.speed), speed_unit="units/s", wind=wind)
-    _check_start(prob, [a.radius for a in scn.airspaces])
+    _add_polygons(prob, [(a.name, np.array([(v.x, v.y) for v in a.polygon])) for a in polygons], margin,
+                  lambda r: _hug(r, scn.unit_m, limits))
+    _check_start(prob, [a.radius for a in circles])
     t0 = time.perf_counter()
-    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, scn.exit_distance(), bool(scn.allow_no_exit))
+    solved, graph, sol, exit_leg = _solve_near(prob, clock, scn.exit_distance(), bool(scn.allow_no_exit))
+    prob = _carry(prob, solved)
     frame = Frame.local(scn.origin.lat, scn.origin.lon, scn.origin.alt_m, scn.unit_m)
-    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t0}, exit_leg)
+    zones = circles + polygons
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
+                   {"search_s": time.perf_counter() - t0}, exit_leg, zones=tuple(zones), ignored=ignored)
 
 
 def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
@@ -207,6 +250,120 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
         raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
                               "airspaces; set allow_no_exit to plan without one")
     return graph, sol, exit_leg
+
+
+def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
+                allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
+    """`_solve_turns` on the zones a path of at most T_g can come near, for growing T_g.
+
+    A path flown in time T <= T_g to the target's position G(T), and its exit leg (length
+    at most E), stay where |p - P0| + |p - G(T)| <= V T + 2E (V the fastest ground speed,
+    V_P in still air), so a zone whose enclosing
+    disc (centre c, radius rho) has |c - P0| + |c - G(T)| - 2 rho - 2E > V T for every
+    T <= T_g cannot touch any of them: with the horizon cut to T_g, the problem without
+    such zones has exactly the same admissible paths, and the same earliest intercept.
+    T_g starts at 1.1 times the intercept time without zones and grows by a quarter until an
+    intercept is found (or the whole horizon is searched with every zone).
+    Returns the problem solved (with `zone` indices into the full problem's names).
+    """
+    horizon = prob.horizon or default_horizon(prob)
+    if len(prob.obstacles) + len(prob.polygons) <= PRUNE_ABOVE:
+        return _solve_turns(prob, clock, exit_distance, allow_no_exit)
+    free = _free_time(prob)
+    t_g = PRUNE_START * free if free is not None else horizon
+    while True:
+        if t_g >= horizon:
+            return _solve_turns(prob, clock, exit_distance, allow_no_exit)
+        near = _near(prob, t_g, exit_distance)
+        try:
+            found = _solve_turns(near, clock, exit_distance, allow_no_exit)
+        except InfeasibleError:
+            t_g *= PRUNE_GROWTH
+            continue
+        kept, total = len(near.obstacles) + len(near.polygons), len(prob.obstacles) + len(prob.polygons)
+        found[2].notes.append(f"planned around the {kept} of {total} airspaces a path of at most {t_g:.6g} s can "
+                              "come near")
+        return found
+
+
+def _free_time(prob: Problem) -> float | None:
+    """The earliest intercept without any zone (a lower bound on the real one)."""
+    try:
+        return earliest_intercept(replace(prob, obstacles=[], polygons=[], turns=[])).time
+    except InfeasibleError:
+        return None
+
+
+def _near(prob: Problem, t_g: float, exit_distance: float) -> Problem:
+    """The problem with only the zones a path of time <= t_g can come near (_solve_near)."""
+    ts = np.linspace(0.0, t_g, PRUNE_SAMPLES + 1)
+    gx, gy = prob.target_at(ts)
+    discs = [(o.cx, o.cy, o.rc) for o in prob.obstacles] + \
+        [(cx, cy, r + z.margin) for z in prob.polygons for cx, cy, r in [z.centre_radius()]]
+    if not discs:
+        return replace(prob, horizon=t_g)
+    c = np.array(discs)
+    e = exit_distance + (math.pi + 3) * prob.rmin
+    vg = prob.vp * (1.0 + (prob.wind.ratio if prob.wind else 0.0))  # the fastest ground speed (V_P in still air)
+    f = np.hypot(c[:, :1] - prob.x0, c[:, 1:2] - prob.y0) + np.hypot(c[:, :1] - gx, c[:, 1:2] - gy) - \
+        2 * c[:, 2:] - 2 * e - vg * ts
+    # between samples f falls at most (V + V_T) h / 2 below them; and a few per cent for the
+    # ellipsoid correction's later changes of the speeds
+    slack = (vg + prob.vt) * (t_g / PRUNE_SAMPLES) / 2 + PRUNE_SLACK * vg * t_g
+    keep = f.min(axis=1) <= slack
+    n = len(prob.obstacles)
+    obstacles = [replace(o, zone=o.zone if o.zone >= 0 else i) for i, o in enumerate(prob.obstacles) if keep[i]]
+    polygons = [z for j, z in enumerate(prob.polygons) if keep[n + j]]
+    zones = {o.zone for o in obstacles} | {z.zone for z in polygons}
+    return replace(prob, obstacles=obstacles, polygons=polygons, turns=[t for t in prob.turns if t.zone in zones],
+                   horizon=t_g)
+
+
+def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
+                 allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
+    """`_solve`, then again with minimum-radius circles tangent to the small clearance
+    circles the path turns around (turns.py), kept while they make the intercept earlier.
+    Returns the problem with the circles that were kept."""
+    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, exit_distance, allow_no_exit)
+    if prob.mode == "tour":
+        return prob, graph, sol, exit_leg
+    base, used = prob.turns, []  # the circles before, and the tangent circles the best path flies on
+    for step in STEPS:
+        improved = False
+        for _ in range(TURN_ROUNDS):  # again while it helps: the new path may turn about other small circles
+            extra = more_circles(prob, graph, sol.pieces, step)
+            if not extra:
+                break
+            clock.check("the tangent circles")
+            present = {o.zone if o.zone >= 0 else i for i, o in enumerate(prob.obstacles)} | \
+                {z.zone for z in prob.polygons}
+            trial = replace(prob, turns=[t for t in base if t.zone in present] + used + extra)
+            if len(trial.obstacles) + len(trial.polygons) > PRUNE_ABOVE:
+                # only an earlier intercept is kept: the zones a path of at most T can come near
+                # (with the slack the ellipsoid correction may need)
+                trial = _near(trial, sol.time * (1 + PRUNE_SLACK), exit_distance)
+            try:
+                # trial's zones are prob's or fewer (those out of reach of any earlier intercept)
+                found = _solve(trial, Graph(trial, reuse=graph), clock, exit_distance, allow_no_exit)
+            except InfeasibleError:
+                break
+            if not (found[1].time < sol.time * (1 - 1e-12) and (found[2] is not None or exit_leg is None)):
+                break
+            gain = (sol.time - found[1].time) / sol.time
+            prob, (graph, sol, exit_leg), improved = trial, found, True
+            if gain < TURN_GAIN:
+                break
+            flown = {(p.circle.cx, p.circle.cy, p.circle.r) for p in sol.pieces if isinstance(p, Arc)}
+            used = [t for t in used + extra if (t.cx, t.cy, t.rho) in flown]
+        if not improved:
+            break  # the finer step refines only where the coarser one helped
+    return prob, graph, sol, exit_leg
+
+
+def _carry(full: Problem, solved: Problem) -> Problem:
+    """The full problem (every zone, for the document and the verifier) in the state the
+    solved one ended in (speeds, target line, exit rule)."""
+    return replace(full, vp=solved.vp, tvx=solved.tvx, tvy=solved.tvy, exit_turn=solved.exit_turn)
 
 
 def _earliest(prob: Problem, graph: Graph, clock: "_Clock") -> Solution:
@@ -257,14 +414,22 @@ def _check_start(prob: Problem, radii: list[float]):
             raise InfeasibleError(f"the pursuer starts inside airspace {o.name}")
         if d < o.rc:
             raise InfeasibleError(f"the pursuer starts within the safety margin of airspace {o.name}")
+    for z in prob.polygons:
+        start = shapely.Point(prob.x0, prob.y0)
+        if z.shape.covers(start):
+            raise InfeasibleError(f"the pursuer starts inside airspace {z.name}")
+        if z.shape.distance(start) < z.margin:
+            raise InfeasibleError(f"the pursuer starts within the safety margin of airspace {z.name}")
 
 
 # --- geographic scenarios ---------------------------------------------------------
 
 def _centre(scn: GeoScenario) -> tuple[float, float]:
     lon_ref = scn.pursuer.lon
-    lats = [scn.pursuer.lat, scn.target.lat] + [a.lat for a in scn.airspaces]
-    lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(a.lon, lon_ref) for a in scn.airspaces]
+    pts = [(a.lat, a.lon) for a in scn.airspaces if not a.is_polygon] + \
+        [(v.lat, v.lon) for a in scn.airspaces if a.is_polygon for v in a.polygon]
+    lats = [scn.pursuer.lat, scn.target.lat] + [la for la, _ in pts]
+    lons = [lon_ref, wrap_lon(scn.target.lon, lon_ref)] + [wrap_lon(lo, lon_ref) for _, lo in pts]
     return 0.5 * (min(lats) + max(lats)), wrap_lon(0.5 * (min(lons) + max(lons)))
 
 
@@ -294,11 +459,40 @@ def _circumscribed(frame: Frame, lat, lon, radius_m) -> tuple[float, float, floa
     return float(cx), float(cy), r
 
 
+def _projected_polygon(frame: Frame, vertices) -> tuple[np.ndarray, float]:
+    """A polygon zone's geodesic edges in the plane, as chords, and a bound on how far the
+    projected edges leave their chords.
+
+    Each edge is sampled at 2^j + 1 points along its geodesic (j from 0 up) until the
+    projected geodesic's points halfway between samples are within EDGE_TOLERANCE_M of the
+    chords; the bound is twice the largest such distance (the projected geodesic is
+    nearly a circular arc between samples, whose sagitta the midpoint measures)."""
+    out, bound = [], 0.0
+    n = len(vertices)
+    for i in range(n):
+        a, b = vertices[i], vertices[(i + 1) % n]
+        for j in range(13):
+            fine = 2 ** (j + 1)
+            pts = GEOD.npts(a.lon, a.lat, b.lon, b.lat, fine - 1) if fine > 1 else []
+            lon = np.array([a.lon] + [q[0] for q in pts] + [b.lon])
+            lat = np.array([a.lat] + [q[1] for q in pts] + [b.lat])
+            x, y = (np.asarray(v, dtype=float) for v in frame.forward(lat, lon))
+            ex, ey, mx, my = x[0::2], y[0::2], x[1::2], y[1::2]
+            vx, vy = ex[1:] - ex[:-1], ey[1:] - ey[:-1]
+            dev = np.abs((mx - ex[:-1]) * vy - (my - ey[:-1]) * vx) / np.maximum(np.hypot(vx, vy), 1e-300)
+            if float(dev.max()) <= EDGE_TOLERANCE_M or j == 12:
+                break
+        bound = max(bound, 2 * float(dev.max()))
+        out += list(zip(ex[:-1], ey[:-1]))
+    return np.array(out), bound
+
+
 def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
     lat0, lon0 = _centre(scn)
     frame = Frame.stereographic(lat0, lon0, scn.pursuer.alt_m)
     p, t = scn.pursuer, scn.target
     margin = scn.margin()
+    circles, polygons, ignored = _zones(scn, mode)
     x0, y0 = (float(v) for v in frame.forward(p.lat, p.lon))
     th0 = frame.plane_angle(p.lat, p.lon, p.heading_deg)
     tx, ty = (float(v) for v in frame.forward(t.lat, t.lon))
@@ -306,12 +500,17 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     tth = frame.plane_angle(t.lat, t.lon, t.heading_deg)
     obstacles, radii = [], []
     ks = [frame.scale(p.lat, p.lon), k_t]
-    for a in scn.airspaces:
+    for a in circles:
         cx, cy, rc = _circumscribed(frame, a.lat, a.lon, a.radius_m + margin)
         _, _, r_true = _circumscribed(frame, a.lat, a.lon, a.radius_m)
         ks.append(frame.scale(a.lat, a.lon))
         obstacles.append([cx, cy, rc, a.name, r_true, ks[-1]])
         radii.append(r_true)
+    rings = [_projected_polygon(frame, a.polygon) for a in polygons]
+    if rings:  # the scale factor grows away from the projection's centre: its largest is at the farthest vertex
+        far = max((xy for xy, _ in rings), key=lambda xy: float(np.max(np.hypot(xy[:, 0], xy[:, 1]))))
+        i = int(np.argmax(np.hypot(far[:, 0], far[:, 1])))
+        ks.append(frame.scale(*frame.latlon(far[i])))
     # the wind's direction where plane and ground agree (the centre); its speed scales with the
     # pursuer's, as a fraction of the airspeed
     wind = scn.wind and wind_of(scn.wind.speed_mps, frame.plane_angle(lat0, lon0, (scn.wind.from_deg + 180.0) % 360.0),
@@ -325,10 +524,15 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     prob = Problem(x0, y0, th0, p.speed_mps * ks[0], rmin, tx, ty, vt_plane * math.cos(tth),
                    vt_plane * math.sin(tth), obs, mode, scn.horizon_s,
                    given_speeds=(p.speed_mps, t.speed_mps), speed_unit="m/s", wind=wind)
+    # planar distance >= k_max times the ground distance's bound, plus what the chords leave of the edges
+    poly_margin = margin * max(ks) + max([bound for _, bound in rings], default=0.0)
+    _add_polygons(prob, [(a.name, xy) for a, (xy, _) in zip(polygons, rings)], poly_margin,
+                  lambda r: _hug(r, 1.0 / max(ks), limits))
     _check_start(prob, radii)
     t_search = time.perf_counter()
     distance, allow = scn.exit_distance(), bool(scn.allow_no_exit)
-    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
+    full = prob
+    prob, graph, sol, exit_leg = _solve_near(prob, clock, distance, allow)
     history = []
     for it in range(MAX_GEO_ITERATIONS):
         clock.check("the ellipsoid correction")
@@ -348,12 +552,14 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
             prob.tvx, prob.tvy = (gx - tx) / T, (gy - ty) / T
         prob.vp = p.speed_mps * kbar
         graph, sol, exit_leg = _solve(prob, Graph(prob), clock, distance, allow)
+    prob = _carry(full, prob)
     geo = {"iterations": len(history), "history": history,
            "endpoint_miss_m": history[-1]["endpoint_miss_m"],
            "timing_residual_s": history[-1]["timing_residual_s"],
            **_projection_accuracy(frame, sol, margin)}
-    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in scn.airspaces],
-                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo)
+    zones = circles + polygons
+    return Planned(scn, mode, frame, prob, graph, sol, [a.name for a in zones],
+                   {"search_s": time.perf_counter() - t_search}, exit_leg, geo, tuple(zones), ignored)
 
 
 def _projection_accuracy(frame: Frame, sol: Solution, margin: float) -> dict:

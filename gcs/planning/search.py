@@ -47,7 +47,8 @@ def _ground_speeds(prob: Problem) -> tuple[float, float]:
 
 def default_horizon(prob: Problem) -> float:
     d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
-    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles)
+    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
+        sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
     slowest = _ground_speeds(prob)[0]
     if slowest > prob.vt:
         return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
@@ -270,9 +271,9 @@ def time_step(prob: Problem) -> float:
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
     ts = np.linspace(0.0, horizon, 257)
     gx, gy = prob.target_at(ts)
-    for o, always in zip(prob.obstacles, graph.clear.inside(gx, gy).all(axis=0)):
+    for name, always in zip(prob.zone_names(), graph.clear.inside(gx, gy).all(axis=0)):
         if always:
-            return f"the target stays inside airspace {o.name} for the whole {horizon:.6g} s horizon"
+            return f"the target stays inside airspace {name} for the whole {horizon:.6g} s horizon"
     if prob.wind is not None and prob.vt > 0:
         along = prob.vp * prob.wind.ground_factor(math.atan2(prob.tvy, prob.tvx))
         if along <= prob.vt:
