@@ -3,12 +3,13 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Depends, Query, Response
+from fastapi import APIRouter, Body, Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
 from gcs.errors import NotFoundError, ScenarioError
 from gcs.session.recorder import record_plan
+from gcs.zones import import_zones, with_zones
 
 from ..auth import require
 from ..deps import ClientDep, PlanRowDep, RunnerDep, SettingsDep, StoreDep
@@ -22,10 +23,24 @@ def _public(row: PlanRow) -> PlanPublic:
     return PlanPublic.model_validate({**row.plan.model_dump(mode="json"), "id": row.id, "created": row.created})
 
 
-@router.post("", status_code=201, response_model=PlanPublic, dependencies=[Depends(require("planner"))])
+ZONES_DOC = ("A `zones` member beside the scenario's fields may hold a zone file (GeoJSON or ED-269 JSON, "
+             "as `gcs plan --zones` reads it): its zones join the scenario's airspaces, and a bad zone is a 422 "
+             "at its path inside `zones`. The whole body stays within the service's request-body limit.")
+
+
+async def _zones(request: Request):
+    """The `zones` member of the body (FastAPI has read and cached the body already), imported."""
+    body = await request.json()
+    doc = body.get("zones") if isinstance(body, dict) else None
+    return None if doc is None else await run_in_threadpool(import_zones, doc)
+
+
+@router.post("", status_code=201, response_model=PlanPublic, dependencies=[Depends(require("planner"))],
+             description=ZONES_DOC)
 async def create_plan(
     scenario: Annotated[PlanCreate, Body(description="a scenario, as `gcs plan` reads it")],
     store: StoreDep, runner: RunnerDep, settings: SettingsDep, response: Response, client: ClientDep,
+    request: Request,
     mode: Annotated[Literal["avoid", "tour"] | None, Query(description="override the scenario's mode")] = None,
     time_budget_s: Annotated[float | None, Query(gt=0, le=60, description="override the time budget")] = None,
     profile: Annotated[Literal["ardupilot-plane", "generic"] | None, Query(
@@ -35,6 +50,9 @@ async def create_plan(
                                         "radius scaling")] = 0.0,
 ) -> PlanPublic:
     data: dict[str, Any] = scenario.model_dump(mode="json")
+    zones = await _zones(request)
+    if zones is not None:
+        data = (await run_in_threadpool(with_zones, data, zones)).model_dump(mode="json")
     if mode is not None:
         data["mode"] = mode
     if time_budget_s is not None:

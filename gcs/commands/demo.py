@@ -53,6 +53,7 @@ FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot
 class DemoOptions:
     out_dir: Path = Path("gcs-demo")
     scenario: Path | None = None  # None: the embedded Bangladesh case
+    zones: Path | None = None  # a zone file merged into the scenario's airspaces
     speedup: float = DEFAULT_SPEEDUP
     arc_mode: str = "loiter"
     profile: str = "ardupilot-plane"
@@ -176,9 +177,12 @@ def miss_distance(plan: Plan, positions: list[dict]) -> Miss | None:
 
 # --- the demo -------------------------------------------------------------------------
 
-def load_demo_scenario(path: Path | None):
-    from gcs.scenario import default_scenario, load_scenario
-    return default_scenario() if path is None else load_scenario(path)
+def load_demo_scenario(path: Path | None, zones: Path | None = None):
+    from gcs.zones import load_scenario
+    scenario, notes = load_scenario(path, zones)
+    for note in notes:
+        print(f"gcs demo: zones: {note}", file=sys.stderr)
+    return scenario
 
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
@@ -196,7 +200,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     from gcs.planning.planner import plan_scenario
 
     bar = bar or ProgressBar()
-    scenario = load_demo_scenario(opts.scenario)
+    scenario = load_demo_scenario(opts.scenario, opts.zones)
     bar.update("plan", 0.0)
     t = time.monotonic()
     plan = plan_scenario(scenario)
@@ -343,6 +347,8 @@ def register(subparsers) -> None:
                    help="output directory (default ./gcs-demo)")
     p.add_argument("--scenario", type=Path, metavar="FILE",
                    help="scenario JSON (default: the embedded Bangladesh case)")
+    p.add_argument("--zones", type=Path, metavar="FILE",
+                   help="zone file (GeoJSON or ED-269 JSON) merged into the scenario's airspaces")
     p.add_argument("--speedup", type=options.bounded(1, 1000), default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
@@ -350,7 +356,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    res = run_demo(DemoOptions(out_dir=args.out, scenario=args.scenario, speedup=args.speedup,
+    res = run_demo(DemoOptions(out_dir=args.out, scenario=args.scenario, zones=args.zones,
+                               speedup=args.speedup,
                                arc_mode=args.arc_mode))
     print(summary(res))
     return 0 if res.reached else 1

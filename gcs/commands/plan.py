@@ -7,7 +7,7 @@ import sys
 from gcs.commands import options
 from gcs.commands.files import write_output
 from gcs.planning.planner import plan_scenario
-from gcs.scenario import default_scenario, load_scenario
+from gcs.zones import load_scenario
 from gcs.outputs.table import format_table
 
 
@@ -20,15 +20,21 @@ def register(sub):
     p.add_argument("--format", choices=["json", "table"], default="json")
     p.add_argument("--time-budget", type=options.positive, metavar="S", help="planning time budget in seconds")
     p.add_argument("--out", metavar="FILE", help="write the plan JSON here as well")
+    p.add_argument("--zones", metavar="FILE", help="a zone file (GeoJSON or ED-269 JSON) whose zones join the "
+                                                   "scenario's airspaces (docs/zones.md)")
     options.vehicle_limits(p, default=None)
     p.set_defaults(func=run)
 
 
-def _scenario(path: str | None):
+def _scenario(path: str | None, zones: str | None):
     if path is None and _stdin_is_terminal():
         print("gcs plan: planning the built-in Bangladesh scenario", file=sys.stderr)
-        return default_scenario()
-    return load_scenario(path or "-")
+    elif path is None:
+        path = "-"
+    scn, notes = load_scenario(path, zones)
+    for note in notes:
+        print(f"gcs plan: zones: {note}", file=sys.stderr)
+    return scn
 
 
 def _stdin_is_terminal() -> bool:
@@ -39,7 +45,7 @@ def _stdin_is_terminal() -> bool:
 
 
 def run(args) -> int:
-    scn = _scenario(args.scenario)
+    scn = _scenario(args.scenario, args.zones)
     plan = plan_scenario(scn, mode=args.mode, time_budget_s=args.time_budget, limits=options.limits_for(args, scn))
     text = json.dumps(plan.model_dump(mode="json"), indent=1)
     if args.out:

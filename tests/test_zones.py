@@ -1,0 +1,218 @@
+"""Zone files (GeoJSON, ED-269) into scenario airspaces: conversion, every refusal at its path,
+and `gcs plan --zones` / POST /v1/plans with a `zones` member planning around them."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from api.config import Settings
+from api.main import create_app
+from gcs.errors import ScenarioError
+from gcs.zones import MAX_ZONES, import_zones, with_zones
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+SQUARE = [[[90.0, 23.0], [90.01, 23.0], [90.01, 23.01], [90.0, 23.01], [90.0, 23.0]]]
+
+
+def feature(geometry: dict, **props) -> dict:
+    return {"type": "Feature", "properties": props, "geometry": geometry}
+
+
+def collection(*features) -> dict:
+    return {"type": "FeatureCollection", "features": list(features)}
+
+
+def ed269_zone(**over) -> dict:
+    zone = {"identifier": "EX1", "name": "Prison", "restriction": "PROHIBITED",
+            "applicability": [{"permanent": "YES"}],
+            "geometry": [{"uomDimensions": "M", "lowerLimit": 0, "lowerVerticalReference": "AGL",
+                          "upperLimit": 120, "upperVerticalReference": "AGL",
+                          "horizontalProjection": {"type": "Polygon", "coordinates": SQUARE}}]}
+    zone.update(over)
+    return zone
+
+
+def issues(doc) -> dict[str, str]:
+    with pytest.raises(ScenarioError) as err:
+        import_zones(doc)
+    return dict(err.value.issues)
+
+
+# --- GeoJSON --------------------------------------------------------------------------------
+
+def test_geojson_polygon_multipolygon_and_point_become_airspace_entries_lat_lon_swapped():
+    doc = collection(
+        feature({"type": "Polygon", "coordinates": SQUARE}, name="A", upper_m=120, reference="AGL"),
+        feature({"type": "MultiPolygon", "coordinates": [SQUARE, SQUARE]}, name="M"),
+        feature({"type": "Point", "coordinates": [90.2, 23.1, 15.0]}, name="P", radius_m=300),
+    )
+    got = import_zones(doc)
+    assert got.format == "geojson" and [a["name"] for a in got.airspaces] == ["A", "M (1)", "M (2)", "P"]
+    a = got.airspaces[0]
+    # [lon, lat] in the file, {lat, lon} in the scenario; the closing position is dropped
+    assert a["polygon"] == [{"lat": 23.0, "lon": 90.0}, {"lat": 23.0, "lon": 90.01},
+                            {"lat": 23.01, "lon": 90.01}, {"lat": 23.01, "lon": 90.0}]
+    assert a["upper_m"] == 120 and a["reference"] == "AGL" and "lower_m" not in a
+    assert got.airspaces[3] == {"name": "P", "lat": 23.1, "lon": 90.2, "radius_m": 300}
+
+
+def test_geojson_repeated_positions_are_dropped_and_a_bare_geometry_is_one_zone():
+    ring = [[90.0, 23.0], [90.0, 23.0], [90.01, 23.0], [90.01, 23.01], [90.0, 23.0]]
+    got = import_zones({"type": "Polygon", "coordinates": [ring]})
+    assert len(got.airspaces) == 1 and len(got.airspaces[0]["polygon"]) == 3
+
+
+def test_geojson_unsupported_constructs_are_reported_each_at_its_path():
+    bad = issues(collection(
+        feature({"type": "Polygon", "coordinates": SQUARE + SQUARE}),
+        feature({"type": "LineString", "coordinates": [[90, 23], [91, 23]]}),
+        feature({"type": "Point", "coordinates": [23.0, 190.0]}),
+        feature({"type": "Polygon", "coordinates": [[[90, 23], [91, 23], [91, 24], [90, 24]]]}),
+        {"type": "Feature", "properties": {}, "geometry": None},
+    ))
+    assert "hole" in bad["zones.features[0].geometry.coordinates[1]"]
+    assert "LineString" in bad["zones.features[1].geometry.type"]
+    assert "longitude first" in bad["zones.features[2].geometry.coordinates"]
+    assert "radius_m" in bad["zones.features[2].properties.radius_m"]
+    assert "ends where it starts" in bad["zones.features[3].geometry.coordinates[0]"]
+    assert "no geometry" in bad["zones.features[4].geometry"]
+    assert "crs" in next(iter(issues({**collection(), "crs": {"type": "name"}})))
+
+
+def test_a_zone_file_is_bounded():
+    point = feature({"type": "Point", "coordinates": [90.0, 23.0]}, radius_m=10)
+    bad = issues(collection(*[point] * (MAX_ZONES + 1)))
+    assert any(f"more than {MAX_ZONES} zones" in m for m in bad.values())
+
+
+# --- ED-269 ---------------------------------------------------------------------------------
+
+def test_ed269_circle_in_feet_with_a_time_window_and_mixed_references():
+    zone = ed269_zone(applicability=[{"permanent": "NO", "startDateTime": "2026-12-15T08:00:00Z",
+                                      "endDateTime": "2026-12-15T18:00:00+01:00",
+                                      "schedule": [{"day": ["MON"], "startTime": "08:00", "endTime": "12:00"}]}],
+                      geometry=[{"uomDimensions": "FT", "lowerLimit": 0, "lowerVerticalReference": "AGL",
+                                 "upperLimit": 400, "upperVerticalReference": "AMSL",
+                                 "horizontalProjection": {"type": "Circle", "center": [90.0, 23.0],
+                                                          "radius": 1000}}])
+    got = import_zones({"title": "t", "features": [zone]})
+    (a,) = got.airspaces
+    assert got.format == "ed269"
+    assert a == {"name": "EX1 Prison", "lat": 23.0, "lon": 90.0, "radius_m": 304.8, "upper_m": 121.92,
+                 "reference": "AMSL", "active": [{"start": "2026-12-15T08:00:00Z", "end": "2026-12-15T17:00:00Z"}]}
+    # the conservative readings are said, with their paths
+    assert any("schedule" in n and "applicability[0]" in n for n in got.notes)
+    assert any("from the ground" in n and "geometry[0]" in n for n in got.notes)
+
+
+def test_ed269_polygon_permanent_and_no_restriction_left_out():
+    got = import_zones({"features": [ed269_zone(), ed269_zone(identifier="EX2", restriction="NO_RESTRICTION")]})
+    (a,) = got.airspaces
+    assert a["name"] == "EX1 Prison" and len(a["polygon"]) == 4 and "active" not in a
+    assert (a["lower_m"], a["upper_m"], a["reference"]) == (0.0, 120.0, "AGL")
+    assert any("NO_RESTRICTION" in n for n in got.notes)
+
+
+def test_ed269_unsupported_constructs_are_reported_each_at_its_path():
+    g = ed269_zone()["geometry"][0]
+    bad = issues({"features": [
+        ed269_zone(geometry=[{**g, "lowerVerticalReference": "WGS84", "upperVerticalReference": "WGS84"}]),
+        ed269_zone(geometry=[{**g, "uomDimensions": "NM"}]),
+        ed269_zone(geometry=[{**g, "horizontalProjection": {"type": "Ellipse"}}]),
+        ed269_zone(geometry=[{**g, "lowerLimit": 30, "upperVerticalReference": "AMSL"}]),
+        ed269_zone(applicability=[{"permanent": "NO", "startDateTime": "2026-12-15 08:00"}]),
+        ed269_zone(restriction="MAYBE"),
+    ]})
+    assert "geoid" in bad["zones.features[0].geometry[0].lowerVerticalReference"]
+    assert "M or FT" in bad["zones.features[1].geometry[0].uomDimensions"]
+    assert "Polygon or Circle" in bad["zones.features[2].geometry[0].horizontalProjection.type"]
+    assert "one reference" in bad["zones.features[3].geometry[0].lowerVerticalReference"]
+    assert "ISO 8601" in bad["zones.features[4].applicability[0].startDateTime"]
+    assert "endDateTime" in bad["zones.features[4].applicability[0]"]
+    assert "PROHIBITED" in bad["zones.features[5].restriction"]
+
+
+def test_neither_format_is_one_clear_issue():
+    assert "neither GeoJSON" in issues({"zones": []})["zones"]
+    assert "JSON object" in issues([1, 2])["zones"]
+
+
+# --- merged into a scenario ------------------------------------------------------------------
+
+def bangladesh() -> dict:
+    return json.loads((EXAMPLES / "bangladesh.json").read_text())
+
+
+def test_a_bad_zone_value_is_reported_at_its_path_in_the_zone_file():
+    zones = import_zones(collection(feature({"type": "Point", "coordinates": [90.0, 23.0]}, name="Z",
+                                            radius_m=-5)))
+    with pytest.raises(ScenarioError) as err:
+        with_zones(bangladesh(), zones)
+    ((loc, msg),) = err.value.issues
+    assert loc == "zones.features[0].properties.radius_m" and msg.startswith("Z: radius_m:")
+
+
+def test_local_scenarios_refuse_zone_files():
+    zones = import_zones(collection(feature({"type": "Point", "coordinates": [90.0, 23.0]}, radius_m=5)))
+    local = json.loads((EXAMPLES / "ex1a.json").read_text())
+    with pytest.raises(ScenarioError, match="geographic"):
+        with_zones(local, zones)
+
+
+# A circle on the Bangladesh path's third straight: the plan must go round it.
+BLOCK = collection(feature({"type": "Point", "coordinates": [89.90, 23.58]}, name="Block", radius_m=6000))
+
+
+def _gcs(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gcs.cli", *args], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=120)
+
+
+def test_gcs_plan_zones_plans_around_the_imported_zone(tmp_path):
+    zfile = tmp_path / "zones.geojson"
+    zfile.write_text(json.dumps(BLOCK))
+    scn = tmp_path / "avoid.json"
+    scn.write_text(json.dumps({**bangladesh(), "mode": "avoid"}))
+    base = json.loads(_gcs("plan", str(scn)).stdout)
+    r = _gcs("plan", str(scn), "--zones", str(zfile))
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(r.stdout)
+    assert plan["status"] == "ok" and plan["verification"]["ok"] is True
+    assert [a["name"] for a in plan["airspaces"]] == ["Narail", "Narayanganj", "Block"]
+    assert plan["scenario"]["airspaces"][-1]["radius_m"] == 6000
+    assert plan["f"] > base["f"]  # the zone was in the way
+
+
+def test_gcs_plan_zones_bad_file_exits_2_with_the_path(tmp_path):
+    zfile = tmp_path / "zones.json"
+    zfile.write_text(json.dumps(collection(feature({"type": "Polygon", "coordinates": SQUARE + SQUARE}))))
+    r = _gcs("plan", str(EXAMPLES / "bangladesh.json"), "--zones", str(zfile))
+    assert r.returncode == 2 and "zones.features[0].geometry.coordinates[1]" in r.stderr and "hole" in r.stderr
+
+
+@pytest.fixture
+def client(tmp_path):
+    with TestClient(create_app(Settings(data_dir=tmp_path / "data", plan_executor="thread"))) as c:
+        yield c
+
+
+def test_post_plans_with_a_zones_member_plans_around_them(client):
+    r = client.post("/v1/plans", json={**bangladesh(), "mode": "avoid", "zones": BLOCK})
+    assert r.status_code == 201, r.text
+    plan = r.json()
+    assert plan["verification"]["ok"] is True and plan["airspaces"][-1]["name"] == "Block"
+    assert "zones" not in plan["scenario"]  # the zones are in its airspaces
+
+
+def test_post_plans_with_a_bad_zone_is_a_422_at_its_path(client):
+    bad = collection(feature({"type": "Point", "coordinates": [89.9, 23.58]}, name="Block"))
+    r = client.post("/v1/plans", json={**bangladesh(), "zones": bad})
+    assert r.status_code == 422
+    assert r.json()["issues"] == [{"loc": "zones.features[0].properties.radius_m",
+                                   "msg": "a Point zone needs a radius_m property (metres)"}]
