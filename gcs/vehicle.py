@@ -29,7 +29,10 @@ class VehicleLimits(BaseModel):
         1.0, gt=0, description="flown / commanded loiter radius at the planned altitude (ArduPlane: EAS2TAS^2 "
         "unless NAVL1_LIM_BANK > 0)")
     mission_items: int | None = Field(None, gt=0, description="mission items the vehicle stores, home included")
-    fence_items: int | None = Field(None, gt=0, description="fence items the vehicle stores")
+    fence_items: int | None = Field(None, gt=0, description="fence items the vehicle stores (a circle is one, "
+                                    "a polygon one per vertex)")
+    fence_bytes: int | None = Field(None, gt=0, description="bytes of fence storage (ArduPilot: a polygon takes "
+                                    "2 + 8 per vertex, a circle 13, the fence 5 more)")
     airspeed_min_mps: float | None = Field(None, gt=0, description="AIRSPEED_MIN")
     airspeed_max_mps: float | None = Field(None, gt=0, description="AIRSPEED_MAX")
 

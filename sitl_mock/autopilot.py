@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 from . import aircraft, guidance
 from .geo import LocalPlane, bearing_cd, dist, wrap_180_cd
-from .storage import Item
+from .storage import Item, polygons
 from .wire import mavlink
 
 C = mavlink
@@ -84,6 +84,7 @@ class Autopilot:
         self.events: list[tuple] = []  # ("reached", seq) | ("text", severity, text) | ("current", seq)
         self.items: list[Item] = []  # seq 1..n at index 0..n-1
         self.fence: list[Item] = []
+        self._polygons: list[tuple[int, list]] = []
         self.reset()
 
     # -- lifecycle --------------------------------------------------------------------
@@ -130,6 +131,9 @@ class Autopilot:
     def set_fence(self, items: list[Item]) -> None:
         self.fence = list(items)
         self._breached.clear()
+        # exclusion polygons in east/north metres, computed once (the fence is tested every step)
+        self._polygons = [(seq, [self._item_en(v) for v in run]) for seq, run in polygons(self.fence)
+                          if run[0].command == C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION]
 
     # -- commands from the ground ----------------------------------------------------------
 
@@ -444,17 +448,19 @@ class Autopilot:
         self.set_mode(MODES["RTL"])
 
     def _check_fence(self) -> None:
-        for seq, item in enumerate(self.fence):
-            if item.command != C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION:
-                continue
-            inside = dist(self.state.pos, self._item_en(item)) < item.param1
+        """Exclusion circles and polygons, as AC_PolyFence_loader::breached tests them; a breach
+        and its clearing are announced once each (STATUSTEXT), by the zone's first item."""
+        zones = [(seq, "circle", dist(self.state.pos, self._item_en(item)) < item.param1)
+                 for seq, item in enumerate(self.fence) if item.command == C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION]
+        zones += [(seq, "polygon", _inside(self.state.pos, ring)) for seq, ring in self._polygons]
+        for seq, kind, inside in zones:
             if inside and seq not in self._breached:
                 self._breached.add(seq)
                 self.breach_count += 1
-                self.events.append(("text", C.MAV_SEVERITY_WARNING, f"fence breach: circle {seq}"))
+                self.events.append(("text", C.MAV_SEVERITY_WARNING, f"fence breach: {kind} {seq}"))
             elif not inside and seq in self._breached:
                 self._breached.discard(seq)
-                self.events.append(("text", C.MAV_SEVERITY_INFO, f"fence breach cleared: circle {seq}"))
+                self.events.append(("text", C.MAV_SEVERITY_INFO, f"fence breach cleared: {kind} {seq}"))
 
     @property
     def breached(self) -> bool:
@@ -491,3 +497,13 @@ def _proportion(pos, a, b) -> float:
     if d2 < 1e-9:
         return 1.0
     return ((pos[0] - a[0]) * dx + (pos[1] - a[1]) * dy) / d2
+
+
+def _inside(p: tuple[float, float], ring: list[tuple[float, float]]) -> bool:
+    """Even-odd rule (AP_Math's Polygon_outside, on east/north metres here)."""
+    x, y = p
+    inside = False
+    for (x1, y1), (x2, y2) in zip(ring, ring[1:] + ring[:1]):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple
 
-from .storage import (FENCE, FENCE_CAPACITY, MISSION, MISSION_CAPACITY, Item, ItemRejected,
+from .storage import (FENCE, FENCE_CAPACITY, MISSION, MISSION_CAPACITY, Item, ItemRejected, check_fence,
                       home_item, store)
 from .wire import mavlink
 
@@ -189,6 +189,15 @@ class MissionServer:
 
     def _complete(self, up: _Upload, mtype: int, now: float) -> Outgoing:
         items = up.items[1:] if mtype == MISSION else up.items  # item 0 is home: never stored
+        if mtype == FENCE:
+            try:
+                check_fence(items)
+            except ItemRejected as err:
+                # ArduPlane keeps its old fence and answers the last item with MAV_MISSION_ERROR.
+                self._warn(err.reason)
+                self._warn("Fence validation failed")
+                self._finished[mtype] = _Finished(up.peer, up.count - 1, err.result, now)
+                return [(_ack(up.peer, err.result, mtype), up.peer)]
         self.stored[mtype] = list(items)
         self._finished[mtype] = _Finished(up.peer, up.count - 1, R.MAV_MISSION_ACCEPTED, now)
         self._on_commit(mtype, self.stored[mtype])

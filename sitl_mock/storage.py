@@ -23,7 +23,11 @@ FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 # plane layout gives the mission 2506 + 2132 + 5204 = 9,842 bytes: 655 commands
 # (AP_Mission::num_commands_max; that file's comment says 724, from an older layout).
 MISSION_CAPACITY = (2506 + 2132 + 5204 - 4) // 15  # 655
-FENCE_CAPACITY = 100
+# Fence: the plane layout's StorageFence areas, 160 + 256 + 256 = 672 bytes; at most 672 / 8 = 84
+# items (AC_PolyFence_loader::max_items), and the fence must fit the bytes as
+# fence_storage_space_required counts them (see check_fence).
+FENCE_BYTES = 160 + 256 + 256
+FENCE_CAPACITY = FENCE_BYTES // 8  # 84
 
 # Location.alt is a 24-bit field in centimetres (AP_Mission LOCATION_ALT_MAX_M).
 ALT_MAX_M = 83000
@@ -224,6 +228,49 @@ def _store_fence(item: Item) -> Item:
                               C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
     return replace(item, frame=C.MAV_FRAME_GLOBAL, param1=_f32(item.param1) if (circle or vertex) else 0.0,
                    param2=0.0, param3=0.0, param4=0.0, z=0.0, autocontinue=1)
+
+
+VERTEX_COMMANDS = (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+
+
+def polygons(items: list[Item]) -> list[tuple[int, list[Item]]]:
+    """(first seq, vertices) of each polygon in a stored fence."""
+    out, k = [], 0
+    while k < len(items):
+        n = int(items[k].param1) if items[k].command in VERTEX_COMMANDS else 1
+        if items[k].command in VERTEX_COMMANDS:
+            out.append((k, items[k:k + n]))
+        k += max(1, n)
+    return out
+
+
+def check_fence(items: list[Item]) -> None:
+    """A whole fence upload, checked as AC_PolyFence_loader::write_fence does before storing it:
+    each polygon is `param1` (at least 3) vertex items of one command in a row, at most one return
+    point, and the whole fits the storage bytes. Raises ItemRejected (MAV_MISSION_ERROR)."""
+    size, k, returns = 4 + 1, 0, 0  # format header, end-of-storage marker
+    while k < len(items):
+        it = items[k]
+        if it.command in VERTEX_COMMANDS:
+            n = int(it.param1)
+            if n < 3 or n > 255:
+                raise ItemRejected(C.MAV_MISSION_ERROR, f"Invalid vertex count ({n})")
+            run = items[k:k + n]
+            if len(run) < n or any(v.command != it.command or int(v.param1) != n for v in run):
+                raise ItemRejected(C.MAV_MISSION_ERROR, "Incorrect item count")
+            size += 2 + 8 * n
+            k += n
+            continue
+        if it.command == C.MAV_CMD_NAV_FENCE_RETURN_POINT:
+            returns += 1
+            if returns > 1:
+                raise ItemRejected(C.MAV_MISSION_ERROR, "Multiple return points")
+            size += 9
+        else:
+            size += 13
+        k += 1
+    if size > FENCE_BYTES:
+        raise ItemRejected(C.MAV_MISSION_ERROR, "Fence exceeds storage size")
 
 
 # -- checks and numeric helpers ------------------------------------------------------

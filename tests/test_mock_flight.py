@@ -219,6 +219,24 @@ def test_fence_breach_is_reported_with_the_circle():
     assert "fence breach cleared: circle 1" in texts
 
 
+def test_fence_breach_is_reported_with_the_polygon():
+    # A concave (L-shaped) exclusion polygon across the track at 800-1200 m north, and a square
+    # beside the track that is not entered: only the first polygon (items 0-5) is breached.
+    mission = [_home(), _wp(1, 2000, 0), _unlim(2, 2500, 0)]
+    ell = [(800, -100), (800, 300), (1000, 300), (1000, 100), (1200, 100), (1200, -100)]
+    beside = [(800, 400), (800, 600), (1000, 600), (1000, 400)]
+    fence = [Item(k, C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, C.MAV_FRAME_GLOBAL_INT, param1=float(len(ring)),
+                  x=_offset(n, e)[0], y=_offset(n, e)[1], mission_type=FENCE)
+             for k, (ring, (n, e)) in enumerate([(ell, v) for v in ell] + [(beside, v) for v in beside])]
+    with _vehicle(speedup=100.0) as v, GroundClient(v.port) as g:
+        assert g.hello() is not None
+        assert g.upload(mission) == C.MAV_MISSION_ACCEPTED
+        assert g.upload(fence, mission_type=FENCE) == C.MAV_MISSION_ACCEPTED
+        _, reached, texts = _fly(v, g, until_seq=1)
+    breaches = [t for t in texts if t.startswith("fence breach")]
+    assert breaches == ["fence breach: polygon 0", "fence breach cleared: polygon 0"]
+
+
 def test_set_mode_message_selects_auto_and_heartbeat_reports_it():
     with _vehicle() as v, GroundClient(v.port) as g:
         assert g.hello() is not None

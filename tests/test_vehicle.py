@@ -16,7 +16,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 def test_ardupilot_plane_limits():
     lim = get_profile("ardupilot-plane", home_amsl_m=584.0).limits(100.0)
-    assert lim.mission_items == 655 and lim.fence_items == 100  # docs/mavlink.md "Item capacity"
+    assert lim.mission_items == 655 and (lim.fence_items, lim.fence_bytes) == (84, 672)  # docs/mavlink.md "Item capacity"
     assert (lim.airspeed_min_mps, lim.airspeed_max_mps) == (9.0, 22.0)
     assert lim.loiter_radius_scale == pytest.approx(eas2tas_sq(684.0)) and lim.loiter_radius_scale > 1.06
     assert lim.max_loiter_radius_m == 2550.0

@@ -263,7 +263,7 @@ class InterceptLoop:
             self._write("/mission", rec_models.MissionRecord.of(mission))
         t_planned = self._now(t0)
         first = self.active is None
-        fence = build_fence(plan) if first and self.opt.fence and plan.airspaces else None
+        fence = build_fence(plan, self.opt.profile) if first and self.opt.fence and plan.airspaces else None
         self.link.upload(mission, fence)
         t_uploaded = self._now(t_planned)
         first_seq = 1

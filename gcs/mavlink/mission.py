@@ -20,8 +20,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs import densify
 from gcs.errors import ScenarioError
-from gcs.frame import Frame
+from gcs.frame import Frame, line_vertices
 from gcs.plan import ArcSegment, LineSegment, Plan
+from gcs.vehicle import VehicleLimits
 from gcs.mavlink.airdata import AirspeedRatio, resolve
 from gcs.mavlink.items import FENCE, MissionItem, f32
 from gcs.mavlink.profiles import Profile, get_profile
@@ -426,13 +427,106 @@ def _with_seq(item: MissionItem, seq: int) -> MissionItem:
     return replace(item, seq=seq)
 
 
-def build_fence(plan: Plan) -> list[MissionItem]:
-    """One MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION per airspace, at its true radius (no margin)."""
+# ArduPlane's fence storage (AC_PolyFence_loader::fence_storage_space_required): a 4-byte header and
+# an end marker, a type byte and a count byte plus 8 bytes per polygon vertex, 13 bytes per circle.
+FENCE_HEADER_BYTES, FENCE_END_BYTES = 4, 1
+MAX_POLYGON_VERTICES = 255  # the vertex count is stored in one byte
+
+
+def fence_bytes(vertices: int) -> int:
+    """Storage a zone takes: a polygon of `vertices`, or a circle (0)."""
+    return 2 + 8 * vertices if vertices else 13
+
+
+@dataclass
+class Fence:
+    items: list[MissionItem]
+    report: list[str]
+    left_out: list[str]  # names of the zones not in the fence
+
+
+def _vertices(a) -> list:
+    """A polygon zone's vertices (lat, lon), as given; [] for a circle (and for plans made before polygons)."""
+    return list(getattr(a, "polygon_latlon", None) or [])
+
+
+def _zone_items(frame: Frame, a) -> list[MissionItem]:
+    if _vertices(a):
+        n = len(_vertices(a))
+        return [MissionItem(0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
+                            float(n), 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE)
+                for lat, lon in _vertices(a)]
+    return [MissionItem(0, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
+                        f32(a.radius_m), 0.0, 0.0, 0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0,
+                        mission_type=FENCE)]
+
+
+def _distances_m(plan: Plan, frame: Frame) -> list[float]:
+    """Each airspace's distance from the flown path (path and exit leg), metres on the plane."""
+    from shapely.geometry import LineString, Point, Polygon
+
+    track = [p for f in (plan.geojson or {}).get("features", [])
+             if f["properties"].get("role") in ("pursuer", "exit") for p in line_vertices(f["geometry"])]
+    if len(track) < 2:
+        return [0.0] * len(plan.airspaces or [])
+    x, y = frame.forward([p[1] for p in track], [p[0] for p in track])
+    path = LineString(list(zip(x, y)))
+    out = []
+    for a in plan.airspaces or []:
+        shape = Polygon(a.polygon) if getattr(a, "polygon", None) else Point(a.x, a.y).buffer(a.radius, 64)
+        out.append(path.distance(shape) * frame.unit_m)
+    return out
+
+
+def plan_fence(plan: Plan, limits: VehicleLimits | None = None) -> Fence:
+    """Exclusion zones for the plan's airspaces at their true size (no margin): a circle is one
+    MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, a polygon one MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    per vertex (param1 = the vertex count). When all of them exceed what `limits` says the vehicle
+    stores (items, bytes), the zones nearest the path go up first and the report names the rest."""
     if plan.frame is None:
         raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
-    out = []
-    for i, a in enumerate(plan.airspaces or []):
-        out.append(MissionItem(i, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
-                               f32(a.radius_m), 0.0, 0.0, 0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0,
-                               mission_type=FENCE))
-    return out
+    frame = Frame.from_doc(plan.frame)
+    zones = list(plan.airspaces or [])
+    max_items = limits.fence_items if limits is not None else None
+    max_bytes = limits.fence_bytes if limits is not None else None
+    need = [_zone_items(frame, a) for a in zones]
+    total_items = sum(len(z) for z in need)
+    total_bytes = FENCE_HEADER_BYTES + FENCE_END_BYTES + sum(
+        fence_bytes(len(_vertices(a))) for a in zones)
+    fits_all = (max_items is None or total_items <= max_items) and (max_bytes is None or total_bytes <= max_bytes)
+    order = list(range(len(zones)))
+    dist = [0.0] * len(zones)
+    if not fits_all:
+        dist = _distances_m(plan, frame)
+        order.sort(key=lambda i: dist[i])
+    chosen, report, left = [], [], []
+    items_used, bytes_used = 0, FENCE_HEADER_BYTES + FENCE_END_BYTES
+    for i in order:
+        a, n = zones[i], len(_vertices(zones[i]))
+        cost = fence_bytes(n)
+        why = None
+        if n > MAX_POLYGON_VERTICES:
+            why = f"{n} vertices, more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
+        elif max_items is not None and items_used + len(need[i]) > max_items:
+            why = f"{len(need[i])} item(s) past the {max_items} fence items the vehicle stores"
+        elif max_bytes is not None and bytes_used + cost > max_bytes:
+            why = f"{cost} bytes past the {max_bytes} bytes of fence storage"
+        if why is not None:
+            left.append(a.name)
+            report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path) left out: {why}")
+            continue
+        chosen.append(i)
+        items_used += len(need[i])
+        bytes_used += cost
+    if left:
+        report.insert(0, f"fence: {len(chosen)} of {len(zones)} zones, the nearest the path first "
+                         f"({items_used} items, {bytes_used} bytes of the vehicle's "
+                         f"{max_items if max_items is not None else 'unlimited'} items, "
+                         f"{max_bytes if max_bytes is not None else 'unlimited'} bytes)")
+    items = [it for i in sorted(chosen) for it in need[i]]
+    return Fence([replace(it, seq=k) for k, it in enumerate(items)], report, left)
+
+
+def build_fence(plan: Plan, profile: str = "ardupilot-plane") -> list[MissionItem]:
+    """The fence items of `plan_fence` for what the profile's vehicle stores."""
+    return plan_fence(plan, get_profile(profile).limits()).items

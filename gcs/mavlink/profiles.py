@@ -43,7 +43,11 @@ PROFILE_NAMES = ("ardupilot-plane", "generic")
 # (MISSION_COUNT and seq are uint16).
 ARDUPLANE_MISSION_ITEMS = (2506 + 2132 + 5204 - 4) // 15  # 655
 MAVLINK_ITEM_CAPACITY = 65535
-ARDUPLANE_FENCE_ITEMS = 100  # as sitl_mock models it; confirm on the target board
+# Fence storage on the same boards: the fixed-wing layout's StorageFence areas, 160 + 256 + 256 =
+# 672 bytes; AC_PolyFence_loader::max_items() allows 672 / 8 = 84 items (its comment: "84 items on
+# PixHawk"), and fence_storage_space_required() must fit the bytes (gcs.mavlink.mission.fence_bytes).
+ARDUPLANE_FENCE_BYTES = 160 + 256 + 256
+ARDUPLANE_FENCE_ITEMS = ARDUPLANE_FENCE_BYTES // 8  # 84
 # ArduPlane's defaults for AIRSPEED_MIN / AIRSPEED_MAX (ARSPD_FBW_MIN / _MAX before 4.5).
 ARDUPLANE_AIRSPEED_MIN = 9.0
 ARDUPLANE_AIRSPEED_MAX = 22.0
@@ -104,6 +108,7 @@ class Profile:
         return VehicleLimits(
             profile=self.name, loiter_radius_steps=ARDUPLANE_RADIUS_STEPS, loiter_radius_scale=scale,
             mission_items=ARDUPLANE_MISSION_ITEMS, fence_items=ARDUPLANE_FENCE_ITEMS,
+            fence_bytes=ARDUPLANE_FENCE_BYTES,
             airspeed_min_mps=ARDUPLANE_AIRSPEED_MIN if airspeed_min_mps is None else airspeed_min_mps,
             airspeed_max_mps=ARDUPLANE_AIRSPEED_MAX if airspeed_max_mps is None else airspeed_max_mps)
 

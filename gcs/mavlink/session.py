@@ -27,7 +27,8 @@ from gcs.mavlink import airdata
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.link import CONNECT_TIMEOUT_S, GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
 from gcs.mavlink.items import FENCE, MISSION, MissionItem
-from gcs.mavlink.mission import Mission, build_fence, build_mission
+from gcs.mavlink.mission import Mission, build_mission, plan_fence
+from gcs.mavlink.profiles import get_profile
 from gcs.plan import Plan
 
 AIR_WINDOW_S = 3.0  # at 10 Hz, 20 steady samples (2 s) and the replies' latency
@@ -89,13 +90,16 @@ class VehicleSession:
             plan = Plan.model_validate(plan)
         build = partial(build_mission, plan, arc_mode=arc_mode, profile=profile, **mission_options)
         alt = float(plan.pursuer.alt_m) if plan.pursuer is not None else 0.0
+        built = plan_fence(plan, get_profile(profile).limits(alt)) if fence else None
+        fence_items = built.items if built is not None else []
         if mission_options.get("eas2tas") is not None:
             mission = build()  # the ratio is given: nothing to learn from the vehicle
-            return cls(mission, build_fence(plan) if fence else [], on_message=on_message, progress=progress)
-        fence_items = build_fence(plan) if fence else []
-        session = cls(None, fence_items, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
-                      home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
-        session._build_from_options_check()
+            session = cls(mission, fence_items, on_message=on_message, progress=progress)
+        else:
+            session = cls(None, fence_items, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
+                          home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
+            session._build_from_options_check()
+        session.report += built.report if built is not None else []
         return session
 
     # --- the mission ----------------------------------------------------------------------

@@ -224,6 +224,29 @@ def qgc_circle(item) -> dict:
             "inclusion": item.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, "version": 1}
 
 
+FENCE_VERTICES = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION)
+
+
+def qgc_geofence(fence: list) -> dict:
+    """Fence items as QGroundControl's geoFence: circles, and polygons from runs of vertex items
+    (param1 = the vertex count, as MAVLink sends them; QGCFencePolygon::saveToJson)."""
+    circles, polygons, k = [], [], 0
+    while k < len(fence):
+        item = fence[k]
+        if item.command not in FENCE_VERTICES:
+            circles.append(qgc_circle(item))
+            k += 1
+            continue
+        n = int(item.param1)
+        run = fence[k:k + n]
+        if n < 3 or len(run) < n or any(v.command != item.command or int(v.param1) != n for v in run):
+            raise ExportError(f"fence item {item.seq}: a polygon of {n} vertices is not {n} vertex items in a row")
+        polygons.append({"inclusion": item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                         "polygon": [[v.x / 1e7, v.y / 1e7] for v in run], "version": 1})
+        k += n
+    return {"circles": circles, "polygons": polygons, "version": 2}
+
+
 def to_qgc(plan: Plan, mission, fence: list) -> str:
     """A QGroundControl `.plan` file (docs/en/qgc-dev-guide/file_formats/plan.md).
 
@@ -237,7 +260,7 @@ def to_qgc(plan: Plan, mission, fence: list) -> str:
     speed = plan.pursuer.speed_mps if plan.pursuer else None
     doc = {
         "fileType": "Plan",
-        "geoFence": {"circles": [qgc_circle(f) for f in fence], "polygons": [], "version": 2},
+        "geoFence": qgc_geofence(fence),
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": speed,
@@ -282,7 +305,7 @@ def build_for_export(plan: Plan, arc_mode: str = "loiter", profile: str = "ardup
     """The mission and fence `gcs upload` would send for this plan."""
     from gcs.mavlink.mission import build_fence, build_mission
     _require_ok(plan)
-    return build_mission(plan, arc_mode=arc_mode, profile=profile, **options), build_fence(plan)
+    return build_mission(plan, arc_mode=arc_mode, profile=profile, **options), build_fence(plan, profile)
 
 
 def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
