@@ -200,3 +200,27 @@ def test_a_renderer_failure_is_a_plot_error_with_its_reason(monkeypatch):
     monkeypatch.setattr(Figure, "savefig", overflow)
     with pytest.raises(PlotError, match=r"could not be drawn \(RuntimeError: FT_Render_Glyph"):
         render_plan(_planned(), fmt="png")
+
+
+def test_polygon_zones_are_drawn_as_polygons_with_their_rounded_clearance():
+    from matplotlib.patches import Polygon as Patch
+    from shapely.geometry import Polygon as Shape
+
+    from gcs.planning.planner import plan_scenario
+    from gcs.scenario import parse_scenario
+
+    ell = [{"x": 3, "y": -1}, {"x": 5, "y": -1}, {"x": 5, "y": 0}, {"x": 4, "y": 0}, {"x": 4, "y": 2}, {"x": 3, "y": 2}]
+    plan = plan_scenario(parse_scenario({
+        "frame": "local", "safety_margin": 0.2, "airspaces": [{"name": "L", "polygon": ell}],
+        "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 5, "min_turn_radius": 1},
+        "target": {"x": 10, "y": 0, "theta": 1.5, "speed": 1}}))
+    assert plan.ok
+    fig = figure(plan)
+    ax = fig.axes[0]
+    zone = next(p for p in ax.patches if isinstance(p, Patch) and p.get_label() == "restricted airspace")
+    drawn = Shape(zone.get_xy())
+    assert drawn.area == pytest.approx(Shape([(v["x"], v["y"]) for v in ell]).area, rel=1e-6)  # not a circle
+    (clear,) = [ln for ln in ax.lines if ln.get_label() == "clearance (zone + margin)"]
+    rounded = Shape(list(zip(*clear.get_data())))
+    assert rounded.area == pytest.approx(Shape([(v["x"], v["y"]) for v in ell]).buffer(0.2).area, rel=1e-3)
+    assert "L" in [t.get_text() for t in ax.texts]

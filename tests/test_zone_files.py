@@ -216,3 +216,67 @@ def test_post_plans_with_a_bad_zone_is_a_422_at_its_path(client):
     assert r.status_code == 422
     assert r.json()["issues"] == [{"loc": "zones.features[0].properties.radius_m",
                                    "msg": "a Point zone needs a radius_m property (metres)"}]
+
+
+# --- the example zone files ----------------------------------------------------------------
+
+ZONES = EXAMPLES / "zones"
+
+
+def test_the_example_zone_file_says_the_same_in_both_formats():
+    geo = import_zones(json.loads((ZONES / "dhaka-zones.geojson").read_text()))
+    ed = import_zones(json.loads((ZONES / "dhaka-zones.ed269.json").read_text()))
+    assert geo.format == "geojson" and ed.format == "ed269"
+    assert len(geo.airspaces) == 36 and geo.airspaces == ed.airspaces and geo.notes == ed.notes == []
+    assert sum("polygon" in a for a in geo.airspaces) >= 15  # polygons and circles both
+
+
+@pytest.fixture(scope="module")
+def dhaka_plan():
+    from gcs.planning.planner import plan_scenario
+    from gcs.zones import load_scenario
+    scn, _ = load_scenario(ZONES / "dhaka.json", ZONES / "dhaka-zones.geojson")
+    return plan_scenario(scn, time_budget_s=60)
+
+
+def test_the_example_plans_around_its_zones_and_says_which_it_ignored(dhaka_plan):
+    plan = dhaka_plan
+    assert plan.ok and plan.verification.ok
+    ignored = {i.name: i.reason for i in plan.ignored_airspaces}
+    assert set(ignored) == {"STD01 National stadium event", "UNI01 University campus", "MKT01 Market (crowds)"}
+    assert "not active" in ignored["STD01 National stadium event"] and "below" in ignored["UNI01 University campus"]
+    assert len(plan.airspaces) == 33 and sum(bool(a.polygon_latlon) for a in plan.airspaces) >= 15
+
+
+def test_the_examples_fence_fits_arduplane_nearest_first_and_round_trips_on_the_mock(dhaka_plan):
+    from gcs.mavlink.items import FENCE
+    from gcs.mavlink.link import Vehicle
+    from gcs.mavlink.mission import plan_fence
+    from gcs.mavlink.profiles import get_profile
+    from sitl_mock import MockVehicle
+
+    fence = plan_fence(dhaka_plan, get_profile("ardupilot-plane").limits())
+    kept = len(dhaka_plan.airspaces) - len(fence.left_out)
+    assert 0 < kept < len(dhaka_plan.airspaces) and fence.report[0].startswith(f"fence: {kept} of 33 zones")
+    with MockVehicle(listen="udpin:127.0.0.1:0") as mock, \
+            Vehicle.connect(f"udpout:127.0.0.1:{mock.port}", timeout_s=5) as v:
+        v.upload(fence.items, FENCE)
+        back = v.download(FENCE)
+    assert [(b.command, b.param1, b.x, b.y) for b in back] == [(f.command, f.param1, f.x, f.y) for f in fence.items]
+
+
+def test_the_demo_runs_on_the_example_zones_with_polygon_fences(tmp_path):
+    from gcs.commands.demo import DemoOptions, run_demo, summary
+
+    res = run_demo(DemoOptions(out_dir=tmp_path, scenario=ZONES / "dhaka.json",
+                               zones=ZONES / "dhaka-zones.ed269.json", speedup=100))
+    assert res.reached and res.upload.verified is True
+    qgc = json.loads((tmp_path / "mission.plan").read_text())["geoFence"]
+    assert qgc["polygons"] and qgc["circles"]
+    assert all(not p["inclusion"] and len(p["polygon"]) >= 3 for p in qgc["polygons"])
+    text = summary(res)
+    assert f"{len(qgc['circles'])} exclusion circles, {len(qgc['polygons'])} exclusion polygons" in text
+    assert "the nearest the path first" in text  # the example's zones exceed ArduPlane's fence storage
+    geo = json.loads((tmp_path / "plan.geojson").read_text())
+    rings = [f for f in geo["features"] if f["properties"]["role"] == "airspace"]
+    assert len(rings) == 33 and all(f["geometry"]["type"] == "Polygon" for f in rings)

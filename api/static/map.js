@@ -132,16 +132,41 @@ function tip(layer, lines, options = {}) {
   return layer;
 }
 
+// Past this many zones their permanent labels would cover the map: names are in the tooltips.
+const LABELLED_ZONES = 40;
+
+function zoneLimits(plan, name) {
+  // The vertical limits and active times as the scenario gave them.
+  const z = ((plan.scenario && plan.scenario.airspaces) || []).find((s) => s.name === name);
+  if (!z) return [];
+  const out = [];
+  if (z.lower_m != null || z.upper_m != null) {
+    out.push(`${z.lower_m != null ? z.lower_m + " m" : "ground"} to ${z.upper_m != null ? z.upper_m + " m" : "unlimited"} ${z.reference || "AGL"}`);
+  }
+  for (const w of z.active || []) out.push(`active ${w.start} to ${w.end}`);
+  return out;
+}
+
 function drawPlan(plan) {
   planLayer.clearLayers();
   const features = (plan.geojson || { features: [] }).features;
   const unit = plan.frame ? plan.frame.unit_m : 1;
-  for (const a of plan.airspaces || []) {
-    tip(L.circle([a.lat, a.lon], { radius: a.radius_m + a.margin_m, color: COLORS.airspace, weight: 1,
-      dashArray: "4 4", fill: false, className: "gcs-margin" }), [a.name, `margin ${km(a.margin_m)}`]).addTo(planLayer);
-    tip(L.circle([a.lat, a.lon], { radius: a.radius_m, color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
-      className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`]).addTo(planLayer);
-    label([a.lat, a.lon], a.name);
+  const zones = plan.airspaces || [];
+  for (const a of zones) {
+    const limits = zoneLimits(plan, a.name);
+    if (a.polygon_latlon) {
+      // A polygon zone: its vertices as given (edges are geodesics; at zone sizes Leaflet's straight
+      // lines between them are within metres of those). The margin is in the tooltip.
+      tip(L.polygon(a.polygon_latlon, { color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
+        className: "gcs-airspace gcs-polygon" }), [a.name, `${a.polygon_latlon.length} vertices`,
+        `margin ${km(a.margin_m)}`, ...limits]).addTo(planLayer);
+    } else {
+      tip(L.circle([a.lat, a.lon], { radius: a.radius_m + a.margin_m, color: COLORS.airspace, weight: 1,
+        dashArray: "4 4", fill: false, className: "gcs-margin" }), [a.name, `margin ${km(a.margin_m)}`]).addTo(planLayer);
+      tip(L.circle([a.lat, a.lon], { radius: a.radius_m, color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
+        className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`, ...limits]).addTo(planLayer);
+    }
+    if (zones.length <= LABELLED_ZONES) label([a.lat, a.lon], a.name);
   }
   for (const f of features) {
     const role = f.properties.role;

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.commands import options
 from gcs.commands.files import write_output
@@ -210,7 +211,8 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
     out = Path(opts.out_dir)
     files = {name: out / name for name in FILES}  # write_output makes the directory
-    mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
+    mission, built_fence = build_for_export(plan, opts.arc_mode, opts.profile)
+    fence = built_fence.items
     write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
     write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
     write_output(files["mission.plan"], to_qgc(plan, mission, fence))
@@ -240,7 +242,8 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
     _write_figures(plan, rec.positions, files, bar)
     return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions),
-                      bool(track.reached), plan_s, flight_wall_s, opts.speedup, list(upload.report))
+                      bool(track.reached), plan_s, flight_wall_s, opts.speedup,
+                      list(upload.report) + built_fence.report)
 
 
 def _mock_class():
@@ -302,6 +305,14 @@ def latlon_text(lat: float, lon: float) -> str:
     return f"{abs(lat):.6f} {'S' if lat < 0 else 'N'}, {abs(lon):.6f} {'W' if lon < 0 else 'E'}"
 
 
+def _fence_text(items: list) -> str:
+    circles = sum(1 for it in items if it.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
+    # a polygon of n vertices is n items, each with n in param1
+    polygons = round(sum(1.0 / it.param1 for it in items
+                         if it.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
+    return f"{circles} exclusion circles, {polygons} exclusion polygons"
+
+
 def summary(res: DemoResult) -> str:
     from gcs.outputs.table import format_table
 
@@ -317,11 +328,12 @@ def summary(res: DemoResult) -> str:
         "",
         f"intercept: {latlon_text(ic.lat, ic.lon)} at t = {ic.time_s:.1f} s",
         f"mission: {len(m.items)} items ({m.arc_mode} arcs, {m.fallbacks} as waypoints), "
-        f"fence: {len(res.upload.fence_items)} exclusion circles; {res.upload.items_acked} items acked, "
+        f"fence: {_fence_text(res.upload.fence_items)}; {res.upload.items_acked} items acked, "
         f"{res.upload.retries} retries, read back {'equal' if res.upload.verified else 'not checked'}",
         f"flight: x{res.speedup:g} in {res.flight_wall_s:.1f} s wall, {len(res.positions)} positions, "
         + ("intercept waypoint reached" if res.reached else "intercept waypoint NOT reached"),
     ]
+    lines += [line for line in res.report if line.startswith("fence:")]  # zones left out of the fence
     if res.miss is not None:
         at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
         lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "

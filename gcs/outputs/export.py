@@ -302,10 +302,12 @@ def to_waypoints(mission) -> str:
 
 def build_for_export(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
                      **options: Any):
-    """The mission and fence `gcs upload` would send for this plan."""
-    from gcs.mavlink.mission import build_fence, build_mission
+    """The mission and fence (a gcs.mavlink.mission.Fence: items and report) `gcs upload` would send."""
+    from gcs.mavlink.mission import build_mission, plan_fence
+    from gcs.mavlink.profiles import get_profile
     _require_ok(plan)
-    return build_mission(plan, arc_mode=arc_mode, profile=profile, **options), build_fence(plan, profile)
+    mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **options)
+    return mission, plan_fence(plan, get_profile(profile).limits(float(plan.pursuer.alt_m)))
 
 
 def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
@@ -317,5 +319,5 @@ def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "
         return to_csv(plan)
     if fmt in ("qgc", "waypoints"):
         mission, fence = build_for_export(plan, arc_mode, profile, **mission_options)
-        return to_qgc(plan, mission, fence) if fmt == "qgc" else to_waypoints(mission)
+        return to_qgc(plan, mission, fence.items) if fmt == "qgc" else to_waypoints(mission)
     raise ExportError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")

@@ -168,19 +168,50 @@ def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float
     return buf.getvalue()
 
 
+def _zone_outlines(a) -> tuple[np.ndarray, np.ndarray | None]:
+    """The zone and its clearance outline (plane units): a circle and the circle plus margin, or a
+    polygon and the rounded polygon that keeps the margin (polygon + disc, arcs at the convex corners)."""
+    margin = a.clearance_radius - a.radius
+    if not getattr(a, "polygon", None):
+        clear = circle_points(a.x, a.y, a.clearance_radius) if margin > a.radius * 1e-6 else None
+        return circle_points(a.x, a.y, a.radius), clear
+    from shapely.geometry import Polygon as Shape
+
+    zone = np.asarray(a.polygon, dtype=float)
+    if margin <= 0:
+        return zone, None
+    rounded = Shape(zone).buffer(margin, quad_segs=16)
+    return zone, np.asarray(rounded.exterior.coords)
+
+
 def _airspaces(ax, plan: Plan, view: View) -> None:
     for i, a in enumerate(plan.airspaces or []):
-        pts = circle_points(a.x, a.y, a.radius)
-        ax.add_patch(Polygon(np.column_stack(view.xy(pts[:, 0], pts[:, 1])), closed=True,
+        zone, clear = _zone_outlines(a)
+        ax.add_patch(Polygon(np.column_stack(view.xy(zone[:, 0], zone[:, 1])), closed=True,
                              facecolor=C_AIRSPACE, edgecolor=C_CLEAR, lw=1.0, alpha=0.55, zorder=1,
                              label="restricted airspace" if i == 0 else None))
-        clear = a.clearance_radius
-        if clear > a.radius * (1 + 1e-6):
-            pts = circle_points(a.x, a.y, clear)
-            ax.plot(*view.xy(pts[:, 0], pts[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
-                    label="clearance (radius + margin)" if i == 0 else None)
-        ax.annotate(a.name, view.xy(a.x, a.y), ha="center",
-                    va="center", fontsize=9, color="#5d1010", zorder=3)
+        if clear is not None:
+            ax.plot(*view.xy(clear[:, 0], clear[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
+                    label="clearance (zone + margin)" if i == 0 else None)
+        n = len(plan.airspaces)
+        if n <= LABELLED_ZONES:
+            # Many zones: the name's first word (a zone file's identifier) in a smaller type.
+            text = a.name if n <= FULL_NAMES else a.name.split()[0]
+            ax.annotate(text, view.xy(*_label_point(a, zone)), ha="center",
+                        va="center", fontsize=9 if n <= FULL_NAMES else 6.5, color="#5d1010", zorder=3)
+
+
+FULL_NAMES = 12  # zones named in full; up to LABELLED_ZONES by their first word; past that unnamed
+LABELLED_ZONES = 80
+
+
+def _label_point(a, zone: np.ndarray) -> tuple[float, float]:
+    if not getattr(a, "polygon", None):
+        return a.x, a.y
+    from shapely.geometry import Polygon as Shape
+
+    p = Shape(zone).representative_point()  # inside the zone, also when it is concave
+    return p.x, p.y
 
 
 def _turn_circles(plan: Plan, plot: Callable) -> None:
