@@ -13,7 +13,7 @@ import httpx
 import pytest
 
 from sitl_mock import MockVehicle
-from test_api_e2e import BANGLADESH_HOME, _gcs, scenario, server, vehicles
+from test_api_e2e import BANGLADESH_HOME, EXAMPLES, _gcs, scenario, server, vehicles
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
@@ -140,3 +140,35 @@ def test_map_page_draws_the_plan_and_the_live_track(tmp_path, browser):
         total = httpx.get(f"{srv.url}/v1/plans", headers=bearer, timeout=10).json()["items"]
         assert len(total) == 2 and total[1]["id"] == css("#plans li")[0].get_attribute("data-id")
         assert total[1]["route"] in browser.find_element(By.ID, "plan-facts").text
+
+
+def test_map_page_draws_polygon_zones(tmp_path, browser):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    zones_dir = EXAMPLES / "zones"
+    body = {**json.loads((zones_dir / "dhaka.json").read_text()),
+            "zones": json.loads((zones_dir / "dhaka-zones.geojson").read_text())}
+    auth = str(tmp_path / "auth.json")
+    token = _gcs("token", "add", "--role", "planner", "--auth-file", auth).splitlines()[-1]
+    with server(tmp_path / "data", args=("--auth-file", auth)) as srv:
+        plan = httpx.post(f"{srv.url}/v1/plans", json=body, headers={"Authorization": f"Bearer {token}"},
+                          timeout=120).json()
+        assert plan["status"] == "ok", plan
+        browser.get(f"{srv.url}/")
+        css = lambda sel: browser.find_elements(By.CSS_SELECTOR, sel)  # noqa: E731
+        browser.find_element(By.ID, "token").send_keys(token)
+        browser.find_element(By.ID, "token-use").click()
+        wait_for("the plan's features", lambda: css("path.gcs-segment"))
+        polygons = [a for a in plan["airspaces"] if a.get("polygon_latlon")]
+        assert len(css("path.gcs-airspace")) == len(plan["airspaces"])
+        assert len(css("path.gcs-polygon")) == len(polygons) > 0
+        assert len(css("path.gcs-margin")) == len(plan["airspaces"]) - len(polygons)  # circles only
+        # a polygon's tooltip names it, with its vertical limits from the scenario
+        first = next(i for i, a in enumerate(plan["airspaces"]) if a.get("polygon_latlon"))
+        name = plan["airspaces"][first]["name"]
+        index = [a["name"] for a in plan["airspaces"] if a.get("polygon_latlon")].index(name)
+        ActionChains(browser).move_to_element(css("path.gcs-polygon")[index]).perform()
+        tip = wait_for("the zone's tooltip", lambda: [t.text for t in css(".leaflet-tooltip:not(.gcs-label)")
+                                                       if name in t.text])
+        assert "AMSL" in tip[0] or "AGL" in tip[0], tip
