@@ -58,8 +58,8 @@ def test_arduplane_fence_capacity_is_what_the_profile_says(sitl, base):  # noqa:
     assert len(chosen.items) == 51 and chosen.left_out
     assert len(_upload(sitl.gcs_url, chosen.items)) == 51
     # One item past the item capacity: refused at MISSION_COUNT with NO_SPACE ("Only 84 items are
-    # supported"), which gcs's transfer cannot tell from "still initialising"; the profile's
-    # fence_items lets a session refuse it before asking.
+    # supported"), which gcs's transfer cannot tell from "still initialising": hence plan_fence
+    # keeps a fence within the profile's fence_items.
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
