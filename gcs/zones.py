@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -230,6 +230,9 @@ def _ed269_zone(r: _Reader, z: dict, p: str, i: int) -> None:
         r.out.notes.append(f"{p} ({name}): restriction NO_RESTRICTION, not an airspace to avoid: left out")
         return
     active = _applicability(r, z.get("applicability"), f"{p}.applicability", name)
+    if active == []:
+        r.out.notes.append(f"{p} ({name}): never active within its applicability: left out")
+        return
     geoms = z.get("geometry")
     if not isinstance(geoms, list) or not geoms:
         r.issue(f"{p}.geometry", "a UAS zone's geometry is a non-empty list of volumes")
@@ -331,8 +334,8 @@ def _projection(r: _Reader, hp: Any, path: str, scale: float) -> tuple[dict[str,
 
 
 def _applicability(r: _Reader, app: Any, path: str, name: str) -> list[dict[str, str]] | None:
-    """None (always active) or the UTC intervals the zone is active in."""
-    if app is None:
+    """None (always active) or the UTC intervals the zone is active in (daily `schedule` times expanded)."""
+    if not app:
         return None
     if isinstance(app, dict):  # some publishers give one object, not a list
         app = [app]
@@ -356,11 +359,60 @@ def _applicability(r: _Reader, app: Any, path: str, name: str) -> list[dict[str,
         if end <= start:
             r.issue(f"{ap}.endDateTime", "ends before it starts")
             continue
+        windows = [(start, end)]
         if a.get("schedule"):
-            r.out.notes.append(f"{ap}.schedule ({name}): daily times are not modelled: the zone is taken as "
-                               "active from startDateTime to endDateTime (conservative)")
-        out.append({"start": _iso(start), "end": _iso(end)})
-    return out or None
+            windows = _schedule(r, a["schedule"], f"{ap}.schedule", start, end, name)
+        out += [{"start": _iso(s), "end": _iso(e)} for s, e in windows]
+    if len(out) > MAX_WINDOWS:
+        r.out.notes.append(f"{path} ({name}): {len(out)} active periods, more than the {MAX_WINDOWS} a zone "
+                           "holds: taken as active from the first start to the last end (conservative)")
+        out = [{"start": min(w["start"] for w in out), "end": max(w["end"] for w in out)}]
+    return out  # [] when its daily times never fall within its periods
+
+
+DAYS = ("MON", "TUE", "WED", "THU", "FRI", "SAT", "SUN")
+MAX_WINDOWS = 100  # active periods of one zone (the scenario's bound)
+_CLOCK = re.compile(r"^(\d{2}):(\d{2})(?::(\d{2}))?Z?$")
+
+
+def _schedule(r: _Reader, schedule: Any, path: str, start: datetime, end: datetime,
+              name: str) -> list[tuple[datetime, datetime]]:
+    """ED-269 daily times ({day: [MON..SUN] or ANY, startTime, endTime}, UTC) within start..end -> periods.
+    Anything unreadable, or more than MAX_WINDOWS periods, falls back to the whole start..end."""
+    whole = [(start, end)]
+    rules = schedule if isinstance(schedule, list) else [schedule]
+    days_total = (end.date() - start.date()).days + 1
+    out: list[tuple[datetime, datetime]] = []
+    for k, rule in enumerate(rules):
+        if not isinstance(rule, dict):
+            r.issue(f"{path}[{k}]", "a schedule entry is an object {day, startTime, endTime}")
+            return whole
+        days = rule.get("day", "ANY")
+        days = [days] if isinstance(days, str) else days
+        t0, t1 = (_CLOCK.match(str(rule.get(key, ""))) for key in ("startTime", "endTime"))
+        if not (isinstance(days, list) and all(d in DAYS + ("ANY",) for d in days) and t0 and t1):
+            r.issue(f"{path}[{k}]", "a schedule entry is {day: MON..SUN or ANY (or a list), startTime, endTime: "
+                                    "HH:MM[:SS] UTC}")
+            return whole
+        on = set(range(7)) if "ANY" in days else {DAYS.index(d) for d in days}
+        clock = [int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0) for m in (t0, t1)]
+        if days_total * len(on) > 7 * MAX_WINDOWS:
+            break  # far more periods than a zone holds: the whole period below
+        for n in range(days_total):
+            day = datetime.combine(start.date(), datetime.min.time(), timezone.utc) + timedelta(days=n)
+            if day.weekday() not in on:
+                continue
+            a = day + timedelta(seconds=clock[0])
+            b = day + timedelta(seconds=clock[1] if clock[1] > clock[0] else clock[1] + 86400)  # past midnight
+            a, b = max(a, start), min(b, end)
+            if a < b:
+                out.append((a, b))
+    else:
+        if len(out) <= MAX_WINDOWS:
+            return sorted(out)
+    r.out.notes.append(f"{path} ({name}): the daily times give more than {MAX_WINDOWS} periods: the zone is "
+                       "taken as active from startDateTime to endDateTime (conservative)")
+    return whole
 
 
 _ISO = re.compile(r"^\d{4}-\d{2}-\d{2}T\d{2}:\d{2}(:\d{2}(\.\d+)?)?(Z|[+-]\d{2}:\d{2})$")

@@ -95,8 +95,7 @@ def test_a_zone_file_is_bounded():
 
 def test_ed269_circle_in_feet_with_a_time_window_and_mixed_references():
     zone = ed269_zone(applicability=[{"permanent": "NO", "startDateTime": "2026-12-15T08:00:00Z",
-                                      "endDateTime": "2026-12-15T18:00:00+01:00",
-                                      "schedule": [{"day": ["MON"], "startTime": "08:00", "endTime": "12:00"}]}],
+                                      "endDateTime": "2026-12-15T18:00:00+01:00"}],
                       geometry=[{"uomDimensions": "FT", "lowerLimit": 0, "lowerVerticalReference": "AGL",
                                  "upperLimit": 400, "upperVerticalReference": "AMSL",
                                  "horizontalProjection": {"type": "Circle", "center": [90.0, 23.0],
@@ -106,9 +105,37 @@ def test_ed269_circle_in_feet_with_a_time_window_and_mixed_references():
     assert got.format == "ed269"
     assert a == {"name": "EX1 Prison", "lat": 23.0, "lon": 90.0, "radius_m": 304.8, "upper_m": 121.92,
                  "reference": "AMSL", "active": [{"start": "2026-12-15T08:00:00Z", "end": "2026-12-15T17:00:00Z"}]}
-    # the conservative readings are said, with their paths
-    assert any("schedule" in n and "applicability[0]" in n for n in got.notes)
-    assert any("from the ground" in n and "geometry[0]" in n for n in got.notes)
+    # the conservative reading is said, with its path
+    assert [n for n in got.notes if "from the ground" in n and "geometry[0]" in n]
+
+
+def _active(schedule, start="2026-12-14T00:00:00Z", end="2026-12-21T00:00:00Z"):
+    got = import_zones({"features": [ed269_zone(applicability=[
+        {"permanent": "NO", "startDateTime": start, "endDateTime": end, "schedule": schedule}])]})
+    return [a.get("active") for a in got.airspaces], got.notes
+
+
+def test_ed269_daily_times_become_the_periods_they_give():
+    # 2026-12-14 is a Monday: Mondays and Wednesdays 08-12 UTC in that week; the next Monday is past the end
+    active, notes = _active([{"day": ["MON", "WED"], "startTime": "08:00", "endTime": "12:00:00"}])
+    assert active == [[{"start": "2026-12-14T08:00:00Z", "end": "2026-12-14T12:00:00Z"},
+                       {"start": "2026-12-16T08:00:00Z", "end": "2026-12-16T12:00:00Z"}]] and notes == []
+    # past midnight, and clipped to the applicability's end
+    active, _ = _active([{"day": "SUN", "startTime": "22:00", "endTime": "02:00"}])
+    assert active == [[{"start": "2026-12-20T22:00:00Z", "end": "2026-12-21T00:00:00Z"}]]
+
+
+def test_ed269_daily_times_never_open_or_too_many_are_said():
+    active, notes = _active([{"day": ["SAT"], "startTime": "08:00", "endTime": "12:00"}],
+                            start="2026-12-14T00:00:00Z", end="2026-12-18T00:00:00Z")
+    assert active == [] and any("never active" in n for n in notes)
+    active, notes = _active([{"day": "ANY", "startTime": "08:00", "endTime": "12:00"}], end="2027-12-31T00:00:00Z")
+    assert active == [[{"start": "2026-12-14T00:00:00Z", "end": "2027-12-31T00:00:00Z"}]]
+    assert any("more than 100 periods" in n and "conservative" in n for n in notes)
+    bad = issues({"features": [ed269_zone(applicability=[{"permanent": "NO", "startDateTime": "2026-12-14T00:00:00Z",
+                                                           "endDateTime": "2026-12-15T00:00:00Z",
+                                                           "schedule": [{"day": "HOLIDAY", "startTime": "8"}]}])]})
+    assert "HH:MM" in bad["zones.features[0].applicability[0].schedule[0]"]
 
 
 def test_ed269_polygon_permanent_and_no_restriction_left_out():
