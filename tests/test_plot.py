@@ -209,7 +209,8 @@ def test_polygon_zones_are_drawn_as_polygons_with_their_rounded_clearance():
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import parse_scenario
 
-    ell = [{"x": 3, "y": -1}, {"x": 5, "y": -1}, {"x": 5, "y": 0}, {"x": 4, "y": 0}, {"x": 4, "y": 2}, {"x": 3, "y": 2}]
+    ell = [{"x": 3, "y": -1}, {"x": 5, "y": -1}, {"x": 5, "y": 0}, {"x": 4, "y": 0}, {"x": 4, "y": 2},
+           {"x": 3, "y": 2}]
     plan = plan_scenario(parse_scenario({
         "frame": "local", "safety_margin": 0.2, "airspaces": [{"name": "L", "polygon": ell}],
         "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 5, "min_turn_radius": 1},
