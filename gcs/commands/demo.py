@@ -310,7 +310,7 @@ def _fence_text(items: list) -> str:
     # a polygon of n vertices is n items, each with n in param1
     polygons = round(sum(1.0 / it.param1 for it in items
                          if it.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
-    return f"{circles} exclusion circles, {polygons} exclusion polygons"
+    return f"{circles} exclusion circles" + (f", {polygons} exclusion polygons" if polygons else "")
 
 
 def summary(res: DemoResult) -> str:
