@@ -164,6 +164,7 @@ def test_map_page_draws_polygon_zones(tmp_path, browser):
         assert len(css("path.gcs-airspace")) == len(plan["airspaces"])
         assert len(css("path.gcs-polygon")) == len(polygons) > 0
         assert len(css("path.gcs-margin")) == len(plan["airspaces"]) - len(polygons)  # circles only
+        assert len(css("path.gcs-ignored")) == len(plan["ignored_airspaces"]) == 3
         # a polygon's tooltip names it, with its vertical limits from the scenario
         first = next(i for i, a in enumerate(plan["airspaces"]) if a.get("polygon_latlon"))
         name = plan["airspaces"][first]["name"]

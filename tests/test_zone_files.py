@@ -275,6 +275,18 @@ def test_the_example_plans_around_its_zones_and_says_which_it_ignored(dhaka_plan
     assert len(plan.airspaces) == 33 and sum(bool(a.polygon_latlon) for a in plan.airspaces) >= 15
 
 
+def test_the_examples_figure_draws_its_polygons_and_the_zones_left_out(dhaka_plan):
+    from matplotlib.patches import Polygon as Patch
+
+    from gcs.outputs.plot import figure
+
+    ax = figure(dhaka_plan).axes[0]
+    zones = [p for p in ax.patches if isinstance(p, Patch) and p.get_facecolor()[3] > 0]
+    assert len(zones) >= 33
+    left_out = [ln for ln in ax.lines if ln.get_color() == "#9e9e9e"]
+    assert len(left_out) == 3 and left_out[0].get_label().startswith("zone left out")
+
+
 def test_the_examples_fence_fits_arduplane_nearest_first_and_round_trips_on_the_mock(dhaka_plan):
     from gcs.mavlink.items import FENCE
     from gcs.mavlink.link import Vehicle

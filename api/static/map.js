@@ -6,7 +6,7 @@
 
 const $ = (id) => document.getElementById(id);
 const R_EARTH = 6371008.8;
-const COLORS = { path: "#1f6feb", target: "#e8590c", airspace: "#c62828", exit: "#2e7d32", track: "#d6336c" };
+const COLORS = { path: "#1f6feb", target: "#e8590c", airspace: "#c62828", ignored: "#9e9e9e", exit: "#2e7d32", track: "#d6336c" };
 
 // --- the API ------------------------------------------------------------------------
 function token() { return sessionStorage.getItem("gcs-token") || ""; }
@@ -167,6 +167,16 @@ function drawPlan(plan) {
         className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`, ...limits]).addTo(planLayer);
     }
     if (zones.length <= LABELLED_ZONES) label([a.lat, a.lon], a.name);
+  }
+  // Zones the planner left out (altitude band, active time), from the scenario the plan echoes.
+  const given = new Map(((plan.scenario && plan.scenario.airspaces) || []).map((z) => [z.name, z]));
+  for (const item of plan.ignored_airspaces || []) {
+    const z = given.get(item.name);
+    if (!z || (z.polygon ? z.polygon[0].lat === undefined : z.lat === undefined)) continue;  // local frame
+    const style = { color: COLORS.ignored, weight: 1, dashArray: "3 3", fillOpacity: 0.05, className: "gcs-ignored" };
+    const shape = z.polygon ? L.polygon(z.polygon.map((p) => [p.lat, p.lon]), style)
+      : L.circle([z.lat, z.lon], { radius: z.radius_m, ...style });
+    tip(shape, [z.name, `left out: ${item.reason}`]).addTo(planLayer);
   }
   for (const f of features) {
     const role = f.properties.role;

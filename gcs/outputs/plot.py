@@ -43,6 +43,7 @@ C_AIRSPACE = "#ef9a9a"
 C_CLEAR = "#b71c1c"
 C_TURN = "#78909c"
 C_FLOWN = "#ff8f00"
+C_IGNORED = "#9e9e9e"
 
 
 _RC_LOCK = threading.Lock()
@@ -129,6 +130,7 @@ def figure(plan: Plan, flown: Sequence[tuple[float, float]] | None = None, axes:
     plot = lambda pts, **kw: ax.plot(*view.xy(pts[:, 0], pts[:, 1]), **kw)  # noqa: E731
 
     _airspaces(ax, plan, view)
+    _ignored(ax, plan, view)
     _turn_circles(plan, plot)
     _path(ax, plan, view, plot)
     _target(ax, plan, view, plot)
@@ -199,6 +201,31 @@ def _airspaces(ax, plan: Plan, view: View) -> None:
             text = a.name if n <= FULL_NAMES else a.name.split()[0]
             ax.annotate(text, view.xy(*_label_point(a, zone)), ha="center",
                         va="center", fontsize=9 if n <= FULL_NAMES else 6.5, color="#5d1010", zorder=3)
+
+
+def _ignored(ax, plan: Plan, view: View) -> None:
+    """Zones the planner left out (outside the altitude band, not active), dashed grey, from the
+    scenario the plan echoes; they do not widen the figure."""
+    zones = {z.get("name"): z for z in (plan.scenario or {}).get("airspaces", [])}
+    drawn = 0
+    for item in plan.ignored_airspaces or []:
+        z = zones.get(item.name)
+        if z is None:
+            continue
+        if "polygon" in z:
+            ring = z["polygon"] + z["polygon"][:1]
+            x, y = (view.from_latlon([p["lat"] for p in ring], [p["lon"] for p in ring]) if "lat" in ring[0]
+                    else view.xy([p["x"] for p in ring], [p["y"] for p in ring]))
+        elif "radius_m" in z:
+            az = np.linspace(0.0, 360.0, 73)
+            lon, lat, _ = GEOD.fwd(np.full(73, z["lon"]), np.full(73, z["lat"]), az, np.full(73, z["radius_m"]))
+            x, y = view.from_latlon(lat, lon)
+        else:
+            pts = circle_points(z["x"], z["y"], z["radius"])
+            x, y = view.xy(pts[:, 0], pts[:, 1])
+        ax.plot(x, y, color=C_IGNORED, lw=0.9, ls=(0, (3, 2)), zorder=1, scalex=False, scaley=False,
+                label="zone left out (altitude band, active time)" if drawn == 0 else None)
+        drawn += 1
 
 
 FULL_NAMES = 12  # zones named in full; up to LABELLED_ZONES by their first word; past that unnamed
