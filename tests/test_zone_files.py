@@ -319,3 +319,14 @@ def test_the_demo_runs_on_the_example_zones_with_polygon_fences(tmp_path):
     geo = json.loads((tmp_path / "plan.geojson").read_text())
     rings = [f for f in geo["features"] if f["properties"]["role"] == "airspace"]
     assert len(rings) == 33 and all(f["geometry"]["type"] == "Polygon" for f in rings)
+
+
+def test_gcs_export_qgc_says_which_zones_its_fence_left_out(dhaka_plan, tmp_path):
+    src = tmp_path / "dhaka.plan.json"
+    src.write_text(dhaka_plan.model_dump_json())
+    r = _gcs("export", str(src), "--format", "qgc", "--out", str(tmp_path / "dhaka.plan"))
+    assert r.returncode == 0, r.stderr
+    fence = json.loads((tmp_path / "dhaka.plan").read_text())["geoFence"]
+    kept = len(fence["circles"]) + len(fence["polygons"])
+    left = [line for line in r.stderr.splitlines() if "left out" in line]
+    assert kept + len(left) == len(dhaka_plan.airspaces) and f"fence: {kept} of 33 zones" in r.stderr

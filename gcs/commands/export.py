@@ -29,7 +29,10 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     plan = load_input(args.input).plan
-    text = export_plan(plan, args.format, arc_mode=args.arc_mode, profile=args.profile)
+    report: list[str] = []
+    text = export_plan(plan, args.format, arc_mode=args.arc_mode, profile=args.profile, report=report)
+    for line in report:  # zones the vehicle's fence storage cannot hold
+        print(f"gcs export: {line}", file=sys.stderr)
     if args.out == "-":
         sys.stdout.write(text)
         return 0

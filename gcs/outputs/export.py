@@ -312,13 +312,16 @@ def build_for_export(plan: Plan, arc_mode: str = "loiter", profile: str = "ardup
 
 
 def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
-                **mission_options: Any) -> str:
-    """The plan in one of FORMATS, as text. Mission options go to gcs.mavlink.mission.build_mission."""
+                report: list[str] | None = None, **mission_options: Any) -> str:
+    """The plan in one of FORMATS, as text. Mission options go to gcs.mavlink.mission.build_mission;
+    `report` (when given) receives the fence's lines (zones left out of a QGC fence)."""
     if fmt == "geojson":
         return to_geojson(plan)
     if fmt == "csv":
         return to_csv(plan)
     if fmt in ("qgc", "waypoints"):
         mission, fence = build_for_export(plan, arc_mode, profile, **mission_options)
+        if report is not None and fmt == "qgc":
+            report += fence.report
         return to_qgc(plan, mission, fence.items) if fmt == "qgc" else to_waypoints(mission)
     raise ExportError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
