@@ -330,3 +330,26 @@ def test_gcs_export_qgc_says_which_zones_its_fence_left_out(dhaka_plan, tmp_path
     kept = len(fence["circles"]) + len(fence["polygons"])
     left = [line for line in r.stderr.splitlines() if "left out" in line]
     assert kept + len(left) == len(dhaka_plan.airspaces) and f"fence: {kept} of 33 zones" in r.stderr
+
+
+def test_the_service_uploads_a_zone_plans_polygon_fence_and_reports_what_it_left_out(tmp_path):
+    from sitl_mock import MockVehicle
+    from sitl_mock.storage import FENCE
+    from upload_wait import finished
+
+    body = {**json.loads((ZONES / "dhaka.json").read_text()),
+            "zones": json.loads((ZONES / "dhaka-zones.ed269.json").read_text())}
+    with MockVehicle(listen="udpin:127.0.0.1:0", home=(23.73, 90.355, 10.0)) as mock:
+        vehicles = [{"name": "mock", "connect": f"udpout:127.0.0.1:{mock.port}"}]
+        with TestClient(create_app(Settings(data_dir=tmp_path / "data", plan_executor="thread",
+                                            vehicles=vehicles))) as c:
+            plan = c.post("/v1/plans", json=body)
+            assert plan.status_code == 201, plan.text
+            up = c.post(f"/v1/plans/{plan.json()['id']}/uploads", json={"vehicle": "mock", "fence": True})
+            assert up.status_code == 202, up.text
+            done = finished(lambda path: c.get(path).json(), up.json()["id"])
+        stored = mock.mission(FENCE)
+    assert done["state"] == "done" and done["verified"] is True, done
+    assert any(line.startswith("fence: 28 of 33 zones") for line in done["report"])
+    assert sum("left out" in line for line in done["report"]) == 5
+    assert len(stored) == 70 and {it.command for it in stored} == {5002, 5004}  # polygon vertices, circles

@@ -54,7 +54,7 @@ def _build(plan: Plan, opts: UploadOptions) -> tuple:
     from gcs.mavlink.session import VehicleSession  # pymavlink: only when uploading
     session = VehicleSession.for_plan(plan, arc_mode=opts.arc_mode, fence=opts.fence, profile=opts.profile,
                                       lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m)
-    return session.mission, session.fence
+    return session.mission, session.built_fence or session.fence  # a Fence keeps its report
 
 
 @router.post("/v1/plans/{plan_id}/uploads", status_code=202, response_model=UploadPublic,

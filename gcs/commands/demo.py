@@ -211,11 +211,10 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
     out = Path(opts.out_dir)
     files = {name: out / name for name in FILES}  # write_output makes the directory
-    mission, built_fence = build_for_export(plan, opts.arc_mode, opts.profile)
-    fence = built_fence.items
+    mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
     write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
     write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
-    write_output(files["mission.plan"], to_qgc(plan, mission, fence))
+    write_output(files["mission.plan"], to_qgc(plan, mission, fence.items))
     write_output(files["mission.waypoints"], to_waypoints(mission))
 
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
@@ -243,7 +242,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     _write_figures(plan, rec.positions, files, bar)
     return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions),
                       bool(track.reached), plan_s, flight_wall_s, opts.speedup,
-                      list(upload.report) + built_fence.report)
+                      list(upload.report))
 
 
 def _mock_class():

@@ -27,7 +27,7 @@ from gcs.mavlink import airdata
 from gcs.mavlink import transfer as tr
 from gcs.mavlink.link import CONNECT_TIMEOUT_S, GCS_COMPONENT, GCS_SYSTEM, OnMessage, Progress, TransferResult, Vehicle
 from gcs.mavlink.items import FENCE, MISSION, MissionItem
-from gcs.mavlink.mission import Mission, build_mission, plan_fence
+from gcs.mavlink.mission import Fence, Mission, build_mission, plan_fence
 from gcs.mavlink.profiles import get_profile
 from gcs.plan import Plan
 
@@ -59,7 +59,7 @@ class VehicleSession:
     `progress` (stage, done, total) every step; both may be changed between steps.
     """
 
-    def __init__(self, mission: Mission | None, fence: list[MissionItem] | None = None, *,
+    def __init__(self, mission: Mission | None, fence: list[MissionItem] | Fence | None = None, *,
                  on_message: OnMessage | None = None, progress: Progress | None = None,
                  build: Callable[..., Mission] | None = None, alt_rel_m: float = 0.0,
                  home_amsl_m: float | None = None, profile: str = "ardupilot-plane"):
@@ -70,11 +70,14 @@ class VehicleSession:
         self._build = build  # build(**options) -> Mission, called once
         self._alt_rel_m = alt_rel_m
         self._home_amsl_m = home_amsl_m
-        self.fence = list(fence or [])
+        # A built Fence brings its report (the zones it left out) into the session's.
+        self.built_fence = fence if isinstance(fence, Fence) else None
+        self.fence = list(fence.items if isinstance(fence, Fence) else fence or [])
         self.on_message = on_message
         self.progress = progress
         self.vehicle: Vehicle | None = None
-        self.report = list(mission.report) if mission is not None else []
+        self.report = (list(mission.report) if mission is not None else []) + \
+            (list(self.built_fence.report) if self.built_fence is not None else [])
         self.results: list[TransferResult] = []
         self.verified: bool | None = None
         self.started = False
@@ -91,15 +94,12 @@ class VehicleSession:
         build = partial(build_mission, plan, arc_mode=arc_mode, profile=profile, **mission_options)
         alt = float(plan.pursuer.alt_m) if plan.pursuer is not None else 0.0
         built = plan_fence(plan, get_profile(profile).limits(alt)) if fence else None
-        fence_items = built.items if built is not None else []
         if mission_options.get("eas2tas") is not None:
             mission = build()  # the ratio is given: nothing to learn from the vehicle
-            session = cls(mission, fence_items, on_message=on_message, progress=progress)
-        else:
-            session = cls(None, fence_items, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
-                          home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
-            session._build_from_options_check()
-        session.report += built.report if built is not None else []
+            return cls(mission, built, on_message=on_message, progress=progress)
+        session = cls(None, built, on_message=on_message, progress=progress, build=build, alt_rel_m=alt,
+                      home_amsl_m=mission_options.get("home_amsl_m"), profile=profile)
+        session._build_from_options_check()
         return session
 
     # --- the mission ----------------------------------------------------------------------
