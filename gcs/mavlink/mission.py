@@ -430,7 +430,7 @@ def _with_seq(item: MissionItem, seq: int) -> MissionItem:
 # ArduPlane's fence storage (AC_PolyFence_loader::fence_storage_space_required): a 4-byte header and
 # an end marker, a type byte and a count byte plus 8 bytes per polygon vertex, 13 bytes per circle.
 FENCE_HEADER_BYTES, FENCE_END_BYTES = 4, 1
-MAX_POLYGON_VERTICES = 255  # the vertex count is stored in one byte
+MAX_POLYGON_VERTICES = 255  # ArduPilot stores the vertex count in one byte (with its fence storage limits)
 
 
 def fence_bytes(vertices: int) -> int:
@@ -505,7 +505,7 @@ def plan_fence(plan: Plan, limits: VehicleLimits | None = None) -> Fence:
         a, n = zones[i], len(_vertices(zones[i]))
         cost = fence_bytes(n)
         why = None
-        if n > MAX_POLYGON_VERTICES:
+        if max_bytes is not None and n > MAX_POLYGON_VERTICES:
             why = f"{n} vertices, more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
         elif max_items is not None and items_used + len(need[i]) > max_items:
             why = f"{len(need[i])} item(s) past the {max_items} fence items the vehicle stores"
