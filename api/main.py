@@ -21,7 +21,7 @@ from .store import Store
 from .uploading import BackgroundUploads, UploadRunner
 
 # One module per resource under api/routes/, each exposing `router`. Add one here.
-ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "page", "intercepts")
+ROUTERS = ("health", "plans", "uploads", "vehicles", "outputs", "schema", "page", "intercepts", "zones")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

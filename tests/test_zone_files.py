@@ -353,3 +353,31 @@ def test_the_service_uploads_a_zone_plans_polygon_fence_and_reports_what_it_left
     assert any(line.startswith("fence: 28 of 33 zones") for line in done["report"])
     assert sum("left out" in line for line in done["report"]) == 5
     assert len(stored) == 70 and {it.command for it in stored} == {5002, 5004}  # polygon vertices, circles
+
+
+def test_post_zones_converts_a_zone_file_with_its_notes_without_planning(client):
+    doc = json.loads((ZONES / "dhaka-zones.ed269.json").read_text())
+    doc["features"].append(ed269_zone(identifier="NR1", restriction="NO_RESTRICTION"))
+    r = client.post("/v1/zones", json=doc)
+    assert r.status_code == 200, r.text
+    got = r.json()
+    assert got["format"] == "ed269" and len(got["airspaces"]) == 36
+    assert got["airspaces"] == import_zones(json.loads((ZONES / "dhaka-zones.geojson").read_text())).airspaces
+    assert got["notes"] == ["zones.features[36] (NR1 Prison): restriction NO_RESTRICTION, not an airspace to "
+                            "avoid: left out"]
+    bad = client.post("/v1/zones", json={"type": "LineString", "coordinates": [[0, 0], [1, 1]]})
+    assert bad.status_code == 422 and bad.json()["issues"][0]["loc"] == "zones.type"
+
+
+def test_text_that_cannot_be_utf8_and_odd_json_types_are_issues_not_crashes(client):
+    assert "surrogate" in issues(collection(feature({"type": "Point", "coordinates": [90, 23]}, name="\ud800",
+                                                    radius_m=5)))["zones.features[0].properties.name"]
+    bad = issues({"features": [ed269_zone(geometry=[{**ed269_zone()["geometry"][0], "uomDimensions": ["M"]}]),
+                               ed269_zone(restriction=["PROHIBITED"]),
+                               ed269_zone(applicability={"permanent": ["YES"]})]})
+    assert "M or FT" in bad["zones.features[0].geometry[0].uomDimensions"]
+    assert "PROHIBITED" in bad["zones.features[1].restriction"]
+    assert "startDateTime and endDateTime" in bad["zones.features[2].applicability[0]"]
+    r = client.post("/v1/zones", content=b'{"type": "Feature", "properties": {"name": "\\ud800"}, "geometry": null}',
+                    headers={"content-type": "application/json"})
+    assert r.status_code == 422 and r.json()["issues"][0]["loc"] == "zones.properties.name"

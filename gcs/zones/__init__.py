@@ -20,7 +20,7 @@ from gcs.errors import ScenarioError
 from gcs.scenario import parse_scenario, read_json
 from gcs.zones.ed269 import read_ed269
 from gcs.zones.geojson import read_geojson
-from gcs.zones.reader import MAX_RING_VERTICES, MAX_VERTICES, MAX_ZONES, ROOT, Reader, ZoneImport
+from gcs.zones.reader import MAX_RING_VERTICES, MAX_VERTICES, MAX_ZONES, ROOT, Reader, ZoneImport, text_issues
 
 __all__ = ["MAX_RING_VERTICES", "MAX_VERTICES", "MAX_ZONES", "ZoneImport", "import_zones", "load_scenario",
            "load_zones", "merge", "with_zones"]
@@ -30,6 +30,9 @@ def import_zones(doc: Any, root: str = ROOT) -> ZoneImport:
     """A GeoJSON or ED-269 document -> ZoneImport; ScenarioError lists every unsupported construct."""
     if not isinstance(doc, dict):
         raise ScenarioError([(root, "a zone file is a JSON object (GeoJSON or ED-269)")])
+    bad_text = text_issues(doc, root)
+    if bad_text:
+        raise ScenarioError(bad_text)
     if "type" in doc:
         r = Reader("geojson")
         read_geojson(r, doc, root)

@@ -64,7 +64,7 @@ def _ed269_zone(r: Reader, z: dict, p: str, i: int) -> None:
 
 def _unit(r: Reader, g: dict, gp: str) -> float | None:
     uom = g.get("uomDimensions", "M")
-    scale = {"M": 1.0, "FT": FT}.get(uom.upper() if isinstance(uom, str) else uom)
+    scale = {"M": 1.0, "FT": FT}.get(uom.upper()) if isinstance(uom, str) else None
     if scale is None:
         r.issue(f"{gp}.uomDimensions", f"unit {uom!r} is not M or FT")
     return scale

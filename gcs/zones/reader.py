@@ -105,6 +105,22 @@ class Reader:
         return [{"lat": lat, "lon": lon} for lat, lon in out]
 
 
+def text_issues(doc: Any, root: str) -> list[tuple[str, str]]:
+    """Lone UTF-16 surrogates anywhere in the document, at their paths: such text cannot be written as
+    UTF-8 (plans, logs, responses). Walked without recursion, so any nesting depth is fine."""
+    out, stack = [], [(doc, root)]
+    while stack and len(out) < MAX_ISSUES:
+        v, path = stack.pop()
+        if isinstance(v, str):
+            if any("\ud800" <= c <= "\udfff" for c in v):
+                out.append((path, "contains a lone UTF-16 surrogate (not valid Unicode text)"))
+        elif isinstance(v, dict):
+            stack += [(k, path) for k in v if isinstance(k, str)] + [(x, f"{path}.{k}") for k, x in v.items()]
+        elif isinstance(v, list):
+            stack += [(x, f"{path}[{i}]") for i, x in enumerate(v)]
+    return out
+
+
 def is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
