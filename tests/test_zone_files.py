@@ -381,3 +381,14 @@ def test_text_that_cannot_be_utf8_and_odd_json_types_are_issues_not_crashes(clie
     r = client.post("/v1/zones", content=b'{"type": "Feature", "properties": {"name": "\\ud800"}, "geometry": null}',
                     headers={"content-type": "application/json"})
     assert r.status_code == 422 and r.json()["issues"][0]["loc"] == "zones.properties.name"
+
+
+def test_a_merged_scenario_past_the_airspace_bound_says_where_they_came_from():
+    from gcs.scenario import MAX_AIRSPACES
+
+    point = feature({"type": "Point", "coordinates": [90.0, 23.0]}, radius_m=10)
+    zones = import_zones(collection(*[point] * (MAX_AIRSPACES - 1)))
+    with pytest.raises(ScenarioError) as err:
+        with_zones(bangladesh(), zones)  # its own 2 airspaces and the file's
+    ((loc, msg),) = err.value.issues
+    assert loc == "airspaces" and f"(2 in the scenario, {MAX_AIRSPACES - 1} from the zone file)" in msg
