@@ -6,7 +6,7 @@
 
 const $ = (id) => document.getElementById(id);
 const R_EARTH = 6371008.8;
-const COLORS = { path: "#1f6feb", target: "#e8590c", airspace: "#c62828", exit: "#2e7d32", track: "#d6336c" };
+const COLORS = { path: "#1f6feb", target: "#e8590c", airspace: "#c62828", ignored: "#9e9e9e", exit: "#2e7d32", track: "#d6336c" };
 
 // --- the API ------------------------------------------------------------------------
 function token() { return sessionStorage.getItem("gcs-token") || ""; }
@@ -132,16 +132,51 @@ function tip(layer, lines, options = {}) {
   return layer;
 }
 
+// Past this many zones their permanent labels would cover the map: names are in the tooltips.
+const LABELLED_ZONES = 40;
+
+function zoneLimits(plan, name) {
+  // The vertical limits and active times as the scenario gave them.
+  const z = ((plan.scenario && plan.scenario.airspaces) || []).find((s) => s.name === name);
+  if (!z) return [];
+  const out = [];
+  if (z.lower_m != null || z.upper_m != null) {
+    out.push(`${z.lower_m != null ? z.lower_m + " m" : "ground"} to ${z.upper_m != null ? z.upper_m + " m" : "unlimited"} ${z.reference || "AGL"}`);
+  }
+  for (const w of z.active || []) out.push(`active ${w.start} to ${w.end}`);
+  return out;
+}
+
 function drawPlan(plan) {
   planLayer.clearLayers();
   const features = (plan.geojson || { features: [] }).features;
   const unit = plan.frame ? plan.frame.unit_m : 1;
-  for (const a of plan.airspaces || []) {
-    tip(L.circle([a.lat, a.lon], { radius: a.radius_m + a.margin_m, color: COLORS.airspace, weight: 1,
-      dashArray: "4 4", fill: false, className: "gcs-margin" }), [a.name, `margin ${km(a.margin_m)}`]).addTo(planLayer);
-    tip(L.circle([a.lat, a.lon], { radius: a.radius_m, color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
-      className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`]).addTo(planLayer);
-    label([a.lat, a.lon], a.name);
+  const zones = plan.airspaces || [];
+  for (const a of zones) {
+    const limits = zoneLimits(plan, a.name);
+    if (a.polygon_latlon) {
+      // A polygon zone: its vertices as given (edges are geodesics; at zone sizes Leaflet's straight
+      // lines between them are within metres of those). The margin is in the tooltip.
+      tip(L.polygon(a.polygon_latlon, { color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
+        className: "gcs-airspace gcs-polygon" }), [a.name, `${a.polygon_latlon.length} vertices`,
+        `margin ${km(a.margin_m)}`, ...limits]).addTo(planLayer);
+    } else {
+      tip(L.circle([a.lat, a.lon], { radius: a.radius_m + a.margin_m, color: COLORS.airspace, weight: 1,
+        dashArray: "4 4", fill: false, className: "gcs-margin" }), [a.name, `margin ${km(a.margin_m)}`]).addTo(planLayer);
+      tip(L.circle([a.lat, a.lon], { radius: a.radius_m, color: COLORS.airspace, weight: 1.5, fillOpacity: 0.14,
+        className: "gcs-airspace" }), [a.name, `radius ${km(a.radius_m)}`, `margin ${km(a.margin_m)}`, ...limits]).addTo(planLayer);
+    }
+    if (zones.length <= LABELLED_ZONES) label([a.lat, a.lon], a.name);
+  }
+  // Zones the planner left out (altitude band, active time), from the scenario the plan echoes.
+  const given = new Map(((plan.scenario && plan.scenario.airspaces) || []).map((z) => [z.name, z]));
+  for (const item of plan.ignored_airspaces || []) {
+    const z = given.get(item.name);
+    if (!z || (z.polygon ? z.polygon[0].lat === undefined : z.lat === undefined)) continue;  // local frame
+    const style = { color: COLORS.ignored, weight: 1, dashArray: "3 3", fillOpacity: 0.05, className: "gcs-ignored" };
+    const shape = z.polygon ? L.polygon(z.polygon.map((p) => [p.lat, p.lon]), style)
+      : L.circle([z.lat, z.lon], { radius: z.radius_m, ...style });
+    tip(shape, [z.name, `left out: ${item.reason}`]).addTo(planLayer);
   }
   for (const f of features) {
     const role = f.properties.role;

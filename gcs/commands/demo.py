@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.commands import options
 from gcs.commands.files import write_output
@@ -53,6 +54,7 @@ FILES = ("plan.json", "plan.geojson", "mission.plan", "mission.waypoints", "plot
 class DemoOptions:
     out_dir: Path = Path("gcs-demo")
     scenario: Path | None = None  # None: the embedded Bangladesh case
+    zones: Path | None = None  # a zone file merged into the scenario's airspaces
     speedup: float = DEFAULT_SPEEDUP
     arc_mode: str = "loiter"
     profile: str = "ardupilot-plane"
@@ -180,9 +182,12 @@ def miss_distance(plan: Plan, positions: list[dict]) -> Miss | None:
 
 # --- the demo -------------------------------------------------------------------------
 
-def load_demo_scenario(path: Path | None):
-    from gcs.scenario import default_scenario, load_scenario
-    return default_scenario() if path is None else load_scenario(path)
+def load_demo_scenario(path: Path | None, zones: Path | None = None):
+    from gcs.zones import load_scenario
+    scenario, notes = load_scenario(path, zones)
+    for note in notes:
+        print(f"gcs demo: zones: {note}", file=sys.stderr)
+    return scenario
 
 
 def _vehicle_config(plan: Plan, speedup: float) -> dict:
@@ -201,7 +206,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     from gcs.planning.planner import plan_scenario
 
     bar = bar or ProgressBar()
-    scenario = load_demo_scenario(opts.scenario)
+    scenario = load_demo_scenario(opts.scenario, opts.zones)
     bar.update("plan", 0.0)
     t = time.monotonic()
     plan = plan_scenario(scenario)
@@ -214,7 +219,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
     write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
     write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
-    write_output(files["mission.plan"], to_qgc(plan, mission, fence))
+    write_output(files["mission.plan"], to_qgc(plan, mission, fence.items))
     write_output(files["mission.waypoints"], to_waypoints(mission))
 
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
@@ -241,7 +246,8 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
     _write_figures(plan, rec.positions, files, bar)
     return DemoResult(plan, files, upload, list(rec.positions), miss_distance(plan, rec.positions),
-                      bool(track.reached), plan_s, flight_wall_s, opts.speedup, list(upload.report))
+                      bool(track.reached), plan_s, flight_wall_s, opts.speedup,
+                      list(upload.report))
 
 
 def _mock_class():
@@ -303,6 +309,14 @@ def latlon_text(lat: float, lon: float) -> str:
     return f"{abs(lat):.6f} {'S' if lat < 0 else 'N'}, {abs(lon):.6f} {'W' if lon < 0 else 'E'}"
 
 
+def _fence_text(items: list) -> str:
+    circles = sum(1 for it in items if it.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
+    # a polygon of n vertices is n items, each with n in param1
+    polygons = round(sum(1.0 / it.param1 for it in items
+                         if it.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
+    return f"{circles} exclusion circles" + (f", {polygons} exclusion polygons" if polygons else "")
+
+
 def summary(res: DemoResult) -> str:
     from gcs.outputs.table import format_table
 
@@ -318,11 +332,12 @@ def summary(res: DemoResult) -> str:
         "",
         f"intercept: {latlon_text(ic.lat, ic.lon)} at t = {ic.time_s:.1f} s",
         f"mission: {len(m.items)} items ({m.arc_mode} arcs, {m.fallbacks} as waypoints), "
-        f"fence: {len(res.upload.fence_items)} exclusion circles; {res.upload.items_acked} items acked, "
+        f"fence: {_fence_text(res.upload.fence_items)}; {res.upload.items_acked} items acked, "
         f"{res.upload.retries} retries, read back {'equal' if res.upload.verified else 'not checked'}",
         f"flight: x{res.speedup:g} in {res.flight_wall_s:.1f} s wall, {len(res.positions)} positions, "
         + ("intercept waypoint reached" if res.reached else "intercept waypoint NOT reached"),
     ]
+    lines += [line for line in res.report if line.startswith("fence:")]  # zones left out of the fence
     if res.miss is not None:
         at = "n/a" if res.miss.at_intercept_m is None else f"{res.miss.at_intercept_m:.0f} m"
         lines.append(f"miss distance: {at} from the target at the planned intercept time; closest "
@@ -348,6 +363,8 @@ def register(subparsers) -> None:
                    help="output directory (default ./gcs-demo)")
     p.add_argument("--scenario", type=Path, metavar="FILE",
                    help="scenario JSON (default: the embedded Bangladesh case)")
+    p.add_argument("--zones", type=Path, metavar="FILE",
+                   help="zone file (GeoJSON or ED-269 JSON) merged into the scenario's airspaces")
     p.add_argument("--speedup", type=options.bounded(1, 1000), default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
@@ -355,7 +372,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    res = run_demo(DemoOptions(out_dir=args.out, scenario=args.scenario, speedup=args.speedup,
+    res = run_demo(DemoOptions(out_dir=args.out, scenario=args.scenario, zones=args.zones,
+                               speedup=args.speedup,
                                arc_mode=args.arc_mode))
     print(summary(res))
     return 0 if res.reached else 1

@@ -224,6 +224,30 @@ def qgc_circle(item) -> dict:
             "inclusion": item.command == mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, "version": 1}
 
 
+FENCE_VERTICES = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                  mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION)
+
+
+def qgc_geofence(fence: list) -> dict:
+    """Fence items as QGroundControl's geoFence: circles, and polygons from runs of vertex items
+    (param1 = the vertex count, as MAVLink sends them; QGCFencePolygon::saveToJson)."""
+    circles, polygons, k = [], [], 0
+    while k < len(fence):
+        item = fence[k]
+        if item.command not in FENCE_VERTICES:
+            circles.append(qgc_circle(item))
+            k += 1
+            continue
+        n = int(item.param1)
+        run = fence[k:k + n]
+        if n < 3 or len(run) < n or any(v.command != item.command or int(v.param1) != n for v in run):
+            raise ExportError(f"fence item {item.seq}: a polygon of {n} vertices is not {n} vertex items in a row")
+        polygons.append({"inclusion": item.command == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                         "polygon": [[v.x / 1e7, v.y / 1e7] for v in run], "version": 1})
+        k += n
+    return {"circles": circles, "polygons": polygons, "version": 2}
+
+
 def to_qgc(plan: Plan, mission, fence: list) -> str:
     """A QGroundControl `.plan` file (docs/en/qgc-dev-guide/file_formats/plan.md).
 
@@ -237,7 +261,7 @@ def to_qgc(plan: Plan, mission, fence: list) -> str:
     speed = plan.pursuer.speed_mps if plan.pursuer else None
     doc = {
         "fileType": "Plan",
-        "geoFence": {"circles": [qgc_circle(f) for f in fence], "polygons": [], "version": 2},
+        "geoFence": qgc_geofence(fence),
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": speed,
@@ -279,20 +303,25 @@ def to_waypoints(mission) -> str:
 
 def build_for_export(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
                      **options: Any):
-    """The mission and fence `gcs upload` would send for this plan."""
-    from gcs.mavlink.mission import build_fence, build_mission
+    """The mission and fence (a gcs.mavlink.mission.Fence: items and report) `gcs upload` would send."""
+    from gcs.mavlink.mission import build_mission, plan_fence
+    from gcs.mavlink.profiles import get_profile
     _require_ok(plan)
-    return build_mission(plan, arc_mode=arc_mode, profile=profile, **options), build_fence(plan)
+    mission = build_mission(plan, arc_mode=arc_mode, profile=profile, **options)
+    return mission, plan_fence(plan, get_profile(profile).limits(float(plan.pursuer.alt_m)))
 
 
 def export_plan(plan: Plan, fmt: str, arc_mode: str = "loiter", profile: str = "ardupilot-plane",
-                **mission_options: Any) -> str:
-    """The plan in one of FORMATS, as text. Mission options go to gcs.mavlink.mission.build_mission."""
+                report: list[str] | None = None, **mission_options: Any) -> str:
+    """The plan in one of FORMATS, as text. Mission options go to gcs.mavlink.mission.build_mission;
+    `report` (when given) receives the fence's lines (zones left out of a QGC fence)."""
     if fmt == "geojson":
         return to_geojson(plan)
     if fmt == "csv":
         return to_csv(plan)
     if fmt in ("qgc", "waypoints"):
         mission, fence = build_for_export(plan, arc_mode, profile, **mission_options)
-        return to_qgc(plan, mission, fence) if fmt == "qgc" else to_waypoints(mission)
+        if report is not None and fmt == "qgc":
+            report += fence.report
+        return to_qgc(plan, mission, fence.items) if fmt == "qgc" else to_waypoints(mission)
     raise ExportError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")

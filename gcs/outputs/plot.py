@@ -43,6 +43,7 @@ C_AIRSPACE = "#ef9a9a"
 C_CLEAR = "#b71c1c"
 C_TURN = "#78909c"
 C_FLOWN = "#ff8f00"
+C_IGNORED = "#9e9e9e"
 
 
 _RC_LOCK = threading.Lock()
@@ -129,6 +130,7 @@ def figure(plan: Plan, flown: Sequence[tuple[float, float]] | None = None, axes:
     plot = lambda pts, **kw: ax.plot(*view.xy(pts[:, 0], pts[:, 1]), **kw)  # noqa: E731
 
     _airspaces(ax, plan, view)
+    _ignored(ax, plan, view)
     _turn_circles(plan, plot)
     _path(ax, plan, view, plot)
     _target(ax, plan, view, plot)
@@ -168,19 +170,75 @@ def render_plan(plan: Plan, fmt: str = "png", flown: Sequence[tuple[float, float
     return buf.getvalue()
 
 
+def _zone_outlines(a) -> tuple[np.ndarray, np.ndarray | None]:
+    """The zone and its clearance outline (plane units): a circle and the circle plus margin, or a
+    polygon and the rounded polygon that keeps the margin (polygon + disc, arcs at the convex corners)."""
+    margin = a.clearance_radius - a.radius
+    if not getattr(a, "polygon", None):
+        clear = circle_points(a.x, a.y, a.clearance_radius) if margin > a.radius * 1e-6 else None
+        return circle_points(a.x, a.y, a.radius), clear
+    from shapely.geometry import Polygon as Shape
+
+    zone = np.asarray(a.polygon, dtype=float)
+    if margin <= 0:
+        return zone, None
+    rounded = Shape(zone).buffer(margin, quad_segs=16)
+    return zone, np.asarray(rounded.exterior.coords)
+
+
 def _airspaces(ax, plan: Plan, view: View) -> None:
     for i, a in enumerate(plan.airspaces or []):
-        pts = circle_points(a.x, a.y, a.radius)
-        ax.add_patch(Polygon(np.column_stack(view.xy(pts[:, 0], pts[:, 1])), closed=True,
+        zone, clear = _zone_outlines(a)
+        ax.add_patch(Polygon(np.column_stack(view.xy(zone[:, 0], zone[:, 1])), closed=True,
                              facecolor=C_AIRSPACE, edgecolor=C_CLEAR, lw=1.0, alpha=0.55, zorder=1,
                              label="restricted airspace" if i == 0 else None))
-        clear = a.clearance_radius
-        if clear > a.radius * (1 + 1e-6):
-            pts = circle_points(a.x, a.y, clear)
-            ax.plot(*view.xy(pts[:, 0], pts[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
-                    label="clearance (radius + margin)" if i == 0 else None)
-        ax.annotate(a.name, view.xy(a.x, a.y), ha="center",
-                    va="center", fontsize=9, color="#5d1010", zorder=3)
+        if clear is not None:
+            ax.plot(*view.xy(clear[:, 0], clear[:, 1]), color=C_CLEAR, lw=0.8, ls=(0, (1, 1.5)), zorder=2,
+                    label="clearance (zone + margin)" if i == 0 else None)
+        n = len(plan.airspaces)
+        if n <= LABELLED_ZONES:
+            # Many zones: the name's first word (a zone file's identifier) in a smaller type.
+            text = a.name if n <= FULL_NAMES else a.name.split()[0]
+            ax.annotate(text, view.xy(*_label_point(a, zone)), ha="center",
+                        va="center", fontsize=9 if n <= FULL_NAMES else 6.5, color="#5d1010", zorder=3)
+
+
+def _ignored(ax, plan: Plan, view: View) -> None:
+    """Zones the planner left out (outside the altitude band, not active), dashed grey, from the
+    scenario the plan echoes; they do not widen the figure."""
+    zones = {z.get("name"): z for z in (plan.scenario or {}).get("airspaces", [])}
+    drawn = 0
+    for item in plan.ignored_airspaces or []:
+        z = zones.get(item.name)
+        if z is None:
+            continue
+        if "polygon" in z:
+            ring = z["polygon"] + z["polygon"][:1]
+            x, y = (view.from_latlon([p["lat"] for p in ring], [p["lon"] for p in ring]) if "lat" in ring[0]
+                    else view.xy([p["x"] for p in ring], [p["y"] for p in ring]))
+        elif "radius_m" in z:
+            az = np.linspace(0.0, 360.0, 73)
+            lon, lat, _ = GEOD.fwd(np.full(73, z["lon"]), np.full(73, z["lat"]), az, np.full(73, z["radius_m"]))
+            x, y = view.from_latlon(lat, lon)
+        else:
+            pts = circle_points(z["x"], z["y"], z["radius"])
+            x, y = view.xy(pts[:, 0], pts[:, 1])
+        ax.plot(x, y, color=C_IGNORED, lw=0.9, ls=(0, (3, 2)), zorder=1, scalex=False, scaley=False,
+                label="zone left out (altitude band, active time)" if drawn == 0 else None)
+        drawn += 1
+
+
+FULL_NAMES = 12  # zones named in full; up to LABELLED_ZONES by their first word; past that unnamed
+LABELLED_ZONES = 80
+
+
+def _label_point(a, zone: np.ndarray) -> tuple[float, float]:
+    if not getattr(a, "polygon", None):
+        return a.x, a.y
+    from shapely.geometry import Polygon as Shape
+
+    p = Shape(zone).representative_point()  # inside the zone, also when it is concave
+    return p.x, p.y
 
 
 def _turn_circles(plan: Plan, plot: Callable) -> None:
