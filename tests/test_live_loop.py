@@ -9,6 +9,7 @@ from gcs.cli import main
 from gcs.errors import VerificationError
 from gcs.live.loop import InterceptLoop, LoopOptions, VehicleState
 from gcs.live.observations import Observation
+from gcs.mavlink.airdata import resolve
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from gcs.session.log import SessionWriter, iter_messages, read_session
@@ -54,6 +55,9 @@ class ScriptedLink:
 
     def reached(self):
         return []
+
+    def air(self, alt_rel_m):
+        return resolve(alt_rel_m, home_position_amsl_m=1500.0)[0]
 
 
 def _started(planner=None, fixes=5, **opts):

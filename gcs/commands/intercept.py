@@ -3,20 +3,25 @@
 Connects to the vehicle, takes the target from ADS-B on the vehicle link (by ICAO
 address) or from a file of timestamped fixes (played as a live feed from its first fix),
 plans, uploads, starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
-(exit 0), on timeout (exit 1) or Ctrl-C. A one-line status goes to stderr; the session
+(exit 0), on timeout (exit 1) or Ctrl-C, which aborts: the vehicle is left loitering clear
+of every airspace or in RTL (`--abort`, gcs/live/abort.py; exit 130; a second Ctrl-C
+stops at once). A one-line status goes to stderr; the session
 (every observation, estimate, vehicle state, decision, plan, upload and MAVLink message)
 to `--log FILE`.
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from contextlib import nullcontext
 
 from pydantic import TypeAdapter, ValidationError
 
 from gcs.commands import options
 from gcs.errors import ScenarioError
+from gcs.live.abort import ACTIONS
 from gcs.live.link import MavlinkLink, TrackSource
 from gcs.live.loop import InterceptLoop, LoopOptions
 from gcs.live.observations import read_track
@@ -49,6 +54,10 @@ def register(sub):
     p.add_argument("--upload-deadline", type=options.positive, default=None, metavar="S",
                    help="each mission upload (with its read-back) must end within S seconds")
     p.add_argument("--no-fence", action="store_true", help="do not upload the airspaces as a fence")
+    p.add_argument("--abort", choices=ACTIONS, default="loiter",
+                   help="on Ctrl-C: loiter clear of every airspace (default), or RTL when the way home is clear")
+    p.add_argument("--loiter-radius", type=options.bounded(1.0, 10000.0), default=None, metavar="M",
+                   help="radius of the abort loiter (default the turn radius)")
     p.set_defaults(func=run)
 
 
@@ -117,19 +126,43 @@ def run(args) -> int:
     airspaces = load_airspaces(args.airspaces)
     source = TrackSource(read_track(args.track)) if args.track else None
     opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
-                       min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence)
+                       min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
+                       abort=args.abort, loiter_radius_m=args.loiter_radius)
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
         link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec, upload_deadline_s=args.upload_deadline)
         line = StatusLine()
+        stop = _AbortOnInterrupt()
         try:
-            loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=line)
+            loop = InterceptLoop(link, source, airspaces, opts, recorder=rec, on_status=line, abort=stop.asked.is_set)
             outcome = loop.run()
         finally:
+            stop.restore()
             link.close()
             line.end()
     lat = sum(loop.status.latencies) / len(loop.status.latencies) if loop.status.latencies else None
     print(f"{outcome}: {loop.status.reason}; re-plans {loop.status.replans}; observations "
           + ", ".join(f"{k} {v}" for k, v in loop.gate.counts().items())
           + (f"; mean observation-to-active latency {lat:.2f} s" if lat is not None else ""))
-    return 0 if outcome == "intercept" else 1
+    return {"intercept": 0, "aborted": 130}.get(outcome, 1)
+
+
+class _AbortOnInterrupt:
+    """The first Ctrl-C asks the loop to abort (it leaves the vehicle clear, then returns);
+    a second one interrupts at once. Only on the main thread (signals cannot be set elsewhere)."""
+
+    def __init__(self):
+        self.asked = threading.Event()
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame):
+        if self.asked.is_set():
+            raise KeyboardInterrupt
+        self.asked.set()
+        sys.stderr.write("\naborting (Ctrl-C again to stop at once)\n")
+
+    def restore(self):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)

@@ -2,11 +2,14 @@
 
 The clock is the vehicle's boot time from GLOBAL_POSITION_INT, so a sped-up mock runs
 the loop in simulated seconds. An ADS-B report's time is that clock at receipt minus
-its `tslc`.
+its `tslc`. The air data (VFR_HUD, WIND, HOME_POSITION) are asked for at 10 Hz when the
+link opens; `air` gives the EAS2TAS ratio a mission is commanded with, measured on the
+latest steady run of that telemetry when there is one (gcs/mavlink/airdata.py).
 """
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Any, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -14,14 +17,18 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.live.loop import VehicleState
 from gcs.live.observations import Observation, from_adsb
+from gcs.mavlink import airdata
+from gcs.mavlink.airdata import AirSample, AirspeedRatio
 from gcs.mavlink.items import FENCE, MISSION
-from gcs.mavlink.link import Vehicle
+from gcs.mavlink.link import Vehicle, _air_sample
 from gcs.mavlink.mission import Mission
 
 NAV_LAST = 95  # MAV_CMD ids up to MAV_CMD_NAV_LAST are navigation commands
 ACTIVATE_RESEND_S = 0.5
 ACTIVATE_TIMEOUT_S = 5.0
 QUIET_S = 10.0  # wall seconds without telemetry before the link counts as lost
+RTL_MODE = 11  # ArduPlane's custom_mode of RTL
+AIR_SAMPLES = 200  # telemetry kept for the EAS2TAS measurement (20 s at 10 Hz)
 
 
 class MavlinkLink:
@@ -37,12 +44,18 @@ class MavlinkLink:
         self._armed = False
         self._airspeed = None
         self._wind: tuple[float, float] | None = None
+        self._hud = self._wind_msg = None
+        self._home_position: float | None = None
+        self._home: tuple[float, float] | None = None
+        self._air: deque[AirSample] = deque(maxlen=AIR_SAMPLES)
         self._obs: list[tuple[float, Observation]] = []
         self._reached: list[int] = []
         self.mission_seq: int | None = None
+        self._current_seen: set[int] = set()  # MISSION_CURRENT seqs since the last activation began
         self._last_rx = time.monotonic()
         self.vehicle = Vehicle.connect(url, timeout_s=timeout_s, on_message=self._message, label=label,
                                        profile=profile)
+        self.vehicle.air_data(0.0)  # only asks for the streams and HOME_POSITION; they arrive in poll
 
     def close(self) -> None:
         self.vehicle.close()
@@ -63,14 +76,20 @@ class MavlinkLink:
                 home_amsl_m=(msg.alt - msg.relative_alt) / 1000.0, ve=msg.vy / 100.0, vn=msg.vx / 100.0,
                 heading_deg=0.0 if msg.hdg == 65535 else msg.hdg / 100.0, armed=self._armed,
                 airspeed_mps=self._airspeed, wind_from_deg=ws[0] if ws else None, wind_mps=ws[1] if ws else None)
+            if self._hud is not None and self._wind_msg is not None:
+                self._air.append(_air_sample(msg, self._hud, self._wind_msg))
         elif kind == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
             self._armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         elif kind == "VFR_HUD":
-            self._airspeed = float(msg.airspeed)
+            self._airspeed, self._hud = float(msg.airspeed), msg
         elif kind == "WIND":
-            self._wind = (float(msg.direction) % 360.0, float(msg.speed))
+            self._wind, self._wind_msg = (float(msg.direction) % 360.0, float(msg.speed)), msg
+        elif kind == "HOME_POSITION":
+            self._home_position = msg.altitude / 1000.0
+            self._home = (msg.latitude / 1e7, msg.longitude / 1e7)
         elif kind == "MISSION_CURRENT":
             self.mission_seq = msg.seq
+            self._current_seen.add(msg.seq)
         elif kind == "MISSION_ITEM_REACHED":
             self._reached.append(msg.seq)
         elif kind == "ADSB_VEHICLE" and self.adsb_icao is not None and self._now is not None:
@@ -97,6 +116,27 @@ class MavlinkLink:
     def reached(self) -> list[int]:
         return list(self._reached)
 
+    def home(self) -> tuple[float, float] | None:
+        """The vehicle's home from HOME_POSITION (asked for again, for up to 1 s, if none came yet)."""
+        if self._home is None:
+            self.vehicle.air_data(0.0)  # asks for HOME_POSITION (and the air-data streams)
+            end = time.monotonic() + 1.0
+            while self._home is None and time.monotonic() < end:
+                self.vehicle.listen(0.05)
+        return self._home
+
+    def rtl(self) -> None:
+        self.vehicle.command(mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RTL_MODE),
+                             "set mode RTL")
+
+    def air(self, alt_rel_m: float) -> AirspeedRatio:
+        """EAS2TAS at `alt_rel_m` above home: measured in steady flight, else ISA at the vehicle's home
+        (HOME_POSITION, else GLOBAL_POSITION_INT's alt - relative_alt, the same figure)."""
+        home = self._home_position
+        if home is None and self._state is not None:
+            home = self._state.home_amsl_m
+        return airdata.resolve(alt_rel_m, measured=airdata.measure(list(self._air)), home_position_amsl_m=home)[0]
+
     def upload(self, mission: Mission, fence: list | None) -> None:
         v = self.vehicle
         if self.upload_deadline_s is not None:
@@ -113,7 +153,9 @@ class MavlinkLink:
         """Start the first mission; later ones by MISSION_SET_CURRENT. Returns once MISSION_CURRENT
         shows the new path's first navigation item."""
         nav = next(i.seq for i in mission.items if i.seq >= first_seq and i.command <= NAV_LAST)
-        self.mission_seq = None
+        # Any report of the item counts: a short first leg may be done (and the next item
+        # current) before the first poll here, or even while start() waits for its acks.
+        self.mission_seq, self._current_seen = None, set()
         if first:
             self.vehicle.start()
         deadline = time.monotonic() + ACTIVATE_TIMEOUT_S
@@ -123,7 +165,7 @@ class MavlinkLink:
             resend = time.monotonic() + ACTIVATE_RESEND_S
             while time.monotonic() < resend:
                 self.vehicle.listen(0.01)
-                if self.mission_seq == nav:
+                if nav in self._current_seen:
                     self._reached = []
                     return
             if time.monotonic() > deadline:

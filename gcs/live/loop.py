@@ -33,13 +33,15 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Protocol
 
 from gcs.errors import GcsError, VerificationError
+from gcs.live.abort import ACTIONS, Geometry, clear_loiter, loiter_mission, rtl_blocked
 from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
 from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
+from gcs.mavlink.airdata import AirspeedRatio
 from gcs.mavlink.mission import Mission, build_fence, build_mission
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
-from gcs.scenario import parse_scenario
+from gcs.scenario import default_margin, parse_scenario
 from gcs.session import records as rec_models
 from gcs.session.log import location_fix
 
@@ -78,6 +80,9 @@ class Link(Protocol):
     def upload(self, mission: Mission, fence: list | None) -> None: ...
     def activate(self, mission: Mission, first: bool, first_seq: int) -> None: ...
     def reached(self) -> list[int]: ...  # MISSION_ITEM_REACHED seqs since the last upload
+    def air(self, alt_rel_m: float) -> AirspeedRatio: ...  # EAS2TAS at that height above home
+    def home(self) -> tuple[float, float] | None: ...  # the vehicle's home (HOME_POSITION), if known
+    def rtl(self) -> None: ...  # RTL mode
 
 
 class Source(Protocol):
@@ -87,7 +92,7 @@ class Source(Protocol):
 @dataclass
 class LoopOptions:
     min_turn_radius_m: float = 100.0
-    speed_mps: float | None = None  # planned ground speed; default: measured at the start
+    speed_mps: float | None = None  # planned true airspeed; default: the vehicle's, measured at the start
     threshold_m: float | None = None  # default R_min / 4
     confirm: int = 2
     min_interval_s: float = 8.0
@@ -105,6 +110,8 @@ class LoopOptions:
     filter: FilterOptions = field(default_factory=FilterOptions)
     max_target_speed_mps: float = 150.0
     stale_s: float = 30.0
+    abort: str = "loiter"  # or "rtl" (gcs/live/abort.py)
+    loiter_radius_m: float | None = None  # the abort loiter's radius; default R_min
 
 
 @dataclass
@@ -133,7 +140,7 @@ class InterceptLoop:
     def __init__(self, link: Link, source: Source | None, airspaces: list[dict], options: LoopOptions | None = None,
                  *, recorder: Any = None, planner: Callable[[dict], Plan] | None = None,
                  on_status: Callable[[Status, "InterceptLoop"], None] | None = None,
-                 abort: Callable[[], bool] | None = None):
+                 abort: Callable[[], bool | str] | None = None):
         self.link, self.source, self.airspaces = link, source, list(airspaces)
         self.opt = options or LoopOptions()
         self.rec = recorder
@@ -214,13 +221,15 @@ class InterceptLoop:
         return action, reason
 
     # --- planning ------------------------------------------------------------------------
-    def scenario(self, now: float) -> tuple[dict, float, Predicted]:
+    def scenario(self, now: float, air: AirspeedRatio | None = None) -> tuple[dict, float, Predicted]:
         """The scenario for a mission active at now + latency: the vehicle and target predicted then."""
         state = self.link.state()
         lead = self.latency_s
         t_a = now + lead
         if self._speed is None:
-            self._speed = round(state.airspeed_mps or state.groundspeed, 2)
+            # VFR_HUD.airspeed is EAS; the plan is flown at true airspeed, EAS x EAS2TAS.
+            air = air or self.link.air(max(0.0, state.alt_m))
+            self._speed = round(state.airspeed_mps * air.ratio if state.airspeed_mps else state.groundspeed, 2)
         if not state.armed:
             lat, lon, hdg = state.lat, state.lon, state.course_deg  # held until started
         elif self.active is not None:
@@ -246,7 +255,9 @@ class InterceptLoop:
 
     def replan(self, now: float, reason: str) -> bool:
         """Plan, upload and activate; False (recorded) if planning failed and the mission stays."""
-        scn, t_a, _ = self.scenario(now)
+        state = self.link.state()
+        air = self.link.air(max(0.0, state.alt_m))
+        scn, t_a, _ = self.scenario(now, air)
         t0 = now
         try:
             plan = self.planner(scn)
@@ -255,9 +266,8 @@ class InterceptLoop:
         except GcsError as err:
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
-        state = self.link.state()
         mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
-                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m)
+                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m, eas2tas=air)
         if self.rec is not None:
             self.rec.plan(plan)
             self._write("/mission", rec_models.MissionRecord.of(mission))
@@ -288,7 +298,7 @@ class InterceptLoop:
             "upload_s": t_uploaded - t_planned, "activate_s": t_active - t_uploaded, "latency_s": latency,
             "assumed_latency_s": t_a - t0, "first_seq": first_seq, "intercept_seq": mission.intercept_seq,
             "intercept_lat": plan.intercept.lat, "intercept_lon": plan.intercept.lon,
-            "intercept_t": t_a + plan.intercept.time_s})
+            "intercept_t": t_a + plan.intercept.time_s, "eas2tas": air.to_dict()})
         return True
 
     def _now(self, fallback: float) -> float:
@@ -312,8 +322,14 @@ class InterceptLoop:
             if state is not None and state.t != written:
                 written = state.t
                 self._write("/vehicle/state", _state_record(state))
-            if self.abort():
-                return self._finish(now, "aborted", "abort requested")
+            asked = self.abort()
+            if asked:
+                action = asked if isinstance(asked, str) else self.opt.abort
+                try:
+                    how = self.leave(action)
+                except GcsError as err:
+                    how = f"{action} failed ({err.code}: {err.reason}); the mission stays"
+                return self._finish(now, "aborted", f"abort requested: {how}")
             if self.active is not None and self.active.mission.intercept_seq in self.link.reached():
                 return self._finish(now, "intercept", "the vehicle reached the intercept point")
             if now - t_start > self.opt.timeout_s:
@@ -324,6 +340,36 @@ class InterceptLoop:
             if action == "replan":
                 self.replan(now, reason)
             self._status("flying" if self.active else "waiting", reason)
+
+    def leave(self, action: str) -> str:
+        """Put the vehicle clear on an abort: a loiter clear of every airspace, or RTL when its way
+        home is clear (gcs/live/abort.py); what was done."""
+        if action not in ACTIONS:
+            raise ValueError(f"abort action {action!r} is not one of {', '.join(ACTIONS)}")
+        state = self.link.state()
+        if self.active is None or state is None or not state.armed:
+            return "the vehicle was not started, nothing to leave"
+        plan, mission = self.active.plan, self.active.mission
+        radius = self.opt.loiter_radius_m or self.opt.min_turn_radius_m
+        margin = self.opt.safety_margin_m if self.opt.safety_margin_m is not None else \
+            default_margin(self.opt.min_turn_radius_m)
+        g = Geometry(state.lat, state.lon, state.course_deg, self.airspaces, self.opt.min_turn_radius_m, margin)
+        refused = ""
+        if action == "rtl":
+            home = self.link.home()
+            why = "the vehicle's home is not known" if home is None else rtl_blocked(g, *home, radius)
+            if why is None:
+                self.link.rtl()
+                return "RTL (the way home and the loiter there are clear)"
+            refused = f"RTL refused: {why}; "
+        where = clear_loiter(g, radius)
+        if where is None:
+            return refused + "no clear loiter near the vehicle: the mission stays (it ends in the planner's clear loiter)"
+        leave = loiter_mission(mission.items[0], where, float(plan.pursuer.alt_m), radius, self.opt.profile)
+        self._write("/mission", rec_models.MissionRecord.of(leave))
+        self.link.upload(leave, None)
+        self.link.activate(leave, False, 1)
+        return refused + leave.report[0].removeprefix("abort: ")
 
     def _finish(self, now: float, phase: str, reason: str) -> str:
         self._decided(now, "stop", reason, {})

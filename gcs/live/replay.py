@@ -16,6 +16,7 @@ from typing import Any
 from gcs.errors import GcsError, LogError
 from gcs.live.loop import InterceptLoop, VehicleState, options_from_record
 from gcs.live.observations import Observation
+from gcs.mavlink.airdata import SEA_LEVEL, AirspeedRatio
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -73,6 +74,13 @@ class ReplayLink:
 
     def reached(self):
         return []
+
+    def air(self, alt_rel_m):
+        """The ratio the loop used (measured on the live link, so it is taken from the log)."""
+        logged = (self.upload_record or {}).get("eas2tas")
+        if logged is None:  # a log from before the ratio was recorded: the speed was the airspeed
+            return AirspeedRatio(1.0, SEA_LEVEL, "not in the log")
+        return AirspeedRatio(logged["ratio"], logged["source"], logged["detail"])
 
 
 class _Recorded:

@@ -265,6 +265,8 @@ class LiveUploadRecord(Record):
     intercept_lat: float
     intercept_lon: float
     intercept_t: float = Field(description="planned intercept on the loop clock")
+    eas2tas: dict[str, Any] | None = Field(None, description="the EAS2TAS ratio the mission's airspeed is commanded "
+                                                             "with: ratio, source, detail")
 
 
 class LiveStatusRecord(Record):
