@@ -8,6 +8,9 @@ The index is checked when the store opens (`PRAGMA quick_check`; an existing zer
 index is refused too, as it means lost data rather than a new one), and listings read the
 summary columns only, never the plan documents. Schema versions are `PRAGMA user_version`:
 1 added `intercept_time_s` (filled from the stored plans when an older data dir opens).
+Live interceptions are rows of `intercepts` (state, plans, log path), rewritten whenever
+their phase, re-plan count or error changes; the table is created in an older data dir
+when it opens (no version step: nothing existing changes).
 """
 from __future__ import annotations
 
@@ -45,6 +48,17 @@ CREATE TABLE IF NOT EXISTS uploads (
     ok INTEGER NOT NULL,
     result TEXT NOT NULL
 );
+CREATE TABLE IF NOT EXISTS intercepts (
+    id TEXT PRIMARY KEY,
+    created REAL NOT NULL,
+    updated REAL NOT NULL,
+    vehicle TEXT NOT NULL,
+    phase TEXT NOT NULL,
+    state TEXT NOT NULL,
+    plans TEXT NOT NULL,
+    log TEXT
+);
+CREATE INDEX IF NOT EXISTS intercepts_created ON intercepts (created);
 """
 
 
@@ -195,6 +209,35 @@ class Store:
                                     "ORDER BY id", (plan_id,)).fetchall()
             running = plan_id in self._uploading
         return [self._upload_doc(r, running) for r in rows]
+
+    # --- live interceptions --------------------------------------------------------------
+    def save_intercept(self, intercept_id: str, created: float, vehicle: str, state: dict[str, Any],
+                       plans: list[dict[str, Any]], log: str | None) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO intercepts (id, created, updated, vehicle, phase, state, plans, log) "
+                "VALUES (?,?,?,?,?,?,?,?) ON CONFLICT (id) DO UPDATE SET updated = excluded.updated, "
+                "phase = excluded.phase, state = excluded.state, plans = excluded.plans",
+                (intercept_id, created, time.time(), vehicle, state["phase"], json.dumps(state, default=str),
+                 json.dumps(plans), log))
+
+    def get_intercept(self, intercept_id: str) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+        """(state, plans) as last saved."""
+        with self._lock:
+            r = self._db.execute("SELECT state, plans, created, updated, log FROM intercepts WHERE id = ?",
+                                 (intercept_id,)).fetchone()
+        if r is None:
+            raise NotFoundError(f"no intercept {intercept_id!r}")
+        return {**json.loads(r[0]), "created": r[2], "updated": r[3], "log": r[4]}, json.loads(r[1])
+
+    def list_intercepts(self, offset: int, limit: int) -> tuple[int, list[dict[str, Any]]]:
+        with self._lock:
+            total = self._db.execute("SELECT COUNT(*) FROM intercepts").fetchone()[0]
+            rows = self._db.execute(
+                "SELECT id, created, updated, vehicle, phase, json_extract(state, '$.replans'), log FROM intercepts "
+                "ORDER BY created, id LIMIT ? OFFSET ?", (limit, offset)).fetchall()
+        return total, [{"id": r[0], "created": r[1], "updated": r[2], "vehicle": r[3], "phase": r[4],
+                        "replans": r[5], "log": r[6]} for r in rows]
 
     def claim_upload(self, plan_id: str) -> None:
         """One upload per session at a time: the session file is rewritten while it runs."""

@@ -8,9 +8,11 @@ from fastapi.testclient import TestClient
 
 from api.config import Settings
 from api.main import create_app
+from api.store import Store
 from gcs.cli import main
 from live_cases import HOME, ICAO, offset
 from sitl_mock import MockVehicle
+from sitl_mock.autopilot import MODES
 from sitl_mock.traffic import TargetScript
 
 FAR = [{"lat": offset(-3000.0, -3000.0)[0], "lon": offset(-3000.0, -3000.0)[1], "radius_m": 300.0, "name": "far"}]
@@ -87,3 +89,47 @@ def test_bad_requests_name_the_field(tmp_path):
         assert r.status_code == 422 and "adsb_icao" in r.text
         assert c.get("/v1/intercepts/none").status_code == 404
         assert c.post("/v1/intercepts/none/observations", json={"time": 1, "lat": 0, "lon": 0}).status_code == 404
+
+
+def test_intercepts_are_records_in_the_index_and_survive_a_restart(tmp_path):
+    """An aborted interception (RTL asked for) is listed and read back, with its plans and log,
+    by a new service on the same data dir; one the service never finished reads as interrupted."""
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=1.0) as v:
+        with _client(tmp_path, v.port) as c:
+            lat, lon = offset(5000.0, 5000.0)
+            first = {"time": time.time(), "lat": lat, "lon": lon, "sigma_m": 5.0}
+            r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"observation": first},
+                                               "options": {"abort": "loiter"}})
+            assert r.status_code == 201, r.text
+            iid = r.json()["id"]
+            assert c.get("/v1/intercepts").json()["items"][-1]["id"] == iid  # a record from the start
+            deadline = time.monotonic() + 20
+            while c.get(f"/v1/intercepts/{iid}").json()["phase"] != "flying" and time.monotonic() < deadline:
+                time.sleep(0.2)
+            time.sleep(2.0)  # airborne on its mission
+            assert c.post(f"/v1/intercepts/{iid}/abort", json={"action": "rtl"}).status_code == 202
+            ended = _events(c, iid)[-1][1]
+            assert c.post(f"/v1/intercepts/{iid}/abort", json={"action": "home"}).status_code == 422
+        mode = v.autopilot.mode
+    assert ended["phase"] == "aborted" and ended["reason"].endswith("RTL (the way home and the loiter there are clear)")
+    assert mode == MODES["RTL"]
+
+    store = Store(tmp_path)  # what a crash left: a session whose last record said it was flying
+    store.save_intercept("i9-1", 1.0, "plane1", {"id": "i9-1", "phase": "flying", "replans": 2}, [], None)
+    store.close()
+    with _client(tmp_path, 9) as c:  # a new service process on the same data dir
+        listed = c.get("/v1/intercepts").json()
+        assert listed["total"] == 2
+        by_id = {it["id"]: it for it in listed["items"]}
+        assert by_id[iid]["phase"] == "aborted" and by_id[iid]["log"] == f"intercepts/{iid}.mcap"
+        assert by_id["i9-1"]["phase"] == "interrupted" and by_id["i9-1"]["replans"] == 2
+        state = c.get(f"/v1/intercepts/{iid}").json()
+        assert state["phase"] == "aborted" and state["vehicle"] == "plane1" and state["observations"]["accepted"] >= 1
+        assert state["reason"] == ended["reason"] and state["created"] > 0
+        assert c.get("/v1/intercepts/i9-1").json()["reason"] == "the service stopped while it was flying"
+        plans = c.get(f"/v1/intercepts/{iid}/plans").json()
+        assert plans and plans[0]["reason"] == "first plan" and plans[0]["plan"]["status"] == "ok"
+        assert plans[0]["plan"]["verification"]["ok"] is True
+        assert (tmp_path / state["log"]).stat().st_size > 0
+        assert c.get("/v1/intercepts/nope").status_code == 404
+        assert c.post(f"/v1/intercepts/{iid}/abort").status_code == 404  # not running here

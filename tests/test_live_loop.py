@@ -220,3 +220,38 @@ def test_the_upload_deadline_is_per_upload_not_for_the_session():
             assert [i.command for i in v.mission()[1:]] == [i.command for i in mission.items[1:]]
         finally:
             link.close()
+
+
+def test_the_loop_plans_true_airspeed_and_commands_it_with_the_measured_eas2tas():
+    """Home 1,500 m above sea level: the mock flies EAS 22 m/s as TAS 22 x k. The loop plans
+    that TAS and commands it as TAS / k with k measured on the link once the vehicle flies."""
+    from gcs.live.link import MavlinkLink
+    from gcs.mavlink.airdata import isa_eas2tas
+    from live_cases import _Capture
+
+    home = (HOME[0], HOME[1], 1500.0)
+    lat, lon = offset(1500.0, 900.0)
+    script = TargetScript(lat, lon, 270.0, 10.0, noise_m=10.0, latency_s=1.0, icao=ICAO, alt_m=1600.0)
+    rec = _Capture()
+    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=0.0, start_alt_m=100.0, speedup=6.0,
+                     airspeed_mps=22.0, target=script, seed=5) as v:
+        link = MavlinkLink(f"udpout:127.0.0.1:{v.port}", adsb_icao=ICAO)
+        try:
+            loop = InterceptLoop(link, None, [], LoopOptions(min_turn_radius_m=100.0, timeout_s=300.0,
+                                                             min_interval_s=4.0), recorder=rec)
+            assert loop.run() == "intercept"
+        finally:
+            link.close()
+        closest = v.traffic.closest_m
+    k = isa_eas2tas(1600.0)
+    uploads = [r for t, r in rec.records if t == "/live/upload"]
+    missions = [r for t, r in rec.records if t == "/mission"]
+    plans = [r for t, r in rec.records if t == "/plan"]
+    assert plans[0].pursuer.speed_mps == pytest.approx(22.0 * k, abs=0.1)  # TAS, not the EAS VFR_HUD shows
+    assert closest < 40.0
+    measured = [u for u in uploads if u.eas2tas["source"] == "measured"]
+    assert measured, [u.eas2tas for u in uploads]
+    for u, m in zip(uploads, missions):
+        assert u.eas2tas["ratio"] == pytest.approx(k, abs=0.01)
+        speed = next(i for i in m.items if i.command == 178).param2  # DO_CHANGE_SPEED
+        assert speed == pytest.approx(22.0, abs=0.1)  # TAS / k: the EAS the vehicle flew

@@ -1,7 +1,11 @@
 """Live interceptions: start one on a configured vehicle, post observations, watch it (state, SSE), abort.
 
-Sessions live in the process (`app.state.intercepts`); each one's MCAP log is
-DATA_DIR/intercepts/ID.mcap and replays with `gcs replay`.
+Running sessions live in the process (`app.state.intercepts`); every one is also a row
+of the service's index (api/store.py: state, plans, log path), saved whenever its phase,
+re-plan count or error changes, so they are listed and read after a restart. A row
+whose last phase was not final and that no session here is running was interrupted (the
+service stopped). Each session's MCAP log is DATA_DIR/intercepts/ID.mcap and replays
+with `gcs replay`.
 """
 from __future__ import annotations
 
@@ -10,7 +14,7 @@ import json
 import threading
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Depends, Request
+from fastapi import APIRouter, Body, Depends, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -22,11 +26,13 @@ from gcs.live.session import LiveSession
 from gcs.scenario import GeoAirspace, MAX_AIRSPACES
 
 from ..auth import require
-from ..deps import SettingsDep
+from ..deps import SettingsDep, StoreDep
+from ..store import Store
 
 router = APIRouter(prefix="/v1/intercepts", tags=["intercepts"])
 MAX_SESSIONS = 4
 MAX_BATCH = 1000
+FINAL = ("intercept", "timeout", "aborted", "failed")
 
 
 class Intercepts:
@@ -67,6 +73,15 @@ class InterceptOptions(BaseModel):
     min_interval_s: float = Field(8.0, gt=0, le=3600)
     timeout_s: float = Field(900.0, gt=0, le=86400)
     fence: bool = True
+    abort: Literal["loiter", "rtl"] = Field("loiter", description="what an abort leaves the vehicle doing: a loiter "
+                                            "clear of every airspace, or RTL when the way home is clear")
+    loiter_radius_m: float | None = Field(None, ge=1, le=10000, description="the abort loiter's radius "
+                                          "(default min_turn_radius_m)")
+
+
+class AbortRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    action: Literal["loiter", "rtl"] | None = Field(None, description="override the session's abort option")
 
 
 class InterceptCreate(BaseModel):
@@ -88,12 +103,35 @@ Registry = Annotated[Intercepts, Depends(_registry)]
 def _session(registry: Intercepts, intercept_id: str) -> LiveSession:
     s = registry.sessions.get(intercept_id)
     if s is None:
-        raise NotFoundError(f"no intercept {intercept_id!r}")
+        raise NotFoundError(f"no intercept {intercept_id!r} is running here")
     return s
 
 
+def _log(s: LiveSession, data_dir) -> str | None:
+    """The session's log path relative to the data dir."""
+    return str(s.log.relative_to(data_dir)) if s.log else None
+
+
+def _live(s: LiveSession, data_dir) -> dict[str, Any]:
+    return {**s.state(), "created": s.created, "log": _log(s, data_dir)}
+
+
+def _saver(store: Store, data_dir):
+    def save(s: LiveSession) -> None:
+        store.save_intercept(s.id, s.created, s.vehicle, s.state(), s.plans, _log(s, data_dir))
+    return save
+
+
+def _stored(store: Store, registry: Intercepts, intercept_id: str) -> tuple[dict, list]:
+    state, plans = store.get_intercept(intercept_id)
+    if state["phase"] not in FINAL and intercept_id not in registry.sessions:
+        state = {**state, "phase": "interrupted", "reason": f"the service stopped while it was {state['phase']}"}
+    return state, plans
+
+
 @router.post("", status_code=201, dependencies=[Depends(require("operator"))])
-def create_intercept(body: InterceptCreate, registry: Registry, settings: SettingsDep) -> dict[str, Any]:
+def create_intercept(body: InterceptCreate, registry: Registry, settings: SettingsDep,
+                     store: StoreDep) -> dict[str, Any]:
     vehicle = settings.vehicle(body.vehicle)
     if vehicle is None:
         names = ", ".join(v.name for v in settings.vehicles) or "none is configured"
@@ -101,22 +139,43 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
                                        "msg": f"no vehicle named {body.vehicle!r}; configured: {names}"}])
     o = body.options
     opts = LoopOptions(min_turn_radius_m=o.min_turn_radius_m, speed_mps=o.speed_mps, threshold_m=o.threshold_m,
-                       min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode)
+                       min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode,
+                       abort=o.abort, loiter_radius_m=o.loiter_radius_m)
     with registry.lock:
         if registry.running() >= MAX_SESSIONS:
             raise TooManyRequestsError(f"{MAX_SESSIONS} interceptions are running; abort one first")
         s = LiveSession(vehicle.connect, [a.model_dump(exclude_none=True) for a in body.airspaces], opts,
                         adsb_icao=int(body.target.adsb_icao, 16) if body.target.adsb_icao else None,
                         first=body.target.observation, vehicle=vehicle.name, label=f"vehicle {vehicle.name!r}",
-                        upload_deadline_s=settings.upload_deadline_s)
+                        upload_deadline_s=settings.upload_deadline_s, on_change=_saver(store, settings.data_dir))
         s.log = settings.data_dir / "intercepts" / f"{s.id}.mcap"
+        s.on_change(s)  # the row exists before the 201
         registry.sessions[s.id] = s.start()
-    return s.state()
+    return _live(s, settings.data_dir)
+
+
+@router.get("", dependencies=[Depends(require("viewer"))])
+def list_intercepts(store: StoreDep, registry: Registry, offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
+                    limit: Annotated[int, Query(ge=1, le=100)] = 20) -> dict[str, Any]:
+    """Every interception the index holds, oldest first (summaries: phase, re-plans, log path)."""
+    total, items = store.list_intercepts(offset, limit)
+    for it in items:
+        if it["phase"] not in FINAL and it["id"] not in registry.sessions:
+            it["phase"] = "interrupted"
+    return {"items": items, "total": total, "offset": offset, "limit": limit}
 
 
 @router.get("/{intercept_id}", dependencies=[Depends(require("viewer"))])
-def get_intercept(intercept_id: str, registry: Registry) -> dict[str, Any]:
-    return _session(registry, intercept_id).state()
+def get_intercept(intercept_id: str, registry: Registry, store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
+    s = registry.sessions.get(intercept_id)
+    return _live(s, settings.data_dir) if s is not None else _stored(store, registry, intercept_id)[0]
+
+
+@router.get("/{intercept_id}/plans", dependencies=[Depends(require("viewer"))])
+def get_intercept_plans(intercept_id: str, registry: Registry, store: StoreDep) -> list[dict[str, Any]]:
+    """Every mission's plan, in order: index, reason, loop-clock time it became active, the plan document."""
+    s = registry.sessions.get(intercept_id)
+    return list(s.plans) if s is not None else _stored(store, registry, intercept_id)[1]
 
 
 @router.post("/{intercept_id}/observations", status_code=202, dependencies=[Depends(require("operator"))])
@@ -131,9 +190,12 @@ def post_observations(intercept_id: str, body: Annotated[Observation | list[Obse
 
 
 @router.post("/{intercept_id}/abort", status_code=202, dependencies=[Depends(require("operator"))])
-def abort_intercept(intercept_id: str, registry: Registry) -> dict[str, Any]:
+def abort_intercept(intercept_id: str, registry: Registry,
+                    body: Annotated[AbortRequest | None, Body()] = None) -> dict[str, Any]:
+    """Stop the loop and leave the vehicle loitering clear of every airspace, or in RTL (the session's
+    `abort` option unless `action` says otherwise); the state says what was done once it ends."""
     s = _session(registry, intercept_id)
-    s.abort()
+    s.abort(body.action if body is not None else None)
     return s.state()
 
 
