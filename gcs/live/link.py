@@ -42,6 +42,7 @@ class MavlinkLink:
         self._now: float | None = None
         self._state: VehicleState | None = None
         self._armed = False
+        self._mode: int | None = None
         self._airspeed = None
         self._wind: tuple[float, float] | None = None
         self._hud = self._wind_msg = None
@@ -80,6 +81,7 @@ class MavlinkLink:
                 self._air.append(_air_sample(msg, self._hud, self._wind_msg))
         elif kind == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
             self._armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            self._mode = msg.custom_mode
         elif kind == "VFR_HUD":
             self._airspeed, self._hud = float(msg.airspeed), msg
         elif kind == "WIND":
@@ -150,12 +152,15 @@ class MavlinkLink:
             v.deadline = None
 
     def activate(self, mission: Mission, first: bool, first_seq: int) -> None:
-        """Start the first mission; later ones by MISSION_SET_CURRENT. Returns once MISSION_CURRENT
-        shows the new path's first navigation item."""
+        """Start the first mission (AUTO, arm, MISSION_START); later ones, and a first one replacing
+        a mission the vehicle already flies armed in AUTO, by MISSION_SET_CURRENT. Returns once
+        MISSION_CURRENT shows the new path's first navigation item."""
         nav = next(i.seq for i in mission.items if i.seq >= first_seq and i.command <= NAV_LAST)
         # Any report of the item counts: a short first leg may be done (and the next item
         # current) before the first poll here, or even while start() waits for its acks.
         self.mission_seq, self._current_seen = None, set()
+        if first and self._armed and self._mode == self.vehicle.profile.auto_mode:
+            first = False  # already flying a mission: replace it in flight like any later one
         if first:
             self.vehicle.start()
         deadline = time.monotonic() + ACTIVATE_TIMEOUT_S

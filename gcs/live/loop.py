@@ -240,7 +240,7 @@ class InterceptLoop:
             hdg = state.course_deg
         tgt = self.estimate.predict(t_a)
         scn = {"frame": "wgs84", "mode": self.opt.mode, "time_budget_s": self.opt.time_budget_s,
-               "pursuer": {"lat": lat, "lon": lon, "alt_m": max(0.0, round(state.alt_m, 1)), "heading_deg": hdg,
+               "pursuer": {"lat": lat, "lon": lon, "alt_m": max(0.0, float(round(state.alt_m))), "heading_deg": hdg,
                            "speed_mps": self._speed, "min_turn_radius_m": self.opt.min_turn_radius_m},
                "target": {"lat": tgt.lat, "lon": tgt.lon, "heading_deg": tgt.heading_deg,
                           "speed_mps": min(tgt.speed_mps, 1000.0)},
