@@ -24,6 +24,10 @@ estimate has sharpened (position sigma at the intercept halved, from above the
 threshold); never within `min_interval_s` of the last activation or when the intercept
 is nearer than `cutoff_s` plus twice the latency; never with a plan that failed
 verification. Every check is recorded with its reason.
+
+The planned speed is true airspeed (the vehicle's EAS times the EAS2TAS ratio the link
+measures, `Link.air`), commanded as EAS by the mission builder with the same ratio. An
+abort leaves the vehicle loitering clear of every airspace or in RTL (`leave`, abort.py).
 """
 from __future__ import annotations
 

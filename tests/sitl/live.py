@@ -83,7 +83,12 @@ class LiveFlight:
     replans: int
     latencies_s: list[float]
     observations: dict
-    eas2tas: list = field(default_factory=list)
+    uploads: list = field(default_factory=list)  # the loop's /live/upload records
+    decisions: list = field(default_factory=list)  # its /live/decision records
+
+    @property
+    def eas2tas(self) -> list:
+        return [u.eas2tas for u in self.uploads]
 
     def line(self) -> str:
         return (f"{self.outcome}: closest {self.closest_m:.1f} m, re-plans {self.replans}, observation-to-active "
@@ -96,7 +101,8 @@ def _place(lat: float, lon: float, course: float, ahead: float, right: float) ->
     return float(lat2), float(lon2)
 
 
-def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0) -> LiveFlight:
+def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0, replan: bool = True) -> LiveFlight:
+    """Fly the case with the loop (`replan=False`: its first plan only, never replaced)."""
     wait_ready(sitl)
     take_off(sitl, FlightSetup())
     track: list[tuple[float, float, float]] = []
@@ -127,18 +133,21 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         feed = ScriptedFeed(script, s.t, seed)
         airspaces = [dict(zip(("lat", "lon"), _place(s.lat, s.lon, course, a, r)), radius_m=rad, name=f"a{i}")
                      for i, (a, r, rad) in enumerate(case.airspaces)]
-        uploads = []
+        uploads, decisions = [], []
 
         class Capture:
             def write(self, topic, record, t_ns=None):
                 if topic == "/live/upload":
                     uploads.append(record)
+                elif topic == "/live/decision":
+                    decisions.append(record)
 
             def plan(self, plan):
                 pass
 
-        loop = InterceptLoop(link, feed, airspaces, LoopOptions(min_turn_radius_m=TURN_RADIUS_M,
-                                                                timeout_s=timeout_s), recorder=Capture())
+        opts = LoopOptions(min_turn_radius_m=TURN_RADIUS_M, timeout_s=timeout_s,
+                           threshold_m=None if replan else math.inf)
+        loop = InterceptLoop(link, feed, airspaces, opts, recorder=Capture())
         outcome = loop.run()
         end = link.now() + 15.0  # the closest approach may come just after the intercept item
         while link.now() < end:
@@ -163,7 +172,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
     clearance = {a["name"]: min(_dist(la, lo, a["lat"], a["lon"]) for _, la, lo in track if _ >= feed.t0)
                  - a["radius_m"] for a in airspaces}
     return LiveFlight(outcome, closest, when, clearance, loop.status.replans, list(loop.status.latencies),
-                      loop.gate.counts(), [u.eas2tas for u in uploads])
+                      loop.gate.counts(), uploads, decisions)
 
 
 def _rel(feed: ScriptedFeed, t: float, lat: float, lon: float) -> tuple[float, float]:
