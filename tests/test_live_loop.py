@@ -255,3 +255,31 @@ def test_the_loop_plans_true_airspeed_and_commands_it_with_the_measured_eas2tas(
         assert u.eas2tas["ratio"] == pytest.approx(k, abs=0.01)
         speed = next(i for i in m.items if i.command == 178).param2  # DO_CHANGE_SPEED
         assert speed == pytest.approx(22.0, abs=0.1)  # TAS / k: the EAS the vehicle flew
+
+
+def test_the_loop_plans_in_the_wind_the_vehicle_reports_and_times_the_path_through_it():
+    link = ScriptedLink()
+    state = link.state
+
+    def windy():
+        s = state()
+        s.wind_from_deg, s.wind_mps = 270.0, 6.0  # from the west: the vehicle flies a crosswind
+        return s
+
+    link.state = windy
+    loop = InterceptLoop(link, None, [], LoopOptions())
+    for _ in range(5):
+        link.advance(1.0)
+        loop.take(link.t)
+    scn, _, _ = loop.scenario(link.t)
+    assert scn["wind"] == {"speed_mps": 6.0, "from_deg": 270.0}
+    assert loop.replan(link.t, "first plan")
+    plan = loop.active.plan
+    assert plan.wind is not None and plan.verification.ok
+    # Progress is timed with the plan's own segment times, which the wind makes differ from
+    # distance / airspeed; at the start the time to go is the planned intercept time.
+    path = loop.active.path
+    assert path.time_to_intercept(0.0) == pytest.approx(plan.intercept.time_s, abs=0.05)
+    assert abs(path.intercept_s / plan.pursuer.speed_mps - plan.intercept.time_s) > 1.0
+    loop.opt.wind = False
+    assert "wind" not in loop.scenario(link.t)[0]

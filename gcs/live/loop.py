@@ -50,6 +50,9 @@ from gcs.session import records as rec_models
 from gcs.session.log import location_fix
 
 
+WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
+
+
 @dataclass
 class VehicleState:
     t: float
@@ -114,6 +117,7 @@ class LoopOptions:
     filter: FilterOptions = field(default_factory=FilterOptions)
     max_target_speed_mps: float = 150.0
     stale_s: float = 30.0
+    wind: bool = True  # plan in the wind the vehicle reports (WIND), when it reports one
     abort: str = "loiter"  # or "rtl" (gcs/live/abort.py)
     loiter_radius_m: float | None = None  # the abort loiter's radius; default R_min
 
@@ -249,6 +253,10 @@ class InterceptLoop:
                "target": {"lat": tgt.lat, "lon": tgt.lon, "heading_deg": tgt.heading_deg,
                           "speed_mps": min(tgt.speed_mps, 1000.0)},
                "airspaces": self.airspaces}
+        if self.opt.wind and state.wind_mps is not None and state.wind_mps >= WIND_MIN_MPS:
+            # The vehicle's own estimate (WIND): the planner times every segment through it,
+            # and the pursuer's speed and heading are then air-relative (docs/planner.md "Wind").
+            scn["wind"] = {"speed_mps": round(state.wind_mps, 2), "from_deg": round(state.wind_from_deg % 360.0, 1)}
         for key in ("safety_margin_m", "exit_leg_m"):
             if getattr(self.opt, key) is not None:
                 scn[key] = getattr(self.opt, key)
@@ -357,7 +365,11 @@ class InterceptLoop:
         radius = self.opt.loiter_radius_m or self.opt.min_turn_radius_m
         margin = self.opt.safety_margin_m if self.opt.safety_margin_m is not None else \
             default_margin(self.opt.min_turn_radius_m)
-        g = Geometry(state.lat, state.lon, state.course_deg, self.airspaces, self.opt.min_turn_radius_m, margin)
+        # A turn at R_min through the air is up to ((Va + W) / Va)^2 wider over the ground (the
+        # planner's rule, docs/planner.md "Wind").
+        va, w = plan.pursuer.speed_mps, (state.wind_mps or 0.0) if self.opt.wind else 0.0
+        r_turn = self.opt.min_turn_radius_m * ((va + w) / va) ** 2 if va > w else self.opt.min_turn_radius_m
+        g = Geometry(state.lat, state.lon, state.course_deg, self.airspaces, r_turn, margin)
         refused = ""
         if action == "rtl":
             home = self.link.home()
@@ -416,6 +428,7 @@ def options_from_record(d: dict) -> LoopOptions:
     def num(v):
         return float(v) if v in ("inf", "-inf", "nan") else v
     d = {k: num(v) for k, v in d.items()}
+    d.setdefault("wind", False)  # a log from before the loop planned in wind
     return LoopOptions(**{**d, "filter": FilterOptions(**{k: num(v) for k, v in d["filter"].items()})})
 
 

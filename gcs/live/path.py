@@ -24,15 +24,21 @@ class PlanPath:
         self.frame = Frame.from_doc(plan.frame)
         unit = self.frame.unit_m
         parts, intercept_s, s = [], None, 0.0
+        bounds_s, bounds_t = [0.0], [plan.segments[0].t_start]
         for seg in plan.segments:
             if seg.role == "exit" and intercept_s is None:
                 intercept_s = s
             parts.append(densify.segment(seg, densify.count(seg.length * unit, STEP_M)))
             s += seg.length * unit
+            bounds_s.append(s)
+            bounds_t.append(seg.t_end)
         self.points = densify.join(parts)  # plane units
         steps = np.hypot(*np.diff(self.points, axis=0).T) * unit
         self.s = np.concatenate([[0.0], np.cumsum(steps)])  # metres along the path
         self.intercept_s = float(self.s[-1] if intercept_s is None else intercept_s)
+        # Planned time along the path, linear within each segment: in wind the ground speed
+        # differs from segment to segment (and along an arc), so time is not distance / speed.
+        self._bounds = (np.array(bounds_s), np.array(bounds_t))
         self.speed_mps = plan.pursuer.speed_mps
 
     @property
@@ -62,8 +68,12 @@ class PlanPath:
         az, _, _ = GEOD.inv(lon, lat, lon2, lat2)
         return lat, lon, float(az % 360.0)
 
+    def time_at(self, s: float) -> float:
+        """Planned time (s from the plan's start) at `s` metres along the path."""
+        return float(np.interp(s, *self._bounds))
+
     def time_to_intercept(self, s: float) -> float:
-        return max(0.0, self.intercept_s - s) / self.speed_mps
+        return max(0.0, self.time_at(self.intercept_s) - self.time_at(s))
 
 
 def extrapolate_straight(lat: float, lon: float, heading_deg: float, speed_mps: float, dt: float) -> tuple[float, float]:
