@@ -80,6 +80,7 @@ class LiveFlight:
     closest_m: float
     closest_t: float
     clearance_m: dict[str, float]  # least distance outside each airspace's radius
+    clearance_t: dict[str, tuple]  # when that was: (vehicle time, mission item then)
     replans: int
     latencies_s: list[float]
     observations: dict
@@ -93,7 +94,8 @@ class LiveFlight:
     def line(self) -> str:
         return (f"{self.outcome}: closest {self.closest_m:.1f} m, re-plans {self.replans}, observation-to-active "
                 f"{min(self.latencies_s):.2f}-{max(self.latencies_s):.2f} s, clearance "
-                + ", ".join(f"{k} {v:.0f} m" for k, v in self.clearance_m.items()))
+                + ", ".join(f"{k} {v:.0f} m (t={self.clearance_t[k][0]:.0f} s, item {self.clearance_t[k][1]})"
+                            for k, v in self.clearance_m.items()))
 
 
 def _place(lat: float, lon: float, course: float, ahead: float, right: float) -> tuple[float, float]:
@@ -106,10 +108,16 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
     wait_ready(sitl)
     take_off(sitl, FlightSetup())
     track: list[tuple[float, float, float]] = []
+    items: list[int] = [0]  # the mission item current at each track point
 
     def record(direction, msg):
-        if direction == "rx" and msg.get_type() == "GLOBAL_POSITION_INT" and msg.get_srcSystem() == 1:
+        if direction != "rx" or msg.get_srcSystem() != 1:
+            return
+        if msg.get_type() == "GLOBAL_POSITION_INT":
             track.append((msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7))
+            items.append(items[-1])
+        elif msg.get_type() == "MISSION_CURRENT":
+            items[-1] = msg.seq
 
     # The monitor link is read all along (SITL stalls when a link's output is not read).
     stop = threading.Event()
@@ -169,9 +177,13 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         m = math.hypot(a[0] + k * d[0], a[1] + k * d[1])
         if m < closest:
             closest, when = m, t1 + k * (t2 - t1)
-    clearance = {a["name"]: min(_dist(la, lo, a["lat"], a["lon"]) for _, la, lo in track if _ >= feed.t0)
-                 - a["radius_m"] for a in airspaces}
-    return LiveFlight(outcome, closest, when, clearance, loop.status.replans, list(loop.status.latencies),
+    clearance, clearance_t = {}, {}
+    for a in airspaces:
+        d, t, item = min((_dist(la, lo, a["lat"], a["lon"]) - a["radius_m"], t, items[i + 1])
+                         for i, (t, la, lo) in enumerate(track) if t >= feed.t0)
+        clearance[a["name"]], clearance_t[a["name"]] = d, (t, item)
+    return LiveFlight(outcome, closest, when, clearance, clearance_t, loop.status.replans,
+                      list(loop.status.latencies),
                       loop.gate.counts(), uploads, decisions)
 
 
