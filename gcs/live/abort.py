@@ -117,11 +117,12 @@ def rtl_blocked(g: Geometry, home_lat: float, home_lon: float, loiter_radius_m: 
     return None
 
 
-def loiter_mission(home: MissionItem, where: Where, alt_rel_m: float, radius_m: float, profile: str) -> Mission:
-    """Home, then one NAV_LOITER_UNLIM (clockwise) at `where`."""
+def loiter_mission(home: MissionItem, where: Where, alt_rel_m: float, commanded_m: float, flown_m: float,
+                   profile: str) -> Mission:
+    """Home, then one NAV_LOITER_UNLIM (clockwise) at `where`, commanded so that it flies `flown_m`."""
     loiter = MissionItem(1, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0.0, 0.0,
-                         f32(float(round(radius_m))), 0.0, round(where.lat * 1e7), round(where.lon * 1e7),
-                         f32(alt_rel_m))
-    report = [f"abort: NAV_LOITER_UNLIM radius {round(radius_m)} m at {where.lat:.6f}, {where.lon:.6f}, "
+                         f32(commanded_m), 0.0, round(where.lat * 1e7), round(where.lon * 1e7), f32(alt_rel_m))
+    commanded = f" (commanded {commanded_m:.0f} m)" if round(commanded_m) != round(flown_m) else ""
+    report = [f"abort: NAV_LOITER_UNLIM radius {flown_m:.0f} m{commanded} at {where.lat:.6f}, {where.lon:.6f}, "
               f"{where.clearance_m:.0f} m beyond every airspace's radius and margin"]
     return Mission([replace(home, seq=0), loiter], report, "loiter", profile)

@@ -43,6 +43,7 @@ from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
 from gcs.mavlink.airdata import AirspeedRatio
 from gcs.mavlink.mission import Mission, build_fence, build_mission
+from gcs.mavlink.profiles import get_profile
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_margin, parse_scenario
@@ -381,7 +382,14 @@ class InterceptLoop:
         where = clear_loiter(g, radius)
         if where is None:
             return refused + "no clear loiter near the vehicle: the mission stays (it ends in the planner's clear loiter)"
-        leave = loiter_mission(mission.items[0], where, float(plan.pursuer.alt_m), radius, self.opt.profile)
+        # ArduPlane flies a loiter radius scaled with altitude (EAS2TAS^2 unless NAVL1_LIM_BANK):
+        # commanded so that the circle flown is the one checked, as the mission builder does.
+        alt = float(plan.pursuer.alt_m)
+        prof = get_profile(self.opt.profile, lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m,
+                           eas2tas=mission.eas2tas.ratio if mission.eas2tas else None)
+        scale = prof.flown_radius(radius, alt, mission.airspeed_mps or va) / radius
+        leave = loiter_mission(mission.items[0], where, alt, max(1.0, float(round(radius / scale))), radius,
+                               self.opt.profile)
         self._write("/mission", rec_models.MissionRecord.of(leave))
         self.link.upload(leave, None)
         self.link.activate(leave, False, 1)

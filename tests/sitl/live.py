@@ -84,6 +84,7 @@ class LiveFlight:
     replans: int
     latencies_s: list[float]
     observations: dict
+    winds: list = field(default_factory=list)  # the wind each plan was made in (None: still air)
     uploads: list = field(default_factory=list)  # the loop's /live/upload records
     decisions: list = field(default_factory=list)  # its /live/decision records
 
@@ -103,10 +104,12 @@ def _place(lat: float, lon: float, course: float, ahead: float, right: float) ->
     return float(lat2), float(lon2)
 
 
-def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0, replan: bool = True) -> LiveFlight:
-    """Fly the case with the loop (`replan=False`: its first plan only, never replaced)."""
+def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0, replan: bool = True,
+             setup: FlightSetup | None = None) -> LiveFlight:
+    """Fly the case with the loop (`replan=False`: its first plan only, never replaced); `setup`
+    sets SITL's wind and parameters (tests/sitl/harness.py)."""
     wait_ready(sitl)
-    take_off(sitl, FlightSetup())
+    take_off(sitl, setup or FlightSetup())
     track: list[tuple[float, float, float]] = []
     items: list[int] = [0]  # the mission item current at each track point
 
@@ -141,7 +144,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         feed = ScriptedFeed(script, s.t, seed)
         airspaces = [dict(zip(("lat", "lon"), _place(s.lat, s.lon, course, a, r)), radius_m=rad, name=f"a{i}")
                      for i, (a, r, rad) in enumerate(case.airspaces)]
-        uploads, decisions = [], []
+        uploads, decisions, winds = [], [], []
 
         class Capture:
             def write(self, topic, record, t_ns=None):
@@ -151,7 +154,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                     decisions.append(record)
 
             def plan(self, plan):
-                pass
+                winds.append(None if plan.wind is None else (plan.wind.speed_mps, plan.wind.from_deg))
 
         opts = LoopOptions(min_turn_radius_m=TURN_RADIUS_M, timeout_s=timeout_s,
                            threshold_m=None if replan else math.inf)
@@ -183,8 +186,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                          for i, (t, la, lo) in enumerate(track) if t >= feed.t0)
         clearance[a["name"]], clearance_t[a["name"]] = d, (t, item)
     return LiveFlight(outcome, closest, when, clearance, clearance_t, loop.status.replans,
-                      list(loop.status.latencies),
-                      loop.gate.counts(), uploads, decisions)
+                      list(loop.status.latencies), loop.gate.counts(), winds, uploads, decisions)
 
 
 def _rel(feed: ScriptedFeed, t: float, lat: float, lon: float) -> tuple[float, float]:
