@@ -46,7 +46,8 @@ def register(sub):
     p.add_argument("--turn-radius", type=options.bounded(1.0, 100000.0), default=100.0, metavar="M",
                    help="the pursuer's minimum turn radius to plan with (default 100 m)")
     p.add_argument("--speed", type=options.bounded(0.1, 1000.0), default=None, metavar="M/S",
-                   help="planned ground speed (default: the vehicle's airspeed, else ground speed, at the start)")
+                   help="planned true airspeed (default: the vehicle's airspeed x EAS2TAS, else ground speed, "
+                        "at the start)")
     p.add_argument("--threshold", type=options.positive, default=None, metavar="M",
                    help="re-plan when the predicted intercept drifts further (default turn radius / 4)")
     p.add_argument("--min-interval", type=options.positive, default=8.0, metavar="S",

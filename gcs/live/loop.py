@@ -381,7 +381,8 @@ class InterceptLoop:
             refused = f"RTL refused: {why}; "
         where = clear_loiter(g, radius)
         if where is None:
-            return refused + "no clear loiter near the vehicle: the mission stays (it ends in the planner's clear loiter)"
+            return refused + ("no clear loiter near the vehicle: the mission stays (it ends in the planner's "
+                              "clear loiter)")
         # ArduPlane flies a loiter radius scaled with altitude (EAS2TAS^2 unless NAVL1_LIM_BANK):
         # commanded so that the circle flown is the one checked, as the mission builder does.
         alt = float(plan.pursuer.alt_m)
