@@ -87,6 +87,10 @@ class LiveFlight:
     winds: list = field(default_factory=list)  # the wind each plan was made in (None: still air)
     uploads: list = field(default_factory=list)  # the loop's /live/upload records
     decisions: list = field(default_factory=list)  # its /live/decision records
+    reason: str = ""  # the loop's last status reason
+    t_end: float = 0.0  # vehicle time the loop ended
+    missions: list = field(default_factory=list)  # every mission it uploaded (an abort's last)
+    after: list = field(default_factory=list)  # (t, lat, lon, mission item) after the loop ended
 
     @property
     def eas2tas(self) -> list:
@@ -105,9 +109,12 @@ def _place(lat: float, lon: float, course: float, ahead: float, right: float) ->
 
 
 def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0, replan: bool = True,
-             setup: FlightSetup | None = None) -> LiveFlight:
+             setup: FlightSetup | None = None, abort_after_s: float | None = None,
+             watch_s: float = 15.0) -> LiveFlight:
     """Fly the case with the loop (`replan=False`: its first plan only, never replaced); `setup`
-    sets SITL's wind and parameters (tests/sitl/harness.py)."""
+    sets SITL's wind and parameters (tests/sitl/harness.py). `abort_after_s`: abort the loop
+    that long after it starts (its `abort` option). The track is kept for `watch_s` after the
+    loop ends."""
     wait_ready(sitl)
     take_off(sitl, setup or FlightSetup())
     track: list[tuple[float, float, float]] = []
@@ -144,7 +151,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         feed = ScriptedFeed(script, s.t, seed)
         airspaces = [dict(zip(("lat", "lon"), _place(s.lat, s.lon, course, a, r)), radius_m=rad, name=f"a{i}")
                      for i, (a, r, rad) in enumerate(case.airspaces)]
-        uploads, decisions, winds = [], [], []
+        uploads, decisions, winds, missions = [], [], [], []
 
         class Capture:
             def write(self, topic, record, t_ns=None):
@@ -152,15 +159,20 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                     uploads.append(record)
                 elif topic == "/live/decision":
                     decisions.append(record)
+                elif topic == "/mission":
+                    missions.append(record)
 
             def plan(self, plan):
                 winds.append(None if plan.wind is None else (plan.wind.speed_mps, plan.wind.from_deg))
 
         opts = LoopOptions(min_turn_radius_m=TURN_RADIUS_M, timeout_s=timeout_s,
                            threshold_m=None if replan else math.inf)
-        loop = InterceptLoop(link, feed, airspaces, opts, recorder=Capture())
+        t_abort = None if abort_after_s is None else s.t + abort_after_s
+        loop = InterceptLoop(link, feed, airspaces, opts, recorder=Capture(),
+                             abort=lambda: t_abort is not None and link.now() > t_abort)
         outcome = loop.run()
-        end = link.now() + 15.0  # the closest approach may come just after the intercept item
+        t_end = link.now()
+        end = t_end + watch_s  # the closest approach may come just after the intercept item
         while link.now() < end:
             link.poll(0.05)
             feed.due(link.now())
@@ -186,7 +198,9 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                          for i, (t, la, lo) in enumerate(track) if t >= feed.t0)
         clearance[a["name"]], clearance_t[a["name"]] = d, (t, item)
     return LiveFlight(outcome, closest, when, clearance, clearance_t, loop.status.replans,
-                      list(loop.status.latencies), loop.gate.counts(), winds, uploads, decisions)
+                      list(loop.status.latencies), loop.gate.counts(), winds, uploads, decisions,
+                      reason=loop.status.reason, t_end=t_end, missions=missions,
+                      after=[(t, la, lo, items[i + 1]) for i, (t, la, lo) in enumerate(track) if t >= t_end])
 
 
 def _rel(feed: ScriptedFeed, t: float, lat: float, lon: float) -> tuple[float, float]:
