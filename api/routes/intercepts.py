@@ -73,6 +73,7 @@ class InterceptOptions(BaseModel):
     min_interval_s: float = Field(8.0, gt=0, le=3600)
     timeout_s: float = Field(900.0, gt=0, le=86400)
     fence: bool = True
+    wind: bool = Field(True, description="plan in the wind the vehicle reports (WIND), when it reports one")
     abort: Literal["loiter", "rtl"] = Field("loiter", description="what an abort leaves the vehicle doing: a loiter "
                                             "clear of every airspace, or RTL when the way home is clear")
     loiter_radius_m: float | None = Field(None, ge=1, le=10000, description="the abort loiter's radius "
@@ -140,7 +141,7 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
     o = body.options
     opts = LoopOptions(min_turn_radius_m=o.min_turn_radius_m, speed_mps=o.speed_mps, threshold_m=o.threshold_m,
                        min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode,
-                       abort=o.abort, loiter_radius_m=o.loiter_radius_m)
+                       wind=o.wind, abort=o.abort, loiter_radius_m=o.loiter_radius_m)
     with registry.lock:
         if registry.running() >= MAX_SESSIONS:
             raise TooManyRequestsError(f"{MAX_SESSIONS} interceptions are running; abort one first")

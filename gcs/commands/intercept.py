@@ -55,6 +55,7 @@ def register(sub):
     p.add_argument("--upload-deadline", type=options.positive, default=None, metavar="S",
                    help="each mission upload (with its read-back) must end within S seconds")
     p.add_argument("--no-fence", action="store_true", help="do not upload the airspaces as a fence")
+    p.add_argument("--no-wind", action="store_true", help="plan in still air even when the vehicle reports a wind")
     p.add_argument("--abort", choices=ACTIONS, default="loiter",
                    help="on Ctrl-C: loiter clear of every airspace (default), or RTL when the way home is clear")
     p.add_argument("--loiter-radius", type=options.bounded(1.0, 10000.0), default=None, metavar="M",
@@ -128,7 +129,7 @@ def run(args) -> int:
     source = TrackSource(read_track(args.track)) if args.track else None
     opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
                        min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
-                       abort=args.abort, loiter_radius_m=args.loiter_radius)
+                       wind=not args.no_wind, abort=args.abort, loiter_radius_m=args.loiter_radius)
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
         link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec, upload_deadline_s=args.upload_deadline)
