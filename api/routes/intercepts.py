@@ -3,8 +3,8 @@
 Running sessions live in the process (`app.state.intercepts`); every one is also a row
 of the service's index (api/store.py: state, plans, log path), saved whenever its phase,
 re-plan count or error changes, so they are listed and read after a restart. A row
-whose last phase was not final and that no session here is running was interrupted (the
-service stopped). Each session's MCAP log is DATA_DIR/intercepts/ID.mcap and replays
+whose last phase was not final, that no session here is running and whose log no other
+server process is writing was interrupted (the service stopped). Each session's MCAP log is DATA_DIR/intercepts/ID.mcap and replays
 with `gcs replay`.
 """
 from __future__ import annotations
@@ -24,6 +24,7 @@ from gcs.live.loop import LoopOptions
 from gcs.live.observations import Observation
 from gcs.live.session import LiveSession
 from gcs.scenario import GeoAirspace, MAX_AIRSPACES
+from gcs.session.log import being_written
 
 from ..auth import require
 from ..deps import SettingsDep, StoreDep
@@ -123,9 +124,16 @@ def _saver(store: Store, data_dir):
     return save
 
 
-def _stored(store: Store, registry: Intercepts, intercept_id: str) -> tuple[dict, list]:
+def _interrupted(row: dict, registry: Intercepts, data_dir) -> bool:
+    """Left unfinished by a service that stopped: not final, not running here, and its log not being
+    written by another server process sharing the data dir."""
+    return row["phase"] not in FINAL and row["id"] not in registry.sessions and not (
+        row.get("log") and being_written(data_dir / row["log"]))
+
+
+def _stored(store: Store, registry: Intercepts, intercept_id: str, data_dir) -> tuple[dict, list]:
     state, plans = store.get_intercept(intercept_id)
-    if state["phase"] not in FINAL and intercept_id not in registry.sessions:
+    if _interrupted(state, registry, data_dir):
         state = {**state, "phase": "interrupted", "reason": f"the service stopped while it was {state['phase']}"}
     return state, plans
 
@@ -156,12 +164,13 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
 
 
 @router.get("", dependencies=[Depends(require("viewer"))])
-def list_intercepts(store: StoreDep, registry: Registry, offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
+def list_intercepts(store: StoreDep, registry: Registry, settings: SettingsDep,
+                    offset: Annotated[int, Query(ge=0, le=2**62)] = 0,
                     limit: Annotated[int, Query(ge=1, le=100)] = 20) -> dict[str, Any]:
     """Every interception the index holds, oldest first (summaries: phase, re-plans, log path)."""
     total, items = store.list_intercepts(offset, limit)
     for it in items:
-        if it["phase"] not in FINAL and it["id"] not in registry.sessions:
+        if _interrupted(it, registry, settings.data_dir):
             it["phase"] = "interrupted"
     return {"items": items, "total": total, "offset": offset, "limit": limit}
 
@@ -169,14 +178,15 @@ def list_intercepts(store: StoreDep, registry: Registry, offset: Annotated[int, 
 @router.get("/{intercept_id}", dependencies=[Depends(require("viewer"))])
 def get_intercept(intercept_id: str, registry: Registry, store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
     s = registry.sessions.get(intercept_id)
-    return _live(s, settings.data_dir) if s is not None else _stored(store, registry, intercept_id)[0]
+    return _live(s, settings.data_dir) if s is not None else _stored(store, registry, intercept_id,
+                                                                     settings.data_dir)[0]
 
 
 @router.get("/{intercept_id}/plans", dependencies=[Depends(require("viewer"))])
 def get_intercept_plans(intercept_id: str, registry: Registry, store: StoreDep) -> list[dict[str, Any]]:
     """Every mission's plan, in order: index, reason, loop-clock time it became active, the plan document."""
     s = registry.sessions.get(intercept_id)
-    return list(s.plans) if s is not None else _stored(store, registry, intercept_id)[1]
+    return list(s.plans) if s is not None else store.get_intercept(intercept_id)[1]
 
 
 @router.post("/{intercept_id}/observations", status_code=202, dependencies=[Depends(require("operator"))])
