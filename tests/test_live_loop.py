@@ -9,6 +9,7 @@ from gcs.cli import main
 from gcs.errors import VerificationError
 from gcs.live.loop import InterceptLoop, LoopOptions, VehicleState
 from gcs.live.observations import Observation
+from gcs.live.path import ground_distance
 from gcs.mavlink.airdata import resolve
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -283,3 +284,28 @@ def test_the_loop_plans_in_the_wind_the_vehicle_reports_and_times_the_path_throu
     assert abs(path.intercept_s / plan.pursuer.speed_mps - plan.intercept.time_s) > 1.0
     loop.opt.wind = False
     assert "wind" not in loop.scenario(link.t)[0]
+
+
+def test_a_vehicle_off_its_path_is_replanned_from_where_it_is_even_near_the_intercept():
+    """ArduPlane may fly a loiter's circle once more: off its path by more than R_min / 2, the
+    vehicle's progress says nothing about its arrival, so the cutoff does not hold it to the
+    mission, and the next plan starts from its own position and course."""
+    link, loop = _started(fixes=30, confirm=1, min_interval_s=0.001, cutoff_s=1e6)
+    on_path = link.state
+
+    def off():
+        s = on_path()
+        lat, lon = offset(22.0 * link.t, -300.0)  # 300 m west of where it should be (the path bends east)
+        s.lat, s.lon = lat, lon
+        return s
+
+    loop.estimate.x[2] += 10.0  # a large drift
+    assert "too close to replace the mission" in loop.check(link.t)[1]  # on its path: the cutoff holds
+    link.state = off
+    link.t += 1.0
+    action, reason = loop.check(link.t)
+    assert action == "replan" and reason.startswith("off its path by 3"), reason
+    scn, _, _ = loop.scenario(link.t)
+    here = link.state()
+    ahead = ground_distance(here.lat, here.lon, scn["pursuer"]["lat"], scn["pursuer"]["lon"])
+    assert ahead == pytest.approx(22.0 * loop.latency_s, abs=1.0) and scn["pursuer"]["heading_deg"] == 0.0

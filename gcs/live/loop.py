@@ -197,7 +197,11 @@ class InterceptLoop:
         if self.active is None:
             return self._decided(now, "replan", "first plan", {})
         a = self.active
-        a.s, _ = a.path.locate(state.lat, state.lon, near_s=a.s)
+        a.s, off = a.path.locate(state.lat, state.lon, near_s=a.s)
+        # Off its path by more than half a turn radius the vehicle is not flying the mission as
+        # planned (ArduPlane may fly a loiter's circle once more before it exits): its progress
+        # says nothing about its arrival, so the cutoff below does not hold it to that mission.
+        lost = off > self.opt.min_turn_radius_m / 2
         tti = a.path.time_to_intercept(a.s)
         t_arrive = now + tti
         pred = self.estimate.predict(t_arrive)
@@ -205,7 +209,7 @@ class InterceptLoop:
         sigma = pred.position_sigma_m
         self.status.drift_m, self.status.time_to_intercept_s = drift, tti
         extra = {"drift_m": round(drift, 2), "time_to_intercept_s": round(tti, 2), "sigma_m": round(sigma, 2)}
-        if tti < self.opt.cutoff_s + 2 * self.latency_s:
+        if tti < self.opt.cutoff_s + 2 * self.latency_s and not lost:
             return self._decided(now, "skip" if drift > self.threshold_m else "hold",
                                  f"intercept in {tti:.1f} s: too close to replace the mission", extra)
         why = None
@@ -215,6 +219,8 @@ class InterceptLoop:
         self._over = self._over + 1 if drift > bar else 0
         if self._over >= self.opt.confirm:
             why = f"predicted intercept drifted {drift:.1f} m (threshold {bar:.1f} m)"
+            if lost:
+                why = f"off its path by {off:.0f} m; {why}"
         elif a.sigma_m > self.threshold_m and sigma < a.sigma_m / 2:
             why = f"estimate sharpened: sigma at intercept {sigma:.1f} m, was {a.sigma_m:.1f} m"
         if why is None:
@@ -241,10 +247,10 @@ class InterceptLoop:
             self._speed = round(state.airspeed_mps * air.ratio if state.airspeed_mps else state.groundspeed, 2)
         if not state.armed:
             lat, lon, hdg = state.lat, state.lon, state.course_deg  # held until started
-        elif self.active is not None:
-            s, _ = self.active.path.locate(state.lat, state.lon, near_s=self.active.s)
-            lat, lon, hdg = self.active.path.at(s + state.groundspeed * lead)
-        else:
+        elif self.active is not None and (here := self.active.path.locate(
+                state.lat, state.lon, near_s=self.active.s))[1] <= self.opt.min_turn_radius_m / 2:
+            lat, lon, hdg = self.active.path.at(here[0] + state.groundspeed * lead)
+        else:  # before the first plan, or off the path it was given: along its own course
             lat, lon = extrapolate_straight(state.lat, state.lon, state.course_deg, state.groundspeed, lead)
             hdg = state.course_deg
         tgt = self.estimate.predict(t_a)

@@ -30,6 +30,9 @@ from .harness import FlightSetup, take_off, wait_ready
 from .process import Sitl
 
 TURN_RADIUS_M = 150.0  # as the planned SITL cases: ~18 deg of bank at 22 m/s
+# The loop's default threshold, R_min / 4 = 37.5 m here, is a drift it accepts without a re-plan:
+# nearly the whole 40 m the issue allows, before SITL's own tracking error. 20 m leaves room for it.
+THRESHOLD_M = 20.0
 STEP_S = 0.05  # the target's simulation step
 
 
@@ -166,7 +169,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                 winds.append(None if plan.wind is None else (plan.wind.speed_mps, plan.wind.from_deg))
 
         opts = LoopOptions(min_turn_radius_m=TURN_RADIUS_M, timeout_s=timeout_s,
-                           threshold_m=None if replan else math.inf)
+                           threshold_m=THRESHOLD_M if replan else math.inf)
         t_abort = None if abort_after_s is None else s.t + abort_after_s
         loop = InterceptLoop(link, feed, airspaces, opts, recorder=Capture(),
                              abort=lambda: t_abort is not None and link.now() > t_abort)
