@@ -26,8 +26,10 @@ def test_the_loop_meets_a_turning_accelerating_target_on_arduplane(tmp_path):
     with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=HOME, speedup=SPEEDUP) as sitl:
         f = fly_live(sitl, LIVE_CASES["both"])
     print(f"\nSITL both: {f.line()}")
-    assert f.outcome == "intercept", f.line()
-    assert f.closest_m <= MISS_LIMIT_M, f.line()
+    story = f.line() + "".join(f"\n  t={d.t:.1f} {d.action}: {d.reason}" for d in f.decisions
+                               if d.action != "hold" or "confirmation" in d.reason)
+    assert f.outcome == "intercept", story
+    assert f.closest_m <= MISS_LIMIT_M, story
     assert all(c > 0.0 for c in f.clearance_m.values()), f.line()
     assert f.replans >= 1 and f.observations["accepted"] > 50
     assert f.eas2tas and f.eas2tas[-1]["source"] == "measured"
