@@ -9,6 +9,8 @@ from gcs.cli import main
 from gcs.errors import VerificationError
 from gcs.live.loop import InterceptLoop, LoopOptions, VehicleState
 from gcs.live.observations import Observation
+from gcs.live.path import ground_distance
+from gcs.mavlink.airdata import resolve
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from gcs.session.log import SessionWriter, iter_messages, read_session
@@ -54,6 +56,9 @@ class ScriptedLink:
 
     def reached(self):
         return []
+
+    def air(self, alt_rel_m):
+        return resolve(alt_rel_m, home_position_amsl_m=1500.0)[0]
 
 
 def _started(planner=None, fixes=5, **opts):
@@ -216,3 +221,91 @@ def test_the_upload_deadline_is_per_upload_not_for_the_session():
             assert [i.command for i in v.mission()[1:]] == [i.command for i in mission.items[1:]]
         finally:
             link.close()
+
+
+def test_the_loop_plans_true_airspeed_and_commands_it_with_the_measured_eas2tas():
+    """Home 1,500 m above sea level: the mock flies EAS 22 m/s as TAS 22 x k. The loop plans
+    that TAS and commands it as TAS / k with k measured on the link once the vehicle flies."""
+    from gcs.live.link import MavlinkLink
+    from gcs.mavlink.airdata import isa_eas2tas
+    from live_cases import _Capture
+
+    home = (HOME[0], HOME[1], 1500.0)
+    lat, lon = offset(1500.0, 900.0)
+    script = TargetScript(lat, lon, 270.0, 10.0, noise_m=10.0, latency_s=1.0, icao=ICAO, alt_m=1600.0)
+    rec = _Capture()
+    with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=0.0, start_alt_m=100.0, speedup=6.0,
+                     airspeed_mps=22.0, target=script, seed=5) as v:
+        link = MavlinkLink(f"udpout:127.0.0.1:{v.port}", adsb_icao=ICAO)
+        try:
+            loop = InterceptLoop(link, None, [], LoopOptions(min_turn_radius_m=100.0, timeout_s=300.0,
+                                                             min_interval_s=4.0), recorder=rec)
+            assert loop.run() == "intercept"
+        finally:
+            link.close()
+        closest = v.traffic.closest_m
+    k = isa_eas2tas(1600.0)
+    uploads = [r for t, r in rec.records if t == "/live/upload"]
+    missions = [r for t, r in rec.records if t == "/mission"]
+    plans = [r for t, r in rec.records if t == "/plan"]
+    assert plans[0].pursuer.speed_mps == pytest.approx(22.0 * k, abs=0.1)  # TAS, not the EAS VFR_HUD shows
+    assert closest < 40.0
+    measured = [u for u in uploads if u.eas2tas["source"] == "measured"]
+    assert measured, [u.eas2tas for u in uploads]
+    for u, m in zip(uploads, missions):
+        assert u.eas2tas["ratio"] == pytest.approx(k, abs=0.01)
+        speed = next(i for i in m.items if i.command == 178).param2  # DO_CHANGE_SPEED
+        assert speed == pytest.approx(22.0, abs=0.1)  # TAS / k: the EAS the vehicle flew
+
+
+def test_the_loop_plans_in_the_wind_the_vehicle_reports_and_times_the_path_through_it():
+    link = ScriptedLink()
+    state = link.state
+
+    def windy():
+        s = state()
+        s.wind_from_deg, s.wind_mps = 270.0, 6.0  # from the west: the vehicle flies a crosswind
+        return s
+
+    link.state = windy
+    loop = InterceptLoop(link, None, [], LoopOptions())
+    for _ in range(5):
+        link.advance(1.0)
+        loop.take(link.t)
+    scn, _, _ = loop.scenario(link.t)
+    assert scn["wind"] == {"speed_mps": 6.0, "from_deg": 270.0}
+    assert loop.replan(link.t, "first plan")
+    plan = loop.active.plan
+    assert plan.wind is not None and plan.verification.ok
+    # Progress is timed with the plan's own segment times, which the wind makes differ from
+    # distance / airspeed; at the start the time to go is the planned intercept time.
+    path = loop.active.path
+    assert path.time_to_intercept(0.0) == pytest.approx(plan.intercept.time_s, abs=0.05)
+    assert abs(path.intercept_s / plan.pursuer.speed_mps - plan.intercept.time_s) > 1.0
+    loop.opt.wind = False
+    assert "wind" not in loop.scenario(link.t)[0]
+
+
+def test_a_vehicle_off_its_path_is_replanned_from_where_it_is_even_near_the_intercept():
+    """ArduPlane may fly a loiter's circle once more: off its path by more than R_min / 2, the
+    vehicle's progress says nothing about its arrival, so the cutoff does not hold it to the
+    mission, and the next plan starts from its own position and course."""
+    link, loop = _started(fixes=30, confirm=1, min_interval_s=0.001, cutoff_s=1e6)
+    on_path = link.state
+
+    def off():
+        s = on_path()
+        lat, lon = offset(22.0 * link.t, -300.0)  # 300 m west of where it should be (the path bends east)
+        s.lat, s.lon = lat, lon
+        return s
+
+    loop.estimate.x[2] += 10.0  # a large drift
+    assert "too close to replace the mission" in loop.check(link.t)[1]  # on its path: the cutoff holds
+    link.state = off
+    link.t += 1.0
+    action, reason = loop.check(link.t)
+    assert action == "replan" and reason.startswith("off its path by 3"), reason
+    scn, _, _ = loop.scenario(link.t)
+    here = link.state()
+    ahead = ground_distance(here.lat, here.lon, scn["pursuer"]["lat"], scn["pursuer"]["lon"])
+    assert ahead == pytest.approx(22.0 * loop.latency_s, abs=1.0) and scn["pursuer"]["heading_deg"] == 0.0

@@ -24,6 +24,10 @@ estimate has sharpened (position sigma at the intercept halved, from above the
 threshold); never within `min_interval_s` of the last activation or when the intercept
 is nearer than `cutoff_s` plus twice the latency; never with a plan that failed
 verification. Every check is recorded with its reason.
+
+The planned speed is true airspeed (the vehicle's EAS times the EAS2TAS ratio the link
+measures, `Link.air`), commanded as EAS by the mission builder with the same ratio. An
+abort leaves the vehicle loitering clear of every airspace or in RTL (`leave`, abort.py).
 """
 from __future__ import annotations
 
@@ -33,15 +37,21 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Protocol
 
 from gcs.errors import GcsError, VerificationError
+from gcs.live.abort import ACTIONS, Geometry, clear_loiter, loiter_mission, rtl_blocked
 from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
 from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
+from gcs.mavlink.airdata import AirspeedRatio
 from gcs.mavlink.mission import Mission, build_fence, build_mission
+from gcs.mavlink.profiles import get_profile
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
-from gcs.scenario import parse_scenario
+from gcs.scenario import default_margin, parse_scenario
 from gcs.session import records as rec_models
 from gcs.session.log import location_fix
+
+
+WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
 
 
 @dataclass
@@ -78,6 +88,9 @@ class Link(Protocol):
     def upload(self, mission: Mission, fence: list | None) -> None: ...
     def activate(self, mission: Mission, first: bool, first_seq: int) -> None: ...
     def reached(self) -> list[int]: ...  # MISSION_ITEM_REACHED seqs since the last upload
+    def air(self, alt_rel_m: float) -> AirspeedRatio: ...  # EAS2TAS at that height above home
+    def home(self) -> tuple[float, float] | None: ...  # the vehicle's home (HOME_POSITION), if known
+    def rtl(self) -> None: ...  # RTL mode
 
 
 class Source(Protocol):
@@ -87,7 +100,7 @@ class Source(Protocol):
 @dataclass
 class LoopOptions:
     min_turn_radius_m: float = 100.0
-    speed_mps: float | None = None  # planned ground speed; default: measured at the start
+    speed_mps: float | None = None  # planned true airspeed; default: the vehicle's, measured at the start
     threshold_m: float | None = None  # default R_min / 4
     confirm: int = 2
     min_interval_s: float = 8.0
@@ -105,6 +118,9 @@ class LoopOptions:
     filter: FilterOptions = field(default_factory=FilterOptions)
     max_target_speed_mps: float = 150.0
     stale_s: float = 30.0
+    wind: bool = True  # plan in the wind the vehicle reports (WIND), when it reports one
+    abort: str = "loiter"  # or "rtl" (gcs/live/abort.py)
+    loiter_radius_m: float | None = None  # the abort loiter's radius; default R_min
 
 
 @dataclass
@@ -133,7 +149,7 @@ class InterceptLoop:
     def __init__(self, link: Link, source: Source | None, airspaces: list[dict], options: LoopOptions | None = None,
                  *, recorder: Any = None, planner: Callable[[dict], Plan] | None = None,
                  on_status: Callable[[Status, "InterceptLoop"], None] | None = None,
-                 abort: Callable[[], bool] | None = None):
+                 abort: Callable[[], bool | str] | None = None):
         self.link, self.source, self.airspaces = link, source, list(airspaces)
         self.opt = options or LoopOptions()
         self.rec = recorder
@@ -181,7 +197,11 @@ class InterceptLoop:
         if self.active is None:
             return self._decided(now, "replan", "first plan", {})
         a = self.active
-        a.s, _ = a.path.locate(state.lat, state.lon, near_s=a.s)
+        a.s, off = a.path.locate(state.lat, state.lon, near_s=a.s)
+        # Off its path by more than half a turn radius the vehicle is not flying the mission as
+        # planned (ArduPlane may fly a loiter's circle once more before it exits): its progress
+        # says nothing about its arrival, so the cutoff below does not hold it to that mission.
+        lost = off > self.opt.min_turn_radius_m / 2
         tti = a.path.time_to_intercept(a.s)
         t_arrive = now + tti
         pred = self.estimate.predict(t_arrive)
@@ -189,7 +209,7 @@ class InterceptLoop:
         sigma = pred.position_sigma_m
         self.status.drift_m, self.status.time_to_intercept_s = drift, tti
         extra = {"drift_m": round(drift, 2), "time_to_intercept_s": round(tti, 2), "sigma_m": round(sigma, 2)}
-        if tti < self.opt.cutoff_s + 2 * self.latency_s:
+        if tti < self.opt.cutoff_s + 2 * self.latency_s and not lost:
             return self._decided(now, "skip" if drift > self.threshold_m else "hold",
                                  f"intercept in {tti:.1f} s: too close to replace the mission", extra)
         why = None
@@ -199,6 +219,8 @@ class InterceptLoop:
         self._over = self._over + 1 if drift > bar else 0
         if self._over >= self.opt.confirm:
             why = f"predicted intercept drifted {drift:.1f} m (threshold {bar:.1f} m)"
+            if lost:
+                why = f"off its path by {off:.0f} m; {why}"
         elif a.sigma_m > self.threshold_m and sigma < a.sigma_m / 2:
             why = f"estimate sharpened: sigma at intercept {sigma:.1f} m, was {a.sigma_m:.1f} m"
         if why is None:
@@ -214,28 +236,34 @@ class InterceptLoop:
         return action, reason
 
     # --- planning ------------------------------------------------------------------------
-    def scenario(self, now: float) -> tuple[dict, float, Predicted]:
+    def scenario(self, now: float, air: AirspeedRatio | None = None) -> tuple[dict, float, Predicted]:
         """The scenario for a mission active at now + latency: the vehicle and target predicted then."""
         state = self.link.state()
         lead = self.latency_s
         t_a = now + lead
         if self._speed is None:
-            self._speed = round(state.airspeed_mps or state.groundspeed, 2)
+            # VFR_HUD.airspeed is EAS; the plan is flown at true airspeed, EAS x EAS2TAS.
+            air = air or self.link.air(max(0.0, state.alt_m))
+            self._speed = round(state.airspeed_mps * air.ratio if state.airspeed_mps else state.groundspeed, 2)
         if not state.armed:
             lat, lon, hdg = state.lat, state.lon, state.course_deg  # held until started
-        elif self.active is not None:
-            s, _ = self.active.path.locate(state.lat, state.lon, near_s=self.active.s)
-            lat, lon, hdg = self.active.path.at(s + state.groundspeed * lead)
-        else:
+        elif self.active is not None and (here := self.active.path.locate(
+                state.lat, state.lon, near_s=self.active.s))[1] <= self.opt.min_turn_radius_m / 2:
+            lat, lon, hdg = self.active.path.at(here[0] + state.groundspeed * lead)
+        else:  # before the first plan, or off the path it was given: along its own course
             lat, lon = extrapolate_straight(state.lat, state.lon, state.course_deg, state.groundspeed, lead)
             hdg = state.course_deg
         tgt = self.estimate.predict(t_a)
         scn = {"frame": "wgs84", "mode": self.opt.mode, "time_budget_s": self.opt.time_budget_s,
-               "pursuer": {"lat": lat, "lon": lon, "alt_m": max(0.0, round(state.alt_m, 1)), "heading_deg": hdg,
+               "pursuer": {"lat": lat, "lon": lon, "alt_m": max(0.0, float(round(state.alt_m))), "heading_deg": hdg,
                            "speed_mps": self._speed, "min_turn_radius_m": self.opt.min_turn_radius_m},
                "target": {"lat": tgt.lat, "lon": tgt.lon, "heading_deg": tgt.heading_deg,
                           "speed_mps": min(tgt.speed_mps, 1000.0)},
                "airspaces": self.airspaces}
+        if self.opt.wind and state.wind_mps is not None and state.wind_mps >= WIND_MIN_MPS:
+            # The vehicle's own estimate (WIND): the planner times every segment through it,
+            # and the pursuer's speed and heading are then air-relative (docs/planner.md "Wind").
+            scn["wind"] = {"speed_mps": round(state.wind_mps, 2), "from_deg": round(state.wind_from_deg % 360.0, 1)}
         for key in ("safety_margin_m", "exit_leg_m"):
             if getattr(self.opt, key) is not None:
                 scn[key] = getattr(self.opt, key)
@@ -246,7 +274,9 @@ class InterceptLoop:
 
     def replan(self, now: float, reason: str) -> bool:
         """Plan, upload and activate; False (recorded) if planning failed and the mission stays."""
-        scn, t_a, _ = self.scenario(now)
+        state = self.link.state()
+        air = self.link.air(max(0.0, state.alt_m))
+        scn, t_a, _ = self.scenario(now, air)
         t0 = now
         try:
             plan = self.planner(scn)
@@ -255,9 +285,8 @@ class InterceptLoop:
         except GcsError as err:
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
-        state = self.link.state()
         mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
-                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m)
+                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m, eas2tas=air)
         if self.rec is not None:
             self.rec.plan(plan)
             self._write("/mission", rec_models.MissionRecord.of(mission))
@@ -288,7 +317,7 @@ class InterceptLoop:
             "upload_s": t_uploaded - t_planned, "activate_s": t_active - t_uploaded, "latency_s": latency,
             "assumed_latency_s": t_a - t0, "first_seq": first_seq, "intercept_seq": mission.intercept_seq,
             "intercept_lat": plan.intercept.lat, "intercept_lon": plan.intercept.lon,
-            "intercept_t": t_a + plan.intercept.time_s})
+            "intercept_t": t_a + plan.intercept.time_s, "eas2tas": air.to_dict()})
         return True
 
     def _now(self, fallback: float) -> float:
@@ -312,8 +341,14 @@ class InterceptLoop:
             if state is not None and state.t != written:
                 written = state.t
                 self._write("/vehicle/state", _state_record(state))
-            if self.abort():
-                return self._finish(now, "aborted", "abort requested")
+            asked = self.abort()
+            if asked:
+                action = asked if isinstance(asked, str) else self.opt.abort
+                try:
+                    how = self.leave(action)
+                except GcsError as err:
+                    how = f"{action} failed ({err.code}: {err.reason}); the mission stays"
+                return self._finish(now, "aborted", f"abort requested: {how}")
             if self.active is not None and self.active.mission.intercept_seq in self.link.reached():
                 return self._finish(now, "intercept", "the vehicle reached the intercept point")
             if now - t_start > self.opt.timeout_s:
@@ -324,6 +359,48 @@ class InterceptLoop:
             if action == "replan":
                 self.replan(now, reason)
             self._status("flying" if self.active else "waiting", reason)
+
+    def leave(self, action: str) -> str:
+        """Put the vehicle clear on an abort: a loiter clear of every airspace, or RTL when its way
+        home is clear (gcs/live/abort.py); what was done."""
+        if action not in ACTIONS:
+            raise ValueError(f"abort action {action!r} is not one of {', '.join(ACTIONS)}")
+        state = self.link.state()
+        if self.active is None or state is None or not state.armed:
+            return "the vehicle was not started, nothing to leave"
+        plan, mission = self.active.plan, self.active.mission
+        radius = self.opt.loiter_radius_m or self.opt.min_turn_radius_m
+        margin = self.opt.safety_margin_m if self.opt.safety_margin_m is not None else \
+            default_margin(self.opt.min_turn_radius_m)
+        # A turn at R_min through the air is up to ((Va + W) / Va)^2 wider over the ground (the
+        # planner's rule, docs/planner.md "Wind").
+        va, w = plan.pursuer.speed_mps, (state.wind_mps or 0.0) if self.opt.wind else 0.0
+        r_turn = self.opt.min_turn_radius_m * ((va + w) / va) ** 2 if va > w else self.opt.min_turn_radius_m
+        g = Geometry(state.lat, state.lon, state.course_deg, self.airspaces, r_turn, margin)
+        refused = ""
+        if action == "rtl":
+            home = self.link.home()
+            why = "the vehicle's home is not known" if home is None else rtl_blocked(g, *home, radius)
+            if why is None:
+                self.link.rtl()
+                return "RTL (the way home and the loiter there are clear)"
+            refused = f"RTL refused: {why}; "
+        where = clear_loiter(g, radius)
+        if where is None:
+            return refused + ("no clear loiter near the vehicle: the mission stays (it ends in the planner's "
+                              "clear loiter)")
+        # ArduPlane flies a loiter radius scaled with altitude (EAS2TAS^2 unless NAVL1_LIM_BANK):
+        # commanded so that the circle flown is the one checked, as the mission builder does.
+        alt = float(plan.pursuer.alt_m)
+        prof = get_profile(self.opt.profile, lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m,
+                           eas2tas=mission.eas2tas.ratio if mission.eas2tas else None)
+        scale = prof.flown_radius(radius, alt, mission.airspeed_mps or va) / radius
+        leave = loiter_mission(mission.items[0], where, alt, max(1.0, float(round(radius / scale))), radius,
+                               self.opt.profile)
+        self._write("/mission", rec_models.MissionRecord.of(leave))
+        self.link.upload(leave, None)
+        self.link.activate(leave, False, 1)
+        return refused + leave.report[0].removeprefix("abort: ")
 
     def _finish(self, now: float, phase: str, reason: str) -> str:
         self._decided(now, "stop", reason, {})
@@ -366,6 +443,7 @@ def options_from_record(d: dict) -> LoopOptions:
     def num(v):
         return float(v) if v in ("inf", "-inf", "nan") else v
     d = {k: num(v) for k, v in d.items()}
+    d.setdefault("wind", False)  # a log from before the loop planned in wind
     return LoopOptions(**{**d, "filter": FilterOptions(**{k: num(v) for k, v in d["filter"].items()})})
 
 
