@@ -1,16 +1,36 @@
 """Request (XCreate) and response (XPublic) bodies."""
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 from pydantic_core import PydanticCustomError
 
 from gcs.plan import Plan
-from gcs.scenario import Scenario
+from gcs.scenario import GeoScenario, LocalScenario
 
-# The body of POST /v1/plans is a scenario exactly as `gcs plan` reads it.
-PlanCreate = Scenario
+_ZONES = Field(None, description="a zone file (GeoJSON or ED-269 JSON, as `gcs plan --zones` reads it) whose "
+               "zones join the airspaces; not part of the scenario the plan echoes")
+
+
+class GeoPlanCreate(GeoScenario):
+    zones: Any = _ZONES
+
+
+class LocalPlanCreate(LocalScenario):
+    zones: Any = _ZONES
+
+
+def _frame_of(v: Any) -> str:
+    return v.get("frame", "wgs84") if isinstance(v, dict) else getattr(v, "frame", "wgs84")
+
+
+# The body of POST /v1/plans is a scenario exactly as `gcs plan` reads it, and optionally the
+# `zones` member `gcs plan --zones FILE` takes from a file (api/routes/plans.py imports it).
+PlanCreate = Annotated[
+    Union[Annotated[GeoPlanCreate, Tag("wgs84")], Annotated[LocalPlanCreate, Tag("local")]],
+    Discriminator(_frame_of, custom_error_type="frame", custom_error_message="frame must be 'wgs84' or 'local'"),
+]
 
 
 class PlanPublic(Plan):

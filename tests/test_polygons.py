@@ -234,3 +234,21 @@ def test_leaving_out_zones_out_of_reach_changes_no_plan(monkeypatch, wind):
     full = plan_scenario(scn)
     assert pruned.route == full.route
     assert abs(pruned.intercept.time_s - full.intercept.time_s) < 1e-9 * full.intercept.time_s
+
+
+def test_geodesic_check_measures_an_exit_loiter_to_the_polygon_not_its_enclosing_circle():
+    from types import SimpleNamespace
+
+    from pyproj import Geod
+
+    from gcs.planning.verify import _ring_polygon_clearance
+    geod = Geod(ellps="WGS84")
+    # a 1 km square about (0, 0): its enclosing circle has a 707 m radius
+    corners = [geod.fwd(0.0, 0.0, az, 500.0 * math.sqrt(2))[:2] for az in (45.0, 135.0, 225.0, 315.0)]
+    zone = SimpleNamespace(lat=0.0, lon=0.0, radius_m=500.0 * math.sqrt(2), margin_m=10.0,
+                           polygon_latlon=[(la, lo) for lo, la in corners])
+    lon, lat, _ = geod.fwd(0.0, 0.0, 90.0, 1000.0)  # a loiter centred 1 km east
+    # clear by 200 m; the check's figure is a lower bound (points beyond the margin count only
+    # by their distance to the enclosing circle), never more than the truth
+    assert 0 < _ring_polygon_clearance(geod, zone, lon, lat, 300.0) <= 200.0
+    assert _ring_polygon_clearance(geod, zone, lon, lat, 600.0) < 0  # its ring crosses the square

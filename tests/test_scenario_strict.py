@@ -9,7 +9,7 @@ from gcs.scenario import UNKNOWN_FIELD, parse_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("*.json")) + [ROOT / "gcs" / "data" / "bangladesh.json"]
-PAPER = ROOT.parent.parent / "shared" / "reference" / "paper-cases.json"
+PAPER = ROOT.parent / "shared" / "reference" / "paper-cases.json"
 LOCAL = json.loads((ROOT / "examples" / "ex1a.json").read_text())
 GEO = json.loads((ROOT / "gcs" / "data" / "bangladesh.json").read_text())
 

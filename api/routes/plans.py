@@ -50,6 +50,7 @@ async def create_plan(
                                         "radius scaling")] = 0.0,
 ) -> PlanPublic:
     data: dict[str, Any] = scenario.model_dump(mode="json")
+    data.pop("zones", None)  # imported from the raw body below, with its paths in the zone file
     zones = await _zones(request)
     if zones is not None:
         data = (await run_in_threadpool(with_zones, data, zones)).model_dump(mode="json")

@@ -292,6 +292,21 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
     return Verification(ok=not failures, failures=failures, tolerance=tol, **rep)
 
 
+def _ring_polygon_clearance(geod, a: AirspaceDoc, lon: float, lat: float, r: float) -> float:
+    """Geodesic clearance of a loiter ring (centre lon, lat; radius r metres) from a polygon zone.
+    The ring is sampled at most `step` apart (the polygon's own sampling step): a point of the ring
+    is within step / 2 + the sagitta of a sample, which is taken off the samples' clearance."""
+    step = max(1.0, a.margin_m / 4)
+    n = max(64, math.ceil(2 * math.pi * r / step))
+    az = [360.0 * i / n for i in range(n)]
+    lo, la, _ = geod.fwd([lon] * n, [lat] * n, az, [r] * n)
+    pts = list(zip(lo, la))
+    _, _, d = geod.inv([a.lon] * n, [a.lat] * n, list(lo), list(la))
+    slack = step / 2 + r * (1 - math.cos(math.pi / n))
+    cl = _polygon_clearance(geod, a, pts, d)
+    return cl if cl < 0 else cl - slack
+
+
 def _polygon_clearance(geod, a: AirspaceDoc, track: list, d_centre) -> float:
     """Geodesic clearance of track vertices (lon, lat) from a polygon zone given as lat/lon
     vertices with geodesic edges: negative when a vertex is inside. The edges are sampled
@@ -358,6 +373,8 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
             # the airspace's centre: the triangle inequality of geodesic distance
             (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
             ring = float(geod.inv(a.lon, a.lat, llon, llat)[2]) - r - a.radius_m
+            if a.polygon_latlon and ring < 0:  # the ring crosses the enclosing circle: measure to the polygon
+                ring = _ring_polygon_clearance(geod, a, llon, llat, r)
             if ring < 0:
                 failures.append(f"exit loiter {-ring:.3f} m inside airspace {a.name}")
             cl = min(cl, ring)
