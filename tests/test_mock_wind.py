@@ -73,8 +73,10 @@ def test_a_crosswind_leg_is_tracked_over_the_ground_at_the_wind_triangle_speed()
     gs = np.hypot(np.diff(north[:, 1]), np.diff(north[:, 2])) / np.diff(north[:, 0])
     assert np.median(gs) == pytest.approx(math.sqrt(TAS ** 2 - W ** 2), abs=0.05)
     # The leg took its length over that ground speed, not over the airspeed.
-    t_leg = en[r[1], 0] - en[0, 0]
-    assert t_leg == pytest.approx(3000.0 / math.sqrt(TAS ** 2 - W ** 2), abs=2.0)
+    # Timed by the vehicle's own clock between two points of the leg (not by when a report
+    # arrived: a busy machine may drop or delay datagrams).
+    t_500, t_2500 = np.interp([500.0, 2500.0], north[:, 2], north[:, 0])
+    assert t_2500 - t_500 == pytest.approx(2000.0 / math.sqrt(TAS ** 2 - W ** 2), abs=0.3)
     west = en[(r[1] + r[2]) // 2:r[2] - 5]  # the second half of the second leg
     assert np.abs(west[:, 2] - 3000.0).max() < 1.0
     gs = np.hypot(np.diff(west[:, 1]), np.diff(west[:, 2])) / np.diff(west[:, 0])
