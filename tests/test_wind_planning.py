@@ -310,6 +310,37 @@ def test_enlarged_airspace_arcs_still_land_on_storable_radii():
         assert limits.storable_radius(round(arc.radius_m / limits.loiter_radius_scale, 6))
 
 
+@pytest.mark.parametrize("case", ["delayed", "tail-chase"])
+def test_in_wind_the_vehicles_limits_put_every_circle_on_a_stored_loiter_radius(case):
+    """The enlarged turn radius (317.4 m for 150 m in 10 m/s) is no storable radius: planned for
+    the vehicle, it goes up to the next one, so the mission flies every arc as a loiter (as
+    waypoints in wind the delayed case arrived 1.2-3.5 s late downwind)."""
+    from gcs.mavlink.mission import build_mission
+    from gcs.mavlink.profiles import get_profile
+    from sitl.cases import CASES
+    from sitl.mock import MOCK_START
+    limits = get_profile().limits(100.0)
+    scn = {**CASES[case](MOCK_START), "wind": {"speed_mps": 10.0, "from_deg": 270.0}}
+    plan = plan_scenario(scn, limits=limits)
+    assert plan.ok and plan.verification.ok
+    rule = 150.0 * (32.0 / 22.0) ** 2
+    commanded = round(plan.wind.turn_radius_m / limits.loiter_radius_scale, 6)
+    assert plan.wind.turn_radius_m >= rule and limits.storable_radius(commanded)
+    assert commanded == 320.0  # the next storable radius above 317.4 / 1.0097
+    circles = [s.radius_m for s in plan.segments if s.type == "arc"] + [plan.exit.loiter.radius_m]
+    assert min(circles) == pytest.approx(plan.wind.turn_radius_m, rel=1e-6)
+    mission = build_mission(plan, "loiter")
+    # (an arc shorter than 1/256 turn still flies as waypoints: that is its sweep, not its radius)
+    bad = [line for line in mission.report if "encoded as waypoints" in line and "radius" in line]
+    assert not bad and any("commanded as 320 m" in line for line in mission.report), mission.report
+    # without limits the rule's own radius, as before; in still air R_min whatever the limits
+    bare = plan_scenario(scn)
+    assert bare.wind.turn_radius_m == pytest.approx(rule, rel=1e-12)
+    calm = {k: v for k, v in scn.items() if k != "wind"}
+    starts = [s.radius_m for s in plan_scenario(calm, limits=limits).segments if s.role == "start-turn"]
+    assert starts and all(r == pytest.approx(150.0, rel=1e-6) for r in starts)
+
+
 def test_a_long_geographic_case_is_timed_with_the_wind_on_the_ground():
     """300 km across (Bangladesh): the wind keeps its compass direction while the plane's grid
     turns with meridian convergence; the correction loop times the ground track against it."""

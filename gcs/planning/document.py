@@ -169,6 +169,8 @@ def wind_doc(pl) -> WindDoc | None:
     else:
         from_deg = scn.wind.from_deg
         turn_m = scn.pursuer.min_turn_radius_m * w.radius_factor()
+        if pl.limits is not None:  # planned on the next storable loiter radius (planner._turn_radius)
+            turn_m = pl.limits.planned_radius(turn_m) or turn_m
     return WindDoc(speed=w.ratio * prob.vp, toward=w.toward, speed_mps=w.ratio * va, from_deg=from_deg,
                    airspeed_mps=va, ground_speed_min_mps=va * (1 - w.ratio), ground_speed_max_mps=va * (1 + w.ratio),
                    turn_radius=prob.rmin, turn_radius_m=turn_m,

@@ -191,10 +191,15 @@ def _add_polygons(prob: Problem, polygons: list[tuple[str, np.ndarray]], margin:
     prob.turns = [c for j, z in enumerate(prob.polygons) for c in corner_circles(z, n + j, r)]
 
 
-def _turn_radius(r_min: float, wind: Wind | None) -> float:
+def _turn_radius(r_min: float, wind: Wind | None, metres_per_unit: float, limits: VehicleLimits | None) -> float:
     """The smallest ground circle planned: R_min in still air, R_min ((Va + W) / Va)^2 in wind
-    (start circles, airspace arcs, holds, C C endings and exit turns all use it)."""
-    return r_min if wind is None else r_min * wind.radius_factor()
+    (start circles, airspace arcs, holds, C C endings and exit turns all use it).
+
+    In wind, with vehicle limits, the next radius the vehicle flies as a stored loiter: the
+    enlarged radius (317.4 m for 150 m at 10 m/s) is rarely one, and circles flown as
+    waypoints in wind arrive late (1.2-3.5 s downwind on ArduPlane SITL and on the mock).
+    Still-air R_min stays as given (plans without wind are unchanged)."""
+    return r_min if wind is None else _hug(r_min * wind.radius_factor(), metres_per_unit, limits)
 
 
 def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLimits | None = None) -> Planned:
@@ -202,7 +207,7 @@ def _plan_local(scn: LocalScenario, mode: str, clock: _Clock, limits: VehicleLim
     margin = scn.margin()
     circles, polygons, ignored = _zones(scn, mode)
     wind = scn.wind and wind_of(scn.wind.speed, scn.wind.from_theta + math.pi, p.speed)
-    rmin = _turn_radius(p.min_turn_radius, wind)
+    rmin = _turn_radius(p.min_turn_radius, wind, scn.unit_m, limits)
     obstacles = [Obstacle(a.x, a.y, _hug(max(a.radius + margin, rmin), scn.unit_m, limits),
                           a.radius + margin, a.name, a.radius) for a in circles]
     prob = Problem(p.x, p.y, p.theta, p.speed, rmin, t.x, t.y,
@@ -516,7 +521,7 @@ def _plan_geo(scn: GeoScenario, mode: str, clock: _Clock, limits: VehicleLimits 
     wind = scn.wind and wind_of(scn.wind.speed_mps, frame.plane_angle(lat0, lon0, (scn.wind.from_deg + 180.0) % 360.0),
                                 p.speed_mps)
     # planar radius never below R_min (enlarged for the wind) on the ground
-    rmin = _turn_radius(p.min_turn_radius_m * max(ks), wind)
+    rmin = _turn_radius(p.min_turn_radius_m * max(ks), wind, 1.0 / max(ks), limits)
     # a planar length is k times the ground length at the airspace (k: its scale factor)
     obs = [Obstacle(cx, cy, _hug(max(rc, rmin), 1.0 / k, limits), rc, name, r)
            for cx, cy, rc, name, r, k in obstacles]
