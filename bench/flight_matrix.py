@@ -20,6 +20,8 @@ WP_LOITER_RAD 80 m (plane.parm), its airframe's turn limit at ROLL_LIMIT_DEG 65,
 how SITL's airspeed is commanded (tests/sitl/harness.py FlightSetup.airspeed_ratio); with
 "commanded" both vehicles fly NAVL1_LIM_BANK 80 (no radius scaling above ~11 m).
 `--mock-only` flies the mock alone, from a start state on an eastbound leg (no SITL needed).
+Wind rows are planned for ArduPlane's limits (tests/sitl/harness.py plan_for): circles on radii it
+stores as loiters, the enlarged turn radius in wind included.
 """
 from __future__ import annotations
 
@@ -36,10 +38,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from gcs.planning.planner import plan_scenario  # noqa: E402
-from gcs.scenario import parse_scenario  # noqa: E402
 from sitl.cases import CASES, CRUISE_MPS, GEO_CASES, local_at  # noqa: E402
-from sitl.harness import LIM_BANK_DEG, FlightSetup, fly  # noqa: E402
+from sitl.harness import LIM_BANK_DEG, FlightSetup, fly, plan_for  # noqa: E402
 from sitl.mock import MOCK_START, fly_mock  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
 from test_flight_acceptance import PAPER_CASES, scaled_paper_case  # noqa: E402
@@ -67,7 +67,7 @@ def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock
     case, arc, elev, (wind, wind_from), model = row
     build, speed = scenario_for(case)
     setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from,
-                        plan_wind=model == "wind", airspeed_ratio=ratio)
+                        plan_wind=model == "wind", airspeed_ratio=ratio, vehicle_limits=wind > 0)
     out = {"row": row}
     name = f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}/{model}"
     work = Path(tempfile.mkdtemp(prefix=f"{case}-", dir=scratch))
@@ -77,7 +77,7 @@ def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock
             scenario = build(MOCK_START)
             if setup.plan_wind and wind > 0:
                 scenario["wind"] = {"speed_mps": wind, "from_deg": wind_from}
-            plan = plan_scenario(parse_scenario(scenario))
+            plan = plan_for(scenario, elev, LIM_BANK_DEG if ratio == "commanded" else 0.0, setup.vehicle_limits)
         else:
             with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0),
                       speedup=speedup) as sitl:

@@ -4,7 +4,8 @@ Needs ARDUPLANE (tests/test_sitl_flight.py); skips without it. Home at sea level
 above it (SITL's wind is at full strength from SIM_WIND_T_ALT, 60 m, up), loiter encoding, 22 m/s
 airspeed, 10 m/s wind. The issue's acceptance on SITL: within 25 m of the target at the planned
 time with the wind-aware plan, against more than 100 m for the same scenario planned as if in
-still air. One headwind and one tailwind start; three flights in all.
+still air. One headwind and one tailwind start; three flights in all. Planned for ArduPlane's
+limits (FlightSetup.vehicle_limits), so in wind every circle is on a stored loiter radius.
 """
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ STILL_AIR_MISS_M = 100.0
 def _fly(tmp_path, from_deg: float, plan_wind: bool = True):
     check_binary(ARDUPLANE)
     with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=HOME, speedup=SPEEDUP) as sitl:
-        f = fly(sitl, CASES["crossing"], FlightSetup(wind_mps=W, wind_from_deg=from_deg, plan_wind=plan_wind))
+        f = fly(sitl, CASES["crossing"], FlightSetup(wind_mps=W, wind_from_deg=from_deg, plan_wind=plan_wind,
+                                                     vehicle_limits=True))
     print(f"\ncrossing, 10 m/s from {from_deg:g}, {'wind-aware' if plan_wind else 'still-air'} plan: "
           f"{f.report.line()}; its WIND {f.wind_estimate}")
     return f

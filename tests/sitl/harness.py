@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from gcs.frame import GEOD
 from gcs.mavlink.airdata import MEASURED, AirspeedRatio
 from gcs.mavlink.link import Vehicle
+from gcs.mavlink.profiles import get_profile
 from gcs.mavlink.session import VehicleSession
 from gcs.mavlink.items import MissionItem
 from gcs.plan import Plan
@@ -43,6 +44,7 @@ FAR_LEG_M = 40_000.0
 TAKEOFF_SIM_S = 150.0
 SETTLE_S = 8.0  # straight and level this long before the start state is predicted
 LEAD_S = 15.0  # the planned start lies this far (simulated seconds) ahead of the aircraft
+SITL_AIRSPEED_MIN_MPS, SITL_AIRSPEED_MAX_MPS = 10.0, 30.0  # plane.parm AIRSPEED_MIN / AIRSPEED_MAX
 LIM_BANK_DEG = 80.0  # NAVL1_LIM_BANK with the "commanded" ratio: no loiter radius scaling above ~11 m
 RATIO_SAMPLE_S, RATIO_SETTLE_S, RATIO_ROUNDS = 10.0, 20.0, 2  # commanded_ratio
 START_TRIES = 3  # a start point passed before the upload finished is predicted again
@@ -81,6 +83,9 @@ class FlightSetup:
     #     EAS2TAS, not the doubled one this k measures.
     #  "link": gcs measures TAS / VFR_HUD.airspeed itself on its link (the product's rule).
     airspeed_ratio: str = "commanded"
+    # Plan for the vehicle's limits (as `gcs plan --profile ardupilot-plane`): circles on radii it
+    # stores as loiters. In wind the enlarged turn radius then lands on one (planner._turn_radius).
+    vehicle_limits: bool = False
 
 
 @dataclass
@@ -124,6 +129,17 @@ def relative_scenario(start: Start, *, speed_mps: float, turn_radius_m: float,
 def upload_items(url: str, items: list[MissionItem]) -> None:
     with Vehicle.connect(url, timeout_s=20.0) as v:
         v.upload(items)
+
+
+def plan_for(scenario: dict, home_amsl_m: float, lim_bank_deg: float = 0.0, vehicle_limits: bool = True) -> Plan:
+    """The scenario planned, for ArduPlane's limits at its altitude when `vehicle_limits`."""
+    scn = parse_scenario(scenario)
+    limits = None
+    if vehicle_limits:
+        prof = get_profile("ardupilot-plane", lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m)
+        limits = prof.limits(scn.altitude_m(), airspeed_min_mps=SITL_AIRSPEED_MIN_MPS,
+                             airspeed_max_mps=SITL_AIRSPEED_MAX_MPS)
+    return plan_scenario(scn, limits=limits)
 
 
 def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float,
@@ -279,7 +295,8 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
         if setup.plan_wind and setup.wind_mps > 0:
             scenario["wind"] = {"speed_mps": setup.wind_mps, "from_deg": setup.wind_from_deg}
         wind_estimate = tm.wind
-        plan = plan_scenario(parse_scenario(scenario))
+        lim_bank = LIM_BANK_DEG if setup.airspeed_ratio == "commanded" else 0.0
+        plan = plan_for(scenario, home_amsl_m, lim_bank, setup.vehicle_limits)
         if not plan.ok:
             raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
         mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m, ratio)
