@@ -29,7 +29,7 @@ def _fly(case: str, from_deg: float, plan_wind: bool = True):
     scenario = ALL[case](MOCK_START)
     if plan_wind:
         scenario["wind"] = {"speed_mps": W, "from_deg": from_deg}
-    plan = plan_for(scenario, 0.0)
+    plan = plan_for(scenario, 0.0, time_budget_s=30.0)  # planning time is not what is tested
     assert plan.ok, plan.reason
     assert (plan.wind is not None) == plan_wind
     return plan, fly_mock(plan, "loiter", 0.0, (W, from_deg))

@@ -321,7 +321,7 @@ def test_in_wind_the_vehicles_limits_put_every_circle_on_a_stored_loiter_radius(
     from sitl.mock import MOCK_START
     limits = get_profile().limits(100.0)
     scn = {**CASES[case](MOCK_START), "wind": {"speed_mps": 10.0, "from_deg": 270.0}}
-    plan = plan_scenario(scn, limits=limits)
+    plan = plan_scenario(scn, limits=limits, time_budget_s=30.0)  # not a timing test
     assert plan.ok and plan.verification.ok
     rule = 150.0 * (32.0 / 22.0) ** 2
     commanded = round(plan.wind.turn_radius_m / limits.loiter_radius_scale, 6)
@@ -334,10 +334,10 @@ def test_in_wind_the_vehicles_limits_put_every_circle_on_a_stored_loiter_radius(
     bad = [line for line in mission.report if "encoded as waypoints" in line and "radius" in line]
     assert not bad and any("commanded as 320 m" in line for line in mission.report), mission.report
     # without limits the rule's own radius, as before; in still air R_min whatever the limits
-    bare = plan_scenario(scn)
+    bare = plan_scenario(scn, time_budget_s=30.0)
     assert bare.wind.turn_radius_m == pytest.approx(rule, rel=1e-12)
     calm = {k: v for k, v in scn.items() if k != "wind"}
-    starts = [s.radius_m for s in plan_scenario(calm, limits=limits).segments if s.role == "start-turn"]
+    starts = [s.radius_m for s in plan_scenario(calm, limits=limits, time_budget_s=30.0).segments if s.role == "start-turn"]
     assert starts and all(r == pytest.approx(150.0, rel=1e-6) for r in starts)
 
 

@@ -131,15 +131,17 @@ def upload_items(url: str, items: list[MissionItem]) -> None:
         v.upload(items)
 
 
-def plan_for(scenario: dict, home_amsl_m: float, lim_bank_deg: float = 0.0, vehicle_limits: bool = True) -> Plan:
-    """The scenario planned, for ArduPlane's limits at its altitude when `vehicle_limits`."""
+def plan_for(scenario: dict, home_amsl_m: float, lim_bank_deg: float = 0.0, vehicle_limits: bool = True,
+             time_budget_s: float | None = None) -> Plan:
+    """The scenario planned, for ArduPlane's limits at its altitude when `vehicle_limits`
+    (`time_budget_s`: tests on a busy machine give more than the scenario's)."""
     scn = parse_scenario(scenario)
     limits = None
     if vehicle_limits:
         prof = get_profile("ardupilot-plane", lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m)
         limits = prof.limits(scn.altitude_m(), airspeed_min_mps=SITL_AIRSPEED_MIN_MPS,
                              airspeed_max_mps=SITL_AIRSPEED_MAX_MPS)
-    return plan_scenario(scn, limits=limits)
+    return plan_scenario(scn, limits=limits, time_budget_s=time_budget_s)
 
 
 def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float,
