@@ -337,7 +337,8 @@ def test_in_wind_the_vehicles_limits_put_every_circle_on_a_stored_loiter_radius(
     bare = plan_scenario(scn, time_budget_s=30.0)
     assert bare.wind.turn_radius_m == pytest.approx(rule, rel=1e-12)
     calm = {k: v for k, v in scn.items() if k != "wind"}
-    starts = [s.radius_m for s in plan_scenario(calm, limits=limits, time_budget_s=30.0).segments if s.role == "start-turn"]
+    calm_plan = plan_scenario(calm, limits=limits, time_budget_s=30.0)
+    starts = [s.radius_m for s in calm_plan.segments if s.role == "start-turn"]
     assert starts and all(r == pytest.approx(150.0, rel=1e-6) for r in starts)
 
 
