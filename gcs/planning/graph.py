@@ -107,6 +107,22 @@ class Problem:
         return next(t.name for t in list(self.polygons) + list(self.turns) if t.zone == k)
 
 
+def ground_speeds(prob: Problem) -> tuple[float, float]:
+    """The pursuer's slowest and fastest ground speeds (V_P both in still air)."""
+    k = prob.wind.ratio if prob.wind else 0.0
+    return prob.vp * (1.0 - k), prob.vp * (1.0 + k)
+
+
+def default_horizon(prob: Problem) -> float:
+    d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
+    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
+        sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
+    slowest = ground_speeds(prob)[0]
+    if slowest > prob.vt:
+        return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
+    return 10.0 * (d0 + detour) / slowest
+
+
 @dataclass(frozen=True)
 class Edge:
     a: int
@@ -136,6 +152,7 @@ class Reach(NamedTuple):
     ending: np.ndarray
 
 
+REACH_SAMPLES, REACH_MARGIN = 256, 1.01  # the circles in reach of an admissible path (Graph._in_reach)
 DOMINANCE_FROM = 8  # nodes on a circle: from this many, dominated ones are dropped (Graph._undominated)
 
 
@@ -175,6 +192,8 @@ class Graph:
         self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
         tour = prob.mode == "tour"
         self._vectorise(base)
+        # base's circles and edges serve its moved start: its reach (about the first start) holds
+        self.useful = np.concatenate([[True, True], base.useful[2:]]) if base is not None else self._in_reach()
         self._build_edges(tour, base, reuse)
         # Circles the final line may leave from.
         if tour and n:
@@ -189,10 +208,10 @@ class Graph:
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
         group = np.arange(n_c) // 2  # the geometric circle: no tangent from a circle to itself
         a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
-        keep = (group[b] >= 1) & (group[b] != group[a])
+        keep = (group[b] >= 1) & (group[b] != group[a]) & self.useful[a] & self.useful[b]
         old = None
         if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
-            where = {c: k for k, c in enumerate(reuse.circles)}
+            where = {c: k for k, c in enumerate(reuse.circles) if reuse.useful[k]}
             old = np.array([where.get(c, -1) for c in self.circles])
             keep &= (old[a] < 0) | (old[b] < 0)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
@@ -227,7 +246,7 @@ class Graph:
             new = np.full(len(reuse.circles), -1)
             new[old[old >= 0]] = np.flatnonzero(old >= 0)
             self.edges += [replace(e, a=int(new[e.a]), b=int(new[e.b])) for e in reuse.edges
-                           if new[e.a] >= 0 and new[e.b] >= 0]
+                           if new[e.a] >= 0 and new[e.b] >= 0 and self.useful[new[e.a]] and self.useful[new[e.b]]]
         self.out = [[] for _ in self.circles]
         for e, edge in enumerate(self.edges):
             self.out[edge.a].append(e)
@@ -241,6 +260,30 @@ class Graph:
         if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
             self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
                                   for k, (_, pe, _) in enumerate(self._out_arr)]
+
+    def _in_reach(self) -> np.ndarray:
+        """The circles an admissible path can touch: the start circles, and those whose
+        nearest points p satisfy |p - P0| + |p - G(T)| <= V T for some T up to the
+        horizon H (V the fastest ground speed; |P0 - p| and |p - G(T)| are lower bounds
+        on the two parts of any path through p, and a path is admissible only if its cost,
+        at least its ground length over 1 + wind ratio, is at most V_P T). A path through
+        another circle is never admissible at any T <= H, so its tangents can be left
+        out: every length <= V_P T the search, delays and holds compare is unchanged.
+        H gets a margin for the times just past it that delays look at (exit_crossing)."""
+        prob = self.prob
+        horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
+        if not math.isfinite(horizon):  # refused by the search; every circle meanwhile
+            return np.ones(len(self.circles), dtype=bool)
+        vg = ground_speeds(prob)[1]
+        ts = np.linspace(0.0, horizon, REACH_SAMPLES + 1)
+        gx, gy = prob.target_at(ts)
+        cx, cy, r = self.cx[:, None], self.cy[:, None], self.cr[:, None]
+        f = np.hypot(cx - prob.x0, cy - prob.y0) + np.hypot(cx - gx, cy - gy) - 2 * r - vg * ts
+        # between samples f falls at most (V + V_T) h / 2 below them
+        slack = (vg + prob.vt) * (horizon / REACH_SAMPLES) / 2 + 1e-9 * (vg * horizon + prob.scale)
+        useful = f.min(axis=1) <= slack
+        useful[:2] = True
+        return useful
 
     def _on_blocked(self, k, phi) -> np.ndarray:
         """Is angular position phi of circle k (arrays) strictly inside a blocked interval?"""
@@ -309,6 +352,8 @@ class Graph:
         goal = np.zeros(len(self.circles), dtype=bool)
         goal[self.goal_circles] = True
         self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
+        self._goal_rows = np.zeros(len(self.circles), dtype=bool)
+        self._goal_rows[self.node_circle[self.gnodes]] = True
 
     def _undominated(self, nodes: np.ndarray) -> np.ndarray:
         """The nodes no other node on the same circle reaches more cheaply along a clear arc.
@@ -381,6 +426,7 @@ class Graph:
         dx, dy = gx[None, :] - cx, gy[None, :] - cy
         dist = np.hypot(dx, dy)
         ok = dist >= r * (1 - 1e-12)
+        ok &= self._goal_rows[:, None]  # the final lines from circles no goal node is on are never used
         # atan2 of the tangent's legs, not asin(r / dist): near tangency (a meeting point
         # on a circle) asin loses half the digits, atan2 with (dist - r)(dist + r) none.
         line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
@@ -391,7 +437,7 @@ class Graph:
         gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
         if self.prob.exit_turn:
-            ok &= self.turn_clear(gx[None, :], gy[None, :], theta)
+            ok[ok] = self.turn_clear(gxx[ok], gyy[ok], theta[ok])
         phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
 
         nodes = self.gnodes

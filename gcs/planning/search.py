@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
-from gcs.planning.graph import Graph, Problem, Reach, Route, build_path
+from gcs.planning.graph import Graph, Problem, Reach, Route, build_path, default_horizon, ground_speeds
 from gcs.planning.wind import path_cost
 
 GRID_MIN, GRID_MAX = 64, 4096
@@ -37,22 +37,6 @@ class Solution:
     evaluations: int = 0
     notes: list[str] = field(default_factory=list)
     hold: object = None  # delay.Hold when a delay was absorbed
-
-
-def _ground_speeds(prob: Problem) -> tuple[float, float]:
-    """The pursuer's slowest and fastest ground speeds (V_P both in still air)."""
-    k = prob.wind.ratio if prob.wind else 0.0
-    return prob.vp * (1.0 - k), prob.vp * (1.0 + k)
-
-
-def default_horizon(prob: Problem) -> float:
-    d0 = math.hypot(prob.tx - prob.x0, prob.ty - prob.y0)
-    detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
-        sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
-    slowest = _ground_speeds(prob)[0]
-    if slowest > prob.vt:
-        return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
-    return 10.0 * (d0 + detour) / slowest
 
 
 def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) -> Solution:
@@ -265,7 +249,7 @@ def at_time(prob: Problem, graph: Graph, t: float) -> Solution | None:
 
 def time_step(prob: Problem) -> float:
     """The search grid's spacing: half the smallest radius over the closing speed."""
-    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (_ground_speeds(prob)[1] + prob.vt) / 2
+    return min([prob.rmin] + [o.rho for o in prob.obstacles]) / (ground_speeds(prob)[1] + prob.vt) / 2
 
 
 def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
