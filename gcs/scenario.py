@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from datetime import timezone
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -147,15 +147,25 @@ class GeoTarget(_Model):
         return _compass(v)
 
 
+def _in_utc(v: datetime) -> datetime:
+    # Years 1 and 9999 with an offset fall off datetime's range once moved to UTC.
+    try:
+        return v.astimezone(timezone.utc)
+    except OverflowError:
+        raise PydanticCustomError("datetime_range", "date and time out of range once taken to UTC") from None
+
+
+UtcTime = Annotated[AwareDatetime, Field(strict=False), AfterValidator(_in_utc)]
+
+
 class Window(_Model):
     """A time the zone is active: [start, end), UTC (ISO 8601 with an offset)."""
 
-    start: Annotated[AwareDatetime, Field(strict=False)]
-    end: Annotated[AwareDatetime, Field(strict=False)]
+    start: UtcTime
+    end: UtcTime
 
     @model_validator(mode="after")
     def _ordered(self):
-        self.start, self.end = self.start.astimezone(timezone.utc), self.end.astimezone(timezone.utc)
         if self.end <= self.start:
             raise PydanticCustomError("window", "end must be after start")
         return self
@@ -342,7 +352,7 @@ class _Common(_Model):
     allow_no_exit: bool | None = Field(
         None, description="plan even when no continuation after the intercept is clear of the airspaces "
         "(the plan then says so); by default such a plan is refused")
-    start_time: Annotated[AwareDatetime, Field(strict=False)] | None = Field(
+    start_time: UtcTime | None = Field(
         None, description="UTC start of the flight (ISO 8601 with an offset): zones not active then are ignored")
     home_amsl_m: float | None = Field(
         None, ge=-500, le=9000, description="home elevation above mean sea level, metres (for AMSL zone limits)")
@@ -370,8 +380,6 @@ class _Common(_Model):
         for i, a in enumerate(self.airspaces):
             if not a.name:
                 a.name = f"airspace-{i + 1}"
-        if self.start_time is not None:
-            self.start_time = self.start_time.astimezone(timezone.utc)
         total = sum(len(a.polygon) for a in self.airspaces if a.is_polygon)
         if total > MAX_TOTAL_VERTICES:
             _raise("Scenario", [_error(("airspaces",), "vertices", f"{total} polygon vertices in all: at most "

@@ -38,10 +38,17 @@ def test_polygon_closing_vertex_dropped_and_unset_fields_omitted():
      "airspaces[0].active[0].start", "timezone"),
     ({"x": 1, "y": 1, "radius": 1, "active": [{"start": "2026-01-02T00:00:00Z", "end": "2026-01-01T00:00:00Z"}]},
      "airspaces[0].active[0]", "end must be after start"),
+    ({"x": 1, "y": 1, "radius": 1, "active": [{"start": "0001-01-01T00:00:00+00:01", "end": "2026-01-01T00:00:00Z"}]},
+     "airspaces[0].active[0].start", "out of range"),
 ])
 def test_bad_zones_are_refused_by_field(zone, where, words):
     found = issues({**BASE, "airspaces": [zone]})
     assert any(loc == where and words in msg for loc, msg in found), found
+
+
+@pytest.mark.parametrize("when", ["0001-01-01T00:00:00+00:01", "9999-12-31T23:59:00-01:00"])
+def test_a_start_time_that_leaves_the_calendar_in_utc_is_refused_at_its_field(when):
+    assert any(loc == "start_time" and "out of range" in msg for loc, msg in issues({**BASE, "start_time": when}))
 
 
 def test_zones_outside_the_band_or_inactive_are_ignored_with_reasons():

@@ -230,7 +230,7 @@ def _utc(r: Reader, v: Any, path: str) -> datetime | None:
         return None
     try:
         return datetime.fromisoformat(v.replace("Z", "+00:00")).astimezone(timezone.utc)
-    except ValueError as err:
+    except (ValueError, OverflowError) as err:  # OverflowError: year 1 or 9999 taken to UTC
         r.issue(path, f"{v!r} is not a valid date and time ({err})")
         return None
 
