@@ -96,29 +96,18 @@ async function followIntercept(id) {
   if (liveStream) liveStream.abort();
   const ctl = new AbortController();
   liveStream = ctl;
-  let buf = "";
   try {
     const r = await api(`/v1/intercepts/${id}/events`, { signal: ctl.signal });
-    const reader = r.body.getReader();
-    const text = new TextDecoder();
-    for (;;) {
-      const { value, done } = await reader.read();
-      if (done) break;
-      buf += text.decode(value, { stream: true });
-      let cut;
-      while ((cut = buf.indexOf("\n\n")) >= 0) {
-        const ev = parseEvent(buf.slice(0, cut));
-        buf = buf.slice(cut + 2);
-        if (!ev || id !== liveSelected) continue;
-        if (ev.kind === "position") {
-          if (ev.data.vehicle) addPosition(ev.data.vehicle);
-          if (ev.data.target) drawEstimate(ev.data.target);
-        } else if (ev.kind === "state" || ev.kind === "end") {
-          showLiveState(ev.data);
-          showLivePlan(id, ev.data.replans).catch((err) => say(err.message, true));
-        }
+    await readEvents(r, (ev) => {
+      if (id !== liveSelected) return;
+      if (ev.kind === "position") {
+        if (ev.data.vehicle) addPosition(ev.data.vehicle);
+        if (ev.data.target) drawEstimate(ev.data.target);
+      } else if (ev.kind === "state" || ev.kind === "end") {
+        showLiveState(ev.data);
+        showLivePlan(id, ev.data.replans).catch((err) => say(err.message, true));
       }
-    }
+    });
   } catch (err) {
     if (ctl.signal.aborted) return;
     if (err.status === 404) say(`${id} is a record of an earlier run of the service: no live events`);

@@ -257,27 +257,33 @@ async function follow(uploadId, planId) {
     try {
       const headers = last ? { "Last-Event-ID": String(last) } : {};
       const r = await api(`/v1/uploads/${uploadId}/events`, { headers, signal: ctl.signal });
-      const reader = r.body.getReader();
-      const text = new TextDecoder();
-      let buf = "";
-      for (;;) {
-        const { value, done } = await reader.read();
-        if (done) break;
-        buf += text.decode(value, { stream: true });
-        let cut;
-        while ((cut = buf.indexOf("\n\n")) >= 0) {
-          const ev = parseEvent(buf.slice(0, cut));
-          buf = buf.slice(cut + 2);
-          if (!ev) continue;
-          if (ev.id) last = ev.id;
-          ended = onEvent(ev, planId) || ended;
-        }
-      }
+      await readEvents(r, (ev) => {
+        if (ev.id) last = ev.id;
+        ended = onEvent(ev, planId) || ended;
+      });
     } catch (err) {
       if (ctl.signal.aborted) return;
       say(`events: ${err.message}`, true);
       if (err.status && err.status < 500) return;
       await new Promise((ok) => setTimeout(ok, 2000));
+    }
+  }
+}
+
+// Read a server-sent event stream to its end, handing each event to `handle`.
+async function readEvents(response, handle) {
+  const reader = response.body.getReader();
+  const text = new TextDecoder();
+  let buf = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) return;
+    buf += text.decode(value, { stream: true });
+    let cut;
+    while ((cut = buf.indexOf("\n\n")) >= 0) {
+      const ev = parseEvent(buf.slice(0, cut));
+      buf = buf.slice(cut + 2);
+      if (ev) handle(ev);
     }
   }
 }
