@@ -16,7 +16,7 @@ import pytest
 
 from sitl.cases import CASES
 from sitl.harness import FlightSetup, fly
-from sitl.process import Sitl, binary_from_env, check_binary, free_instance
+from sitl.process import Sitl, binary_from_env, check_binary, free_instance, long_flights
 
 ARDUPLANE = binary_from_env()
 pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
@@ -70,7 +70,10 @@ def test_meets_the_target_at_the_planned_time(case, flights):
     assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
 
 
-@pytest.mark.parametrize("case", ["crossing", "delayed"])
+@pytest.mark.parametrize("case", [
+    pytest.param("crossing", marks=pytest.mark.skipif(not long_flights(),
+                                                      reason="a longer SITL flight: set GCS_SITL_LONG=1")),
+    "delayed"])
 def test_at_1500_m_the_measured_ratio_meets_the_target_at_the_planned_time(case, tmp_path):
     check_binary(ARDUPLANE)
     with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=(47.0, 8.0, 1500.0, 90.0),

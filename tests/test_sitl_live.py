@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 from sitl.live import LIVE_CASES, _dist, fly_live
-from sitl.process import Sitl, binary_from_env, check_binary, free_instance
+from sitl.process import Sitl, binary_from_env, check_binary, long_flights, free_instance
 
 ARDUPLANE = binary_from_env()
 pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
@@ -35,6 +35,7 @@ def test_the_loop_meets_a_turning_accelerating_target_on_arduplane(tmp_path):
     assert f.eas2tas and f.eas2tas[-1]["source"] == "measured"
 
 
+@pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
 def test_an_abort_leaves_arduplane_loitering_clear_of_the_airspace(tmp_path):
     """Aborted 60 s into the chase, on its way past the airspace: ArduPlane takes the one-loiter
     mission by MISSION_SET_CURRENT and circles its centre, never inside the airspace."""

@@ -13,7 +13,7 @@ import pytest
 
 from sitl.cases import CASES
 from sitl.harness import FlightSetup, fly
-from sitl.process import Sitl, binary_from_env, check_binary, free_instance
+from sitl.process import Sitl, binary_from_env, check_binary, long_flights, free_instance
 
 ARDUPLANE = binary_from_env()
 pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
@@ -48,6 +48,7 @@ def test_the_wind_aware_plan_meets_the_target_within_25_m(tmp_path, from_deg):
     assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
 
 
+@pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
 def test_the_still_air_plan_misses_by_over_100_m(tmp_path):
     f = _fly(tmp_path, 90.0, plan_wind=False)
     assert f.plan.wind is None

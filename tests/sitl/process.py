@@ -42,6 +42,16 @@ def binary_from_env() -> Path | None:
     return Path(value).expanduser().resolve() if value else None
 
 
+LONG_VAR = "GCS_SITL_LONG"
+
+
+def long_flights() -> bool:
+    """Whether the longer SITL flights run too (`GCS_SITL_LONG=1`): CI flies the short set, so the
+    suite stays within its 15 minutes on 2 cores; the long ones repeat what the mock tests and the
+    short flights already show on another axis (abort, still-air miss, a second case at altitude)."""
+    return os.environ.get(LONG_VAR) == "1"
+
+
 def check_binary(path: Path, timeout_s: float = 20.0) -> None:
     """Raise SitlError unless `path --help` runs and exits 0."""
     try:
