@@ -326,6 +326,25 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), "arm")
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0), "mission start")
 
+    def _stream(self, msg_id: int) -> None:
+        """Ask for message `msg_id` at AIR_DATA_INTERVAL_US (MAV_CMD_SET_MESSAGE_INTERVAL)."""
+        self._send(self.conn.mav.command_long_encode(self.target_system, self.target_component,
+                                                     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
+                                                     AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
+
+    def _window_end(self, window_s: float) -> float:
+        """When a listening window of `window_s` ends: never after the session's deadline."""
+        end = self.clock() + window_s
+        return end if self.deadline is None else min(end, self.deadline)
+
+    def _messages(self, end: float):
+        """The vehicle's messages until the clock reaches `end`, keeping the heartbeat going."""
+        while self.clock() < end:
+            self._heartbeat_if_due()
+            msg = self._recv(POLL_S)
+            if msg is not None and not (self.target_system and msg.get_srcSystem() != self.target_system):
+                yield msg
+
     def air_data(self, window_s: float, wind: tuple[float, float] | None = None) -> AirData:
         """Ask for HOME_POSITION and the air-data streams, and listen up to `window_s` (wall time).
 
@@ -337,15 +356,11 @@ class Vehicle:
         The streams stay at 10 Hz afterwards (tracking benefits); nothing here fails: a vehicle
         that does not answer leaves both figures None.
         """
-        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
         for msg_id in AIR_DATA_MESSAGES:
-            self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
-                                               AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
+            self._stream(msg_id)
+        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
         self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                            mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0))
-        end = self.clock() + window_s
-        if self.deadline is not None:
-            end = min(end, self.deadline)
         home: float | None = None
         hud = None
         given = None if wind is None else _WindMsg(wind[1], wind[0])
@@ -353,11 +368,7 @@ class Vehicle:
         samples: list[AirSample] = []
         found: Measurement | None = None
         slow = 0
-        while self.clock() < end:
-            self._heartbeat_if_due()
-            msg = self._recv(POLL_S)
-            if msg is None or (self.target_system and msg.get_srcSystem() != self.target_system):
-                continue
+        for msg in self._messages(self._window_end(window_s)):
             kind = msg.get_type()
             if kind == "HOME_POSITION":
                 home = msg.altitude * 1e-3
@@ -380,21 +391,14 @@ class Vehicle:
         No WIND message in the window is a LinkError: the wind is then unknown, never taken as calm
         (a vehicle that reports calm sends WIND with speed 0).
         """
-        mav, ts, tc = self.conn.mav, self.target_system, self.target_component
-        self._send(mav.command_long_encode(ts, tc, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                           mavlink.MAVLINK_MSG_ID_WIND, AIR_DATA_INTERVAL_US, 0, 0, 0, 0, 0))
-        end = self.clock() + window_s
-        if self.deadline is not None:
-            end = min(end, self.deadline)
+        self._stream(mavlink.MAVLINK_MSG_ID_WIND)
         got: list[tuple[float, float]] = []
-        while self.clock() < end and len(got) < WIND_SAMPLES:
-            self._heartbeat_if_due()
-            msg = self._recv(POLL_S)
-            if msg is None or msg.get_type() != "WIND" or \
-                    (self.target_system and msg.get_srcSystem() != self.target_system):
-                continue
-            if math.isfinite(msg.direction) and math.isfinite(msg.speed) and msg.speed >= 0:
+        for msg in self._messages(self._window_end(window_s)):
+            if msg.get_type() == "WIND" and math.isfinite(msg.direction) and math.isfinite(msg.speed) \
+                    and msg.speed >= 0:
                 got.append((float(msg.direction), float(msg.speed)))
+                if len(got) >= WIND_SAMPLES:
+                    break
         if not got:
             raise LinkError(f"no WIND message from {self.label} within {window_s:g} s: the wind is unknown, "
                             "not calm (an ArduPilot vehicle streams WIND, ardupilotmega id 168; give the wind "
@@ -418,13 +422,8 @@ class Vehicle:
     def track(self, until_seq: int, timeout_s: float,
               on_position: Callable[[dict], None] | None = None) -> list[dict]:
         """GLOBAL_POSITION_INT samples until MISSION_ITEM_REACHED >= until_seq, or timeout."""
-        deadline = self.clock() + timeout_s
         out: list[dict] = []
-        while self.clock() < deadline:
-            self._heartbeat_if_due()
-            msg = self._recv(POLL_S)
-            if msg is None or (self.target_system and msg.get_srcSystem() != self.target_system):
-                continue
+        for msg in self._messages(self.clock() + timeout_s):
             kind = msg.get_type()
             if kind == "GLOBAL_POSITION_INT":
                 pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat * 1e-7, "lon": msg.lon * 1e-7,
