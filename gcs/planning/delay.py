@@ -33,8 +33,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gcs.errors import InfeasibleError
-from gcs.planning.geometry import TWO_PI, Arc, Line, turning_circle
-from gcs.planning.graph import Graph, Problem, Route, build_path
+from gcs.planning.geometry import TWO_PI, Arc, Line, tangent_to_point, turn_to_point, turning_circle
+from gcs.planning.graph import Graph, Problem, Route, build_path, ground_speeds, snap_sweep
 from gcs.planning.search import Solution, at_time, illinois, leave_time
 from gcs.planning.wind import arc_cost, path_cost
 
@@ -61,6 +61,10 @@ SNAP = 1e-6
 # Loops on a straight (when the start turn cannot take the delay): LOOP_SPOTS tangent points
 # along each straight, and up to LOOP_COUNTS loop counts, the tightest first.
 LOOP_SPOTS, LOOP_COUNTS = 33, 3
+# A grid point of the start turn where no bracket can end is skipped (no graph) when the
+# obstacle-free shortest path from there (a lower bound on every admissible one) already
+# puts the total above V_P T by this much (relative to the scale): only its sign counts.
+SKIP = 1e-9
 GRAPHS_KEPT = 512  # graphs from start-turn poses kept across calls (a few MB at most)
 
 
@@ -192,6 +196,13 @@ def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: flo
             return held + float(reach.length[0]), (sub, g2, int(reach.node[0]), int(reach.circle[0]),
                                                    int(reach.ending[0]))
 
+        def above(alpha):
+            """Is the total at alpha surely above `want`, by the obstacle-free bound?"""
+            phi = phi0 + d * alpha
+            x, y = c.point(phi)
+            rest = _dubins_to_point(prob.rmin, x, y, c.heading_at(phi), gx, gy) / ground_speeds(prob)[1] * prob.vp
+            return arc_cost(prob.wind, c.r, h0, d, alpha) + rest > want + SKIP * max(prob.scale, total_needed)
+
         def done(root):
             value, found = total(root)
             if abs(value - want) <= tol:
@@ -220,7 +231,12 @@ def _on_start_turn(prob: Problem, graph: Graph, sol: Solution, total_needed: flo
                         if not (math.isfinite(f1) and f1 < 0):
                             i -= 1  # not so after all (rounding): scan on from here
                             continue
-                f0, f1 = f1, total(float(alphas[i + 1]))[0] - want
+                a1 = float(alphas[i + 1])
+                if not (math.isfinite(f1) and f1 < 0) and above(a1):
+                    # no bracket ends here, and no graph is needed to know none starts here either
+                    f0, f1 = f1, math.inf
+                    continue
+                f0, f1 = f1, total(a1)[0] - want
                 if not (math.isfinite(f0) and math.isfinite(f1)) or not (f0 < 0 <= f1):
                     continue
                 lo, hi = float(alphas[i]), float(alphas[i + 1])
@@ -319,6 +335,25 @@ def _predicted(prob, graph, c, phi0, d, want, alphas, i, total, goal, tried):
             return _root(lambda a: f(a)[0], float(alphas[j - 1]), float(alphas[j]), prev, value), j - 1
         prev = value
     return None, len(alphas) - 1
+
+
+def _dubins_to_point(r: float, x: float, y: float, heading: float, gx: float, gy: float) -> float:
+    """The shortest path from the pose to the point with turns of radius >= r, ignoring the
+    airspaces: C S or C C with either first turn (Bui, Soueres, Boissonnat, Laumond 1994).
+    Every admissible path of the graph is such a path, so it is at least this long; a sweep
+    within rounding of a whole turn counts as none, which only lowers the bound."""
+    best = math.inf
+    for d in (1, -1):
+        c = turning_circle(x, y, heading, r, d)
+        phi = c.angle_of(x, y)
+        t = tangent_to_point(c, gx, gy)
+        if t is not None:
+            best = min(best, r * snap_sweep(c.sweep(phi, c.angle_of(*t.start))) + t.length)
+        for branch in (1, -1):
+            cc = turn_to_point(c, r, gx, gy, branch)
+            if cc is not None:
+                best = min(best, r * (snap_sweep(c.sweep(phi, cc[0])) + snap_sweep(cc[2])))
+    return best if math.isfinite(best) else math.hypot(gx - x, gy - y)  # (the point itself)
 
 
 def _root(f, lo: float, hi: float, f_lo: float, f_hi: float, steps: int = ROOT_STEPS) -> float:
