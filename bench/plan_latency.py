@@ -2,7 +2,7 @@
 delayed plans against undelayed plans of the same size, the time-weighted search in wind
 against still air, and how avoid mode scales with the number of airspaces.
 
-    python bench/plan_latency.py [--repeat N] [--wind-only]
+    python bench/plan_latency.py [--repeat N] [--wind-only] [--delayed-only]
 """
 from __future__ import annotations
 
@@ -74,6 +74,20 @@ def delayed_pairs():
     yield "loops", looped, {**looped, "target": moved}
 
 
+def delayed_table(repeat: int) -> None:
+    """Each delayed plan beside the undelayed plan of the same size, planned in turn
+    (medians of `repeat` runs, wall clock and CPU time)."""
+    print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6} {'CPU ratio':>10}   "
+          f"(planned in turn, medians of {repeat})")
+    for name, slow, plain in delayed_pairs():
+        scns = [parse_scenario(slow), parse_scenario(plain)]
+        plan = plan_scenario(scns[0])
+        assert plan.delay is not None and plan_scenario(scns[1]).delay is None, name
+        t_d, t_u = interleaved(scns, repeat, mode=None)
+        c_d, c_u = interleaved(scns, repeat, mode=None, clock=time.process_time)
+        print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f} {c_d / c_u:10.2f}")
+
+
 def windy(data: dict, ratio: float, from_deg: float) -> dict:
     """The scenario in a wind of `ratio` times the pursuer's airspeed, blowing from `from_deg`
     (compass for wgs84, the same angle as a maths angle for local scenarios)."""
@@ -90,16 +104,17 @@ def wind_cases():
         yield "delayed " + name, slow
 
 
-def interleaved(scenarios, repeat: int) -> list[float]:
-    """Median times of plans made in turn, so a change in the machine's load hits each alike."""
+def interleaved(scenarios, repeat: int, mode: str | None = "avoid", clock=time.perf_counter) -> list[float]:
+    """Median times of plans made in turn, so a change in the machine's load hits each alike
+    (`clock` time.process_time for CPU time; mode None plans in the scenario's own mode)."""
     for scn in scenarios:
-        plan_scenario(scn, mode="avoid")  # warm
+        plan_scenario(scn, mode=mode)  # warm
     times = [[] for _ in scenarios]
     for _ in range(repeat):
         for scn, ts in zip(scenarios, times):
-            t0 = time.perf_counter()
-            plan_scenario(scn, mode="avoid")
-            ts.append(time.perf_counter() - t0)
+            t0 = clock()
+            plan_scenario(scn, mode=mode)
+            ts.append(clock() - t0)
     return [statistics.median(ts) for ts in times]
 
 
@@ -123,9 +138,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--wind-only", action="store_true", help="only the wind comparison")
+    ap.add_argument("--delayed-only", action="store_true", help="only the delayed against undelayed plans")
     args = ap.parse_args()
     if args.wind_only:
         return wind_table(args.repeat)
+    if args.delayed_only:
+        return delayed_table(max(20, args.repeat))
     print(f"{'case':12} {'mode':6} {'route':16} {'median ms':>10} {'NLP ms':>8} {'NLP %':>6}")
     for path in sorted(EXAMPLES.glob("*.json")):
         scn = load_scenario(path)
@@ -133,12 +151,7 @@ def main():
             t, n, plan = timed(scn, mode, args.repeat)
             print(f"{path.stem:12} {mode:6} {plan.route:16} {t * 1e3:10.2f} {n * 1e3:8.2f} {100 * n / t:6.1f}")
     print()
-    print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6}")
-    for name, slow, plain in delayed_pairs():
-        t_d, _, plan = timed(parse_scenario(slow), None, args.repeat)
-        t_u, _, _ = timed(parse_scenario(plain), None, args.repeat)
-        assert plan.delay is not None, name
-        print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f}")
+    delayed_table(max(20, args.repeat))
     print()
     wind_table(args.repeat)
     print()

@@ -60,9 +60,12 @@ def test_among_airspaces_the_bound_never_exceeds_the_graphs_length():
     assert finite > 2000
 
 
-@pytest.mark.parametrize("name", ["delayed-loops.json", "delayed-sweep.json"])
-def test_skipping_grid_points_changes_no_plan_and_builds_fewer_graphs(monkeypatch, name):
+@pytest.mark.parametrize("name, wind", [("delayed-loops.json", None), ("delayed-sweep.json", None),
+                                        ("delayed-loops.json", 3.0)])
+def test_skipping_grid_points_changes_no_plan_and_builds_fewer_graphs(monkeypatch, name, wind):
     scn = {**json.loads((DATA / name).read_text()), "time_budget_s": 60}
+    if wind is not None:  # a wind of 0.1 V_a: the bound is divided by the fastest ground speed
+        scn["wind"] = {"speed": 0.1 * scn["pursuer"]["speed"], "from_theta": wind}
     built = []
     real = delay.Graph
 
