@@ -13,7 +13,7 @@ and the ArduPilot sources behind them are in docs/mavlink.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -24,6 +24,7 @@ from gcs.frame import Frame, line_vertices
 from gcs.plan import ArcSegment, LineSegment, Plan
 from gcs.vehicle import VehicleLimits
 from gcs.mavlink.airdata import AirspeedRatio, resolve
+from gcs.mavlink.enclose import enclose
 from gcs.mavlink.items import FENCE, MissionItem, f32
 from gcs.mavlink.profiles import Profile, get_profile
 
@@ -459,6 +460,7 @@ class Fence:
     items: list[MissionItem]
     report: list[str]
     left_out: list[str]  # names of the zones not in the fence
+    simplified: list[str] = field(default_factory=list)  # polygon zones sent as a polygon containing them
 
 
 def _vertices(a) -> list:
@@ -468,10 +470,7 @@ def _vertices(a) -> list:
 
 def _zone_items(frame: Frame, a) -> list[MissionItem]:
     if _vertices(a):
-        n = len(_vertices(a))
-        return [MissionItem(0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
-                            float(n), 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE)
-                for lat, lon in _vertices(a)]
+        return _polygon_items(_vertices(a))
     return [MissionItem(0, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
                         f32(a.radius_m), 0.0, 0.0, 0.0, round(a.lat * 1e7), round(a.lon * 1e7), 0.0,
                         mission_type=FENCE)]
@@ -494,11 +493,30 @@ def _distances_m(plan: Plan, frame: Frame) -> list[float]:
     return out
 
 
+def _ring(frame: Frame, a) -> list[tuple[float, float]]:
+    """A polygon zone's boundary (lat, lon) with straight edges between points: the planner's
+    plane vertices (geodesic edges densified) where the plan has them, else the vertices as given."""
+    if getattr(a, "polygon", None):
+        lat, lon = frame.inverse([p[0] for p in a.polygon], [p[1] for p in a.polygon])
+        return [(float(la), float(lo)) for la, lo in zip(lat, lon)]
+    return [(float(la), float(lo)) for la, lo in _vertices(a)]
+
+
+def _polygon_items(latlon: list) -> list[MissionItem]:
+    n = len(latlon)
+    return [MissionItem(0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mavlink.MAV_FRAME_GLOBAL,
+                        float(n), 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type=FENCE)
+            for lat, lon in latlon]
+
+
 def plan_fence(plan: Plan, limits: VehicleLimits | None = None) -> Fence:
     """Exclusion zones for the plan's airspaces at their true size (no margin): a circle is one
     MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, a polygon one MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
     per vertex (param1 = the vertex count). When all of them exceed what `limits` says the vehicle
-    stores (items, bytes), the zones nearest the path go up first and the report names the rest."""
+    stores (items, bytes), the zones nearest the path go up first. A polygon that does not fit
+    (more vertices than a fence polygon holds, or than are left) goes up as the tightest polygon
+    found that contains it in what is left (gcs/mavlink/enclose.py); the planner's clearance
+    still uses the exact zone. The report names every zone simplified or left out."""
     if plan.frame is None:
         raise ScenarioError([("frame", "the plan has no frame: it cannot be placed on the Earth")])
     frame = Frame.from_doc(plan.frame)
@@ -512,35 +530,53 @@ def plan_fence(plan: Plan, limits: VehicleLimits | None = None) -> Fence:
     fits_all = (max_items is None or total_items <= max_items) and (max_bytes is None or total_bytes <= max_bytes)
     order = list(range(len(zones)))
     dist = [0.0] * len(zones)
-    if not fits_all:
+    if not fits_all or (max_bytes is not None and any(len(_vertices(a)) > MAX_POLYGON_VERTICES for a in zones)):
         dist = _distances_m(plan, frame)
         order.sort(key=lambda i: dist[i])
-    chosen, report, left = [], [], []
+    chosen, report, left, simplified = [], [], [], []
     items_used, bytes_used = 0, FENCE_HEADER_BYTES + FENCE_END_BYTES
     for i in order:
         a, n = zones[i], len(_vertices(zones[i]))
-        cost = fence_bytes(n)
-        why = None
-        if max_bytes is not None and n > MAX_POLYGON_VERTICES:
-            why = f"{n} vertices, more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
-        elif max_items is not None and items_used + len(need[i]) > max_items:
-            why = f"{len(need[i])} item(s) past the {max_items} fence items the vehicle stores"
-        elif max_bytes is not None and bytes_used + cost > max_bytes:
-            why = f"{cost} bytes past the {max_bytes} bytes of fence storage"
+        why = _no_room(n, len(need[i]), items_used, bytes_used, max_items, max_bytes)
+        if why is not None and n:
+            room = min(MAX_POLYGON_VERTICES,
+                       max_items - items_used if max_items is not None else MAX_POLYGON_VERTICES,
+                       (max_bytes - bytes_used - 2) // 8 if max_bytes is not None
+                       else MAX_POLYGON_VERTICES)
+            enc = enclose(_ring(frame, a), room)
+            if enc is not None:
+                need[i] = _polygon_items(enc.latlon)
+                simplified.append(a.name)
+                report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path, {n} vertices: {why}) goes up as "
+                              f"{enc.describe()}")
+                why = None
         if why is not None:
             left.append(a.name)
             report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path) left out: {why}")
             continue
         chosen.append(i)
         items_used += len(need[i])
-        bytes_used += cost
-    if left:
-        report.insert(0, f"fence: {len(chosen)} of {len(zones)} zones, the nearest the path first "
-                         f"({items_used} items, {bytes_used} bytes of the vehicle's "
+        bytes_used += fence_bytes(len(need[i]) if n else 0)
+    if left or simplified:
+        report.insert(0, f"fence: {len(chosen)} of {len(zones)} zones"
+                         + (f" ({len(simplified)} simplified)" if simplified else "") + ", the nearest the path "
+                         f"first ({items_used} items, {bytes_used} bytes of the vehicle's "
                          f"{max_items if max_items is not None else 'unlimited'} items, "
                          f"{max_bytes if max_bytes is not None else 'unlimited'} bytes)")
     items = [it for i in sorted(chosen) for it in need[i]]
-    return Fence([replace(it, seq=k) for k, it in enumerate(items)], report, left)
+    return Fence([replace(it, seq=k) for k, it in enumerate(items)], report, left, simplified)
+
+
+def _no_room(n: int, items: int, items_used: int, bytes_used: int, max_items: int | None,
+             max_bytes: int | None) -> str | None:
+    """Why a zone of n polygon vertices (0: a circle) taking `items` does not fit what is left, or None."""
+    if max_bytes is not None and n > MAX_POLYGON_VERTICES:
+        return f"more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
+    if max_items is not None and items_used + items > max_items:
+        return f"{items} item(s) past the {max_items} fence items the vehicle stores"
+    if max_bytes is not None and bytes_used + fence_bytes(n) > max_bytes:
+        return f"{fence_bytes(n)} bytes past the {max_bytes} bytes of fence storage"
+    return None
 
 
 def build_fence(plan: Plan, profile: str = "ardupilot-plane") -> list[MissionItem]:
