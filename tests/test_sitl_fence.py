@@ -5,6 +5,9 @@ Needs ARDUPLANE (the SITL binary); skips without it. No flight: uploads only, af
 """
 from __future__ import annotations
 
+import math
+import random
+
 import pytest
 
 from gcs.errors import TransferError
@@ -14,7 +17,7 @@ from gcs.mavlink.mission import plan_fence
 from gcs.mavlink.profiles import ARDUPLANE_FENCE_ITEMS, get_profile
 from sitl.harness import wait_ready
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance
-from test_fence import square, with_zones
+from test_fence import _to_latlon, square, wavy_zone, with_zones
 from test_fence import base  # noqa: F401  (the fixture)
 
 ARDUPLANE = binary_from_env()
@@ -44,6 +47,24 @@ def test_arduplane_stores_polygon_and_circle_fences_as_built(sitl, base):  # noq
     back = _upload(sitl.gcs_url, fence.items)
     assert [(b.command, b.param1, b.x, b.y) for b in back] == \
            [(f.command, f.param1, f.x, f.y) for f in fence.items]
+
+
+def test_arduplane_stores_the_polygon_a_500_vertex_zone_goes_up_as(sitl, base):  # noqa: F811
+    # with a circle, so the polygon fills the room that is left (83 items, 672 bytes at most)
+    zone = _to_latlon((base.pursuer.lat, base.pursuer.lon), wavy_zone(600.0, 0.0))
+    fence = plan_fence(with_zones(base, circles=[("C", 22.0, 88.0, 5000.0)], polys=[("Wavy", zone)]),
+                       get_profile("ardupilot-plane").limits())
+    assert fence.simplified == ["Wavy"] and fence.left_out == []
+    back = _upload(sitl.gcs_url, fence.items)
+    assert [(b.command, b.param1, b.x, b.y) for b in back] == \
+           [(f.command, f.param1, f.x, f.y) for f in fence.items]
+    # a rough 500-vertex ring alone: its polygon takes 83 vertices, 671 of the 672 bytes
+    rng = random.Random(1)
+    rough = [[22.0 + (0.02 + 0.0003 * rng.random()) * math.sin(t), 88.0 + (0.02 + 0.0003 * rng.random()) * math.cos(t)]
+             for t in (2 * math.pi * k / 500 for k in range(500))]
+    fence = plan_fence(with_zones(base, polys=[("Rough", rough)]), get_profile("ardupilot-plane").limits())
+    assert fence.simplified == ["Rough"] and len(fence.items) == 83
+    assert len(_upload(sitl.gcs_url, fence.items)) == 83
 
 
 def test_arduplane_fence_capacity_is_what_the_profile_says(sitl, base):  # noqa: F811
