@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -9,7 +10,9 @@ import time
 
 import numpy as np
 import pytest
+import shapely
 
+from gcs.frame import Frame
 from gcs.live.abort import Geometry, clear_loiter, rtl_blocked
 from gcs.live.link import MavlinkLink
 from gcs.live.loop import InterceptLoop, LoopOptions
@@ -41,9 +44,66 @@ def test_the_loiter_keeps_its_circle_and_its_way_clear_of_an_airspace_beside_the
     c = np.array([float(x), float(y)])
     assert c[0] < -1.0  # west of the track: away from the airspace
     assert ground_distance(where.lat, where.lon, a["lat"], a["lon"]) >= 300.0 + 10.0 + 100.0
-    pts = g.way_to(c)
-    assert pts is not None and g.clearance(pts) >= 0.0
-    assert where.clearance_m == pytest.approx(min(g.clearance(pts), g.clearance(c[None, :], 100.0)))
+    # the figure reported: the least distance beyond radius + margin, along the way and of the loiter's disc
+    way = g.way_to(c)
+    ax, ay = (float(v) for v in g.frame.forward(a["lat"], a["lon"]))
+    pts = np.array([p.at(s)[:2] for p in way for s in np.linspace(0.0, p.length, 2000)])
+    least = min(float(np.hypot(pts[:, 0] - ax, pts[:, 1] - ay).min()) - 310.0,
+                math.hypot(c[0] - ax, c[1] - ay) - 410.0)
+    assert least >= 0.0 and where.clearance_m == pytest.approx(least, abs=0.05)
+
+
+def _polygon(corners_ne, name="p"):
+    return {"name": name, "polygon": [dict(zip(("lat", "lon"), offset(n, e))) for n, e in corners_ne]}
+
+
+def _beyond_margin(g: Geometry, zone: dict, where, radius_m: float) -> tuple[float, float]:
+    """Measured here on an equidistant plane about the vehicle: the least distance of the way
+    (sampled every metre) and of the loiter's circle from the polygon."""
+    fr = Frame.local(g.frame.lat0, g.frame.lon0, 0.0, 1.0)
+    zx, zy = fr.forward([v["lat"] for v in zone["polygon"]], [v["lon"] for v in zone["polygon"]])
+    poly = shapely.Polygon(np.column_stack([zx, zy]))
+    x, y = g.frame.forward(where.lat, where.lon)
+    way = g.way_to(np.array([float(x), float(y)]))
+    lat, lon = g.frame.inverse(*np.array([p.at(s)[:2] for p in way
+                                          for s in np.linspace(0.0, p.length, int(p.length) + 2)]).T)
+    wx, wy = fr.forward(lat, lon)
+    cx, cy = fr.forward(where.lat, where.lon)
+    return (float(shapely.distance(shapely.points(np.column_stack([wx, wy])), poly).min()),
+            float(shapely.distance(shapely.Point(float(cx), float(cy)), poly)) - radius_m)
+
+
+def test_the_loiter_keeps_its_circle_and_its_way_clear_of_a_polygon_beside_the_vehicle():
+    # Flying north 20 m west of a concave (L-shaped) zone: the circle straight ahead would cut into
+    # it, so the loiter moves away; with the zone only as far as its enclosing circle the answer differs.
+    zone = _polygon([(-200.0, 20.0), (-200.0, 600.0), (100.0, 600.0), (100.0, 220.0), (900.0, 220.0), (900.0, 20.0)])
+    g = Geometry(*offset(0.0, 0.0), 0.0, [zone], 100.0, 10.0)
+    where = clear_loiter(g, 100.0)
+    assert where is not None
+    x, _ = g.frame.forward(where.lat, where.lon)
+    assert float(x) < -1.0  # west: away from the zone
+    way_m, circle_m = _beyond_margin(g, zone, where, 100.0)
+    assert way_m >= 10.0 - 0.01 and circle_m >= 10.0 - 0.01
+    assert min(way_m, circle_m) - 10.0 == pytest.approx(where.clearance_m, abs=0.05)
+    # the loiter straight ahead (two radii north) is refused: its circle comes within 20 m of the zone
+    assert g.check(np.array([0.0, 200.0]), 100.0) is None
+    # In the crook of an L whose enclosing circle holds the vehicle itself: the polygon is measured
+    # exactly, so the loiter straight ahead is clear.
+    ell = _polygon([(-1000.0, -600.0), (-1000.0, 600.0), (-800.0, 600.0), (-800.0, -400.0), (400.0, -400.0),
+                    (400.0, -600.0)])
+    where = clear_loiter(Geometry(*offset(0.0, 0.0), 0.0, [ell], 100.0, 10.0), 100.0)
+    assert ground_distance(where.lat, where.lon, *offset(200.0, 0.0)) < 0.5
+    assert where.clearance_m == pytest.approx(400.0 - 100.0 - 10.0, abs=0.05)  # to the long arm
+
+
+def test_rtl_is_refused_when_the_way_home_crosses_a_polygon():
+    here = offset(2000.0, 0.0)
+    g = Geometry(*here, 0.0, [_polygon([(900.0, -300.0), (900.0, 300.0), (1100.0, 300.0), (1100.0, -300.0)])],
+                 100.0, 10.0)
+    assert "enters an airspace" in rtl_blocked(g, HOME[0], HOME[1], 100.0)
+    g = Geometry(*here, 0.0, [_polygon([(900.0, 1300.0), (900.0, 1500.0), (1100.0, 1500.0), (1100.0, 1300.0)])],
+                 100.0, 10.0)
+    assert rtl_blocked(g, HOME[0], HOME[1], 100.0) is None
 
 
 def test_rtl_is_refused_when_the_way_home_crosses_an_airspace():
@@ -96,6 +156,23 @@ def test_abort_on_the_mock_loiters_clear_of_the_airspace_it_is_passing():
     lat_c, lon_c = np.mean([p[0] for p in late]), np.mean([p[1] for p in late])
     radii = [ground_distance(lat, lon, lat_c, lon_c) for lat, lon in late]
     assert 80.0 < np.median(radii) < 125.0 and max(radii) - min(radii) < 40.0
+
+
+def test_abort_on_the_mock_loiters_clear_of_the_polygon_zone_it_is_passing():
+    """The same with a concave polygon zone (planned around, fenced and kept clear on the abort)."""
+    zone = _polygon([(1200.0, 100.0), (1200.0, 700.0), (1800.0, 700.0), (1800.0, 500.0), (1400.0, 500.0),
+                     (1400.0, 100.0)], "ell")
+    outcome, loop, track, mode, seq, breaches = _fly_then_abort("loiter", [zone], abort_at_s=55.0)
+    assert outcome == "aborted" and "NAV_LOITER_UNLIM" in loop.status.reason
+    assert mode == MODES["AUTO"] and seq == 1 and breaches == 0
+    fr = Frame.local(HOME[0], HOME[1], 0.0, 1.0)
+    zx, zy = fr.forward([v["lat"] for v in zone["polygon"]], [v["lon"] for v in zone["polygon"]])
+    tx, ty = fr.forward([p[1] for p in track], [p[2] for p in track])
+    gap = shapely.distance(shapely.points(np.column_stack([tx, ty])), shapely.Polygon(np.column_stack([zx, zy])))
+    # the loiter was chosen against the polygon (circles only, it was the one straight ahead, reported
+    # "inf m beyond", and the vehicle passed within 9.7 m of the zone), and flown outside its 10 m margin
+    beyond = float(loop.status.reason.split(" m beyond every airspace")[0].split(", ")[-1])
+    assert 0.0 <= beyond < 1000.0 and float(gap.min()) > 10.0
 
 
 def test_abort_to_rtl_on_the_mock_when_the_way_home_is_clear_and_loiter_when_it_is_not():

@@ -26,7 +26,7 @@ from gcs.live.link import MavlinkLink, TrackSource
 from gcs.live.loop import InterceptLoop, LoopOptions
 from gcs.live.observations import read_track
 from gcs.mavlink.link import parse_url
-from gcs.scenario import GeoAirspace, issues_from, read_json
+from gcs.scenario import GeoZone, issues_from, read_json
 from gcs.session.log import SessionWriter
 from gcs.session.recorder import SessionRecorder
 
@@ -39,7 +39,8 @@ def register(sub):
     src.add_argument("--track", metavar="FILE", help="JSON-lines or CSV fixes: time, lat, lon[, alt_m, heading_deg, "
                                                      "speed_mps, sigma_m]")
     p.add_argument("--airspaces", required=True, metavar="FILE",
-                   help="JSON list of airspaces in the scenario's format ({lat, lon, radius_m[, name]})")
+                   help="JSON list of airspaces in the scenario's format: circles {lat, lon, radius_m[, name]} "
+                        "and polygons {polygon: [{lat, lon}, ...][, name]}")
     p.add_argument("--log", metavar="FILE", help="session log (MCAP) to write")
     p.add_argument("--timeout", type=options.positive, default=900.0, metavar="S",
                    help="give up after S seconds of vehicle time (default 900)")
@@ -78,7 +79,7 @@ def load_airspaces(path: str) -> list[dict]:
     if not isinstance(data, list):
         raise ScenarioError([("airspaces", f"{path} must hold a JSON list of airspaces")])
     try:
-        models = TypeAdapter(list[GeoAirspace]).validate_python(data)
+        models = TypeAdapter(list[GeoZone]).validate_python(data)
     except ValidationError as err:
         raise ScenarioError([(f"airspaces{'' if loc.startswith('[') else '.'}{loc}", msg)
                              for loc, msg in issues_from(err)]) from None

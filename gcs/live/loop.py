@@ -27,7 +27,7 @@ verification. Every check is recorded with its reason.
 
 The planned speed is true airspeed (the vehicle's EAS times the EAS2TAS ratio the link
 measures, `Link.air`), commanded as EAS by the mission builder with the same ratio. An
-abort leaves the vehicle loitering clear of every airspace or in RTL (`leave`, abort.py).
+abort leaves the vehicle loitering clear of every airspace (circles and polygons) or in RTL (`leave`, abort.py).
 """
 from __future__ import annotations
 
