@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.cli import main
 from gcs.errors import VerificationError
@@ -15,7 +16,9 @@ from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
 from gcs.session.log import SessionWriter, iter_messages, read_session
 from live_cases import CASES, HOME, ICAO, fly, offset
+from test_fence import _to_latlon, wavy_zone
 from sitl_mock import MockVehicle
+from sitl_mock.storage import FENCE
 from sitl_mock.traffic import TargetScript
 
 
@@ -174,6 +177,38 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
             w.write(topic, obj, t_ns)
     assert main(["replay", str(tampered)]) == 7
     assert "DIFFERENCES" in capsys.readouterr().out
+
+
+def test_cli_says_and_logs_the_fence_zones_it_simplified_or_left_out(tmp_path, capsys):
+    # A 500-vertex zone 3 km west and 20 small circles 8-10 km south: more than ArduPlane's fence holds.
+    zone = [{"lat": lat, "lon": lon} for lat, lon in _to_latlon(HOME[:2], wavy_zone(0.0, -3500.0))]
+    circles = [dict(zip(("lat", "lon"), offset(-8000.0 - 100.0 * k, 0.0)), radius_m=30.0, name=f"c{k:02d}")
+               for k in range(20)]
+    airspaces = tmp_path / "airspaces.json"
+    airspaces.write_text(json.dumps([{"name": "wavy", "polygon": zone}] + circles))
+    lat, lon = offset(1500.0, 900.0)
+    script = TargetScript(lat, lon, 270.0, 10.0, noise_m=10.0, latency_s=1.0, icao=ICAO, alt_m=100.0)
+    log = tmp_path / "live.mcap"
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=8.0, target=script, seed=3) as v:
+        code = main(["intercept", "--connect", f"udpout:127.0.0.1:{v.port}", "--adsb", f"{ICAO:X}",
+                     "--airspaces", str(airspaces), "--log", str(log), "--timeout", "300"])
+        stored = v.mission(FENCE)
+    out = capsys.readouterr()
+    assert code == 0, out
+    said = [line.removeprefix("  - ") for line in out.err.splitlines() if line.startswith("  - fence: ")]
+    assert said[0].startswith("fence: ") and " zones (1 simplified), the nearest the path first" in said[0]
+    assert any(line.startswith("fence: wavy (") and "goes up as" in line and "m² added" in line for line in said)
+    left = [line for line in said if " left out: " in line]
+    assert left and all(line.startswith("fence: c") for line in left)
+    s = read_session(log)
+    assert s.all("/live/upload")[0]["fence_report"] == said
+    assert [(i["command"], i["x"], i["y"]) for i in s.all("/fence")[0]["items"]] == \
+           [(i.command, i.x, i.y) for i in stored]
+    kinds = [i.command for i in stored]
+    assert kinds.count(mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) == len(circles) - len(left)
+    n = kinds.count(mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+    assert 3 <= n <= 83 and f"goes up as {n} vertices" in said[1]
+    assert all("fence_report" not in u for u in s.all("/live/upload")[1:])  # only the first upload has a fence
 
 
 def test_cli_takes_the_target_from_a_track_file(tmp_path, capsys):

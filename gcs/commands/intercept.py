@@ -2,7 +2,8 @@
 
 Connects to the vehicle, takes the target from ADS-B on the vehicle link (by ICAO
 address) or from a file of timestamped fixes (played as a live feed from its first fix),
-plans, uploads, starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
+plans, uploads (with the airspaces as a fence, whose zones simplified or left out are said on
+stderr as gcs upload says them), starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
 (exit 0), on timeout (exit 1) or Ctrl-C, which aborts: the vehicle is left loitering clear
 of every airspace or in RTL (`--abort`, gcs/live/abort.py; exit 130; a second Ctrl-C
 stops at once). A one-line status goes to stderr; the session
@@ -94,8 +95,13 @@ class StatusLine:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.last = None
+        self.fence_said = False
 
     def __call__(self, status, loop) -> None:
+        if loop.fence_report and not self.fence_said:  # once, when the fence has gone up
+            self.fence_said = True
+            self.stream.write(("\r" + " " * 110 + "\r" if self.tty else "")
+                              + "".join(f"  - {line}\n" for line in loop.fence_report))
         text = _text(status, loop)
         if self.tty:
             self.stream.write("\r" + text[:110].ljust(110))

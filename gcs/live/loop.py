@@ -42,7 +42,7 @@ from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
 from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
 from gcs.mavlink.airdata import AirspeedRatio
-from gcs.mavlink.mission import Mission, build_fence, build_mission
+from gcs.mavlink.mission import Mission, build_mission, plan_fence
 from gcs.mavlink.profiles import get_profile
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
@@ -165,6 +165,7 @@ class InterceptLoop:
         self._over = 0
         self._trigger_t: float | None = None
         self._speed = self.opt.speed_mps
+        self.fence_report: list[str] = []  # the first upload's fence: zones simplified or left out
 
     # --- inputs -------------------------------------------------------------------------
     def take(self, now: float) -> bool:
@@ -292,8 +293,13 @@ class InterceptLoop:
             self._write("/mission", rec_models.MissionRecord.of(mission))
         t_planned = self._now(t0)
         first = self.active is None
-        fence = build_fence(plan, self.opt.profile) if first and self.opt.fence and plan.airspaces else None
-        self.link.upload(mission, fence)
+        fence = None
+        if first and self.opt.fence and plan.airspaces:
+            # the zones simplified or left out are said, as gcs upload says them
+            fence = plan_fence(plan, get_profile(self.opt.profile).limits())
+            self.fence_report = list(fence.report)
+            self._write("/fence", rec_models.FenceRecord(items=fence.items))
+        self.link.upload(mission, None if fence is None else fence.items)
         t_uploaded = self._now(t_planned)
         first_seq = 1
         self.link.activate(mission, first, first_seq)
@@ -317,7 +323,8 @@ class InterceptLoop:
             "upload_s": t_uploaded - t_planned, "activate_s": t_active - t_uploaded, "latency_s": latency,
             "assumed_latency_s": t_a - t0, "first_seq": first_seq, "intercept_seq": mission.intercept_seq,
             "intercept_lat": plan.intercept.lat, "intercept_lon": plan.intercept.lon,
-            "intercept_t": t_a + plan.intercept.time_s, "eas2tas": air.to_dict()})
+            "intercept_t": t_a + plan.intercept.time_s, "eas2tas": air.to_dict(),
+            "fence_report": fence.report if fence is not None and fence.report else None})
         return True
 
     def _now(self, fallback: float) -> float:

@@ -55,7 +55,9 @@ class MissionRecord(Record):
 
 class FenceRecord(Record):
     model_config = ConfigDict(title="gcs.Fence")
-    items: list[MissionItem] = Field(description="MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION items")
+    items: list[MissionItem] = Field(description="fence items: MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION (one per circle zone) "
+                                                 "and MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION (one per polygon "
+                                                 "vertex, param1 = the vertex count)")
 
 
 # --- the link ---------------------------------------------------------------------------
@@ -267,6 +269,8 @@ class LiveUploadRecord(Record):
     intercept_t: float = Field(description="planned intercept on the loop clock")
     eas2tas: dict[str, Any] | None = Field(None, description="the EAS2TAS ratio the mission's airspeed is commanded "
                                                              "with: ratio, source, detail")
+    fence_report: list[str] | None = Field(None, description="the fence uploaded with the first mission: the zones "
+                                                             "simplified or left out (as gcs upload reports them)")
 
 
 class LiveStatusRecord(Record):
