@@ -4,11 +4,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_mission_plans import notes_plan
 
 from gcs.errors import ScenarioError
 from gcs.mavlink import airdata
-from gcs.mavlink.airdata import AirSample, isa_eas2tas, measure, resolve
+from gcs.mavlink.airdata import AirSample, air_sample, isa_eas2tas, measure, resolve
 from gcs.mavlink.items import f32
 from gcs.mavlink.session import VehicleSession
 from sitl_mock import MockVehicle
@@ -116,3 +117,16 @@ def test_without_a_window_the_options_decide_and_refusals_come_before_connecting
 def _unit_plan():
     from test_mission_plans import hand_plan
     return hand_plan([("L", 1.0, 90.0), ("S", 10.0)], speed=6.0, r_min=1.0)
+
+
+def test_air_sample_takes_the_wind_from_where_it_comes_and_the_units_of_the_messages():
+    # 20 m/s north over the ground, 1 m/s east, climbing 0.5 m/s, at 600 m AMSL, 100 m above home;
+    # a 5 m/s wind from the south (WIND.direction 180) blows north: 15 m/s through the air northwards.
+    pos = mavlink.MAVLink_global_position_int_message(12345, 0, 0, 600000, 100000, 2000, 100, -50, 0)
+    hud = mavlink.MAVLink_vfr_hud_message(14.2, 20.0, 0, 50, 0.5, 600.0)
+    wind = mavlink.MAVLink_wind_message(180.0, 5.0, 0.0)
+    s = air_sample(pos, hud, wind)
+    assert (s.time_s, s.alt_amsl_m, s.alt_rel_m) == (12.345, 600.0, 100.0)
+    assert s.eas == pytest.approx(14.2) and s.vd == pytest.approx(-0.5)
+    assert (s.wind_n, s.wind_e) == (pytest.approx(5.0), pytest.approx(0.0, abs=1e-12))
+    assert s.tas == pytest.approx(math.sqrt(15.0 ** 2 + 1.0 ** 2 + 0.5 ** 2))

@@ -18,9 +18,9 @@ from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.live.loop import VehicleState
 from gcs.live.observations import Observation, from_adsb
 from gcs.mavlink import airdata
-from gcs.mavlink.airdata import AirSample, AirspeedRatio
+from gcs.mavlink.airdata import AirSample, AirspeedRatio, air_sample
 from gcs.mavlink.items import FENCE, MISSION
-from gcs.mavlink.link import Vehicle, _air_sample
+from gcs.mavlink.link import Vehicle
 from gcs.mavlink.mission import Mission
 
 NAV_LAST = 95  # MAV_CMD ids up to MAV_CMD_NAV_LAST are navigation commands
@@ -78,7 +78,7 @@ class MavlinkLink:
                 heading_deg=0.0 if msg.hdg == 65535 else msg.hdg / 100.0, armed=self._armed,
                 airspeed_mps=self._airspeed, wind_from_deg=ws[0] if ws else None, wind_mps=ws[1] if ws else None)
             if self._hud is not None and self._wind_msg is not None:
-                self._air.append(_air_sample(msg, self._hud, self._wind_msg))
+                self._air.append(air_sample(msg, self._hud, self._wind_msg))
         elif kind == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS:
             self._armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             self._mode = msg.custom_mode

@@ -72,6 +72,16 @@ class AirSample:
         return math.atan2(self.ve, self.vn)
 
 
+def air_sample(pos, hud, wind) -> AirSample:
+    """The sample of a GLOBAL_POSITION_INT message with the latest VFR_HUD and WIND (or anything
+    with WIND's direction, speed and speed_z)."""
+    # WIND.direction is where the wind comes from (degrees); the vector blows the other way.
+    d = math.radians(wind.direction)
+    return AirSample(time_s=pos.time_boot_ms * 1e-3, vn=pos.vx * 0.01, ve=pos.vy * 0.01, vd=pos.vz * 0.01,
+                     alt_amsl_m=pos.alt * 1e-3, alt_rel_m=pos.relative_alt * 1e-3, eas=hud.airspeed,
+                     wind_n=-wind.speed * math.cos(d), wind_e=-wind.speed * math.sin(d), wind_d=wind.speed_z)
+
+
 @dataclass(frozen=True)
 class Measurement:
     ratio: float  # TAS / EAS, median over the steady run

@@ -16,8 +16,8 @@ from typing import Any, Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs.mavlink import transfer as tr
-from gcs.mavlink.airdata import (STEADY_SAMPLES, WIND_SAMPLES, AirSample, Measurement, WindReading, measure,
-                                 mean_wind, MIN_AIRSPEED_MPS)
+from gcs.mavlink.airdata import (STEADY_SAMPLES, WIND_SAMPLES, AirSample, Measurement, WindReading, air_sample,
+                                 measure, mean_wind, MIN_AIRSPEED_MPS)
 from gcs.mavlink.endpoint import Endpoint, connect as open_endpoint, parse_url
 from gcs.errors import LinkError, TransferError, TransferFailure
 from gcs.mavlink.items import FENCE, MISSION, MissionItem, same_frame
@@ -377,7 +377,7 @@ class Vehicle:
             elif kind == "WIND":
                 reported = msg
             elif kind == "GLOBAL_POSITION_INT" and hud is not None and (given or reported) is not None:
-                samples.append(_air_sample(msg, hud, given or reported))
+                samples.append(air_sample(msg, hud, given or reported))
                 slow = slow + 1 if hud.airspeed < MIN_AIRSPEED_MPS else 0
                 found = measure(samples) if len(samples) >= STEADY_SAMPLES else None
             if home is not None and (found is not None or slow >= STEADY_SAMPLES):
@@ -448,10 +448,3 @@ class _WindMsg:
     speed: float
     speed_z: float = 0.0
 
-
-def _air_sample(pos, hud, wind) -> AirSample:
-    # WIND.direction is where the wind comes from (degrees); the vector blows the other way.
-    d = math.radians(wind.direction)
-    return AirSample(time_s=pos.time_boot_ms * 1e-3, vn=pos.vx * 0.01, ve=pos.vy * 0.01, vd=pos.vz * 0.01,
-                     alt_amsl_m=pos.alt * 1e-3, alt_rel_m=pos.relative_alt * 1e-3, eas=hud.airspeed,
-                     wind_n=-wind.speed * math.cos(d), wind_e=-wind.speed * math.sin(d), wind_d=wind.speed_z)
