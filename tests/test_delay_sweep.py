@@ -120,6 +120,30 @@ def test_an_intercept_heading_into_the_airspace_is_replaced_by_one_that_can_turn
     assert_never_inside(plan)
 
 
+def test_a_second_path_at_the_same_time_is_noted_as_such_not_as_a_later_meeting():
+    # The first path found to the earliest meeting point (t = 13.1438 s, its delay absorbed on the start
+    # turn) ends with nothing clear after it; another path meets the target at the very same time.
+    scn = {"frame": "local", "mode": "avoid", "time_budget_s": 20,
+           "pursuer": {"x": 0, "y": 0, "theta": 3.3653389870460084, "speed": 6.1941335014755134,
+                       "min_turn_radius": 0.644997311936767},
+           "target": {"x": 16.917381247218497, "y": -12.09576572273221, "theta": 3.186696404429559,
+                      "speed": 0.5937391461049621},
+           "airspaces": [{"x": 13.09581912082906, "y": -13.966033043019923, "radius": 4.254672365199269}]}
+    plan = plan_scenario(scn)
+    assert plan.verification.ok and plan.exit is not None and plan.exit.available
+    notes = [n for n in plan.solver.search.notes if n.startswith("met at")]
+    assert notes == ["met at t = 13.1438 s, the earliest, on a second path: the first one found arrived with "
+                     "nothing clear of the airspaces after it"]
+
+
+def test_times_in_a_note_are_printed_with_the_digits_that_tell_them_apart():
+    from gcs.planning.planner import _apart
+
+    assert _apart(2.96, 3.86757) == ("2.96", "3.86757")
+    assert _apart(5.3706412, 5.3706448) == ("5.370641", "5.370645")
+    assert _apart(13.143829539193428, 13.143829539193428) is None
+
+
 def pocket(allow_no_exit=None) -> dict:
     """A target creeping into a dead-end pocket narrower than two turn radii."""
     walls = [{"x": 20 + 1.5 * k, "y": side * 1.8, "radius": 1.0} for k in range(8) for side in (1, -1)]

@@ -243,8 +243,13 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
             graph = Graph(prob)
             sol = _earliest(prob, graph, clock)
             exit_leg = _exit(prob, sol, exit_distance)
-            sol.notes.append(f"met at t = {sol.time:.6g} s, not {first.time:.6g} s: nothing after the earlier "
-                             "meeting point is clear of the airspaces")
+            shown = _apart(sol.time, first.time)
+            if shown is None:  # the same time (a delay absorbed elsewhere), another path
+                sol.notes.append(f"met at t = {sol.time:.6g} s, the earliest, on a second path: the first one "
+                                 "found arrived with nothing clear of the airspaces after it")
+            else:
+                sol.notes.append(f"met at t = {shown[0]} s, not {shown[1]} s: nothing after the earlier "
+                                 "meeting point is clear of the airspaces")
         except InfeasibleError as err:
             if not allow_no_exit:
                 raise InfeasibleError(f"no continuation after the intercept is clear of the airspaces, and "
@@ -255,6 +260,15 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
         raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
                               "airspaces; set allow_no_exit to plan without one")
     return graph, sol, exit_leg
+
+
+def _apart(a: float, b: float) -> tuple[str, str] | None:
+    """a and b with the fewest significant digits, 6 at least, that tell them apart; None if 12 do not."""
+    for digits in range(6, 13):
+        x, y = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if x != y:
+            return x, y
+    return None
 
 
 def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
