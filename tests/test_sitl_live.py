@@ -8,6 +8,8 @@ the aircraft loitering clear. The other cases (turn only, speed only, straight) 
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from sitl.live import LIVE_CASES, _dist, fly_live
@@ -51,3 +53,19 @@ def test_an_abort_leaves_arduplane_loitering_clear_of_the_airspace(tmp_path):
     assert late and all(item == 1 for t, _, _, item in f.after if t > f.t_end + 5.0)
     radii = [_dist(lat, lon, loiter.x / 1e7, loiter.y / 1e7) for lat, lon in late]
     assert abs(sum(radii) / len(radii) - abs(loiter.param3)) < 25.0, (min(radii), max(radii), loiter.param3)
+
+
+@pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
+def test_an_abort_leaves_arduplane_loitering_clear_of_a_polygon_zone(tmp_path):
+    """The same chase past a concave (L-shaped) polygon zone instead of the circle, aborted 60 s in: the
+    loiter and the way there are chosen against the polygon, and ArduPlane stays outside it."""
+    check_binary(ARDUPLANE)
+    ell = ((1200.0, 100.0), (1200.0, 700.0), (1800.0, 700.0), (1800.0, 500.0), (1400.0, 500.0), (1400.0, 100.0))
+    case = replace(LIVE_CASES["both"], airspaces=(), polygons=(ell,))
+    with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=HOME, speedup=SPEEDUP) as sitl:
+        f = fly_live(sitl, case, abort_after_s=60.0, watch_s=90.0)
+    print(f"\nSITL polygon abort: {f.reason}; {f.line()}")
+    assert f.outcome == "aborted" and "NAV_LOITER_UNLIM" in f.reason and " m beyond every" in f.reason, f.reason
+    assert len(f.missions[-1].items) == 2 and f.missions[-1].items[1].command == 17
+    assert all(c > 0.0 for c in f.clearance_m.values()), f.line()
+    assert all(item == 1 for t, _, _, item in f.after if t > f.t_end + 5.0)

@@ -19,7 +19,9 @@ import random
 import threading
 from dataclasses import dataclass, field
 
-from gcs.frame import GEOD
+import shapely
+
+from gcs.frame import GEOD, Frame
 from gcs.live.link import MavlinkLink
 from gcs.live.loop import InterceptLoop, LoopOptions
 from gcs.live.observations import Observation, from_adsb
@@ -44,6 +46,7 @@ class LiveCase:
     turns: tuple = ()  # (s after the loop starts, course change deg, + right)
     speeds: tuple = ()  # (s after the loop starts, new speed)
     airspaces: tuple = ((1500.0, 400.0, 300.0),)  # ahead, right, radius
+    polygons: tuple = ()  # polygon zones: rings of (ahead, right)
 
 
 HALFWAY_S = 70.0
@@ -82,7 +85,7 @@ class LiveFlight:
     outcome: str
     closest_m: float
     closest_t: float
-    clearance_m: dict[str, float]  # least distance outside each airspace's radius
+    clearance_m: dict[str, float]  # least distance outside each airspace's radius (a polygon: outside it)
     clearance_t: dict[str, tuple]  # when that was: (vehicle time, mission item then)
     replans: int
     latencies_s: list[float]
@@ -154,6 +157,8 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         feed = ScriptedFeed(script, s.t, seed)
         airspaces = [dict(zip(("lat", "lon"), _place(s.lat, s.lon, course, a, r)), radius_m=rad, name=f"a{i}")
                      for i, (a, r, rad) in enumerate(case.airspaces)]
+        airspaces += [{"name": f"p{i}", "polygon": [dict(zip(("lat", "lon"), _place(s.lat, s.lon, course, a, r)))
+                                                    for a, r in ring]} for i, ring in enumerate(case.polygons)]
         uploads, decisions, winds, missions = [], [], [], []
 
         class Capture:
@@ -197,8 +202,9 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
             closest, when = m, t1 + k * (t2 - t1)
     clearance, clearance_t = {}, {}
     for a in airspaces:
-        d, t, item = min((_dist(la, lo, a["lat"], a["lon"]) - a["radius_m"], t, items[i + 1])
-                         for i, (t, la, lo) in enumerate(track) if t >= feed.t0)
+        outside = _outside_polygon(a["polygon"]) if "polygon" in a else \
+            (lambda la, lo, a=a: _dist(la, lo, a["lat"], a["lon"]) - a["radius_m"])
+        d, t, item = min((outside(la, lo), t, items[i + 1]) for i, (t, la, lo) in enumerate(track) if t >= feed.t0)
         clearance[a["name"]], clearance_t[a["name"]] = d, (t, item)
     return LiveFlight(outcome, closest, when, clearance, clearance_t, loop.status.replans,
                       list(loop.status.latencies), loop.gate.counts(), winds, uploads, decisions,
@@ -210,6 +216,18 @@ def _rel(feed: ScriptedFeed, t: float, lat: float, lon: float) -> tuple[float, f
     e, n = feed.plane.to_en(lat, lon)
     te, tn = feed.true_en(t)
     return e - te, n - tn
+
+
+def _outside_polygon(ring: list[dict]):
+    """Signed distance outside a polygon zone (negative inside), metres on an equidistant plane about it."""
+    frame = Frame.local(ring[0]["lat"], ring[0]["lon"], 0.0, 1.0)
+    x, y = frame.forward([v["lat"] for v in ring], [v["lon"] for v in ring])
+    poly = shapely.Polygon(list(zip(x, y)))
+
+    def outside(lat: float, lon: float) -> float:
+        p = shapely.Point(*(float(v) for v in frame.forward(lat, lon)))
+        return -poly.exterior.distance(p) if poly.contains(p) else poly.distance(p)
+    return outside
 
 
 def _dist(lat1: float, lon1: float, lat2: float, lon2: float) -> float:
