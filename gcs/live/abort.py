@@ -149,5 +149,5 @@ def loiter_mission(home: MissionItem, where: Where, alt_rel_m: float, commanded_
                          f32(commanded_m), 0.0, round(where.lat * 1e7), round(where.lon * 1e7), f32(alt_rel_m))
     commanded = f" (commanded {commanded_m:.0f} m)" if round(commanded_m) != round(flown_m) else ""
     report = [f"abort: NAV_LOITER_UNLIM radius {flown_m:.0f} m{commanded} at {where.lat:.6f}, {where.lon:.6f}, "
-              f"{where.clearance_m:.0f} m beyond every airspace's radius and margin"]
+              f"{where.clearance_m:.0f} m beyond every airspace and its margin"]
     return Mission([replace(home, seq=0), loiter], report, "loiter", profile)
