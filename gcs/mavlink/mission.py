@@ -547,9 +547,11 @@ def plan_fence(plan: Plan, limits: VehicleLimits | None = None) -> Fence:
             if enc is not None:
                 need[i] = _polygon_items(enc.latlon)
                 simplified.append(a.name)
-                report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path, {n} vertices: {why}) goes up as "
+                report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path; {why}) goes up as "
                               f"{enc.describe()}")
                 why = None
+            else:
+                why += "; no polygon of 3 vertices or more fits what is left"
         if why is not None:
             left.append(a.name)
             report.append(f"fence: {a.name} ({dist[i]:.0f} m from the path) left out: {why}")
@@ -571,7 +573,7 @@ def _no_room(n: int, items: int, items_used: int, bytes_used: int, max_items: in
              max_bytes: int | None) -> str | None:
     """Why a zone of n polygon vertices (0: a circle) taking `items` does not fit what is left, or None."""
     if max_bytes is not None and n > MAX_POLYGON_VERTICES:
-        return f"more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
+        return f"{n} vertices, more than the {MAX_POLYGON_VERTICES} a fence polygon holds"
     if max_items is not None and items_used + items > max_items:
         return f"{items} item(s) past the {max_items} fence items the vehicle stores"
     if max_bytes is not None and bytes_used + fence_bytes(n) > max_bytes:
