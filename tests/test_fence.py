@@ -1,6 +1,7 @@
 """The fence a plan uploads: polygon zones as MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION items, circles
-as exclusion circles, the zones nearest the path when all exceed the vehicle's fence storage; the
-mock stores and returns them byte-exact and refuses what ArduPlane refuses; QGC export of both."""
+as exclusion circles, the zones nearest the path when all exceed the vehicle's fence storage, a polygon
+too big for it as a simplified polygon that contains it; the mock stores and returns them byte-exact,
+refuses what ArduPlane refuses and reports breaches of the simplified polygon; QGC export of both."""
 from __future__ import annotations
 
 import json
