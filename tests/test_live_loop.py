@@ -180,10 +180,10 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
 
 
 def test_cli_says_and_logs_the_fence_zones_it_simplified_or_left_out(tmp_path, capsys):
-    # A 500-vertex zone 3 km west and 20 small circles 8-10 km south: more than ArduPlane's fence holds.
+    # A 500-vertex zone 3 km west and 60 small circles 8-11 km south: more than ArduPlane's fence holds.
     zone = [{"lat": lat, "lon": lon} for lat, lon in _to_latlon(HOME[:2], wavy_zone(0.0, -3500.0))]
-    circles = [dict(zip(("lat", "lon"), offset(-8000.0 - 100.0 * k, 0.0)), radius_m=30.0, name=f"c{k:02d}")
-               for k in range(20)]
+    circles = [dict(zip(("lat", "lon"), offset(-8000.0 - 50.0 * k, 0.0)), radius_m=20.0, name=f"c{k:02d}")
+               for k in range(60)]
     airspaces = tmp_path / "airspaces.json"
     airspaces.write_text(json.dumps([{"name": "wavy", "polygon": zone}] + circles))
     lat, lon = offset(1500.0, 900.0)

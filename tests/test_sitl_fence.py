@@ -58,13 +58,13 @@ def test_arduplane_stores_the_polygon_a_500_vertex_zone_goes_up_as(sitl, base): 
     back = _upload(sitl.gcs_url, fence.items)
     assert [(b.command, b.param1, b.x, b.y) for b in back] == \
            [(f.command, f.param1, f.x, f.y) for f in fence.items]
-    # a rough 500-vertex ring alone: its polygon takes 83 vertices, 671 of the 672 bytes
+    # a rough 500-vertex ring alone: its polygon takes 82 vertices, 663 of the 672 bytes
     rng = random.Random(1)
     rough = [[22.0 + (0.02 + 0.0003 * rng.random()) * math.sin(t), 88.0 + (0.02 + 0.0003 * rng.random()) * math.cos(t)]
              for t in (2 * math.pi * k / 500 for k in range(500))]
     fence = plan_fence(with_zones(base, polys=[("Rough", rough)]), get_profile("ardupilot-plane").limits())
-    assert fence.simplified == ["Rough"] and len(fence.items) == 83
-    assert len(_upload(sitl.gcs_url, fence.items)) == 83
+    assert fence.simplified == ["Rough"] and len(fence.items) == 82
+    assert len(_upload(sitl.gcs_url, fence.items)) == 82
 
 
 def test_arduplane_fence_capacity_is_what_the_profile_says(sitl, base):  # noqa: F811

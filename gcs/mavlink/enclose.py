@@ -3,7 +3,7 @@ itself does not fit the vehicle's fence storage.
 
 The fence only has to keep the vehicle out of the zone, so a larger polygon will do. The
 zone, buffered by a tolerance t (plus SLACK_M), is simplified (Douglas-Peucker) with
-tolerance t, for t growing from a fraction of a metre by GROWTH until the result fits:
+tolerance t, for t doubling from half a metre until the result fits (then bisected):
 simplifying moves the boundary by at most t, so the buffered zone's simplification
 surrounds the zone (checked, after rounding the vertices to the 1e-7 degrees the fence
 items carry). The convex hull (pushed out by SLACK_M) is taken instead when it fits and
@@ -26,9 +26,10 @@ from gcs.frame import Frame
 
 SLACK_M = 0.5
 FIRST_TOLERANCE_M = 0.5
-GROWTH = 1.25
-REFINE = 5  # bisections of the last step (1.25^(1/32): within 1 %)
-BEYOND = 3  # larger tolerances tried after the first that fits
+GROWTH = 2.0  # the search for a tolerance that fits doubles it...
+REFINE = 6  # ...then bisects the last step (2^(1/64): within 1.1 %)
+BEYOND = (1.25, 1.5, 2.0)  # larger tolerances tried after the least that fits
+QUAD_SEGS = 4  # the buffer's arcs, in chords per quarter circle (the check, not the arcs, ensures containment)
 OFFSET_SAMPLES = 5000  # the outward offset is measured at this many points of the boundary at most
 
 
@@ -83,10 +84,11 @@ def enclose(ring: list[tuple[float, float]], max_vertices: int) -> Enclosure | N
             else:
                 fits.append((got, mid))
                 hi = mid
-    for k in range(1, BEYOND + 1) if fits else ():
-        got = _simplified(frame, zone, t * GROWTH ** k, max_vertices)
+        t = hi
+    for k in BEYOND if fits else ():
+        got = _simplified(frame, zone, t * k, max_vertices)
         if got is not None:
-            fits.append((got, t * GROWTH ** k))
+            fits.append((got, t * k))
     best = min(((shape, "simplified", tol) for shape, tol in fits), key=lambda c: c[0].area, default=None)
     hull = _fitting(frame, zone, zone.convex_hull.buffer(SLACK_M, join_style="mitre", mitre_limit=4.0),
                     max_vertices)
@@ -106,7 +108,7 @@ def enclose(ring: list[tuple[float, float]], max_vertices: int) -> Enclosure | N
 
 
 def _simplified(frame: Frame, zone: shapely.Polygon, t: float, max_vertices: int) -> shapely.Polygon | None:
-    return _fitting(frame, zone, zone.buffer(t + SLACK_M).simplify(t), max_vertices)
+    return _fitting(frame, zone, zone.buffer(t + SLACK_M, quad_segs=QUAD_SEGS).simplify(t), max_vertices)
 
 
 def _fitting(frame: Frame, zone: shapely.Polygon, shape, max_vertices: int) -> shapely.Polygon | None:
