@@ -29,7 +29,8 @@ FIRST_TOLERANCE_M = 0.5
 GROWTH = 2.0  # the search for a tolerance that fits doubles it...
 REFINE = 6  # ...then bisects the last step (2^(1/64): within 1.1 %)
 BEYOND = (1.25, 1.5, 2.0)  # larger tolerances tried after the least that fits
-QUAD_SEGS = 4  # the buffer's arcs, in chords per quarter circle (the check, not the arcs, ensures containment)
+QUAD_SEGS = 4  # the buffer's arcs, in chords per quarter circle
+WIDER = (0.0, 0.25, 0.5)  # the buffer widened by these fractions of t when the first does not contain the zone
 OFFSET_SAMPLES = 5000  # the outward offset is measured at this many points of the boundary at most
 
 
@@ -108,7 +109,18 @@ def enclose(ring: list[tuple[float, float]], max_vertices: int) -> Enclosure | N
 
 
 def _simplified(frame: Frame, zone: shapely.Polygon, t: float, max_vertices: int) -> shapely.Polygon | None:
-    return _fitting(frame, zone, zone.buffer(t + SLACK_M, quad_segs=QUAD_SEGS).simplify(t), max_vertices)
+    # The buffer's chords lie cos(pi / 4 QUAD_SEGS) inside its arcs: widened so that they are t + SLACK_M
+    # out. GEOS's simplification can stray a little more than t from a ring (measured: 36.5 m at t = 32 m),
+    # so a result that fits but does not contain the zone is tried again on a wider buffer.
+    grown = (t + SLACK_M) / math.cos(math.pi / (4 * QUAD_SEGS))
+    for wider in WIDER:
+        shape = zone.buffer(grown + wider * t, quad_segs=QUAD_SEGS).simplify(t)
+        if len(shape.exterior.coords) - 1 > max_vertices:
+            return None
+        got = _fitting(frame, zone, shape, max_vertices)
+        if got is not None:
+            return got
+    return None
 
 
 def _fitting(frame: Frame, zone: shapely.Polygon, shape, max_vertices: int) -> shapely.Polygon | None:
