@@ -10,12 +10,19 @@ from api.config import Settings
 from api.main import create_app
 from api.store import Store
 from gcs.cli import main
+from gcs.session.log import iter_messages
 from live_cases import HOME, ICAO, offset
 from sitl_mock import MockVehicle
 from sitl_mock.autopilot import MODES
 from sitl_mock.traffic import TargetScript
 
-FAR = [{"lat": offset(-3000.0, -3000.0)[0], "lon": offset(-3000.0, -3000.0)[1], "radius_m": 300.0, "name": "far"}]
+FAR = [{"lat": offset(-3000.0, -3000.0)[0], "lon": offset(-3000.0, -3000.0)[1], "radius_m": 300.0, "name": "far"},
+       {"name": "far block", "polygon": [dict(zip(("lat", "lon"), offset(e, n)))
+                                         for e, n in ((-3000.0, 2000.0), (-2500.0, 2000.0), (-2500.0, 2600.0))]}]
+
+
+def _as_dict(record) -> dict:
+    return record if isinstance(record, dict) else record.model_dump()
 
 
 def _client(tmp_path, port: int) -> TestClient:
@@ -56,6 +63,9 @@ def test_an_adsb_interception_runs_to_the_intercept_and_streams_its_events(tmp_p
     assert state["phase"] == "intercept" and state["predicted_intercept"]["lat"] and state["error"] is None
     assert closest < 40.0
     log = tmp_path / "intercepts" / f"{iid}.mcap"
+    started = next(r for _, _, r in iter_messages(log, ["/live/status"]))
+    assert [a["name"] for a in _as_dict(started)["airspaces"]] == ["far", "far block"]  # polygons too
+    assert "polygon" in _as_dict(started)["airspaces"][1]
     assert main(["replay", str(log)]) == 0  # the service's session replays like the CLI's
     assert "the same decisions and plans" in capsys.readouterr().out
 

@@ -23,7 +23,7 @@ from gcs.errors import NotFoundError, TooManyRequestsError
 from gcs.live.loop import LoopOptions
 from gcs.live.observations import Observation
 from gcs.live.session import LiveSession
-from gcs.scenario import GeoAirspace, MAX_AIRSPACES
+from gcs.scenario import GeoZone, MAX_AIRSPACES
 from gcs.session.log import being_written
 
 from ..auth import require
@@ -90,7 +90,7 @@ class InterceptCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     vehicle: str = Field(min_length=1, max_length=64, description="name of a configured vehicle")
     target: TargetSpec
-    airspaces: list[GeoAirspace] = Field(default_factory=list, max_length=MAX_AIRSPACES)
+    airspaces: list[GeoZone] = Field(default_factory=list, max_length=MAX_AIRSPACES)
     mode: Literal["avoid", "tour"] = "avoid"
     options: InterceptOptions = Field(default_factory=InterceptOptions)
 
