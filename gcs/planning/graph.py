@@ -17,12 +17,13 @@ airspace in both modes.
 """
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from gcs.planning.clearance import Clearance, arcs_free
 from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turn_to_point,
@@ -240,26 +241,22 @@ class Graph:
         phi_exit, phi_entry = phi_a, phi_b
         self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]),
                            float(cost[i])) for i in idx]
+        self._lent = None
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
-            self.edges += [e for e in base.edges if e.a >= 2]
+            kept = np.flatnonzero(base.e_a >= 2)
+            moved = np.full(len(base.edges), -1)  # base's edge index -> this graph's
+            moved[kept] = len(self.edges) + np.arange(kept.size)
+            self._lent = (base, moved)
+            self.edges += [base.edges[i] for i in kept]
         if old is not None:
             new = np.full(len(reuse.circles), -1)
             new[old[old >= 0]] = np.flatnonzero(old >= 0)
             self.edges += [replace(e, a=int(new[e.a]), b=int(new[e.b])) for e in reuse.edges
                            if new[e.a] >= 0 and new[e.b] >= 0 and self.useful[new[e.a]] and self.useful[new[e.b]]]
-        self.out = [[] for _ in self.circles]
-        for e, edge in enumerate(self.edges):
-            self.out[edge.a].append(e)
-        # per circle, its out-edges as arrays for vectorised relaxation
-        self._out_arr = []
-        for k in range(n_c):
-            es = np.array(self.out[k], dtype=int)
-            self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
-                                  np.array([self.edges[e].cost for e in es])))
-        wind = self.prob.wind
-        if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
-            self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
-                                  for k, (_, pe, _) in enumerate(self._out_arr)]
+        # the edges as arrays, for the vectorised relaxation
+        self.e_a = np.array([e.a for e in self.edges], dtype=int)
+        self.e_exit = np.array([e.phi_exit for e in self.edges])
+        self.e_cost = np.array([e.cost for e in self.edges])
 
     def _in_reach(self) -> np.ndarray:
         """The circles an admissible path can touch: the start circles, and those whose
@@ -292,61 +289,31 @@ class Graph:
         return ((rel > 1e-9) & (rel < b_len - 1e-9)).any(axis=1)
 
     def _dijkstra(self):
+        """Shortest costs from the start pose to every node, and each node's predecessor.
+
+        A node u on circle k reaches the far end of each out-edge of k: the arc along k from
+        u to the edge's exit (inf where blocked) plus the line. Those costs are computed for
+        every (node, out-edge) pair at once and solved by scipy's Dijkstra. The predecessor
+        is the one a heap-ordered Dijkstra keeps: of the nodes giving the shortest cost
+        exactly, the first popped (smallest cost, then smallest index), so routes are
+        reproducible."""
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
         n_nodes = 2 + len(self.edges)
         self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
         self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
-        dist = np.full(n_nodes, np.inf)
+        u, e, c = self._relax = self._relaxations()
+        graph = csr_matrix((c, (u, e + 2)), shape=(n_nodes, n_nodes))
+        dist = dijkstra(graph, indices=[0, 1], min_only=True)
         pred = np.full(n_nodes, -1, dtype=int)
-        dist[0] = dist[1] = 0.0
-        done = np.zeros(n_nodes, dtype=bool)
-        heap = [(0.0, 0), (0.0, 1)]
-        wind = self.prob.wind
-        if wind is not None:
-            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
-            turn = wind.turn()
-        # per circle, the cost from each node on it to each of its out-edges' far ends: the arc
-        # along the circle (inf where it is blocked) plus the line, computed for all nodes at once
-        members = np.argsort(self.node_circle, kind="stable")
-        cuts = np.searchsorted(self.node_circle[members], np.arange(len(self.circles) + 1))
-        local = np.empty(n_nodes, dtype=int)
-        cost = []
-        for k in range(len(self.circles)):
-            nodes_k = members[cuts[k]:cuts[k + 1]]
-            local[nodes_k] = np.arange(nodes_k.size)
-            es, pe, ln = self._out_arr[k]
-            if es.size == 0 or nodes_k.size == 0:
-                cost.append(None)
-                continue
-            dirn, phi_u = self.cd[k], self.node_phi[nodes_k][:, None]
-            sw = np.mod(dirn * (pe[None, :] - phi_u), TWO_PI)
-            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            if wind is None:
-                arc = self.cr[k] * sw
-            else:  # the integral between the two courses, with the whole turns the sweep adds
-                turns = np.round((dirn * sw + phi_u - pe[None, :]) / TWO_PI)
-                arc = self.cr[k] * dirn * (self._out_integral[k][None, :] + turns * turn -
-                                           node_integral[nodes_k][:, None])
-            c = arc + ln[None, :]
-            b_lo, b_len = self._blocked[k]
-            if b_lo.size:
-                lo = np.broadcast_to(phi_u, sw.shape) if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
-                c = np.where(arcs_free(b_lo, b_len, lo, sw), c, np.inf)
-            cost.append(c)
-        while heap:
-            du, u = heapq.heappop(heap)
-            if done[u]:
-                continue
-            done[u] = True
-            a = self.node_circle[u]
-            if cost[a] is None:
-                continue
-            nd = du + cost[a][local[u]]
-            v = self._out_arr[a][0] + 2
-            better = nd < dist[v]
-            for vi, di in zip(v[better], nd[better]):
-                dist[vi], pred[vi] = di, u
-                heapq.heappush(heap, (float(di), int(vi)))
+        v = e + 2
+        tight = dist[u] + c == dist[v]
+        u, v = u[tight], v[tight]
+        order = np.lexsort((u, dist[u], v))
+        u, v = u[order], v[order]
+        first = np.ones(v.size, dtype=bool)
+        first[1:] = v[1:] != v[:-1]
+        pred[v[first]] = u[first]
+        pred[:2] = -1
         self.dist = dist
         self.pred = pred.tolist()
         goal = np.zeros(len(self.circles), dtype=bool)
@@ -354,6 +321,57 @@ class Graph:
         self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
         self._goal_rows = np.zeros(len(self.circles), dtype=bool)
         self._goal_rows[self.node_circle[self.gnodes]] = True
+
+    def _relaxations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every (node u, out-edge e of u's circle) pair with a clear arc from u to e's exit,
+        and its cost: the arc (by its courses in wind) plus the line. With a base graph, its
+        pairs between airspace circles are the same (same nodes, edges and blocked arcs):
+        only those from the start and from the nodes the new start lines reach are computed."""
+        if self._lent is None:
+            return self._pairs(np.arange(len(self.node_circle)))
+        base, moved = self._lent
+        bu, be, bc = base._relax
+        node = np.r_[-1, -1, np.where(moved >= 0, moved + 2, -1)]  # base's node index -> this graph's
+        keep = (node[bu] >= 0) & (moved[be] >= 0)
+        fresh = np.r_[0, 1, 2 + np.flatnonzero(self.e_a < 2)]
+        u, e, c = self._pairs(fresh)
+        return np.r_[u, node[bu[keep]]], np.r_[e, moved[be[keep]]], np.r_[c, bc[keep]]
+
+    def _pairs(self, rows: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """_relaxations for the nodes `rows`."""
+        n_c = len(self.circles)
+        nodes = rows[np.argsort(self.node_circle[rows], kind="stable")]
+        edges = np.argsort(self.e_a, kind="stable")
+        n_in = np.bincount(self.node_circle[rows], minlength=n_c)
+        n_out = np.bincount(self.e_a, minlength=n_c)
+        in0, out0 = np.r_[0, np.cumsum(n_in)[:-1]], np.r_[0, np.cumsum(n_out)[:-1]]
+        per = n_in * n_out
+        k = np.repeat(np.arange(n_c), per)
+        j = np.arange(k.size) - np.repeat(np.r_[0, np.cumsum(per)[:-1]], per)
+        u = nodes[in0[k] + j // np.maximum(n_out[k], 1)]
+        e = edges[out0[k] + j % np.maximum(n_out[k], 1)]
+        wind = self.prob.wind
+        if wind is not None:
+            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
+            exit_integral = wind.course_integral(self.e_exit + self.cd[self.e_a] * (math.pi / 2))
+            turn = wind.turn()
+        cost = np.empty(k.size)
+        step = max(1, chunk // max(1, self.b_lo.shape[1]))
+        for s in range(0, k.size, step):
+            kk, uu, ee = k[s:s + step], u[s:s + step], e[s:s + step]
+            dirn, phi_u, pe = self.cd[kk], self.node_phi[uu], self.e_exit[ee]
+            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            if wind is None:
+                arc = self.cr[kk] * sw
+            else:  # the integral between the two courses, with the whole turns the sweep adds
+                turns = np.round((dirn * sw + phi_u - pe) / TWO_PI)
+                arc = self.cr[kk] * dirn * (exit_integral[ee] + turns * turn - node_integral[uu])
+            c = arc + self.e_cost[ee]
+            lo = np.where(dirn > 0, phi_u, np.mod(phi_u - sw, TWO_PI))
+            cost[s:s + step] = np.where(arcs_free(self.b_lo[kk], self.b_len[kk], lo, sw), c, np.inf)
+        ok = np.isfinite(cost)
+        return u[ok], e[ok], cost[ok]
 
     def _undominated(self, nodes: np.ndarray) -> np.ndarray:
         """The nodes no other node on the same circle reaches more cheaply along a clear arc.
