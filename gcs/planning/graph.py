@@ -170,11 +170,16 @@ class Graph:
     are built again (the delay search moves the start along a turn many times).
     """
 
-    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None):
+    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None,
+                 grown: "Graph | None" = None):
         """`reuse`: a graph of the same start whose airspaces include all of this one's; its
         tangents between circles both graphs have are kept without testing them again (one
         blocked only by an airspace this problem leaves out is missing, which is exact when
-        that airspace is out of reach of every path that matters: planner._solve_turns)."""
+        that airspace is out of reach of every path that matters: planner._solve_turns).
+        `grown`: a graph of the same start and mode whose airspaces are some of this one's
+        (planner._solve_near's smaller window): a tangent between circles both graphs keep
+        that is not one of its edges is blocked here too, and is not tested again; the
+        graph is exactly the one built without it."""
         self.prob = prob
         self.eps = 1e-9 * prob.scale
         obs = prob.obstacles
@@ -195,7 +200,7 @@ class Graph:
         self._vectorise(base)
         # base's circles and edges serve its moved start: its reach (about the first start) holds
         self.useful = np.concatenate([[True, True], base.useful[2:]]) if base is not None else self._in_reach()
-        self._build_edges(tour, base, reuse)
+        self._build_edges(tour, base, reuse, grown)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -203,7 +208,8 @@ class Graph:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
 
-    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None):
+    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None,
+                     grown: "Graph | None" = None):
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
@@ -217,6 +223,13 @@ class Graph:
             keep &= (old[a] < 0) | (old[b] < 0)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
+        if grown is not None:  # more airspaces only block more: its missing tangents stay missing
+            where = {c: k for k, c in enumerate(grown.circles) if grown.useful[k]}
+            was = np.array([where.get(c, -1) for c in self.circles])
+            n_old = len(grown.circles)
+            known = (was[a] >= 0) & (was[b] >= 0)
+            edges = np.array([e.a * n_old + e.b for e in grown.edges], dtype=int)
+            keep &= ~known | np.isin(was[a] * n_old + was[b], edges)
         a, b = a[keep], b[keep]
         cx, cy, r, d = self.cx, self.cy, self.cr, self.cd
         dx, dy = cx[b] - cx[a], cy[b] - cy[a]
@@ -318,9 +331,36 @@ class Graph:
         self.pred = pred.tolist()
         goal = np.zeros(len(self.circles), dtype=bool)
         goal[self.goal_circles] = True
-        self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
+        ends = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+        if self._lent is None:  # a moved start's lengths are compared with other bounds (delay.py)
+            ends = ends[self._in_time(ends)]
+        self.gnodes = self._undominated(ends)
         self._goal_rows = np.zeros(len(self.circles), dtype=bool)
         self._goal_rows[self.node_circle[self.gnodes]] = True
+
+    def _in_time(self, nodes: np.ndarray) -> np.ndarray:
+        """Which nodes can end an admissible path: dist[u] / V_P + |p_u - G(T)| / V <= T for
+        some T up to the horizon (with _in_reach's margin; V the fastest ground speed), p_u
+        the node's point. The rest only give lengths above V_P T, which the search, delays
+        and holds never take (as _in_reach), and no node they dominate is then kept either.
+        |p - G(T)| - V T is convex in T: its minimum is at the horizon when V >= V_T, else
+        where its slope is zero, clipped to [0, H]."""
+        prob = self.prob
+        horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
+        if not math.isfinite(horizon) or nodes.size == 0:
+            return np.ones(nodes.size, dtype=bool)
+        vg, vt = ground_speeds(prob)[1], prob.vt
+        k = self.node_circle[nodes]
+        px = self.cx[k] + self.cr[k] * np.cos(self.node_phi[nodes]) - prob.tx
+        py = self.cy[k] + self.cr[k] * np.sin(self.node_phi[nodes]) - prob.ty
+        ts = [np.zeros(nodes.size), np.full(nodes.size, horizon)]
+        if vt > vg:  # p - G(T) = w - v T: a along v, b across it; slope s x / hypot(x, b) - V, x = s T - a
+            a = (px * prob.tvx + py * prob.tvy) / vt
+            b = np.abs(px * prob.tvy - py * prob.tvx) / vt
+            q = vg / vt
+            ts.append(np.clip((a + b * q / math.sqrt(1 - q * q)) / vt, 0.0, horizon))
+        f = np.min([np.hypot(px - prob.tvx * t, py - prob.tvy * t) - vg * t for t in ts], axis=0)
+        return vg * self.dist[nodes] / prob.vp + f <= 1e-9 * (vg * horizon + prob.scale)
 
     def _relaxations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every (node u, out-edge e of u's circle) pair with a clear arc from u to e's exit,

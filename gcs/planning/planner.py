@@ -239,8 +239,8 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
     if exit_leg is None and not prob.exit_turn:
         first = sol
         prob.exit_turn = True  # kept for the ellipsoid iterations that follow
-        try:
-            graph = Graph(prob)
+        try:  # the graph reads exit_turn from prob when it measures lengths: it is not rebuilt
+            graph = graph if graph.prob is prob else Graph(prob)
             sol = _earliest(prob, graph, clock)
             exit_leg = _exit(prob, sol, exit_distance)
             sol.notes.append(f"met at t = {sol.time:.6g} s, not {first.time:.6g} s: nothing after the earlier "
@@ -250,7 +250,7 @@ def _solve(prob: Problem, graph: Graph, clock: "_Clock", exit_distance: float,
                 raise InfeasibleError(f"no continuation after the intercept is clear of the airspaces, and "
                                       f"no intercept with one was found ({err.reason})") from None
             prob.exit_turn = False
-            graph, sol = Graph(prob), first
+            sol = first
     if exit_leg is None and not allow_no_exit:
         raise InfeasibleError(f"no continuation after the intercept (t = {sol.time:.6g} s) is clear of the "
                               "airspaces; set allow_no_exit to plan without one")
@@ -276,15 +276,19 @@ def _solve_near(prob: Problem, clock: "_Clock", exit_distance: float,
         return _solve_turns(prob, clock, exit_distance, allow_no_exit)
     free = _free_time(prob)
     t_g = PRUNE_START * free if free is not None else horizon
+    graph = None  # the last window's: a larger one keeps what it found blocked (Graph `grown`)
     while True:
-        if t_g >= horizon:
-            return _solve_turns(prob, clock, exit_distance, allow_no_exit)
-        near = _near(prob, t_g, exit_distance)
+        near = prob if t_g >= horizon else _near(prob, t_g, exit_distance)
+        graph = Graph(near, grown=graph)
         try:
-            found = _solve_turns(near, clock, exit_distance, allow_no_exit)
+            found = _solve_turns(near, clock, exit_distance, allow_no_exit, graph)
         except InfeasibleError:
+            if near is prob:
+                raise
             t_g *= PRUNE_GROWTH
             continue
+        if near is prob:
+            return found
         kept, total = len(near.obstacles) + len(near.polygons), len(prob.obstacles) + len(prob.polygons)
         found[2].notes.append(f"planned around the {kept} of {total} airspaces a path of at most {t_g:.6g} s can "
                               "come near")
@@ -324,12 +328,12 @@ def _near(prob: Problem, t_g: float, exit_distance: float) -> Problem:
                    horizon=t_g)
 
 
-def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
-                 allow_no_exit: bool) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
+def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float, allow_no_exit: bool,
+                 graph: Graph | None = None) -> tuple[Problem, Graph, Solution, ExitLeg | None]:
     """`_solve`, then again with minimum-radius circles tangent to the small clearance
     circles the path turns around (turns.py), kept while they make the intercept earlier.
     Returns the problem with the circles that were kept."""
-    graph, sol, exit_leg = _solve(prob, Graph(prob), clock, exit_distance, allow_no_exit)
+    graph, sol, exit_leg = _solve(prob, graph or Graph(prob), clock, exit_distance, allow_no_exit)
     if prob.mode == "tour":
         return prob, graph, sol, exit_leg
     base, used = prob.turns, []  # the circles before, and the tangent circles the best path flies on
