@@ -50,8 +50,8 @@ def test_circles_left_out_are_beyond_every_admissible_path():
     seen = []
     init = graph_module.Graph.__init__
 
-    def spy(self, prob, base=None, reuse=None):
-        init(self, prob, base, reuse)
+    def spy(self, prob, base=None, reuse=None, grown=None):
+        init(self, prob, base, reuse, grown)
         if base is None:
             seen.append(self)
 

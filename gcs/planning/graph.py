@@ -468,7 +468,7 @@ class Graph:
 
     # --- lengths to many meeting points at once --------------------------------
 
-    def lengths_to(self, gx: np.ndarray, gy: np.ndarray) -> Reach:
+    def lengths_to(self, gx: np.ndarray, gy: np.ndarray, within: np.ndarray | None = None) -> Reach:
         """Shortest admissible length to each point, with the node, circle and ending.
 
         Two endings leave each node's circle: a tangent line (C S), or, where the point
@@ -478,8 +478,17 @@ class Graph:
         Boissonnat, Laumond 1994), so C C endings are kept only with that range.
         length is inf where no admissible path exists or the point itself lies inside
         an airspace's clearance circle.
+
+        `within` (per point): a length above it is not needed and may come back larger or
+        inf, so the endings whose lower bound (the least dist on their circle plus the
+        final line, or plus the second arc) exceeds it are not tested for clearance. A
+        length at most `within` is exactly the one without it.
         """
         gx, gy = np.atleast_1d(gx), np.atleast_1d(gy)
+        least = None
+        if within is not None:  # per circle, the least dist of a node lengths are measured from
+            least = np.full(len(self.circles), np.inf)
+            np.minimum.at(least, self.node_circle[self.gnodes], self.dist[self.gnodes])
         cx, cy, r, d = (v[:, None] for v in (self.cx, self.cy, self.cr, self.cd))
         dx, dy = gx[None, :] - cx, gy[None, :] - cy
         dist = np.hypot(dx, dy)
@@ -493,6 +502,9 @@ class Graph:
         rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - self.b_lo[:, None, :], TWO_PI)
         ok &= ~((rel > 1e-9) & (rel < self.b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
         gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
+        line_c = line_cost(self.prob.wind, line, theta)
+        if least is not None:
+            ok &= least[:, None] + line_c <= within[None, :]
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
         if self.prob.exit_turn:
             ok[ok] = self.turn_clear(gxx[ok], gyy[ok], theta[ok])
@@ -505,10 +517,10 @@ class Graph:
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
         first = self._first_arcs(nc, nphi, phi_exit, ok)
-        line = line_cost(self.prob.wind, line, theta)
+        line = line_c
         total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
         ending = np.zeros(total.shape, dtype=int)
-        cc = self._turn_endings(gx, gy, dist, dx, dy)
+        cc = self._turn_endings(gx, gy, dist, dx, dy, least, within)
         if cc is not None:  # only the nodes on circles some point is within reach of
             near, phi, second, branch, reach = cc
             sel = np.flatnonzero(np.isin(nc, near))
@@ -536,10 +548,12 @@ class Graph:
         valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
         return arc_cost(self.prob.wind, self.cr[nc][:, None], nphi + ndir * (math.pi / 2), ndir, sw), valid
 
-    def _turn_endings(self, gx, gy, dist, dx, dy):
+    def _turn_endings(self, gx, gy, dist, dx, dy, least=None, within=None):
         """The C C endings of the circles some point is within reach of: those circles,
         and per circle x point the switch angle, second arc length, branch and
-        admissibility; None when no point is within reach of any circle."""
+        admissibility; None when no point is within reach of any circle. Endings whose
+        `least` dist on the circle plus the second arc exceeds `within` are not admitted
+        (lengths_to)."""
         rmin = self.prob.rmin
         inside = (dist >= self.cr[:, None] * (1 - 1e-12)) & (dist <= self.cr[:, None] + 2 * rmin)
         near = np.flatnonzero(inside.any(axis=1))
@@ -560,10 +574,12 @@ class Graph:
             v = np.mod(-d * (psi - ph - math.pi), TWO_PI)  # the second circle turns the other way
             ok = inside & (v >= math.pi * (1 - 1e-12))
             lo = np.where(d > 0, np.mod(psi, TWO_PI), np.mod(ph + math.pi, TWO_PI))
-            if ok.any():
-                ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
             # the second circle turns -d from angular position ph + pi
             cost = arc_cost(self.prob.wind, rmin, ph + math.pi - d * (math.pi / 2), -d, v)
+            if least is not None:
+                ok &= least[near][:, None] + cost <= within[None, :]
+            if ok.any():
+                ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
             if phi is None:
                 phi, second, reach = np.mod(ph, TWO_PI), cost, ok
                 branch = np.full(ok.shape, b)

@@ -56,13 +56,14 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
         evals += len(ts)
         gx, gy = prob.target_at(ts)
         clear = graph.clear.points_clear(gx, gy)
+        within = prob.vp * ts  # only whether L(T) <= V_P T is asked, and the path where it is
         if clear.all():
-            reach = graph.lengths_to(gx, gy)
+            reach = graph.lengths_to(gx, gy, within)
         else:  # a target inside an airspace has no admissible path: only the others are solved
             none = np.full(ts.shape, -1)
             reach = Reach(np.full(ts.shape, np.inf), none, none.copy(), np.zeros(ts.shape, dtype=int))
             if clear.any():
-                part = graph.lengths_to(gx[clear], gy[clear])
+                part = graph.lengths_to(gx[clear], gy[clear], within[clear])
                 for whole, some in zip(reach, part):
                     whole[clear] = some
         return reach.length - prob.vp * ts, reach
