@@ -35,10 +35,11 @@ class Clearance:
     polygon.PolygonZone (all with one margin).
     """
 
-    def __init__(self, obstacles, eps: float, polygons=()):
+    def __init__(self, obstacles, eps: float, polygons=(), share: "Clearance | None" = None):
+        """`share`: another problem's clearance whose polygon computations are reused."""
         self.circles = [(o.cx, o.cy, o.rc) for o in obstacles]
         self.eps = eps
-        self.poly = PolygonSet(list(polygons), eps) if polygons else None
+        self.poly = PolygonSet(list(polygons), eps, share.poly if share is not None else None) if polygons else None
         self.ox = np.array([c[0] for c in self.circles])
         self.oy = np.array([c[1] for c in self.circles])
         self.orc = np.array([c[2] for c in self.circles])

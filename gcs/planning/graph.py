@@ -195,7 +195,9 @@ class Graph:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
                 self.obstacle_of.append(o.zone)
-        self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
+        other = reuse or grown
+        self.clear = base.clear if base is not None else \
+            Clearance(obs, self.eps, prob.polygons, other.clear if other is not None else None)
         tour = prob.mode == "tour"
         self._vectorise(base)
         # base's circles and edges serve its moved start: its reach (about the first start) holds

@@ -93,10 +93,14 @@ def _area2(xy: np.ndarray) -> float:
 class PolygonSet:
     """The clearance tests on a problem's polygon zones (all with the same margin m)."""
 
-    def __init__(self, zones: list[PolygonZone], eps: float):
+    def __init__(self, zones: list[PolygonZone], eps: float, share: "PolygonSet | None" = None):
+        """`share`: a set of the same tolerance and margin (some of the same zones) whose
+        circles' blocked intervals, zone by zone, are reused (they depend on nothing else)."""
         self.zones = zones
         self.eps = eps
         self.margin = zones[0].margin if zones else 0.0
+        same = share is not None and share.eps == eps and share.margin == self.margin
+        self._intervals: dict = share._intervals if same else {}  # (zone, cx, cy, r) -> intervals
         self.reach = self.margin - eps  # closer than this is inside
         self.tree = STRtree([z.shape for z in zones])
         self._edges = [(z.xy, np.roll(z.xy, -1, axis=0)) for z in zones]
@@ -232,7 +236,11 @@ class PolygonSet:
         """CCW angular intervals (lo, length) of the circle inside some rounded polygon."""
         out = []
         for k in self.near(cx, cy, r):
-            out += self._zone_intervals(int(k), cx, cy, r)
+            key = (self.zones[k], cx, cy, r)
+            got = self._intervals.get(key)
+            if got is None:
+                got = self._intervals[key] = self._zone_intervals(int(k), cx, cy, r)
+            out += got
         return out
 
     def _zone_intervals(self, k: int, cx: float, cy: float, r: float) -> list[tuple[float, float]]:
