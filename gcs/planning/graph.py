@@ -222,7 +222,8 @@ class Graph:
         if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
             where = {c: k for k, c in enumerate(reuse.circles) if reuse.useful[k]}
             old = np.array([where.get(c, -1) for c in self.circles])
-            keep &= (old[a] < 0) | (old[b] < 0)
+            # and those it left out by time (this horizon may be longer)
+            keep &= (old[a] < 0) | (old[b] < 0) | np.isin(old[a] * len(reuse.circles) + old[b], reuse._skipped)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
         if grown is not None:  # more airspaces only block more: its missing tangents stay missing
@@ -231,7 +232,7 @@ class Graph:
             n_old = len(grown.circles)
             known = (was[a] >= 0) & (was[b] >= 0)
             edges = np.array([e.a * n_old + e.b for e in grown.edges], dtype=int)
-            keep &= ~known | np.isin(was[a] * n_old + was[b], edges)
+            keep &= ~known | np.isin(was[a] * n_old + was[b], np.r_[edges, grown._skipped])
         a, b = a[keep], b[keep]
         cx, cy, r, d = self.cx, self.cy, self.cr, self.cd
         dx, dy = cx[b] - cx[a], cy[b] - cy[a]
@@ -251,6 +252,14 @@ class Graph:
         # a line whose end lies on a blocked part of its circle starts or ends inside an airspace:
         # dropped before the (costlier) segment test
         ok &= ~self._on_blocked(a, phi_a) & ~self._on_blocked(b, phi_b)
+        self._skipped = np.zeros(0, dtype=int)  # codes a * n + b of the tangents left out by time
+        if base is None:
+            # a line p -> q on no path of ground length |P0 - p| + |pq| + |q - G(T)| <= V T for
+            # any T up to the horizon is on no admissible path (the moved starts of delays
+            # fly a hold from P0 first): as _in_reach, it is left out, and not tested
+            late = ok & (np.hypot(px - self.prob.x0, py - self.prob.y0) + length + self._to_goal(qx, qy) > self._tol())
+            self._skipped = a[late] * n_c + b[late]
+            ok &= ~late
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], qx[ok], qy[ok])
         idx = np.flatnonzero(ok)
         phi_exit, phi_entry = phi_a, phi_b
@@ -342,27 +351,38 @@ class Graph:
 
     def _in_time(self, nodes: np.ndarray) -> np.ndarray:
         """Which nodes can end an admissible path: dist[u] / V_P + |p_u - G(T)| / V <= T for
-        some T up to the horizon (with _in_reach's margin; V the fastest ground speed), p_u
-        the node's point. The rest only give lengths above V_P T, which the search, delays
-        and holds never take (as _in_reach), and no node they dominate is then kept either.
-        |p - G(T)| - V T is convex in T: its minimum is at the horizon when V >= V_T, else
-        where its slope is zero, clipped to [0, H]."""
+        some T up to the horizon (V the fastest ground speed), p_u the node's point. The rest
+        only give lengths above V_P T, which the search, delays and holds never take (as
+        _in_reach), and no node they dominate is then kept either."""
+        k = self.node_circle[nodes]
+        x = self.cx[k] + self.cr[k] * np.cos(self.node_phi[nodes])
+        y = self.cy[k] + self.cr[k] * np.sin(self.node_phi[nodes])
+        vg = ground_speeds(self.prob)[1]
+        return vg * self.dist[nodes] / self.prob.vp + self._to_goal(x, y) <= self._tol()
+
+    def _to_goal(self, x, y) -> np.ndarray:
+        """min over T in [0, H] of |(x, y) - G(T)| - V T: the least by which the rest of a
+        path from (x, y) can fall short of V T (H the horizon with _in_reach's margin, V the
+        fastest ground speed). The function of T is convex: its minimum is at H when
+        V >= V_T, else where its slope is zero, clipped to [0, H]; -inf without a horizon."""
         prob = self.prob
         horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
-        if not math.isfinite(horizon) or nodes.size == 0:
-            return np.ones(nodes.size, dtype=bool)
+        if not math.isfinite(horizon):
+            return np.full(np.shape(x), -np.inf)
         vg, vt = ground_speeds(prob)[1], prob.vt
-        k = self.node_circle[nodes]
-        px = self.cx[k] + self.cr[k] * np.cos(self.node_phi[nodes]) - prob.tx
-        py = self.cy[k] + self.cr[k] * np.sin(self.node_phi[nodes]) - prob.ty
-        ts = [np.zeros(nodes.size), np.full(nodes.size, horizon)]
-        if vt > vg:  # p - G(T) = w - v T: a along v, b across it; slope s x / hypot(x, b) - V, x = s T - a
-            a = (px * prob.tvx + py * prob.tvy) / vt
-            b = np.abs(px * prob.tvy - py * prob.tvx) / vt
+        wx, wy = x - prob.tx, y - prob.ty
+        ts = [np.zeros(np.shape(x)), np.full(np.shape(x), horizon)]
+        if vt > vg:  # w - v T: a along v, b across it; slope s u / hypot(u, b) - V with u = s T - a
+            a = (wx * prob.tvx + wy * prob.tvy) / vt
+            b = np.abs(wx * prob.tvy - wy * prob.tvx) / vt
             q = vg / vt
             ts.append(np.clip((a + b * q / math.sqrt(1 - q * q)) / vt, 0.0, horizon))
-        f = np.min([np.hypot(px - prob.tvx * t, py - prob.tvy * t) - vg * t for t in ts], axis=0)
-        return vg * self.dist[nodes] / prob.vp + f <= 1e-9 * (vg * horizon + prob.scale)
+        return np.min([np.hypot(wx - prob.tvx * t, wy - prob.tvy * t) - vg * t for t in ts], axis=0)
+
+    def _tol(self) -> float:
+        prob = self.prob
+        horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
+        return 1e-9 * (ground_speeds(prob)[1] * horizon + prob.scale) if math.isfinite(horizon) else math.inf
 
     def _relaxations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every (node u, out-edge e of u's circle) pair with a clear arc from u to e's exit,
