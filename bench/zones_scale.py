@@ -5,13 +5,20 @@ A city-like field (local frame, metres): zones 80 to 400 m across (triangles to
 octagons, a quarter of them concave), scattered without overlap over a square of side
 max(7 km, sqrt(n / 3) km) (from 150 zones on, the density of a city: 3 zones per km^2);
 the pursuer (20 m/s, R_min 60 m, margin 10 m) starts at one edge and the target
-(5 m/s) crosses the field 4 to 6 km ahead. Medians of whole plan_scenario() calls.
+(5 m/s) crosses the field 4 to 6 km ahead. Medians of whole plan_scenario() calls, wall
+clock and the process's CPU time (the machine is shared: CPU time is the steadier figure).
 
     python bench/zones_scale.py [--repeat N] [--counts 50,100,...] [--seeds K] [--reach-km 4,6] [--circles]
+                                [--save FILE | --compare FILE]
+
+--save writes every plan's intercept, segments, delay and exit to FILE (JSON); --compare
+plans the same fields again and reports any number that differs by more than 1e-12
+(relative) from FILE's: a change meant to make planning faster must leave them equal.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import random
 import statistics
@@ -62,14 +69,35 @@ def field(n: int, seed: int, polygons: bool = True, reach_m: tuple[float, float]
             "airspaces": zones}
 
 
-def timed(scn, repeat: int) -> tuple[float, object]:
+def timed(scn, repeat: int) -> tuple[float, float, object]:
     plan = plan_scenario(scn)  # warm: the NLP for this shape is built once
-    ts = []
+    ts, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         plan = plan_scenario(scn)
         ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), plan
+        cpu.append(time.process_time() - c0)
+    return statistics.median(ts), statistics.median(cpu), plan
+
+
+def fingerprint(plan) -> dict:
+    d = plan.model_dump(mode="json")
+    return {k: d.get(k) for k in ("intercept", "segments", "delay", "exit")}
+
+
+def differences(a, b, path: str = "") -> list[str]:
+    """Where two fingerprints differ: numbers by more than 1e-12 (relative), anything else at all."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: fields {sorted(a.keys() ^ b.keys())}"]
+        return [m for k in a for m in differences(a[k], b[k], f"{path}.{k}")]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: {len(a)} items, not {len(b)}"]
+        return [m for i, (u, v) in enumerate(zip(a, b)) for m in differences(u, v, f"{path}[{i}]")]
+    if isinstance(a, float) and isinstance(b, float):
+        return [] if abs(a - b) <= 1e-12 * max(1.0, abs(a)) else [f"{path}: {a!r}, not {b!r}"]
+    return [] if a == b else [f"{path}: {a!r}, not {b!r}"]
 
 
 def main():
@@ -79,27 +107,46 @@ def main():
     ap.add_argument("--counts", default="10,50,100,200,300,500,1000")
     ap.add_argument("--circles", action="store_true", help="circle airspaces of the same sizes instead")
     ap.add_argument("--reach-km", default="4,6", help="how far ahead the target starts, km (from,to)")
+    group = ap.add_mutually_exclusive_group()
+    group.add_argument("--save", metavar="FILE", help="write the plans' fingerprints to FILE")
+    group.add_argument("--compare", metavar="FILE", help="compare the plans with FILE's fingerprints")
     args = ap.parse_args()
     kind = "circles" if args.circles else "polygons"
-    print(f"{'zones':>6} {'kind':8} {'in reach':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8}   ({args.seeds} seeds)")
+    saved = json.loads(open(args.compare).read()) if args.compare else {}
+    prints, differ = {}, 0
+    print(f"{'zones':>6} {'kind':8} {'in reach':>8} {'wrapped':>8} {'median s':>9} {'worst s':>8} {'CPU s':>6}"
+          f" {'worst':>6}   ({args.seeds} seeds)")
     for n in (int(c) for c in args.counts.split(",")):
-        ts, wrapped, in_reach = [], [], []
+        ts, cpus, wrapped, in_reach = [], [], [], []
         for seed in range(args.seeds):
             reach = tuple(1000 * float(v) for v in args.reach_km.split(","))
             scn = parse_scenario(field(n, seed, not args.circles, reach))
             try:
-                t, plan = timed(scn, args.repeat)
+                t, cpu, plan = timed(scn, args.repeat)
             except GcsError as err:
                 print(f"{n:6d} seed {seed}: {err.code}: {err.reason}")
                 continue
             assert plan.verification.ok
+            key = f"{kind}/{n}/{seed}/{args.reach_km}"
+            prints[key] = fingerprint(plan)
+            if key in saved and (found := differences(prints[key], saved[key])):
+                differ += 1
+                print(f"{n:6d} seed {seed}: the plan differs from {args.compare}: " + "; ".join(found[:3]))
             ts.append(t)
+            cpus.append(cpu)
             wrapped.append(sum(1 for s in plan.segments if s.type == "arc" and s.role == "airspace"))
             note = next((n for n in plan.solver.search.notes if n.startswith("planned around the")), None)
             in_reach.append(int(note.split()[3]) if note else len(plan.airspaces))
         if ts:
             print(f"{n:6d} {kind:8} {statistics.mean(in_reach):8.1f} {statistics.mean(wrapped):8.1f} {statistics.median(ts):9.3f} "
-                  f"{max(ts):8.3f}")
+                  f"{max(ts):8.3f} {statistics.median(cpus):6.2f} {max(cpus):6.2f}")
+    if args.save:
+        with open(args.save, "w") as f:
+            json.dump(prints, f)
+    if args.compare:
+        print(f"{differ} of {len(prints)} plans differ from {args.compare}"
+              f" ({len(set(prints) - set(saved))} not in it)")
+        raise SystemExit(1 if differ else 0)
 
 
 if __name__ == "__main__":

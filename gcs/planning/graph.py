@@ -330,7 +330,7 @@ class Graph:
         dist = dijkstra(graph, indices=[0, 1], min_only=True)
         pred = np.full(n_nodes, -1, dtype=int)
         v = e + 2
-        tight = dist[u] + c == dist[v]
+        tight = (dist[u] + c == dist[v]) & np.isfinite(dist[v])
         u, v = u[tight], v[tight]
         order = np.lexsort((u, dist[u], v))
         u, v = u[order], v[order]
