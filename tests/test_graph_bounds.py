@@ -126,3 +126,12 @@ def test_dijkstra_is_a_heap_dijkstra_with_its_predecessors():
     assert np.array_equal(np.array(dist), g.dist)
     assert pred == g.pred
     assert np.isfinite(g.dist).sum() > 500
+
+
+def test_relaxations_do_not_depend_on_how_many_pairs_are_made_at_once():
+    g = _problem(100, 2)
+    rows = np.arange(len(g.node_circle))
+    whole, pieces = g._pairs(rows), g._pairs(rows, chunk=7)
+    assert whole[0].size > 1000
+    for a, b in zip(whole, pieces):
+        assert np.array_equal(a, b)

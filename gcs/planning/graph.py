@@ -400,7 +400,8 @@ class Graph:
         return np.r_[u, node[bu[keep]]], np.r_[e, moved[be[keep]]], np.r_[c, bc[keep]]
 
     def _pairs(self, rows: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """_relaxations for the nodes `rows`."""
+        """_relaxations for the nodes `rows`, a few circles at a time (about `chunk` pairs
+        at once: most pairs are blocked, and only the clear ones are kept)."""
         n_c = len(self.circles)
         nodes = rows[np.argsort(self.node_circle[rows], kind="stable")]
         edges = np.argsort(self.e_a, kind="stable")
@@ -408,32 +409,36 @@ class Graph:
         n_out = np.bincount(self.e_a, minlength=n_c)
         in0, out0 = np.r_[0, np.cumsum(n_in)[:-1]], np.r_[0, np.cumsum(n_out)[:-1]]
         per = n_in * n_out
-        k = np.repeat(np.arange(n_c), per)
-        j = np.arange(k.size) - np.repeat(np.r_[0, np.cumsum(per)[:-1]], per)
-        u = nodes[in0[k] + j // np.maximum(n_out[k], 1)]
-        e = edges[out0[k] + j % np.maximum(n_out[k], 1)]
+        ends = np.cumsum(per)
+        step = max(1, chunk // max(1, self.b_lo.shape[1]))
+        cuts = np.unique(np.r_[0, np.searchsorted(ends, np.arange(step, ends[-1] if n_c else 0, step)), n_c])
         wind = self.prob.wind
         if wind is not None:
             node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
             exit_integral = wind.course_integral(self.e_exit + self.cd[self.e_a] * (math.pi / 2))
             turn = wind.turn()
-        cost = np.empty(k.size)
-        step = max(1, chunk // max(1, self.b_lo.shape[1]))
-        for s in range(0, k.size, step):
-            kk, uu, ee = k[s:s + step], u[s:s + step], e[s:s + step]
-            dirn, phi_u, pe = self.cd[kk], self.node_phi[uu], self.e_exit[ee]
+        out = []
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            circ = np.arange(c0, c1)
+            k = np.repeat(circ, per[c0:c1])
+            first = ends[c0:c1] - per[c0:c1]  # each circle's first pair
+            j = np.arange(k.size) + first[0] - np.repeat(first, per[c0:c1])
+            u = nodes[in0[k] + j // np.maximum(n_out[k], 1)]
+            e = edges[out0[k] + j % np.maximum(n_out[k], 1)]
+            dirn, phi_u, pe = self.cd[k], self.node_phi[u], self.e_exit[e]
             sw = np.mod(dirn * (pe - phi_u), TWO_PI)
             sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
             if wind is None:
-                arc = self.cr[kk] * sw
+                arc = self.cr[k] * sw
             else:  # the integral between the two courses, with the whole turns the sweep adds
                 turns = np.round((dirn * sw + phi_u - pe) / TWO_PI)
-                arc = self.cr[kk] * dirn * (exit_integral[ee] + turns * turn - node_integral[uu])
-            c = arc + self.e_cost[ee]
+                arc = self.cr[k] * dirn * (exit_integral[e] + turns * turn - node_integral[u])
             lo = np.where(dirn > 0, phi_u, np.mod(phi_u - sw, TWO_PI))
-            cost[s:s + step] = np.where(arcs_free(self.b_lo[kk], self.b_len[kk], lo, sw), c, np.inf)
-        ok = np.isfinite(cost)
-        return u[ok], e[ok], cost[ok]
+            ok = arcs_free(self.b_lo[k], self.b_len[k], lo, sw)
+            out.append((u[ok], e[ok], (arc + self.e_cost[e])[ok]))
+        if not out:
+            return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0)
+        return tuple(np.concatenate(v) for v in zip(*out))
 
     def _undominated(self, nodes: np.ndarray) -> np.ndarray:
         """The nodes no other node on the same circle reaches more cheaply along a clear arc.
