@@ -29,7 +29,8 @@ from shapely import STRtree
 
 TWO_PI = 2.0 * math.pi
 ROUNDS = 3  # segment tests: zones measured one at a time along the segment before the rest at once
-TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree
+TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree ...
+TREE_PAIRS = 1 << 14  # ... when the segments times the zones are more than this (a call costs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,10 +176,10 @@ class PolygonSet:
 
     def _candidates(self, px, py, qx, qy, chunk: int = 1 << 22) -> tuple[np.ndarray, np.ndarray]:
         """(segment, zone) pairs whose bounding boxes overlap (the zone's grown by m):
-        by broadcasting for a few zones, through the STRtree for many."""
+        by broadcasting for a few zones or segments, through the STRtree for many."""
         x0, x1 = np.minimum(px, qx), np.maximum(px, qx)
         y0, y1 = np.minimum(py, qy), np.maximum(py, qy)
-        if len(self.zones) > TREE_ABOVE:
+        if len(self.zones) > TREE_ABOVE and px.size * len(self.zones) > TREE_PAIRS:
             pairs = self.box_tree.query(shapely.box(x0, y0, x1, y1))
             return pairs[0], pairs[1]
         ii, kk = [], []
