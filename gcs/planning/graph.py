@@ -17,12 +17,13 @@ airspace in both modes.
 """
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from gcs.planning.clearance import Clearance, arcs_free
 from gcs.planning.geometry import (TWO_PI, Arc, Circle, Line, Piece, tangent_circles, tangent_to_point, turn_to_point,
@@ -169,11 +170,16 @@ class Graph:
     are built again (the delay search moves the start along a turn many times).
     """
 
-    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None):
+    def __init__(self, prob: Problem, base: "Graph | None" = None, reuse: "Graph | None" = None,
+                 grown: "Graph | None" = None):
         """`reuse`: a graph of the same start whose airspaces include all of this one's; its
         tangents between circles both graphs have are kept without testing them again (one
         blocked only by an airspace this problem leaves out is missing, which is exact when
-        that airspace is out of reach of every path that matters: planner._solve_turns)."""
+        that airspace is out of reach of every path that matters: planner._solve_turns).
+        `grown`: a graph of the same start and mode whose airspaces are some of this one's
+        (planner._solve_near's smaller window): a tangent between circles both graphs keep
+        that is not one of its edges is blocked here too, and is not tested again; the
+        graph is exactly the one built without it."""
         self.prob = prob
         self.eps = 1e-9 * prob.scale
         obs = prob.obstacles
@@ -189,12 +195,14 @@ class Graph:
             for d in (1, -1):
                 self.circles.append(Circle(o.cx, o.cy, o.rho, d))
                 self.obstacle_of.append(o.zone)
-        self.clear = base.clear if base is not None else Clearance(obs, self.eps, prob.polygons)
+        other = reuse or grown
+        self.clear = base.clear if base is not None else \
+            Clearance(obs, self.eps, prob.polygons, other.clear if other is not None else None)
         tour = prob.mode == "tour"
         self._vectorise(base)
         # base's circles and edges serve its moved start: its reach (about the first start) holds
         self.useful = np.concatenate([[True, True], base.useful[2:]]) if base is not None else self._in_reach()
-        self._build_edges(tour, base, reuse)
+        self._build_edges(tour, base, reuse, grown)
         # Circles the final line may leave from.
         if tour and n:
             self.goal_circles = [k for k, i in enumerate(self.obstacle_of) if i == n - 1]
@@ -202,7 +210,8 @@ class Graph:
             self.goal_circles = list(range(len(self.circles)))
         self._dijkstra()
 
-    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None):
+    def _build_edges(self, tour: bool, base: "Graph | None" = None, reuse: "Graph | None" = None,
+                     grown: "Graph | None" = None):
         """All tangent lines between directed circles that are clear of every airspace."""
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
@@ -213,9 +222,17 @@ class Graph:
         if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
             where = {c: k for k, c in enumerate(reuse.circles) if reuse.useful[k]}
             old = np.array([where.get(c, -1) for c in self.circles])
-            keep &= (old[a] < 0) | (old[b] < 0)
+            # and those it left out by time (this horizon may be longer)
+            keep &= (old[a] < 0) | (old[b] < 0) | np.isin(old[a] * len(reuse.circles) + old[b], reuse._skipped)
         if tour:  # start -> airspace 1 -> airspace 2 ...; the start's index is -1
             keep &= obs_of[b] == obs_of[a] + 1
+        if grown is not None:  # more airspaces only block more: its missing tangents stay missing
+            where = {c: k for k, c in enumerate(grown.circles) if grown.useful[k]}
+            was = np.array([where.get(c, -1) for c in self.circles])
+            n_old = len(grown.circles)
+            known = (was[a] >= 0) & (was[b] >= 0)
+            edges = np.array([e.a * n_old + e.b for e in grown.edges], dtype=int)
+            keep &= ~known | np.isin(was[a] * n_old + was[b], np.r_[edges, grown._skipped])
         a, b = a[keep], b[keep]
         cx, cy, r, d = self.cx, self.cy, self.cr, self.cd
         dx, dy = cx[b] - cx[a], cy[b] - cy[a]
@@ -235,31 +252,35 @@ class Graph:
         # a line whose end lies on a blocked part of its circle starts or ends inside an airspace:
         # dropped before the (costlier) segment test
         ok &= ~self._on_blocked(a, phi_a) & ~self._on_blocked(b, phi_b)
+        self._skipped = np.zeros(0, dtype=int)  # codes a * n + b of the tangents left out by time
+        if base is None:
+            # a line p -> q on no path of ground length |P0 - p| + |pq| + |q - G(T)| <= V T for
+            # any T up to the horizon is on no admissible path (the moved starts of delays
+            # fly a hold from P0 first): as _in_reach, it is left out, and not tested
+            late = ok & (np.hypot(px - self.prob.x0, py - self.prob.y0) + length + self._to_goal(qx, qy) > self._tol())
+            self._skipped = a[late] * n_c + b[late]
+            ok &= ~late
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], qx[ok], qy[ok])
         idx = np.flatnonzero(ok)
         phi_exit, phi_entry = phi_a, phi_b
         self.edges = [Edge(int(a[i]), int(b[i]), float(phi_exit[i]), float(phi_entry[i]), float(length[i]),
                            float(cost[i])) for i in idx]
+        self._lent = None
         if base is not None:  # the airspace-to-airspace edges do not depend on the start
-            self.edges += [e for e in base.edges if e.a >= 2]
+            kept = np.flatnonzero(base.e_a >= 2)
+            moved = np.full(len(base.edges), -1)  # base's edge index -> this graph's
+            moved[kept] = len(self.edges) + np.arange(kept.size)
+            self._lent = (base, moved)
+            self.edges += [base.edges[i] for i in kept]
         if old is not None:
             new = np.full(len(reuse.circles), -1)
             new[old[old >= 0]] = np.flatnonzero(old >= 0)
             self.edges += [replace(e, a=int(new[e.a]), b=int(new[e.b])) for e in reuse.edges
                            if new[e.a] >= 0 and new[e.b] >= 0 and self.useful[new[e.a]] and self.useful[new[e.b]]]
-        self.out = [[] for _ in self.circles]
-        for e, edge in enumerate(self.edges):
-            self.out[edge.a].append(e)
-        # per circle, its out-edges as arrays for vectorised relaxation
-        self._out_arr = []
-        for k in range(n_c):
-            es = np.array(self.out[k], dtype=int)
-            self._out_arr.append((es, np.array([self.edges[e].phi_exit for e in es]),
-                                  np.array([self.edges[e].cost for e in es])))
-        wind = self.prob.wind
-        if wind is not None:  # the course integral at every exit, once: Dijkstra then only subtracts
-            self._out_integral = [wind.course_integral(pe + self.cd[k] * (math.pi / 2))
-                                  for k, (_, pe, _) in enumerate(self._out_arr)]
+        # the edges as arrays, for the vectorised relaxation
+        self.e_a = np.array([e.a for e in self.edges], dtype=int)
+        self.e_exit = np.array([e.phi_exit for e in self.edges])
+        self.e_cost = np.array([e.cost for e in self.edges])
 
     def _in_reach(self) -> np.ndarray:
         """The circles an admissible path can touch: the start circles, and those whose
@@ -292,68 +313,132 @@ class Graph:
         return ((rel > 1e-9) & (rel < b_len - 1e-9)).any(axis=1)
 
     def _dijkstra(self):
+        """Shortest costs from the start pose to every node, and each node's predecessor.
+
+        A node u on circle k reaches the far end of each out-edge of k: the arc along k from
+        u to the edge's exit (inf where blocked) plus the line. Those costs are computed for
+        every (node, out-edge) pair at once and solved by scipy's Dijkstra. The predecessor
+        is the one a heap-ordered Dijkstra keeps: of the nodes giving the shortest cost
+        exactly, the first popped (smallest cost, then smallest index), so routes are
+        reproducible."""
         phi0 = [c.angle_of(self.prob.x0, self.prob.y0) for c in self.circles[:2]]
         n_nodes = 2 + len(self.edges)
         self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
         self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
-        dist = np.full(n_nodes, np.inf)
+        u, e, c = self._relax = self._relaxations()
+        graph = csr_matrix((c, (u, e + 2)), shape=(n_nodes, n_nodes))
+        dist = dijkstra(graph, indices=[0, 1], min_only=True)
         pred = np.full(n_nodes, -1, dtype=int)
-        dist[0] = dist[1] = 0.0
-        done = np.zeros(n_nodes, dtype=bool)
-        heap = [(0.0, 0), (0.0, 1)]
-        wind = self.prob.wind
-        if wind is not None:
-            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
-            turn = wind.turn()
-        # per circle, the cost from each node on it to each of its out-edges' far ends: the arc
-        # along the circle (inf where it is blocked) plus the line, computed for all nodes at once
-        members = np.argsort(self.node_circle, kind="stable")
-        cuts = np.searchsorted(self.node_circle[members], np.arange(len(self.circles) + 1))
-        local = np.empty(n_nodes, dtype=int)
-        cost = []
-        for k in range(len(self.circles)):
-            nodes_k = members[cuts[k]:cuts[k + 1]]
-            local[nodes_k] = np.arange(nodes_k.size)
-            es, pe, ln = self._out_arr[k]
-            if es.size == 0 or nodes_k.size == 0:
-                cost.append(None)
-                continue
-            dirn, phi_u = self.cd[k], self.node_phi[nodes_k][:, None]
-            sw = np.mod(dirn * (pe[None, :] - phi_u), TWO_PI)
-            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
-            if wind is None:
-                arc = self.cr[k] * sw
-            else:  # the integral between the two courses, with the whole turns the sweep adds
-                turns = np.round((dirn * sw + phi_u - pe[None, :]) / TWO_PI)
-                arc = self.cr[k] * dirn * (self._out_integral[k][None, :] + turns * turn -
-                                           node_integral[nodes_k][:, None])
-            c = arc + ln[None, :]
-            b_lo, b_len = self._blocked[k]
-            if b_lo.size:
-                lo = np.broadcast_to(phi_u, sw.shape) if dirn > 0 else np.mod(phi_u - sw, TWO_PI)
-                c = np.where(arcs_free(b_lo, b_len, lo, sw), c, np.inf)
-            cost.append(c)
-        while heap:
-            du, u = heapq.heappop(heap)
-            if done[u]:
-                continue
-            done[u] = True
-            a = self.node_circle[u]
-            if cost[a] is None:
-                continue
-            nd = du + cost[a][local[u]]
-            v = self._out_arr[a][0] + 2
-            better = nd < dist[v]
-            for vi, di in zip(v[better], nd[better]):
-                dist[vi], pred[vi] = di, u
-                heapq.heappush(heap, (float(di), int(vi)))
+        v = e + 2
+        tight = (dist[u] + c == dist[v]) & np.isfinite(dist[v])
+        u, v = u[tight], v[tight]
+        order = np.lexsort((u, dist[u], v))
+        u, v = u[order], v[order]
+        first = np.ones(v.size, dtype=bool)
+        first[1:] = v[1:] != v[:-1]
+        pred[v[first]] = u[first]
+        pred[:2] = -1
         self.dist = dist
         self.pred = pred.tolist()
         goal = np.zeros(len(self.circles), dtype=bool)
         goal[self.goal_circles] = True
-        self.gnodes = self._undominated(np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle]))
+        ends = np.flatnonzero(np.isfinite(self.dist) & goal[self.node_circle])
+        if self._lent is None:  # a moved start's lengths are compared with other bounds (delay.py)
+            ends = ends[self._in_time(ends)]
+        self.gnodes = self._undominated(ends)
         self._goal_rows = np.zeros(len(self.circles), dtype=bool)
         self._goal_rows[self.node_circle[self.gnodes]] = True
+
+    def _in_time(self, nodes: np.ndarray) -> np.ndarray:
+        """Which nodes can end an admissible path: dist[u] / V_P + |p_u - G(T)| / V <= T for
+        some T up to the horizon (V the fastest ground speed), p_u the node's point. The rest
+        only give lengths above V_P T, which the search, delays and holds never take (as
+        _in_reach), and no node they dominate is then kept either."""
+        k = self.node_circle[nodes]
+        x = self.cx[k] + self.cr[k] * np.cos(self.node_phi[nodes])
+        y = self.cy[k] + self.cr[k] * np.sin(self.node_phi[nodes])
+        vg = ground_speeds(self.prob)[1]
+        return vg * self.dist[nodes] / self.prob.vp + self._to_goal(x, y) <= self._tol()
+
+    def _to_goal(self, x, y) -> np.ndarray:
+        """min over T in [0, H] of |(x, y) - G(T)| - V T: the least by which the rest of a
+        path from (x, y) can fall short of V T (H the horizon with _in_reach's margin, V the
+        fastest ground speed). The function of T is convex: its minimum is at H when
+        V >= V_T, else where its slope is zero, clipped to [0, H]; -inf without a horizon."""
+        prob = self.prob
+        horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
+        if not math.isfinite(horizon):
+            return np.full(np.shape(x), -np.inf)
+        vg, vt = ground_speeds(prob)[1], prob.vt
+        wx, wy = x - prob.tx, y - prob.ty
+        ts = [np.zeros(np.shape(x)), np.full(np.shape(x), horizon)]
+        if vt > vg:  # w - v T: a along v, b across it; slope s u / hypot(u, b) - V with u = s T - a
+            a = (wx * prob.tvx + wy * prob.tvy) / vt
+            b = np.abs(wx * prob.tvy - wy * prob.tvx) / vt
+            q = vg / vt
+            ts.append(np.clip((a + b * q / math.sqrt(1 - q * q)) / vt, 0.0, horizon))
+        return np.min([np.hypot(wx - prob.tvx * t, wy - prob.tvy * t) - vg * t for t in ts], axis=0)
+
+    def _tol(self) -> float:
+        prob = self.prob
+        horizon = (prob.horizon or default_horizon(prob)) * REACH_MARGIN
+        return 1e-9 * (ground_speeds(prob)[1] * horizon + prob.scale) if math.isfinite(horizon) else math.inf
+
+    def _relaxations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every (node u, out-edge e of u's circle) pair with a clear arc from u to e's exit,
+        and its cost: the arc (by its courses in wind) plus the line. With a base graph, its
+        pairs between airspace circles are the same (same nodes, edges and blocked arcs):
+        only those from the start and from the nodes the new start lines reach are computed."""
+        if self._lent is None:
+            return self._pairs(np.arange(len(self.node_circle)))
+        base, moved = self._lent
+        bu, be, bc = base._relax
+        node = np.r_[-1, -1, np.where(moved >= 0, moved + 2, -1)]  # base's node index -> this graph's
+        keep = (node[bu] >= 0) & (moved[be] >= 0)
+        fresh = np.r_[0, 1, 2 + np.flatnonzero(self.e_a < 2)]
+        u, e, c = self._pairs(fresh)
+        return np.r_[u, node[bu[keep]]], np.r_[e, moved[be[keep]]], np.r_[c, bc[keep]]
+
+    def _pairs(self, rows: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """_relaxations for the nodes `rows`, a few circles at a time (about `chunk` pairs
+        at once: most pairs are blocked, and only the clear ones are kept)."""
+        n_c = len(self.circles)
+        nodes = rows[np.argsort(self.node_circle[rows], kind="stable")]
+        edges = np.argsort(self.e_a, kind="stable")
+        n_in = np.bincount(self.node_circle[rows], minlength=n_c)
+        n_out = np.bincount(self.e_a, minlength=n_c)
+        in0, out0 = np.r_[0, np.cumsum(n_in)[:-1]], np.r_[0, np.cumsum(n_out)[:-1]]
+        per = n_in * n_out
+        ends = np.cumsum(per)
+        step = max(1, chunk // max(1, self.b_lo.shape[1]))
+        cuts = np.unique(np.r_[0, np.searchsorted(ends, np.arange(step, ends[-1] if n_c else 0, step)), n_c])
+        wind = self.prob.wind
+        if wind is not None:
+            node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
+            exit_integral = wind.course_integral(self.e_exit + self.cd[self.e_a] * (math.pi / 2))
+            turn = wind.turn()
+        out = []
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            circ = np.arange(c0, c1)
+            k = np.repeat(circ, per[c0:c1])
+            first = ends[c0:c1] - per[c0:c1]  # each circle's first pair
+            j = np.arange(k.size) + first[0] - np.repeat(first, per[c0:c1])
+            u = nodes[in0[k] + j // np.maximum(n_out[k], 1)]
+            e = edges[out0[k] + j % np.maximum(n_out[k], 1)]
+            dirn, phi_u, pe = self.cd[k], self.node_phi[u], self.e_exit[e]
+            sw = np.mod(dirn * (pe - phi_u), TWO_PI)
+            sw = np.where(sw > TWO_PI - 1e-9, 0.0, sw)
+            if wind is None:
+                arc = self.cr[k] * sw
+            else:  # the integral between the two courses, with the whole turns the sweep adds
+                turns = np.round((dirn * sw + phi_u - pe) / TWO_PI)
+                arc = self.cr[k] * dirn * (exit_integral[e] + turns * turn - node_integral[u])
+            lo = np.where(dirn > 0, phi_u, np.mod(phi_u - sw, TWO_PI))
+            ok = arcs_free(self.b_lo[k], self.b_len[k], lo, sw)
+            out.append((u[ok], e[ok], (arc + self.e_cost[e])[ok]))
+        if not out:
+            return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0)
+        return tuple(np.concatenate(v) for v in zip(*out))
 
     def _undominated(self, nodes: np.ndarray) -> np.ndarray:
         """The nodes no other node on the same circle reaches more cheaply along a clear arc.
@@ -410,7 +495,7 @@ class Graph:
 
     # --- lengths to many meeting points at once --------------------------------
 
-    def lengths_to(self, gx: np.ndarray, gy: np.ndarray) -> Reach:
+    def lengths_to(self, gx: np.ndarray, gy: np.ndarray, within: np.ndarray | None = None) -> Reach:
         """Shortest admissible length to each point, with the node, circle and ending.
 
         Two endings leave each node's circle: a tangent line (C S), or, where the point
@@ -420,8 +505,17 @@ class Graph:
         Boissonnat, Laumond 1994), so C C endings are kept only with that range.
         length is inf where no admissible path exists or the point itself lies inside
         an airspace's clearance circle.
+
+        `within` (per point): a length above it is not needed and may come back larger or
+        inf, so the endings whose lower bound (the least dist on their circle plus the
+        final line, or plus the second arc) exceeds it are not tested for clearance. A
+        length at most `within` is exactly the one without it.
         """
         gx, gy = np.atleast_1d(gx), np.atleast_1d(gy)
+        least = None
+        if within is not None:  # per circle, the least dist of a node lengths are measured from
+            least = np.full(len(self.circles), np.inf)
+            np.minimum.at(least, self.node_circle[self.gnodes], self.dist[self.gnodes])
         cx, cy, r, d = (v[:, None] for v in (self.cx, self.cy, self.cr, self.cd))
         dx, dy = gx[None, :] - cx, gy[None, :] - cy
         dist = np.hypot(dx, dy)
@@ -435,6 +529,9 @@ class Graph:
         rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - self.b_lo[:, None, :], TWO_PI)
         ok &= ~((rel > 1e-9) & (rel < self.b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
         gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
+        line_c = line_cost(self.prob.wind, line, theta)
+        if least is not None:
+            ok &= least[:, None] + line_c <= within[None, :]
         ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
         if self.prob.exit_turn:
             ok[ok] = self.turn_clear(gxx[ok], gyy[ok], theta[ok])
@@ -447,10 +544,10 @@ class Graph:
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
         first = self._first_arcs(nc, nphi, phi_exit, ok)
-        line = line_cost(self.prob.wind, line, theta)
+        line = line_c
         total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
         ending = np.zeros(total.shape, dtype=int)
-        cc = self._turn_endings(gx, gy, dist, dx, dy)
+        cc = self._turn_endings(gx, gy, dist, dx, dy, least, within)
         if cc is not None:  # only the nodes on circles some point is within reach of
             near, phi, second, branch, reach = cc
             sel = np.flatnonzero(np.isin(nc, near))
@@ -478,10 +575,12 @@ class Graph:
         valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
         return arc_cost(self.prob.wind, self.cr[nc][:, None], nphi + ndir * (math.pi / 2), ndir, sw), valid
 
-    def _turn_endings(self, gx, gy, dist, dx, dy):
+    def _turn_endings(self, gx, gy, dist, dx, dy, least=None, within=None):
         """The C C endings of the circles some point is within reach of: those circles,
         and per circle x point the switch angle, second arc length, branch and
-        admissibility; None when no point is within reach of any circle."""
+        admissibility; None when no point is within reach of any circle. Endings whose
+        `least` dist on the circle plus the second arc exceeds `within` are not admitted
+        (lengths_to)."""
         rmin = self.prob.rmin
         inside = (dist >= self.cr[:, None] * (1 - 1e-12)) & (dist <= self.cr[:, None] + 2 * rmin)
         near = np.flatnonzero(inside.any(axis=1))
@@ -502,10 +601,12 @@ class Graph:
             v = np.mod(-d * (psi - ph - math.pi), TWO_PI)  # the second circle turns the other way
             ok = inside & (v >= math.pi * (1 - 1e-12))
             lo = np.where(d > 0, np.mod(psi, TWO_PI), np.mod(ph + math.pi, TWO_PI))
-            if ok.any():
-                ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
             # the second circle turns -d from angular position ph + pi
             cost = arc_cost(self.prob.wind, rmin, ph + math.pi - d * (math.pi / 2), -d, v)
+            if least is not None:
+                ok &= least[near][:, None] + cost <= within[None, :]
+            if ok.any():
+                ok[ok] = self.clear.arcs_clear(qx[ok], qy[ok], rmin, lo[ok], v[ok])
             if phi is None:
                 phi, second, reach = np.mod(ph, TWO_PI), cost, ok
                 branch = np.full(ok.shape, b)
