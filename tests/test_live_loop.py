@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -108,13 +109,41 @@ def test_a_plan_that_fails_verification_never_replaces_the_mission():
 
 
 def test_drift_needs_confirmation_and_the_minimum_interval():
-    link, loop = _started(fixes=30, confirm=2, min_interval_s=1000.0)
+    link, loop = _started(fixes=30, confirm=2, min_interval_s=20.0)
     assert loop.check(link.t)[0] == "hold"
     loop.estimate.x[2] += 10.0  # the target suddenly seems 10 m/s faster east: a large drift
     action, reason = loop.check(link.t)
     assert action == "hold" and "waiting for confirmation" in reason
     action, reason = loop.check(link.t)
-    assert action == "skip" and "minimum 1000 s" in reason
+    assert action == "skip" and "minimum 20 s" in reason
+    assert loop.status.time_to_intercept_s > 20.0 + loop.opt.cutoff_s + 2 * loop.latency_s  # the interval ends first
+
+
+def test_the_bar_shrinks_toward_the_cutoff_to_the_final_threshold_or_the_sigma():
+    """Far out a drift within max(R_min / 4, 2 sigma) is held; over the last late_s before the
+    cutoff the bar falls to max(R_min / 10, 1 sigma), since a drift left then is the miss."""
+    loop = InterceptLoop(ScriptedLink(), None, [], LoopOptions(min_turn_radius_m=150.0, late_s=60.0))
+    assert loop.bar(100.0, 5.0) == 37.5 and loop.bar(60.0, 30.0) == 60.0
+    assert loop.bar(30.0, 5.0) == pytest.approx((37.5 + 15.0) / 2) and loop.bar(30.0, 30.0) == 45.0
+    assert loop.bar(0.0, 5.0) == 15.0 and loop.bar(-3.0, 20.0) == 20.0
+    old = InterceptLoop(ScriptedLink(), None, [], LoopOptions(min_turn_radius_m=150.0, late_s=0.0))
+    assert old.bar(0.0, 5.0) == 37.5 and old.bar(0.0, 30.0) == 60.0  # as logs from before the shrinking bar
+    assert InterceptLoop(ScriptedLink(), None, [], LoopOptions(threshold_m=math.inf)).bar(0.0, 1.0) == math.inf
+
+
+def test_the_last_re_plan_before_the_cutoff_may_come_inside_the_minimum_interval_once():
+    """When waiting out the minimum interval would pass the cutoff, a confirmed drift is re-planned
+    at once (the last re-plan); the mission it makes is not replaced inside the interval again."""
+    link, loop = _started(fixes=30, confirm=2, min_interval_s=1000.0)
+    loop.estimate.x[2] += 10.0
+    assert loop.check(link.t)[0] == "hold"
+    action, reason = loop.check(link.t)
+    assert action == "replan" and "the last re-plan before the cutoff" in reason, reason
+    assert loop.replan(link.t, reason) and loop.active.last
+    loop.estimate.x[3] += 10.0  # and now north: drifts again
+    assert loop.check(link.t)[0] == "hold"
+    action, reason = loop.check(link.t)
+    assert action == "skip" and "minimum 1000 s" in reason, reason
 
 
 @pytest.mark.parametrize("name", ["turn", "speed", "both"])

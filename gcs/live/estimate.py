@@ -151,9 +151,11 @@ class TargetEstimate:
         S = H @ P @ H.T + R
         return x, P, y, S, float(y @ np.linalg.solve(S, y))
 
-    def predict(self, t: float) -> Predicted:
-        """The state at `t` (before or after the last fix), with the nominal process noise."""
-        q = self.opt.q * (self.opt.boost if self.manoeuvring(self.t) else 1.0)
+    def predict(self, t: float, nominal: bool = False) -> Predicted:
+        """The state at `t` (before or after the last fix), with the process noise of the moment
+        (boosted while manoeuvring), or the nominal one: the spread of a target that flies on
+        as estimated, without a manoeuvre to come."""
+        q = self.opt.q * (self.opt.boost if self.manoeuvring(self.t) and not nominal else 1.0)
         x, P = self._prior(t - self.t, q)
         lat, lon = self.frame.latlon((x[0], x[1]))
         speed = float(math.hypot(x[2], x[3]))

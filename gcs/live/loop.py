@@ -18,12 +18,15 @@ the new path's first item (see docs/live.md for why not the command).
 Re-plan policy, checked at every accepted observation: the predicted intercept drift is
 the distance between the target's predicted position at the vehicle's predicted arrival
 at the intercept point (from its progress along the path) and that point. Re-plan when
-it exceeds `threshold_m` (default R_min / 4) and twice its own predicted sigma on
-`confirm` checks in a row, or when the
-estimate has sharpened (position sigma at the intercept halved, from above the
-threshold); never within `min_interval_s` of the last activation or when the intercept
-is nearer than `cutoff_s` plus twice the latency; never with a plan that failed
-verification. Every check is recorded with its reason.
+it exceeds the bar on `confirm` checks in a row, or when the estimate has sharpened
+(position sigma at the intercept halved, from above the threshold). Far from the intercept
+the bar is max(`threshold_m` (default R_min / 4), 2 sigma of the prediction); over the last
+`late_s` before the cutoff it shrinks linearly to max(`final_threshold_m` (default
+R_min / 10), 1 sigma): a drift left standing then is the miss. Never within
+`min_interval_s` of the last activation, except once, the last re-plan, when waiting out
+the interval would pass the cutoff; never when the intercept is nearer than `cutoff_s`
+plus twice the latency; never with a plan that failed verification. Every check is
+recorded with its reason.
 
 The planned speed is true airspeed (the vehicle's EAS times the EAS2TAS ratio the link
 measures, `Link.air`), commanded as EAS by the mission builder with the same ratio. An
@@ -102,6 +105,9 @@ class LoopOptions:
     min_turn_radius_m: float = 100.0
     speed_mps: float | None = None  # planned true airspeed; default: the vehicle's, measured at the start
     threshold_m: float | None = None  # default R_min / 4
+    final_threshold_m: float | None = None  # the bar at the cutoff; default R_min / 10
+    late_s: float = 60.0  # the bar shrinks over this long before the cutoff (0: never)
+    nominal_sigma: bool = True  # judge drift by the unboosted prediction's sigma (estimate.predict)
     confirm: int = 2
     min_interval_s: float = 8.0
     cutoff_s: float = 6.0
@@ -133,6 +139,7 @@ class Active:
     t_active: float
     s: float = 0.0  # the vehicle's last located progress along the path, metres
     sigma_m: float = 0.0  # target position sigma at the planned intercept, when planned
+    last: bool = False  # planned inside the minimum interval, as the last re-plan before the cutoff
 
 
 @dataclass
@@ -162,7 +169,10 @@ class InterceptLoop:
         self.status = Status()
         self.latency_s = self.opt.initial_latency_s
         self.threshold_m = self.opt.threshold_m or self.opt.min_turn_radius_m / 4.0
+        final = self.opt.final_threshold_m or self.opt.min_turn_radius_m / 10.0
+        self.final_m = min(final, self.threshold_m)  # an infinite threshold stays infinite only far out
         self._over = 0
+        self._last_call = False
         self._trigger_t: float | None = None
         self._speed = self.opt.speed_mps
         self.fence_report: list[str] = []  # the first upload's fence: zones simplified or left out
@@ -205,18 +215,21 @@ class InterceptLoop:
         lost = off > self.opt.min_turn_radius_m / 2
         tti = a.path.time_to_intercept(a.s)
         t_arrive = now + tti
-        pred = self.estimate.predict(t_arrive)
+        # The drift is judged against the estimate's nominal sigma: while a manoeuvre boosts the
+        # filter's process noise its long-range prediction balloons, and a bar of that size
+        # would hold the old mission through the very turn that made it wrong.
+        pred = self.estimate.predict(t_arrive, nominal=self.opt.nominal_sigma)
         drift = ground_distance(pred.lat, pred.lon, *_intercept_latlon(a.plan))
         sigma = pred.position_sigma_m
         self.status.drift_m, self.status.time_to_intercept_s = drift, tti
-        extra = {"drift_m": round(drift, 2), "time_to_intercept_s": round(tti, 2), "sigma_m": round(sigma, 2)}
-        if tti < self.opt.cutoff_s + 2 * self.latency_s and not lost:
-            return self._decided(now, "skip" if drift > self.threshold_m else "hold",
+        t_cut = self.opt.cutoff_s + 2 * self.latency_s
+        bar = self.bar(tti - t_cut, sigma)
+        extra = {"drift_m": round(drift, 2), "time_to_intercept_s": round(tti, 2), "sigma_m": round(sigma, 2),
+                 "bar_m": round(bar, 2) if math.isfinite(bar) else None}
+        if tti < t_cut and not lost:
+            return self._decided(now, "skip" if drift > bar else "hold",
                                  f"intercept in {tti:.1f} s: too close to replace the mission", extra)
         why = None
-        # Drift within twice the prediction's own sigma is noise, not news: far from the
-        # intercept the estimate cannot say more, and re-planning on it only shakes the path.
-        bar = max(self.threshold_m, 2.0 * sigma)
         self._over = self._over + 1 if drift > bar else 0
         if self._over >= self.opt.confirm:
             why = f"predicted intercept drifted {drift:.1f} m (threshold {bar:.1f} m)"
@@ -227,10 +240,29 @@ class InterceptLoop:
         if why is None:
             return self._decided(now, "hold", f"on course (drift {drift:.1f} m within {bar:.1f} m)"
                                  if drift <= bar else f"drift {drift:.1f} m, waiting for confirmation", extra)
-        if now - a.t_active < self.opt.min_interval_s:
-            return self._decided(now, "skip", f"{why}; last mission active {now - a.t_active:.1f} s ago "
+        since = now - a.t_active
+        if since < self.opt.min_interval_s:
+            # Waiting out the interval would pass the cutoff: this drift would be the miss. One
+            # re-plan inside the interval corrects it; its mission is not replaced the same way.
+            if self.opt.late_s > 0 and not a.last and tti - (self.opt.min_interval_s - since) < t_cut \
+                    and why.startswith("predicted"):
+                self._last_call = True
+                return self._decided(now, "replan", f"{why}; the last re-plan before the cutoff "
+                                     f"(last mission active {since:.1f} s ago)", extra)
+            return self._decided(now, "skip", f"{why}; last mission active {since:.1f} s ago "
                                  f"(minimum {self.opt.min_interval_s:g} s)", extra)
         return self._decided(now, "replan", why, extra)
+
+    def bar(self, to_cutoff_s: float, sigma: float) -> float:
+        """The drift that calls for a re-plan, `to_cutoff_s` before the cutoff, with the prediction's
+        sigma: far out the threshold or twice the sigma (drift within it is noise, and re-planning
+        on it only shakes the path); over the last `late_s` it shrinks to the final threshold or
+        one sigma, since a drift not corrected before the cutoff is the miss."""
+        late = 0.0 if self.opt.late_s <= 0 else min(1.0, max(0.0, 1.0 - to_cutoff_s / self.opt.late_s))
+        if not math.isfinite(self.threshold_m):
+            return math.inf
+        threshold = self.threshold_m + (self.final_m - self.threshold_m) * late
+        return max(threshold, (2.0 - late) * sigma)
 
     def _decided(self, now, action, reason, extra) -> tuple[str, str]:
         self._write("/live/decision", {"t": now, "action": action, "reason": reason, **extra})
@@ -284,6 +316,7 @@ class InterceptLoop:
             if not plan.ok or plan.verification is None or not plan.verification.ok:
                 raise VerificationError(f"the plan is not verified clear ({plan.status})")
         except GcsError as err:
+            self._last_call = False
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
         mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
@@ -311,9 +344,10 @@ class InterceptLoop:
         latency = t_active - (self._trigger_t if self._trigger_t is not None else t0)
         self.status.latencies.append(latency)
         path = PlanPath(plan)
-        pred = self.estimate.predict(t_a + plan.intercept.time_s)
-        self.active = Active(plan, mission, path, t_active, sigma_m=pred.position_sigma_m)
+        pred = self.estimate.predict(t_a + plan.intercept.time_s, nominal=self.opt.nominal_sigma)
+        self.active = Active(plan, mission, path, t_active, sigma_m=pred.position_sigma_m, last=self._last_call)
         self._over = 0
+        self._last_call = False
         index = self.status.replans + (0 if first else 1)
         if not first:
             self.status.replans += 1
@@ -451,6 +485,8 @@ def options_from_record(d: dict) -> LoopOptions:
         return float(v) if v in ("inf", "-inf", "nan") else v
     d = {k: num(v) for k, v in d.items()}
     d.setdefault("wind", False)  # a log from before the loop planned in wind
+    d.setdefault("late_s", 0.0)  # a log from before the bar shrank toward the cutoff ...
+    d.setdefault("nominal_sigma", False)  # ... and was judged by the unboosted sigma
     return LoopOptions(**{**d, "filter": FilterOptions(**{k: num(v) for k, v in d["filter"].items()})})
 
 

@@ -247,6 +247,7 @@ class DecisionRecord(Record):
     drift_m: float | None = None
     time_to_intercept_s: float | None = None
     sigma_m: float | None = None
+    bar_m: float | None = Field(None, description="the drift that calls for a re-plan at this check")
 
 
 class LiveUploadRecord(Record):
