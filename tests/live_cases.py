@@ -13,12 +13,17 @@ from dataclasses import dataclass, field
 from gcs.frame import GEOD
 from gcs.live.link import MavlinkLink
 from gcs.live.loop import InterceptLoop, LoopOptions
-from sitl_mock import MockVehicle
+from gcs.live.path import ground_distance
+from sitl_mock import SITL_CALIBRATION, MockVehicle
 from sitl_mock.traffic import TargetScript
 
 HOME = (22.70, 89.50, 0.0)
 ICAO = 0xC0FFEE
 HALFWAY_S = 70.0  # about half the first plan's intercept time
+# As ArduPlane SITL flies them (tests/sitl/live.py): R_min 150 m planned, the mock calibrated to
+# SITL's roll response and turn deficit, its bank limited as plane.parm's LIM_ROLL_CD (65 deg).
+SITL_TURN_RADIUS_M = 150.0
+SITL_ROLL_LIMIT_DEG = 65.0
 
 
 def offset(north: float, east: float) -> tuple[float, float]:
@@ -54,6 +59,8 @@ class Result:
     uploads: list = field(default_factory=list)
     observations: dict = field(default_factory=dict)
     decisions: list = field(default_factory=list)
+    clearance_m: dict = field(default_factory=dict)  # least distance outside each airspace's radius
+    clearance_at: dict = field(default_factory=dict)  # when that was: (vehicle time, mission item then)
 
 
 class _Capture:
@@ -70,19 +77,34 @@ class _Capture:
 
 
 def fly(case: Case, *, speedup: float = 4.0, replan: bool = True, recorder=None, timeout_s: float = 400.0,
-        seed: int = 7) -> Result:
+        seed: int = 7, like_sitl: bool = False) -> Result:
+    """`like_sitl`: the SITL flight's R_min and the mock calibrated as ArduPlane SITL (SITL_CALIBRATION)."""
     lat, lon = offset(*case.start)
     script = TargetScript(lat, lon, case.heading_deg, case.speed_mps, turns=case.turns, speeds=case.speeds,
                           noise_m=10.0, rate_hz=1.0, latency_s=1.0, icao=ICAO, alt_m=HOME[2] + 100.0)
     airspaces = [dict(zip(("lat", "lon"), offset(n, e)), radius_m=r, name=f"a{i}")
                  for i, (n, e, r) in enumerate(case.airspaces)]
     rec = recorder if recorder is not None else _Capture()
-    opts = LoopOptions(min_turn_radius_m=100.0, timeout_s=timeout_s,
+    opts = LoopOptions(min_turn_radius_m=SITL_TURN_RADIUS_M if like_sitl else 100.0, timeout_s=timeout_s,
                        threshold_m=None if replan else math.inf)
+    airframe = dict(turn_radius_m=22.0 ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG))),
+                    **SITL_CALIBRATION) if like_sitl else dict(turn_radius_m=50.0)
     with MockVehicle("udpin:127.0.0.1:0", home=HOME, heading_deg=0.0, start_alt_m=100.0, speedup=speedup,
-                     airspeed_mps=22.0, turn_radius_m=50.0, target=script, seed=seed) as v:
-        link = MavlinkLink(f"udpout:127.0.0.1:{v.port}", adsb_icao=ICAO,
-                           on_message=rec if callable(rec) else None)
+                     airspeed_mps=22.0, target=script, seed=seed, **airframe) as v:
+        track: list[tuple[float, float, float, int]] = []  # t, lat, lon, the mission item then
+        item = [0]
+
+        def watch(direction, msg):
+            if callable(rec):
+                rec(direction, msg)
+            if direction != "rx":
+                return
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                track.append((msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, item[0]))
+            elif msg.get_type() == "MISSION_CURRENT":
+                item[0] = msg.seq
+
+        link = MavlinkLink(f"udpout:127.0.0.1:{v.port}", adsb_icao=ICAO, on_message=watch)
         try:
             loop = InterceptLoop(link, None, airspaces, opts, recorder=rec)
             outcome = loop.run()
@@ -94,5 +116,8 @@ def fly(case: Case, *, speedup: float = 4.0, replan: bool = True, recorder=None,
             link.close()
         uploads = [r.model_dump() for t, r in getattr(rec, "records", []) if t == "/live/upload"]
         decisions = [r.model_dump() for t, r in getattr(rec, "records", []) if t == "/live/decision"]
+        clearance = {a["name"]: min((ground_distance(la, lo, a["lat"], a["lon"]) - a["radius_m"], (t, i))
+                                    for t, la, lo, i in track) for a in airspaces}
         return Result(outcome, v.traffic.closest_m, v.traffic.closest_t, v.autopilot.breach_count,
-                      loop.status.replans, uploads, loop.gate.counts(), decisions)
+                      loop.status.replans, uploads, loop.gate.counts(), decisions,
+                      {k: c[0] for k, c in clearance.items()}, {k: c[1] for k, c in clearance.items()})

@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import pytest
 
+from gcs.live.link import RTL_MODE
 from sitl.live import LIVE_CASES, _dist, fly_live
 from sitl.process import Sitl, binary_from_env, check_binary, long_flights, free_instance
 
@@ -49,8 +50,8 @@ def test_an_abort_leaves_arduplane_loitering_clear_of_the_airspace(tmp_path):
     loiter = f.missions[-1].items[1]
     assert len(f.missions[-1].items) == 2 and loiter.command == 17  # MAV_CMD_NAV_LOITER_UNLIM
     assert all(c > 0.0 for c in f.clearance_m.values()), f.line()
-    late = [(lat, lon) for t, lat, lon, item in f.after if t > f.t_end + 45.0]
-    assert late and all(item == 1 for t, _, _, item in f.after if t > f.t_end + 5.0)
+    late = [(lat, lon) for t, lat, lon, item, _ in f.after if t > f.t_end + 45.0]
+    assert late and all(item == 1 for t, _, _, item, _ in f.after if t > f.t_end + 5.0)
     radii = [_dist(lat, lon, loiter.x / 1e7, loiter.y / 1e7) for lat, lon in late]
     assert abs(sum(radii) / len(radii) - abs(loiter.param3)) < 25.0, (min(radii), max(radii), loiter.param3)
 
@@ -68,4 +69,27 @@ def test_an_abort_leaves_arduplane_loitering_clear_of_a_polygon_zone(tmp_path):
     assert f.outcome == "aborted" and "NAV_LOITER_UNLIM" in f.reason and " m beyond every" in f.reason, f.reason
     assert len(f.missions[-1].items) == 2 and f.missions[-1].items[1].command == 17
     assert all(c > 0.0 for c in f.clearance_m.values()), f.line()
-    assert all(item == 1 for t, _, _, item in f.after if t > f.t_end + 5.0)
+    assert all(item == 1 for t, _, _, item, _ in f.after if t > f.t_end + 5.0)
+
+
+WP_LOITER_RAD_M = 80.0  # plane.parm; RTL circles home at RTL_RADIUS, 0 here, so at WP_LOITER_RAD
+
+
+@pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
+def test_an_abort_to_rtl_takes_arduplane_home_clear_of_the_airspace(tmp_path):
+    """Aborted 40 s into the chase with RTL, its way home behind it and clear: ArduPlane switches to
+    RTL, flies home without entering the airspace and circles home (RTL_RADIUS 0: WP_LOITER_RAD,
+    enlarged with altitude as NAVL1_LIM_BANK 0 does; at sea level about that)."""
+    check_binary(ARDUPLANE)
+    with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=HOME, speedup=SPEEDUP) as sitl:
+        f = fly_live(sitl, LIVE_CASES["both"], abort_after_s=40.0, abort="rtl", watch_s=200.0)
+    home = [_dist(lat, lon, HOME[0], HOME[1]) for t, lat, lon, _, _ in f.after]
+    arrived = next((i for i, d in enumerate(home) if d < 2 * WP_LOITER_RAD_M), len(home))
+    circling = home[arrived + 100:]  # from 10 s (10 Hz) after it first came near home
+    print(f"\nSITL abort to RTL: {f.reason}; {f.line()}; circling home at {min(circling, default=0):.0f}-"
+          f"{max(circling, default=0):.0f} m for {len(circling) / 10:.0f} s")
+    assert f.outcome == "aborted" and f.reason.endswith("RTL (the way home and the loiter there are clear)"), f.reason
+    assert all(mode == RTL_MODE for t, _, _, _, mode in f.after if t > f.t_end + 5.0)
+    assert all(c > 0.0 for c in f.clearance_m.values()), f.line()
+    assert len(circling) > 300 and max(circling) < 2.5 * WP_LOITER_RAD_M, (min(circling), max(circling))
+    assert abs(sum(circling) / len(circling) - WP_LOITER_RAD_M) < 30.0, sum(circling) / len(circling)

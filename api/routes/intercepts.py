@@ -71,6 +71,7 @@ class InterceptOptions(BaseModel):
     min_turn_radius_m: float = Field(100.0, ge=1, le=100000)
     speed_mps: float | None = Field(None, ge=0.1, le=1000)
     threshold_m: float | None = Field(None, gt=0, le=100000)
+    final_threshold_m: float | None = Field(None, gt=0, le=100000)
     min_interval_s: float = Field(8.0, gt=0, le=3600)
     timeout_s: float = Field(900.0, gt=0, le=86400)
     fence: bool = True
@@ -148,7 +149,7 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
                                        "msg": f"no vehicle named {body.vehicle!r}; configured: {names}"}])
     o = body.options
     opts = LoopOptions(min_turn_radius_m=o.min_turn_radius_m, speed_mps=o.speed_mps, threshold_m=o.threshold_m,
-                       min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode,
+                       final_threshold_m=o.final_threshold_m, min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode,
                        wind=o.wind, abort=o.abort, loiter_radius_m=o.loiter_radius_m)
     with registry.lock:
         if registry.running() >= MAX_SESSIONS:

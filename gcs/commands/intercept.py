@@ -52,6 +52,9 @@ def register(sub):
                         "at the start)")
     p.add_argument("--threshold", type=options.positive, default=None, metavar="M",
                    help="re-plan when the predicted intercept drifts further (default turn radius / 4)")
+    p.add_argument("--final-threshold", type=options.positive, default=None, metavar="M",
+                   help="the threshold at the last chance to re-plan, which it shrinks to over the last 60 s "
+                        "(default turn radius / 10)")
     p.add_argument("--min-interval", type=options.positive, default=8.0, metavar="S",
                    help="at least this long between mission replacements (default 8 s)")
     p.add_argument("--upload-deadline", type=options.positive, default=None, metavar="S",
@@ -135,7 +138,7 @@ def run(args) -> int:
     airspaces = load_airspaces(args.airspaces)
     source = TrackSource(read_track(args.track)) if args.track else None
     opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
-                       min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
+                       final_threshold_m=args.final_threshold, min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
                        wind=not args.no_wind, abort=args.abort, loiter_radius_m=args.loiter_radius)
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)

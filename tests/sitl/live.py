@@ -32,9 +32,6 @@ from .harness import FlightSetup, take_off, wait_ready
 from .process import Sitl
 
 TURN_RADIUS_M = 150.0  # as the planned SITL cases: ~18 deg of bank at 22 m/s
-# The loop's default threshold, R_min / 4 = 37.5 m here, is a drift it accepts without a re-plan:
-# nearly the whole 40 m the issue allows, before SITL's own tracking error. 20 m leaves room for it.
-THRESHOLD_M = 20.0
 STEP_S = 0.05  # the target's simulation step
 
 
@@ -96,7 +93,8 @@ class LiveFlight:
     reason: str = ""  # the loop's last status reason
     t_end: float = 0.0  # vehicle time the loop ended
     missions: list = field(default_factory=list)  # every mission it uploaded (an abort's last)
-    after: list = field(default_factory=list)  # (t, lat, lon, mission item) after the loop ended
+    after: list = field(default_factory=list)  # (t, lat, lon, mission item, mode) after the loop ended
+    track: list = field(default_factory=list)  # (t, lat, lon, mission item) from the loop's start
 
     @property
     def eas2tas(self) -> list:
@@ -116,15 +114,16 @@ def _place(lat: float, lon: float, course: float, ahead: float, right: float) ->
 
 def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 400.0, replan: bool = True,
              setup: FlightSetup | None = None, abort_after_s: float | None = None,
-             watch_s: float = 15.0) -> LiveFlight:
-    """Fly the case with the loop (`replan=False`: its first plan only, never replaced); `setup`
-    sets SITL's wind and parameters (tests/sitl/harness.py). `abort_after_s`: abort the loop
-    that long after it starts (its `abort` option). The track is kept for `watch_s` after the
-    loop ends."""
+             watch_s: float = 15.0, threshold_m: float | None = None, abort: str = "loiter") -> LiveFlight:
+    """Fly the case with the loop (`replan=False`: its first plan only, never replaced) and its default
+    policy (`threshold_m` to set one); `setup` sets SITL's wind and parameters (tests/sitl/harness.py).
+    `abort_after_s`: abort the loop that long after it starts, with `abort` ("loiter" or "rtl"). The
+    track is kept for `watch_s` after the loop ends."""
     wait_ready(sitl)
     take_off(sitl, setup or FlightSetup())
     track: list[tuple[float, float, float]] = []
     items: list[int] = [0]  # the mission item current at each track point
+    modes: list[int | None] = [None]  # and the flight mode (HEARTBEAT custom_mode)
 
     def record(direction, msg):
         if direction != "rx" or msg.get_srcSystem() != 1:
@@ -132,8 +131,11 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
         if msg.get_type() == "GLOBAL_POSITION_INT":
             track.append((msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7))
             items.append(items[-1])
+            modes.append(modes[-1])
         elif msg.get_type() == "MISSION_CURRENT":
             items[-1] = msg.seq
+        elif msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            modes[-1] = msg.custom_mode
 
     # The monitor link is read all along (SITL stalls when a link's output is not read).
     stop = threading.Event()
@@ -174,7 +176,7 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
                 winds.append(None if plan.wind is None else (plan.wind.speed_mps, plan.wind.from_deg))
 
         opts = LoopOptions(min_turn_radius_m=TURN_RADIUS_M, timeout_s=timeout_s,
-                           threshold_m=THRESHOLD_M if replan else math.inf)
+                           threshold_m=threshold_m if replan else math.inf, abort=abort)
         t_abort = None if abort_after_s is None else s.t + abort_after_s
         loop = InterceptLoop(link, feed, airspaces, opts, recorder=Capture(),
                              abort=lambda: t_abort is not None and link.now() > t_abort)
@@ -209,7 +211,9 @@ def fly_live(sitl: Sitl, case: LiveCase, *, seed: int = 7, timeout_s: float = 40
     return LiveFlight(outcome, closest, when, clearance, clearance_t, loop.status.replans,
                       list(loop.status.latencies), loop.gate.counts(), winds, uploads, decisions,
                       reason=loop.status.reason, t_end=t_end, missions=missions,
-                      after=[(t, la, lo, items[i + 1]) for i, (t, la, lo) in enumerate(track) if t >= t_end])
+                      after=[(t, la, lo, items[i + 1], modes[i + 1]) for i, (t, la, lo) in enumerate(track)
+                             if t >= t_end],
+                      track=[(t, la, lo, items[i + 1]) for i, (t, la, lo) in enumerate(track) if t >= feed.t0])
 
 
 def _rel(feed: ScriptedFeed, t: float, lat: float, lon: float) -> tuple[float, float]:
