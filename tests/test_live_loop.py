@@ -1,6 +1,7 @@
 """The live interception loop: its decisions with a scripted link, and acceptance on the mock."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -106,6 +107,11 @@ def test_a_plan_that_fails_verification_never_replaces_the_mission():
     before = loop.active
     assert not loop.replan(link.t, "drift")
     assert loop.active is before and len(link.uploads) == 1
+    # and it is not tried again at once: a planner out of time is out of time a second later too
+    loop.estimate.x[2] += 10.0
+    loop.check(link.t)
+    action, reason = loop.check(link.t)
+    assert action == "skip" and "planning failed 0.0 s ago (minimum 8 s)" in reason, reason
 
 
 def test_drift_needs_confirmation_and_the_minimum_interval():
@@ -144,6 +150,27 @@ def test_the_last_re_plan_before_the_cutoff_may_come_inside_the_minimum_interval
     assert loop.check(link.t)[0] == "hold"
     action, reason = loop.check(link.t)
     assert action == "skip" and "minimum 1000 s" in reason, reason
+
+
+def test_a_replacing_mission_skips_a_short_first_loiter_the_vehicle_may_have_passed():
+    """ArduPlane leaves a loiter only when heading for the next waypoint, so a vehicle past the end
+    of a short first arc when the mission becomes active would circle once more: a leading loiter
+    ending within one latency of where the vehicle will be is skipped (its chord flown instead)."""
+    link, loop = _started(fixes=30)
+    m = loop.active.mission
+    wp = m.items[2]
+    arc = dataclasses.replace(wp, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, eta_s=0.65)
+    short = dataclasses.replace(m, items=[m.items[0], m.items[1], arc] + [dataclasses.replace(i, seq=i.seq + 1)
+                                                                         for i in m.items[2:]])
+    loop.latency_s = 1.0
+    # the arc ends 0.65 s in; the vehicle, 0.2 s early at the upload, may be 0.8 s in when it is active
+    assert loop._first_item(short, -0.2) == 3
+    assert loop._first_item(short, -0.5) == 1  # 0.5 s early it is flown, from DO_CHANGE_SPEED
+    longer = dataclasses.replace(short, items=[*short.items[:2], dataclasses.replace(arc, eta_s=5.0), *short.items[3:]])
+    assert loop._first_item(longer, 2.0) == 1
+    straight = dataclasses.replace(short, items=[*short.items[:2], dataclasses.replace(
+        arc, command=mavlink.MAV_CMD_NAV_WAYPOINT), *short.items[3:]])
+    assert loop._first_item(straight, 100.0) == 1  # a first waypoint is passed by ArduPlane, never circled
 
 
 @pytest.mark.parametrize("name", ["turn", "speed", "both"])

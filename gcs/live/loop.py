@@ -39,6 +39,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Protocol
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from gcs.errors import GcsError, VerificationError
 from gcs.live.abort import ACTIONS, Geometry, clear_loiter, loiter_mission, rtl_blocked
 from gcs.live.estimate import FilterOptions, Predicted, TargetEstimate
@@ -55,6 +57,7 @@ from gcs.session.log import location_fix
 
 
 WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
+LOITERS = (mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_TO_ALT)
 
 
 @dataclass
@@ -173,6 +176,7 @@ class InterceptLoop:
         self.final_m = min(final, self.threshold_m)  # an infinite threshold stays infinite only far out
         self._over = 0
         self._last_call = False
+        self._failed_t: float | None = None  # when planning last failed
         self._trigger_t: float | None = None
         self._speed = self.opt.speed_mps
         self.fence_report: list[str] = []  # the first upload's fence: zones simplified or left out
@@ -241,6 +245,11 @@ class InterceptLoop:
             return self._decided(now, "hold", f"on course (drift {drift:.1f} m within {bar:.1f} m)"
                                  if drift <= bar else f"drift {drift:.1f} m, waiting for confirmation", extra)
         since = now - a.t_active
+        if self._failed_t is not None and now - self._failed_t < self.opt.min_interval_s:
+            # A planner out of time is out of time again a second later (and every try costs the
+            # wall time it took): the mission stays until the interval has passed.
+            return self._decided(now, "skip", f"{why}; planning failed {now - self._failed_t:.1f} s ago "
+                                 f"(minimum {self.opt.min_interval_s:g} s)", extra)
         if since < self.opt.min_interval_s:
             # Waiting out the interval would pass the cutoff: this drift would be the miss. One
             # re-plan inside the interval corrects it; its mission is not replaced the same way.
@@ -316,7 +325,7 @@ class InterceptLoop:
             if not plan.ok or plan.verification is None or not plan.verification.ok:
                 raise VerificationError(f"the plan is not verified clear ({plan.status})")
         except GcsError as err:
-            self._last_call = False
+            self._last_call, self._failed_t = False, now
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
         mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
@@ -334,7 +343,7 @@ class InterceptLoop:
             self._write("/fence", rec_models.FenceRecord(items=fence.items))
         self.link.upload(mission, None if fence is None else fence.items)
         t_uploaded = self._now(t_planned)
-        first_seq = 1
+        first_seq = 1 if first else self._first_item(mission, t_uploaded - t_a)
         self.link.activate(mission, first, first_seq)
         t_active = self._now(t_uploaded)
         measured = t_active - t0
@@ -360,6 +369,19 @@ class InterceptLoop:
             "intercept_t": t_a + plan.intercept.time_s, "eas2tas": air.to_dict(),
             "fence_report": fence.report if fence is not None and fence.report else None})
         return True
+
+    def _first_item(self, mission: Mission, late_s: float) -> int:
+        """The item to start a replacing mission at, `late_s` after its plan's start (negative: early).
+
+        ArduPlane leaves a loiter only when heading for the next waypoint: a vehicle already past
+        the end of a short first arc when the mission becomes active would fly the whole circle
+        again. So a leading loiter that ends within one latency of where the vehicle is expected
+        is skipped: the vehicle flies its chord, straight to the next item (the speed is the last
+        mission's, set by the same DO_CHANGE_SPEED)."""
+        for k, item in enumerate(mission.items[2:]):
+            if item.command not in LOITERS or (item.eta_s or 0.0) > late_s + self.latency_s:
+                return 1 if k == 0 else item.seq
+        return 1
 
     def _now(self, fallback: float) -> float:
         t = self.link.now()
