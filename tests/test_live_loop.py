@@ -198,7 +198,8 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
     log = tmp_path / "live.mcap"
     with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=6.0, target=script, seed=3) as v:
         code = main(["intercept", "--connect", f"udpout:127.0.0.1:{v.port}", "--adsb", f"{ICAO:X}",
-                     "--airspaces", str(_airspaces(tmp_path)), "--log", str(log), "--timeout", "300"])
+                     "--airspaces", str(_airspaces(tmp_path)), "--log", str(log), "--timeout", "300",
+                     "--final-threshold", "12"])
         closest = v.traffic.closest_m
     out = capsys.readouterr()
     assert code == 0, out
@@ -212,6 +213,9 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
     assert s.all("/vehicle/fix") and s.all("/vehicle/state") and s.all("/target/estimate")
     assert s.all("/plan/geojson") and s.all("/live/upload")[0]["reason"] == "first plan"
     assert {d["action"] for d in s.all("/live/decision")} >= {"replan", "stop"}
+    assert s.all("/live/status")[0]["options"]["final_threshold_m"] == 12.0
+    checks = [d for d in s.all("/live/decision") if "bar_m" in d]  # each check's bar, down to 12 m at the cutoff
+    assert checks and min(d["bar_m"] for d in checks) >= 12.0 - 1e-9
     # every replacement is started by the MISSION_SET_CURRENT message, the first mission by MISSION_START
     set_current = [m for m in s.all("/mavlink/tx") if m["name"] == "MISSION_SET_CURRENT"]
     assert (len(set_current) >= 1) == (len(s.all("/live/upload")) > 1)
