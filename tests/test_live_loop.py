@@ -1,7 +1,9 @@
 """The live interception loop: its decisions with a scripted link, and acceptance on the mock."""
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -105,16 +107,70 @@ def test_a_plan_that_fails_verification_never_replaces_the_mission():
     before = loop.active
     assert not loop.replan(link.t, "drift")
     assert loop.active is before and len(link.uploads) == 1
+    # and it is not tried again at once: a planner out of time is out of time a second later too
+    loop.estimate.x[2] += 10.0
+    loop.check(link.t)
+    action, reason = loop.check(link.t)
+    assert action == "skip" and "planning failed 0.0 s ago (minimum 8 s)" in reason, reason
 
 
 def test_drift_needs_confirmation_and_the_minimum_interval():
-    link, loop = _started(fixes=30, confirm=2, min_interval_s=1000.0)
+    link, loop = _started(fixes=30, confirm=2, min_interval_s=20.0)
     assert loop.check(link.t)[0] == "hold"
     loop.estimate.x[2] += 10.0  # the target suddenly seems 10 m/s faster east: a large drift
     action, reason = loop.check(link.t)
     assert action == "hold" and "waiting for confirmation" in reason
     action, reason = loop.check(link.t)
-    assert action == "skip" and "minimum 1000 s" in reason
+    assert action == "skip" and "minimum 20 s" in reason
+    assert loop.status.time_to_intercept_s > 20.0 + loop.opt.cutoff_s + 2 * loop.latency_s  # the interval ends first
+
+
+def test_the_bar_shrinks_toward_the_cutoff_to_the_final_threshold_or_the_sigma():
+    """Far out a drift within max(R_min / 4, 2 sigma) is held; over the last late_s before the
+    cutoff the bar falls to max(R_min / 10, 1 sigma), since a drift left then is the miss."""
+    loop = InterceptLoop(ScriptedLink(), None, [], LoopOptions(min_turn_radius_m=150.0, late_s=60.0))
+    assert loop.bar(100.0, 5.0) == 37.5 and loop.bar(60.0, 30.0) == 60.0
+    assert loop.bar(30.0, 5.0) == pytest.approx((37.5 + 15.0) / 2) and loop.bar(30.0, 30.0) == 45.0
+    assert loop.bar(0.0, 5.0) == 15.0 and loop.bar(-3.0, 20.0) == 20.0
+    old = InterceptLoop(ScriptedLink(), None, [], LoopOptions(min_turn_radius_m=150.0, late_s=0.0))
+    assert old.bar(0.0, 5.0) == 37.5 and old.bar(0.0, 30.0) == 60.0  # as logs from before the shrinking bar
+    assert InterceptLoop(ScriptedLink(), None, [], LoopOptions(threshold_m=math.inf)).bar(0.0, 1.0) == math.inf
+
+
+def test_the_last_re_plan_before_the_cutoff_may_come_inside_the_minimum_interval_once():
+    """When waiting out the minimum interval would pass the cutoff, a confirmed drift is re-planned
+    at once (the last re-plan); the mission it makes is not replaced inside the interval again."""
+    link, loop = _started(fixes=30, confirm=2, min_interval_s=1000.0)
+    loop.estimate.x[2] += 10.0
+    assert loop.check(link.t)[0] == "hold"
+    action, reason = loop.check(link.t)
+    assert action == "replan" and "the last re-plan before the cutoff" in reason, reason
+    assert loop.replan(link.t, reason) and loop.active.last
+    loop.estimate.x[3] += 10.0  # and now north: drifts again
+    assert loop.check(link.t)[0] == "hold"
+    action, reason = loop.check(link.t)
+    assert action == "skip" and "minimum 1000 s" in reason, reason
+
+
+def test_a_replacing_mission_skips_a_short_first_loiter_the_vehicle_may_have_passed():
+    """ArduPlane leaves a loiter only when heading for the next waypoint, so a vehicle past the end
+    of a short first arc when the mission becomes active would circle once more: a leading loiter
+    ending within one latency of where the vehicle will be is skipped (its chord flown instead)."""
+    link, loop = _started(fixes=30)
+    m = loop.active.mission
+    wp = m.items[2]
+    arc = dataclasses.replace(wp, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, eta_s=0.65)
+    short = dataclasses.replace(m, items=[m.items[0], m.items[1], arc] + [dataclasses.replace(i, seq=i.seq + 1)
+                                                                         for i in m.items[2:]])
+    loop.latency_s = 1.0
+    # the arc ends 0.65 s in; the vehicle, 0.2 s early at the upload, may be 0.8 s in when it is active
+    assert loop._first_item(short, -0.2) == 3
+    assert loop._first_item(short, -0.5) == 1  # 0.5 s early it is flown, from DO_CHANGE_SPEED
+    longer = dataclasses.replace(short, items=[*short.items[:2], dataclasses.replace(arc, eta_s=5.0), *short.items[3:]])
+    assert loop._first_item(longer, 2.0) == 1
+    straight = dataclasses.replace(short, items=[*short.items[:2], dataclasses.replace(
+        arc, command=mavlink.MAV_CMD_NAV_WAYPOINT), *short.items[3:]])
+    assert loop._first_item(straight, 100.0) == 1  # a first waypoint is passed by ArduPlane, never circled
 
 
 @pytest.mark.parametrize("name", ["turn", "speed", "both"])
@@ -142,7 +198,8 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
     log = tmp_path / "live.mcap"
     with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=6.0, target=script, seed=3) as v:
         code = main(["intercept", "--connect", f"udpout:127.0.0.1:{v.port}", "--adsb", f"{ICAO:X}",
-                     "--airspaces", str(_airspaces(tmp_path)), "--log", str(log), "--timeout", "300"])
+                     "--airspaces", str(_airspaces(tmp_path)), "--log", str(log), "--timeout", "300",
+                     "--final-threshold", "12"])
         closest = v.traffic.closest_m
     out = capsys.readouterr()
     assert code == 0, out
@@ -156,6 +213,9 @@ def test_cli_intercepts_an_adsb_target_and_logs_the_session(tmp_path, capsys):
     assert s.all("/vehicle/fix") and s.all("/vehicle/state") and s.all("/target/estimate")
     assert s.all("/plan/geojson") and s.all("/live/upload")[0]["reason"] == "first plan"
     assert {d["action"] for d in s.all("/live/decision")} >= {"replan", "stop"}
+    assert s.all("/live/status")[0]["options"]["final_threshold_m"] == 12.0
+    checks = [d for d in s.all("/live/decision") if "bar_m" in d]  # each check's bar, down to 12 m at the cutoff
+    assert checks and min(d["bar_m"] for d in checks) >= 12.0 - 1e-9
     # every replacement is started by the MISSION_SET_CURRENT message, the first mission by MISSION_START
     set_current = [m for m in s.all("/mavlink/tx") if m["name"] == "MISSION_SET_CURRENT"]
     assert (len(set_current) >= 1) == (len(s.all("/live/upload")) > 1)
