@@ -26,6 +26,7 @@ stores as loiters, the enlarged turn radius in wind included.
 from __future__ import annotations
 
 import argparse
+import csv
 import itertools
 import math
 import shutil
@@ -44,30 +45,49 @@ from sitl.mock import MOCK_START, fly_mock  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
 from test_flight_acceptance import PAPER_CASES, scaled_paper_case  # noqa: E402
 
-# The SITL airframe cannot hold 35 m/s level (29.8 m/s at full throttle, sinking): the ex2 cases
-# (7 units x 5) are flown at 28 m/s instead, every speed scaled alike.
-SITL_MAX_LEVEL_MPS = 28.0
+# The paper cases (30-35 m/s scaled) are flown slower on SITL, every speed scaled alike (same paths):
+# its airframe reaches 0.73 of the turn its bank implies (tests/sitl/harness.py SITL_TURN), so ex1b's
+# 50 m turns at 28 m/s would need 65.5 deg of bank against its 65 deg ROLL_LIMIT_DEG (gcs refuses
+# that mission); at 22 m/s, its AIRSPEED_CRUISE, they need 53.5 deg and the 100 m turns 34 deg.
+PAPER_SITL_MPS = 22.0
 FIGURES = ("at_planned_m", "closest_m", "time_error_s", "xtrack_max_m", "clearance_m")
 HEAD = ("at planned time m", "closest m", "time error s", "max cross-track m", "min clearance m")
 
 
-def scenario_for(case: str):
+def scenario_for(case: str, paper_mps: float = PAPER_SITL_MPS):
     if case in CASES or case in GEO_CASES:
         return {**CASES, **GEO_CASES}[case], CRUISE_MPS
     local = scaled_paper_case(case)
-    if local["pursuer"]["speed"] > SITL_MAX_LEVEL_MPS:
+    if local["pursuer"]["speed"] > paper_mps:
         # Same geometry, slower clock: every speed scaled alike keeps the paths.
-        k = SITL_MAX_LEVEL_MPS / local["pursuer"]["speed"]
+        k = paper_mps / local["pursuer"]["speed"]
         for body in (local["pursuer"], local["target"]):
             body["speed"] *= k
     return local_at(local), local["pursuer"]["speed"]
 
 
-def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock: str, ratio: str) -> dict:
+def write_trace(path: Path, flight) -> None:
+    """SITL's recorded track (10 Hz) with VFR_HUD airspeed and throttle and ATTITUDE roll, as CSV,
+    and the plan beside it: what the airframe did in each turn."""
+    keys = ("time_boot_ms", "lat", "lon", "alt_m", "vn", "ve", "airspeed", "throttle", "roll_deg")
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        w.writerows([q.get(k) for k in keys] for q in flight.track)
+    path.with_suffix(".plan.json").write_text(flight.plan.model_dump_json())
+    path.with_suffix(".start.txt").write_text(f"{flight.report.start_delay_s} {flight.start}\n")
+
+
+def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock: str, ratio: str,
+            trace: Path | None = None, airframe: bool = True, paper_mps: float = PAPER_SITL_MPS) -> dict:
     case, arc, elev, (wind, wind_from), model = row
-    build, speed = scenario_for(case)
+    build, speed = scenario_for(case, paper_mps)
+    # Paper cases, like the wind rows, are planned for the vehicle's limits (their airspace arcs on
+    # radii it stores as loiters); the harness cases as they always were.
+    paper = case not in CASES and case not in GEO_CASES
     setup = FlightSetup(speed_mps=speed, arc_mode=arc, wind_mps=wind, wind_from_deg=wind_from,
-                        plan_wind=model == "wind", airspeed_ratio=ratio, vehicle_limits=wind > 0)
+                        plan_wind=model == "wind", airspeed_ratio=ratio, vehicle_limits=wind > 0 or paper,
+                        airframe=airframe)
     out = {"row": row}
     name = f"{case}/{arc}/{elev:g} m/wind {wind:g}@{wind_from:g}/{model}"
     work = Path(tempfile.mkdtemp(prefix=f"{case}-", dir=scratch))
@@ -82,13 +102,16 @@ def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock
             with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0),
                       speedup=speedup) as sitl:
                 flight = fly(sitl, build, setup)
+            if trace is not None:
+                trace.mkdir(parents=True, exist_ok=True)
+                write_trace(trace / f"{case}-{arc}-{elev:g}-{wind:g}at{wind_from:g}-{model}.csv", flight)
             out["sitl"], plan = flight.report, flight.plan
             est = "" if flight.wind_estimate is None else \
                 f", its WIND {flight.wind_estimate[1]:.1f} m/s from {flight.wind_estimate[0]:.0f}"
             print(f"{name}: SITL {flight.report.line()}, start {flight.report.start_delay_s:+.2f} s{est}",
                   file=sys.stderr)
         out["mock"] = fly_mock(plan, arc, elev, (wind, wind_from), calibrated=mock == "calibrated",
-                               lim_bank_deg=LIM_BANK_DEG if ratio == "commanded" else 0.0)
+                               lim_bank_deg=LIM_BANK_DEG if ratio == "commanded" else 0.0, airframe=airframe)
         print(f"{name}: mock {out['mock'].line()}", file=sys.stderr)
     except Exception as err:  # a row that fails is reported, the matrix goes on
         out["error"] = f"{type(err).__name__}: {err}"[:700]
@@ -147,6 +170,12 @@ def main() -> int:
     ap.add_argument("--mock-only", action="store_true", help="fly the mock alone (no SITL)")
     ap.add_argument("--mock", choices=("calibrated", "default"), default="calibrated")
     ap.add_argument("--ratio", choices=("commanded", "link"), default="commanded")
+    ap.add_argument("--airframe", choices=("on", "off"), default="on", help="tell gcs the SITL airframe's turn "
+                    "(tests/sitl/harness.py SITL_TURN: loiters commanded tighter, turns past its roll limit refused)")
+    ap.add_argument("--paper-mps", type=float, default=PAPER_SITL_MPS, help="the scaled paper cases' "
+                    "pursuer speed on both vehicles (every speed scaled alike)")
+    ap.add_argument("--trace", type=Path, default=None, help="write each SITL track (airspeed, throttle, roll) "
+                    "as CSV into this directory")
     args = ap.parse_args()
     binary = None if args.mock_only else binary_from_env()
     if binary is None and not args.mock_only:
@@ -163,7 +192,8 @@ def main() -> int:
     scratch = Path(tempfile.mkdtemp(prefix="flight-matrix-"))
     t = time.monotonic()
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(lambda r: run_row(binary, r, args.speedup, scratch, args.mock, args.ratio), rows))
+        results = list(pool.map(lambda r: run_row(binary, r, args.speedup, scratch, args.mock, args.ratio,
+                                                          args.trace, args.airframe == "on", args.paper_mps), rows))
     shutil.rmtree(scratch, ignore_errors=True)
     print(table(results))
     print(f"\n{len(rows)} rows in {time.monotonic() - t:.0f} s wall")

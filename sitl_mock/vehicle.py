@@ -43,7 +43,7 @@ C = mavlink
 # Settings that make the mock fly like ArduPlane 4.7 SITL with its plane.parm (NAVL1_PERIOD 15,
 # WP_LOITER_RAD 80): it reverses its bank in about 2 s and flies 150 m loiters about 6.5 m wide
 # (docs/sitl_mock.md "Calibrated against ArduPlane SITL"). The defaults stay the kinder vehicle.
-SITL_CALIBRATION = {"roll_tau_s": 0.8, "turn_gain": 0.85, "l1_period_s": 15.0, "loiter_radius_m": 80.0}
+SITL_CALIBRATION = {"roll_tau_s": 0.4, "turn_gain": 0.73, "l1_period_s": 15.0, "loiter_radius_m": 80.0}
 
 
 @dataclass

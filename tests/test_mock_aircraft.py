@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from gcs.mavlink.profiles import get_profile
 from sitl_mock import SITL_CALIBRATION
 from sitl_mock.aircraft import GRAVITY, AircraftState, Limits, step
 from sitl_mock.guidance import L1Params, loiter_accel
@@ -55,10 +56,15 @@ def test_the_default_mock_flies_a_loiter_on_its_radius():
 
 
 def test_the_calibrated_mock_flies_a_loiter_wide_as_sitl_does():
-    # ArduPlane SITL flew a 150 m loiter at 22 m/s at 156.5 m in steady state. With turn_gain 0.85
-    # the L1 loop settles 3.2 m out (its PD term makes up the missing 15 % of the turn): half of
-    # SITL's, the value that matches SITL's figures on the short arcs of the flown cases
-    # (docs/sitl_mock.md); 0.73 would give the 6.5 m of a steady loiter.
+    # ArduPlane SITL flew a 150 m loiter at 22 m/s at 156.5 m in steady state: its airframe reaches
+    # 0.73 of the turn its bank implies (measured, tests/sitl/harness.py SITL_TURN) and L1's PD term
+    # makes up the rest from the radial error. The calibrated mock does the same, and the mission
+    # builder's model of it (Profile.widened, which it compensates) predicts where it settles.
     flown = _loiter_radius_flown(SITL_CALIBRATION["turn_gain"], SITL_CALIBRATION["roll_tau_s"])
-    assert 152.5 < flown < 154.0, flown
-    assert _loiter_radius_flown(0.73, SITL_CALIBRATION["roll_tau_s"]) == pytest.approx(156.5, abs=0.3)
+    assert flown == pytest.approx(156.5, abs=0.3)
+    model = get_profile(turn_gain=SITL_CALIBRATION["turn_gain"], l1_period_s=15.0).widened(150.0, 22.0)
+    assert model == pytest.approx(flown, abs=0.3)
+    # Commanded at r0 = 150 - c / 150 (c = model (model - 150): r^2 - r0 r - c = 0 at r = 150), it flies 150 m.
+    commanded = 150.0 - model * (model - 150.0) / 150.0
+    assert _loiter_radius_flown(SITL_CALIBRATION["turn_gain"], SITL_CALIBRATION["roll_tau_s"],
+                                radius=commanded) == pytest.approx(150.0, abs=0.3)

@@ -25,7 +25,8 @@ from gcs.plan import ArcSegment, LineSegment, Plan
 from gcs.vehicle import VehicleLimits
 from gcs.mavlink.airdata import AirspeedRatio, resolve
 from gcs.mavlink.items import FENCE, MissionItem, f32
-from gcs.mavlink.profiles import Profile, get_profile
+from gcs.mavlink.profiles import (ARDUPLANE_L1_DAMPING, ARDUPLANE_L1_PERIOD_S, ARDUPLANE_ROLL_LIMIT_DEG, Profile,
+                                  get_profile)
 
 ARC_MODES = ("loiter", "waypoints")
 MIN_SEGMENT_M = 1e-3  # shorter segments carry no geometry worth an item
@@ -81,6 +82,11 @@ class BuildOptions:
     home_amsl_m: float | None = None  # home elevation above sea level (None: unknown, sea level assumed)
     eas2tas: AirspeedRatio | None = None  # the ratio to command with (default: ISA at home + alt)
     max_items: int | None = None  # at most this many items (and never more than the profile stores)
+    # The airframe's turn (docs/mavlink.md "Turn deficit"): lateral acceleration achieved over
+    # g tan(roll), measured on the vehicle; below 1 loiters are commanded tighter so they fly as planned.
+    turn_gain: float = 1.0
+    l1_period_s: float = ARDUPLANE_L1_PERIOD_S  # the vehicle's NAVL1_PERIOD
+    roll_limit_deg: float | None = None  # the vehicle's ROLL_LIMIT_DEG: tighter turns are refused
 
 
 def _options(options: dict[str, Any]) -> BuildOptions:
@@ -194,13 +200,19 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
 def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
     """Commanded radius whose stored and flown radius equals the plan, or (None, why)."""
     prof = ctx.profile
-    scale = prof.flown_radius(planned_m, ctx.alt, ctx.airspeed) / planned_m  # flown / commanded
-    candidates = set(prof.candidate_radii(planned_m / scale)) | set(prof.candidate_radii(planned_m))
+
+    def flown(c: float) -> float:
+        return prof.flown_radius(c, ctx.alt, ctx.airspeed)
+
+    scale = flown(planned_m) / planned_m  # flown / commanded
+    exact = planned_m / scale
+    for _ in range(8):  # the widening is not a pure scale: iterate to the radius that flies the plan
+        exact *= planned_m / flown(exact)
+    candidates = set(prof.candidate_radii(exact)) | set(prof.candidate_radii(planned_m))
     if not candidates:
         return None, f"radius {planned_m:.1f} m cannot be stored (LOITER_TURNS radius is at most 2,550 m)"
-    best = min(candidates, key=lambda c: abs(prof.flown_radius(c, ctx.alt, ctx.airspeed) - planned_m))
+    best = min(candidates, key=lambda c: abs(flown(c) - planned_m))
     _refuse_tiny(ctx, best, f"a loiter of {planned_m:.2f} m")
-    flown = prof.flown_radius(best, ctx.alt, ctx.airspeed)
     if abs(scale - 1.0) < 1e-12:
         if abs(best - planned_m) > 1e-3:
             return None, (f"radius {planned_m:.2f} m is not storable exactly (whole metres up to "
@@ -208,13 +220,22 @@ def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
         return best, ""
     # Absolute cap for large circles, 1 % for small ones (a 0.5 m plan must not fly 1 m).
     tolerance = min(ctx.opts.radius_tolerance_m, 0.01 * planned_m)
-    if abs(flown - planned_m) > tolerance:
-        return None, (f"radius {planned_m:.2f} m: the nearest storable radius {best:.0f} m would fly "
-                      f"as {flown:.2f} m (x{scale:.4f} scaling), more than "
-                      f"{tolerance:.2f} m off")
-    note = (f"radius {planned_m:.2f} m commanded as {best:.0f} m: the vehicle enlarges loiters "
-            f"x{scale:.4f} (EAS2TAS^2, k = {prof.eas2tas_at(ctx.alt):.4f}, NAVL1_LIM_BANK="
-            f"{prof.lim_bank_deg:g}) and flies {flown:.2f} m")
+    widening = f", turn gain {prof.turn_gain:g} at NAVL1_PERIOD {prof.l1_period_s:g} s" if prof.turn_gain < 1 else ""
+    why = (f"x{scale:.4f} (EAS2TAS^2, k = {prof.eas2tas_at(ctx.alt):.4f}, NAVL1_LIM_BANK={prof.lim_bank_deg:g}"
+           f"{widening})")
+    off = ""
+    if abs(flown(best) - planned_m) > tolerance:
+        # An airframe that flies loiters wide cannot be compensated exactly in ArduPlane's 10 m
+        # steps above 255 m: the storable radius flown nearest the plan and not inside it (by more
+        # than the tolerance) is at most a step wide, where waypoint circles fly 20 m wide and late.
+        outside = [c for c in candidates if flown(c) >= planned_m - tolerance]
+        near = min(outside, key=flown) if outside and prof.turn_gain < 1.0 else None
+        if near is None:
+            return None, (f"radius {planned_m:.2f} m: the nearest storable radius {best:.0f} m would fly "
+                          f"as {flown(best):.2f} m (x{scale:.4f} scaling), more than {tolerance:.2f} m off")
+        best, off = near, f", {flown(near) - planned_m:+.2f} m off: the nearest storable radius not inside it"
+    note = f"radius {planned_m:.2f} m commanded as {best:.0f} m: the vehicle enlarges loiters {why} and flies " \
+           f"{flown(best):.2f} m{off}"
     return best, note
 
 
@@ -373,7 +394,8 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
     if air is None:
         air, _ = resolve(float(plan.pursuer.alt_m), home_amsl_m=opts.home_amsl_m)
     prof = get_profile(profile, lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m or 0.0,
-                       eas2tas=air.ratio)
+                       eas2tas=air.ratio, turn_gain=opts.turn_gain, l1_period_s=opts.l1_period_s,
+                       roll_limit_deg=opts.roll_limit_deg or ARDUPLANE_ROLL_LIMIT_DEG)
     ctx = _Context(plan, prof, opts)
     segs = [s for s in plan.segments if s.length * ctx.unit > MIN_SEGMENT_M]
     if not segs:
@@ -390,7 +412,7 @@ def build_mission(plan: Plan, arc_mode: str = "loiter", profile: str = "ardupilo
              # stores and returns it that way, so the read-back compares equal.
              MissionItem(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_GLOBAL, 0.0, f32(eas),
                          -1.0, 0.0, 0, 0, 0.0, eta_s=0.0)]
-    report = _speed_report(ctx, air, eas)
+    report = _speed_report(ctx, air, eas) + _bank_report(ctx, plan, segs)
     counts = {"fallbacks": 0}
     items += _encode(ctx, path, arc_mode, report, counts)
     intercept_index = len(items) - 1
@@ -417,6 +439,45 @@ def _speed_report(ctx: _Context, air: AirspeedRatio, eas: float) -> list[str]:
                    "given): ArduPlane ignores a DO_CHANGE_SPEED outside AIRSPEED_MIN..AIRSPEED_MAX and "
                    "keeps its current speed, so the plan's timing will not be flown")
     return out
+
+
+def _bank_report(ctx: _Context, plan: Plan, segs: list) -> list[str]:
+    """What the tightest turn asks of the airframe; refused past what the vehicle gives.
+
+    Rules (docs/mavlink.md "Turn deficit"): a ground circle of radius R flown at ground speed V (its
+    highest in wind) needs atan(V^2 / (g R turn_gain)) of bank, and ArduPlane clamps its roll demand
+    at ROLL_LIMIT_DEG; and a loiter commanded tighter than planned (turn_gain < 1) is flown outside
+    its commanded circle, where L1 demands at most its capture acceleration 4 pi zeta V / NAVL1_PERIOD
+    (AP_L1_Control::update_loiter), so it holds no circle tighter than V NAVL1_PERIOD / (4 pi zeta
+    turn_gain). A turn past either is flown wide and late whatever the encoding."""
+    arcs = [(i, s) for i, s in enumerate(segs) if isinstance(s, ArcSegment) and s.radius > 0]
+    if not arcs:
+        return []
+    prof, speed = ctx.profile, plan.wind.ground_speed_max_mps if plan.wind is not None else ctx.speed
+    i, arc = min(arcs, key=lambda a: _radius_m(ctx, a[1]))
+    r_m = _radius_m(ctx, arc)
+    bank = prof.bank_deg(r_m, speed)
+    limit = ctx.opts.roll_limit_deg
+    gain = f" at turn gain {prof.turn_gain:g}" if prof.turn_gain < 1.0 else ""
+    need = (f"the tightest turn (segment {i}, {r_m:.1f} m at {speed:.2f} m/s over the ground) needs "
+            f"{bank:.1f} deg of bank{gain}")
+    l1_m = prof.l1_min_radius(speed)
+    if limit is not None and bank > limit:
+        widest = speed ** 2 / (9.80665 * min(prof.turn_gain, 1.0) * math.tan(math.radians(limit)))
+        why = (f"more than the vehicle's ROLL_LIMIT_DEG of {limit:g} deg: ArduPlane clamps its roll there",
+               widest)
+    elif l1_m is not None and r_m < l1_m:
+        why = (f"and L1, flying outside the tighter circle commanded for it, demands at most "
+               f"{4 * math.pi * ARDUPLANE_L1_DAMPING * speed / prof.l1_period_s:.1f} m/s^2 there (NAVL1_PERIOD "
+               f"{prof.l1_period_s:g} s): the tightest circle it holds is {l1_m:.1f} m", l1_m)
+    else:
+        if limit is None and bank > ARDUPLANE_ROLL_LIMIT_DEG:
+            return [f"WARNING: {need}, more than ArduPlane's default ROLL_LIMIT_DEG of "
+                    f"{ARDUPLANE_ROLL_LIMIT_DEG:g} deg; give the vehicle's roll limit to check it"]
+        return [f"turns: {need}" + (f", within ROLL_LIMIT_DEG {limit:g} deg" if limit is not None else "")]
+    raise ScenarioError([("pursuer.min_turn_radius", (
+        f"{need}, {why[0]}, and flies the turn wide and late; plan turns of at least {math.ceil(why[1])} m "
+        "at this speed, or a lower speed (docs/mavlink.md \"Turn deficit\")"))])
 
 
 def _final_loiter(ctx: _Context, plan: Plan, last: MissionItem, report: list[str]) -> MissionItem:

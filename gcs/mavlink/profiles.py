@@ -10,6 +10,11 @@
     are kept, each as a whole number of metres up to 255.
   - Loiter radii are flown enlarged by EAS2TAS^2 unless NAVL1_LIM_BANK > 0
     (AP_L1_Control.cpp `loiter_radius`).
+  - An airframe that turns less than its bank implies (`turn_gain` < 1, measured: the lateral
+    acceleration it achieves over g tan(roll)) flies every loiter wide: L1's circle law
+    (AP_L1_Control.cpp `update_loiter`) makes up the shortfall from the radial error, with gain
+    (2 pi / NAVL1_PERIOD)^2, so a commanded radius r0 is flown at r = (r0 + sqrt(r0^2 + 4c)) / 2,
+    c = V^2 (1 / turn_gain - 1) / (2 pi / NAVL1_PERIOD)^2 (docs/mavlink.md "Turn deficit").
 `generic` keeps every MAVLink field exactly (as float32 on the wire) and flies radii as sent.
 
 `Profile.limits` states the same facts as a `gcs.vehicle.VehicleLimits` for the planner.
@@ -51,6 +56,10 @@ ARDUPLANE_FENCE_ITEMS = ARDUPLANE_FENCE_BYTES // 8  # 84
 # ArduPlane's defaults for AIRSPEED_MIN / AIRSPEED_MAX (ARSPD_FBW_MIN / _MAX before 4.5).
 ARDUPLANE_AIRSPEED_MIN = 9.0
 ARDUPLANE_AIRSPEED_MAX = 22.0
+# ArduPlane's defaults for ROLL_LIMIT_DEG (LIM_ROLL_CD before 4.5) and NAVL1_PERIOD.
+ARDUPLANE_ROLL_LIMIT_DEG = 45.0
+ARDUPLANE_L1_PERIOD_S = 17.0
+ARDUPLANE_L1_DAMPING = 0.75  # NAVL1_DAMPING
 ARDUPLANE_RADIUS_STEPS = (RadiusStep(step_m=1.0, up_to_m=255.0), RadiusStep(step_m=10.0, up_to_m=2550.0))
 
 
@@ -69,6 +78,11 @@ class Profile:
     # The vehicle's EAS2TAS at the mission altitude when known (measured on the link, see
     # gcs/mavlink/airdata.py); None: ISA at home_amsl_m + the altitude.
     eas2tas: float | None = None
+    # The airframe's turn: lateral acceleration achieved over g tan(roll), in steady turns (1: as
+    # a coordinated turn; measured on the vehicle, e.g. 0.73 for ArduPlane SITL's plane model).
+    turn_gain: float = 1.0
+    l1_period_s: float = ARDUPLANE_L1_PERIOD_S  # NAVL1_PERIOD
+    roll_limit_deg: float = ARDUPLANE_ROLL_LIMIT_DEG  # ROLL_LIMIT_DEG
     auto_mode: int = 10  # custom_mode of AUTO (ArduPlane)
     item_capacity: int = MAVLINK_ITEM_CAPACITY  # mission items it stores, home included
 
@@ -80,7 +94,39 @@ class Profile:
         return self.eas2tas if self.eas2tas is not None else math.sqrt(eas2tas_sq(self.home_amsl_m + alt_rel_m))
 
     def flown_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float) -> float:
-        """Radius flown for a commanded loiter radius (AP_L1_Control::loiter_radius)."""
+        """Radius flown for a commanded loiter radius (AP_L1_Control::loiter_radius), widened by
+        the airframe's turn deficit (`widened`)."""
+        r = self._l1_radius(commanded_m, alt_rel_m, airspeed_mps)
+        return self.widened(r, airspeed_mps * self.eas2tas_at(alt_rel_m)) if self.quantised else r
+
+    def widened(self, radius_m: float, speed_mps: float) -> float:
+        """Where L1 settles circling `radius_m` at `speed_mps` (true airspeed; ground speed in calm).
+
+        In steady state on a circle the aircraft is x outside it, with turn_gain x (Kx x + V^2 / r)
+        = V^2 / r and r = radius + x (update_loiter: PD on the radial error plus V^2 / (radius + x)),
+        so r^2 - radius r - c = 0 with c = V^2 (1 / turn_gain - 1) / Kx, Kx = (2 pi / NAVL1_PERIOD)^2.
+        """
+        if self.turn_gain >= 1.0 or radius_m <= 0.0:
+            return radius_m
+        kx = (2.0 * math.pi / self.l1_period_s) ** 2
+        c = speed_mps ** 2 * (1.0 / self.turn_gain - 1.0) / kx
+        return 0.5 * (radius_m + math.sqrt(radius_m * radius_m + 4.0 * c))
+
+    def bank_deg(self, radius_m: float, speed_mps: float) -> float:
+        """The bank this airframe holds on a circle of `radius_m` at `speed_mps` over the ground:
+        atan(V^2 / (g R turn_gain)), what ROLL_LIMIT_DEG must allow."""
+        return math.degrees(math.atan(speed_mps ** 2 / (GRAVITY * radius_m * min(self.turn_gain, 1.0))))
+
+    def l1_min_radius(self, speed_mps: float) -> float | None:
+        """The tightest circle L1 holds when it flies outside its commanded circle (turn_gain < 1):
+        there it demands the smaller of its circle and capture accelerations, and the capture one is
+        4 pi zeta V / NAVL1_PERIOD at most (update_loiter, K_L1 V^2 / L1 with L1 = zeta P V / pi), of
+        which the airframe achieves turn_gain. None when loiters are flown as commanded."""
+        if self.turn_gain >= 1.0 or not self.quantised:
+            return None
+        return speed_mps * self.l1_period_s / (4.0 * math.pi * ARDUPLANE_L1_DAMPING * self.turn_gain)
+
+    def _l1_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float) -> float:
         r = abs(commanded_m)
         if not self.scales_radius():
             return r
@@ -175,13 +221,23 @@ def _u8(v: float) -> int:
 
 
 def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
-                home_amsl_m: float = 0.0, eas2tas: float | None = None) -> Profile:
+                home_amsl_m: float = 0.0, eas2tas: float | None = None, turn_gain: float = 1.0,
+                l1_period_s: float = ARDUPLANE_L1_PERIOD_S,
+                roll_limit_deg: float = ARDUPLANE_ROLL_LIMIT_DEG) -> Profile:
     from gcs.errors import ScenarioError
     if name not in PROFILE_NAMES:
         raise ScenarioError([("profile", f"unknown vehicle profile {name!r}; "
                                          f"choose one of {', '.join(PROFILE_NAMES)}")])
     if not 0.0 <= lim_bank_deg <= 89.0:
         raise ScenarioError([("lim_bank_deg", "NAVL1_LIM_BANK must be within 0..89 degrees")])
+    if not 0.3 <= turn_gain <= 1.0:
+        raise ScenarioError([("turn_gain", "the airframe's turn gain (lateral acceleration achieved over "
+                                           "g tan(roll)) must be within 0.3..1")])
+    if not 1.0 <= l1_period_s <= 60.0:
+        raise ScenarioError([("l1_period_s", "NAVL1_PERIOD must be within 1..60 s")])
+    if not 5.0 <= roll_limit_deg <= 89.0:
+        raise ScenarioError([("roll_limit_deg", "ROLL_LIMIT_DEG must be within 5..89 degrees")])
     plane = name == "ardupilot-plane"
     return Profile(name, quantised=plane, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas,
+                   turn_gain=turn_gain, l1_period_s=l1_period_s, roll_limit_deg=roll_limit_deg,
                    item_capacity=ARDUPLANE_MISSION_ITEMS if plane else MAVLINK_ITEM_CAPACITY)

@@ -48,6 +48,12 @@ SITL_AIRSPEED_MIN_MPS, SITL_AIRSPEED_MAX_MPS = 10.0, 30.0  # plane.parm AIRSPEED
 LIM_BANK_DEG = 80.0  # NAVL1_LIM_BANK with the "commanded" ratio: no loiter radius scaling above ~11 m
 RATIO_SAMPLE_S, RATIO_SETTLE_S, RATIO_ROUNDS = 10.0, 20.0, 2  # commanded_ratio
 START_TRIES = 3  # a start point passed before the upload finished is predicted again
+# The SITL airframe's turn (docs/mavlink.md "Turn deficit"): it reaches 0.73 of the lateral
+# acceleration its bank implies, g tan(roll) (median over 1,700 samples of seven paper-case flights,
+# VFR_HUD/ATTITUDE/GLOBAL_POSITION_INT at 10 Hz, 20-60 deg of bank, airspeed held within 1 m/s at
+# 73-80 % throttle), so L1 flies every loiter wide: 150 m at 22 m/s by 6.5 m, 100 m at 28 m/s by
+# 17 m. NAVL1_PERIOD and ROLL_LIMIT_DEG are plane.parm's.
+SITL_TURN = {"turn_gain": 0.73, "l1_period_s": 15.0, "roll_limit_deg": 65.0}
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,9 @@ class FlightSetup:
     # Plan for the vehicle's limits (as `gcs plan --profile ardupilot-plane`): circles on radii it
     # stores as loiters. In wind the enlarged turn radius then lands on one (planner._turn_radius).
     vehicle_limits: bool = False
+    # Tell gcs the airframe's turn (SITL_TURN): loiters commanded tighter so they fly as planned,
+    # turns past the roll limit refused. False: as before, every loiter flown wide.
+    airframe: bool = True
 
 
 @dataclass
@@ -145,9 +154,10 @@ def plan_for(scenario: dict, home_amsl_m: float, lim_bank_deg: float = 0.0, vehi
 
 
 def upload_for_flight(url: str, plan: Plan, arc_mode: str, home_amsl_m: float,
-                      eas2tas: AirspeedRatio | None = None):
+                      eas2tas: AirspeedRatio | None = None, airframe: bool = True):
     """The plan's mission, uploaded and read back by gcs; not started. Returns the Mission."""
     extra = {"eas2tas": eas2tas, "lim_bank_deg": LIM_BANK_DEG} if eas2tas is not None else {}
+    extra.update(SITL_TURN if airframe else {})
     with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m, **extra) as session:
         return session.connect(url, timeout_s=20.0).run(verify=True, start=False).mission
 
@@ -168,6 +178,9 @@ def wait_ready(sitl: Sitl) -> None:
     tm = sitl.tm
     sitl.wait(lambda: tm.fix_type >= 3 and tm.ekf_gps and tm.custom_mode != 16, 120.0,
               "waiting for a GPS fix and the EKF to use it")
+    # Asked again once initialised: the rates asked for while it boots are not all kept (positions
+    # came at 1 Hz, not 10), and the score and the roll traces want 10 Hz.
+    sitl.request_streams()
 
 
 def take_off(sitl: Sitl, setup: FlightSetup) -> None:
@@ -301,7 +314,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
         plan = plan_for(scenario, home_amsl_m, lim_bank, setup.vehicle_limits)
         if not plan.ok:
             raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
-        mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m, ratio)
+        mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m, ratio, setup.airframe)
         sitl.pump()
         if along(start, tm.position) < -2.0 * start.ground_speed_mps:
             break

@@ -10,7 +10,7 @@ from gcs.commands.demo import mission_start_ms
 from gcs.mavlink.session import VehicleSession
 from sitl_mock import SITL_CALIBRATION, MockVehicle
 
-from .harness import Start
+from .harness import SITL_TURN, Start
 from .score import FlightReport, score
 
 SITL_L1_PERIOD_S, SITL_ROLL_LIMIT_DEG = 15.0, 65.0  # plane.parm
@@ -19,11 +19,13 @@ MOCK_START = Start(47.0, 8.05, 90.0, 22.0, 100.0, 0.0)  # an eastbound leg at 47
 
 
 def fly_mock(plan, arc_mode: str, home_amsl_m: float, wind: tuple[float, float] = (0.0, 0.0),
-             speedup: float = MOCK_SPEEDUP, *, calibrated: bool = False, lim_bank_deg: float = 0.0) -> FlightReport:
+             speedup: float = MOCK_SPEEDUP, *, calibrated: bool = False, lim_bank_deg: float = 0.0,
+             airframe: bool = False) -> FlightReport:
     """The plan flown by the mock from its start state, in `wind` (m/s, compass from) whatever the plan assumed.
 
     `calibrated` flies sitl_mock.SITL_CALIBRATION (SITL's roll response and turn deficit); otherwise the
-    default mock with SITL's NAVL1_PERIOD and WP_LOITER_RAD. `lim_bank_deg` as NAVL1_LIM_BANK (0: off)."""
+    default mock with SITL's NAVL1_PERIOD and WP_LOITER_RAD. `lim_bank_deg` as NAVL1_LIM_BANK (0: off).
+    `airframe`: the mission built for SITL's airframe (harness.SITL_TURN), as the harness builds it."""
     p = plan.pursuer
     turn = p.speed_mps ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
     like_sitl = SITL_CALIBRATION if calibrated else {"l1_period_s": SITL_L1_PERIOD_S, "loiter_radius_m": 80.0}
@@ -33,8 +35,8 @@ def fly_mock(plan, arc_mode: str, home_amsl_m: float, wind: tuple[float, float] 
                      speedup=speedup, position_rate_hz=10.0, max_wall_rate_hz=1000.0, **like_sitl) as v:
         url = f"udpout:127.0.0.1:{v.port}"
         # One connection: upload, verify, start and track, as gcs's own commands do.
-        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m,
-                                     lim_bank_deg=lim_bank_deg) as session:
+        with VehicleSession.for_plan(plan, arc_mode=arc_mode, home_amsl_m=home_amsl_m, lim_bank_deg=lim_bank_deg,
+                                     **(SITL_TURN if airframe else {})) as session:
             mission = session.connect(url, timeout_s=5).run(verify=True, start=True).mission
             exit_end = mission.items[-2].seq
             slowest = p.speed_mps - wind[0]  # the exit leg may be flown into the wind

@@ -8,6 +8,7 @@ AssertionError so a test that meets one fails rather than errors.
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import random
 import signal
@@ -30,7 +31,7 @@ MIN_RATE = 2.0  # ...plus its simulated time at twice real time: generous on a b
 INITIALISING = 16  # ArduPlane custom_mode while it initialises
 # Telemetry on the monitor link, simulated Hz (SET_MESSAGE_INTERVAL).
 STREAMS = {"GLOBAL_POSITION_INT": 10.0, "GPS_RAW_INT": 2.0, "MISSION_CURRENT": 5.0, "SYSTEM_TIME": 5.0,
-           "VFR_HUD": 2.0, "WIND": 1.0}
+           "VFR_HUD": 5.0, "ATTITUDE": 10.0, "WIND": 1.0}
 
 
 class SitlError(AssertionError):
@@ -102,6 +103,8 @@ class Telemetry:
     texts: list[str] = field(default_factory=list)
     position: dict | None = None
     airspeed: float | None = None
+    throttle: float | None = None  # VFR_HUD.throttle, %
+    roll_deg: float | None = None  # ATTITUDE.roll, positive right
     wind: tuple[float, float] | None = None  # (from direction deg, speed m/s)
     recording: bool = False
     track: list[dict] = field(default_factory=list)
@@ -225,12 +228,15 @@ class Sitl:
         elif kind == "MISSION_ITEM_REACHED":
             tm.reached.append((msg.seq, tm.boot_ms))
         elif kind == "VFR_HUD":
-            tm.airspeed = msg.airspeed
+            tm.airspeed, tm.throttle = msg.airspeed, msg.throttle
+        elif kind == "ATTITUDE":
+            tm.roll_deg = math.degrees(msg.roll)
         elif kind == "WIND":
             tm.wind = (msg.direction % 360.0, msg.speed)
         elif kind == "GLOBAL_POSITION_INT":
             pos = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat * 1e-7, "lon": msg.lon * 1e-7,
-                   "alt_m": msg.relative_alt * 1e-3, "vn": msg.vx * 0.01, "ve": msg.vy * 0.01, "airspeed": tm.airspeed}
+                   "alt_m": msg.relative_alt * 1e-3, "vn": msg.vx * 0.01, "ve": msg.vy * 0.01, "airspeed": tm.airspeed,
+                   "throttle": tm.throttle, "roll_deg": tm.roll_deg}
             tm.position = pos
             if tm.recording:
                 tm.track.append(pos)
