@@ -9,7 +9,7 @@ Each row: SITL takes off, settles on a straight leg, plans from its predicted st
 and flies the plan (tests/sitl/harness.py); the mock (sitl_mock.MockVehicle, in process)
 then flies the very same plan from its start state, in the same wind. Paper cases are scaled as
 tests/test_flight_acceptance.py scales them (x100 lengths, x5 speeds, 15 m margin) and
-re-placed at the start state (those faster than SITL_MAX_LEVEL_MPS flown slower, same paths);
+re-placed at the start state (flown at PAPER_SITL_MPS, every speed scaled alike: same paths);
 the geographic cases (tests/sitl/cases.py GEO_CASES) likewise. Wind rows (`SPEED@FROM_DEG`,
 SIM_WIND_SPD / SIM_WIND_DIR, flown 100 m above ground where SITL's wind is at full strength)
 fly two plans: the wind-aware one (`wind`) and the same scenario planned as if in still air
@@ -39,17 +39,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from sitl.cases import CASES, CRUISE_MPS, GEO_CASES, local_at  # noqa: E402
+from sitl.cases import CASES, CRUISE_MPS, GEO_CASES, PAPER_SITL_MPS, paper_at  # noqa: E402
 from sitl.harness import LIM_BANK_DEG, FlightSetup, fly, plan_for  # noqa: E402
 from sitl.mock import MOCK_START, fly_mock  # noqa: E402
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance  # noqa: E402
-from test_flight_acceptance import PAPER_CASES, scaled_paper_case  # noqa: E402
+from test_flight_acceptance import PAPER_CASES  # noqa: E402
 
-# The paper cases (30-35 m/s scaled) are flown slower on SITL, every speed scaled alike (same paths):
-# its airframe reaches 0.73 of the turn its bank implies (tests/sitl/harness.py SITL_TURN), so ex1b's
-# 50 m turns at 28 m/s would need 65.5 deg of bank against its 65 deg ROLL_LIMIT_DEG (gcs refuses
-# that mission); at 22 m/s, its AIRSPEED_CRUISE, they need 53.5 deg and the 100 m turns 34 deg.
-PAPER_SITL_MPS = 22.0
 FIGURES = ("at_planned_m", "closest_m", "time_error_s", "xtrack_max_m", "clearance_m")
 HEAD = ("at planned time m", "closest m", "time error s", "max cross-track m", "min clearance m")
 
@@ -57,13 +52,7 @@ HEAD = ("at planned time m", "closest m", "time error s", "max cross-track m", "
 def scenario_for(case: str, paper_mps: float = PAPER_SITL_MPS):
     if case in CASES or case in GEO_CASES:
         return {**CASES, **GEO_CASES}[case], CRUISE_MPS
-    local = scaled_paper_case(case)
-    if local["pursuer"]["speed"] > paper_mps:
-        # Same geometry, slower clock: every speed scaled alike keeps the paths.
-        k = paper_mps / local["pursuer"]["speed"]
-        for body in (local["pursuer"], local["target"]):
-            body["speed"] *= k
-    return local_at(local), local["pursuer"]["speed"]
+    return paper_at(case, paper_mps)
 
 
 def write_trace(path: Path, flight) -> None:

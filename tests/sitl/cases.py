@@ -104,6 +104,27 @@ def _bangladesh() -> dict:
     return json.loads((Path(__file__).resolve().parents[2] / "examples" / "bangladesh.json").read_text())
 
 
+# The paper's examples scaled to an aircraft (tests/test_mission_plans.py scaled_example: lengths x 100,
+# speeds x 5, 15 m margin: 30-35 m/s on 50-100 m turns), flown slower on SITL, every speed scaled
+# alike (same paths): its airframe reaches 0.73 of the turn its bank implies (harness.SITL_TURN), so
+# ex1b's 50 m turns at 28 m/s would need 65.5 deg of bank against its 65 deg ROLL_LIMIT_DEG, and L1
+# holds no circle under 61 m there (gcs refuses that mission, docs/mavlink.md "Turn deficit"); at
+# 20 m/s they need 50.4 deg, the 100 m turns 31 deg, and L1 holds 43.6 m.
+PAPER_SITL_MPS = 20.0
+
+
+def paper_at(name: str, speed_mps: float = PAPER_SITL_MPS) -> tuple[Callable[[Start], dict], float]:
+    """A scaled paper case flown at `speed_mps` (if slower than scaled), re-placed at the start state."""
+    from test_mission_plans import scaled_example
+
+    local = scaled_example(name)
+    if local["pursuer"]["speed"] > speed_mps:
+        k = speed_mps / local["pursuer"]["speed"]
+        for body in (local["pursuer"], local["target"]):
+            body["speed"] *= k
+    return local_at(local), local["pursuer"]["speed"]
+
+
 GEO_CASES: dict[str, Callable[[Start], dict]] = {
     "bangladesh-uav": geographic_at(_bangladesh(), 0.015, 0.1, margin_m=15.0),
     "lake-zurich": geographic_at(LAKE_ZURICH, 1.0, 1.0),

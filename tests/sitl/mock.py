@@ -20,13 +20,15 @@ MOCK_START = Start(47.0, 8.05, 90.0, 22.0, 100.0, 0.0)  # an eastbound leg at 47
 
 def fly_mock(plan, arc_mode: str, home_amsl_m: float, wind: tuple[float, float] = (0.0, 0.0),
              speedup: float = MOCK_SPEEDUP, *, calibrated: bool = False, lim_bank_deg: float = 0.0,
-             airframe: bool = False) -> FlightReport:
+             airframe: bool | None = None) -> FlightReport:
     """The plan flown by the mock from its start state, in `wind` (m/s, compass from) whatever the plan assumed.
 
     `calibrated` flies sitl_mock.SITL_CALIBRATION (SITL's roll response and turn deficit); otherwise the
     default mock with SITL's NAVL1_PERIOD and WP_LOITER_RAD. `lim_bank_deg` as NAVL1_LIM_BANK (0: off).
-    `airframe`: the mission built for SITL's airframe (harness.SITL_TURN), as the harness builds it."""
+    `airframe`: the mission built for SITL's airframe (harness.SITL_TURN), as the harness builds it
+    (default: when `calibrated`, the mock then flying that airframe)."""
     p = plan.pursuer
+    airframe = calibrated if airframe is None else airframe
     turn = p.speed_mps ** 2 / (9.80665 * math.tan(math.radians(SITL_ROLL_LIMIT_DEG)))
     like_sitl = SITL_CALIBRATION if calibrated else {"l1_period_s": SITL_L1_PERIOD_S, "loiter_radius_m": 80.0}
     with MockVehicle("udpin:127.0.0.1:0", home=(p.lat, p.lon, home_amsl_m), heading_deg=p.heading_deg,
