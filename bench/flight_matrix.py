@@ -86,7 +86,8 @@ def run_row(binary: Path | None, row: tuple, speedup: float, scratch: Path, mock
             scenario = build(MOCK_START)
             if setup.plan_wind and wind > 0:
                 scenario["wind"] = {"speed_mps": wind, "from_deg": wind_from}
-            plan = plan_for(scenario, elev, LIM_BANK_DEG if ratio == "commanded" else 0.0, setup.vehicle_limits)
+            plan = plan_for(scenario, elev, LIM_BANK_DEG if ratio == "commanded" else 0.0, setup.vehicle_limits,
+                            airframe=airframe)
         else:
             with Sitl(binary, work, instance=free_instance(), home=(47.0, 8.0, elev, 90.0),
                       speedup=speedup) as sitl:

@@ -28,6 +28,9 @@ class VehicleLimits(BaseModel):
     loiter_radius_scale: float = Field(
         1.0, gt=0, description="flown / commanded loiter radius at the planned altitude (ArduPlane: EAS2TAS^2 "
         "unless NAVL1_LIM_BANK > 0)")
+    loiter_widening_m2: float = Field(
+        0.0, ge=0, description="c of the airframe's turn deficit: a loiter flown at R (after the scale) settles at "
+        "(R + sqrt(R^2 + 4c)) / 2 (docs/mavlink.md \"Turn deficit\"); 0 = on its circle")
     mission_items: int | None = Field(None, gt=0, description="mission items the vehicle stores, home included")
     fence_items: int | None = Field(None, gt=0, description="fence items the vehicle stores (a circle is one, "
                                     "a polygon one per vertex)")
@@ -56,18 +59,20 @@ class VehicleLimits(BaseModel):
         """The smallest radius >= radius_m (metres, flown) that the vehicle flies as a stored loiter.
 
         The vehicle flies a commanded radius times `loiter_radius_scale`, so the flown radius is
-        scale x (a storable radius). None when even the largest storable radius is too small;
-        radius_m itself when any radius is stored as sent.
+        scale x (a storable radius), widened by `loiter_widening_m2`. None when even the largest
+        storable radius is too small; radius_m itself when any radius is stored as sent.
         """
         if self.loiter_radius_steps is None:
             return radius_m
-        k = self.loiter_radius_scale
-        commanded = radius_m / k
+        k, c = self.loiter_radius_scale, self.loiter_widening_m2
+        # the scaled radius that settles at radius_m: r0 = r - c / r
+        commanded = (radius_m - c / radius_m) / k if radius_m > 0 else radius_m / k
         for s in self.loiter_radius_steps:
             # a hair below a step counts as on it: 150.0000000001 m must not become 151 m
             n = math.ceil(commanded / s.step_m - 1e-9)
             if n * s.step_m <= s.up_to_m + 1e-9:
-                return max(radius_m, n * s.step_m * k)
+                r0 = n * s.step_m * k
+                return max(radius_m, 0.5 * (r0 + math.sqrt(r0 * r0 + 4.0 * c)))
         return None
 
     def airspeed_issue(self, speed_mps: float) -> str | None:

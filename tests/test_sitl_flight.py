@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.cases import CASES
+from sitl.cases import CASES, paper_at
 from sitl.harness import FlightSetup, fly
 from sitl.process import Sitl, binary_from_env, check_binary, free_instance, long_flights
 
@@ -37,6 +37,21 @@ def test_arduplane_binary_runs():
     check_binary(ARDUPLANE)
 
 
+def _case(name: str):
+    """(scenario builder, setup): the harness cases at 22 m/s; ex1b, a scaled paper case with 50 m turns,
+    at 20 m/s (tests/sitl/cases.py paper_at) and planned for the vehicle's limits."""
+    if name in CASES:
+        return CASES[name], FlightSetup()
+    build, speed = paper_at(name)
+    return build, FlightSetup(speed_mps=speed, vehicle_limits=True)
+
+
+_long = pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
+# CI flies three: the crossing, the delayed case and ex1b; the tail-chase (two airspace wraps, as
+# ex1b's) with GCS_SITL_LONG=1.
+FLOWN = ["crossing", "delayed", "ex1b", pytest.param("tail-chase", marks=_long)]
+
+
 @pytest.fixture(scope="module")
 def flights(tmp_path_factory):
     """Fly each case once, on demand; SITL is always stopped when a flight ends."""
@@ -51,7 +66,7 @@ def flights(tmp_path_factory):
             live.append(sitl)
             try:
                 with sitl:
-                    done[case] = fly(sitl, CASES[case], FlightSetup())
+                    done[case] = fly(sitl, *_case(case))
                 print(f"\n{case}: {done[case].report.line()}")
             except Exception as err:  # SitlError, or a gcs error on upload
                 done[case] = err  # every test of this case fails with it; the case is not flown again
@@ -64,28 +79,26 @@ def flights(tmp_path_factory):
         sitl.stop()
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", FLOWN)
 def test_meets_the_target_at_the_planned_time(case, flights):
     r = flights(case).report
     assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
 
 
 @pytest.mark.parametrize("case", [
-    pytest.param("crossing", marks=pytest.mark.skipif(not long_flights(),
-                                                      reason="a longer SITL flight: set GCS_SITL_LONG=1")),
-    "delayed"])
+    pytest.param("crossing", marks=_long), "delayed"])
 def test_at_1500_m_the_measured_ratio_meets_the_target_at_the_planned_time(case, tmp_path):
     check_binary(ARDUPLANE)
     with Sitl(ARDUPLANE, tmp_path, instance=free_instance(), home=(47.0, 8.0, 1500.0, 90.0),
               speedup=SPEEDUP) as sitl:
-        f = fly(sitl, CASES[case], FlightSetup())
+        f = fly(sitl, *_case(case))
     assert f.mission.eas2tas.source == "measured", f.mission.report
     print(f"\n{case} at 1,500 m: k {f.mission.eas2tas.ratio:.4f}, {f.report.line()}")
     assert f.report.at_planned_m <= AT_PLANNED_LIMIT_M, f.report.line()
     assert f.report.clearance_m >= 0.0, f.report.line()
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", FLOWN)
 def test_flown_track_stays_outside_every_airspace(case, flights):
     f = flights(case)
     r = f.report
@@ -96,7 +109,7 @@ def test_flown_track_stays_outside_every_airspace(case, flights):
     assert not bad, f"the track entered airspaces by {bad} m"
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", FLOWN)
 def test_mission_starts_at_the_planned_start_point(case, flights):
     # The harness itself: the MISSION_SET_CURRENT message reached the autopilot within a
     # second of the start point and the path was then tracked (closest pass < 15 m).

@@ -108,9 +108,13 @@ class Profile:
         """
         if self.turn_gain >= 1.0 or radius_m <= 0.0:
             return radius_m
-        kx = (2.0 * math.pi / self.l1_period_s) ** 2
-        c = speed_mps ** 2 * (1.0 / self.turn_gain - 1.0) / kx
+        c = self._widening_m2(speed_mps)
         return 0.5 * (radius_m + math.sqrt(radius_m * radius_m + 4.0 * c))
+
+    def _widening_m2(self, speed_mps: float) -> float:
+        if self.turn_gain >= 1.0:
+            return 0.0
+        return speed_mps ** 2 * (1.0 / self.turn_gain - 1.0) / (2.0 * math.pi / self.l1_period_s) ** 2
 
     def bank_deg(self, radius_m: float, speed_mps: float) -> float:
         """The bank this airframe holds on a circle of `radius_m` at `speed_mps` over the ground:
@@ -141,11 +145,13 @@ class Profile:
         return max(sea_level_radius * e2, r)
 
     def limits(self, alt_rel_m: float = 0.0, *, airspeed_min_mps: float | None = None,
-               airspeed_max_mps: float | None = None) -> VehicleLimits:
+               airspeed_max_mps: float | None = None, speed_mps: float | None = None) -> VehicleLimits:
         """What the planner must know about this vehicle flying at `alt_rel_m` above home.
 
         Airspeed limits default to ArduPlane's parameter defaults for `ardupilot-plane`
         (pass the vehicle's own AIRSPEED_MIN / AIRSPEED_MAX when known) and to none for `generic`.
+        With a turn deficit (turn_gain < 1) and the planned true airspeed `speed_mps`, the limits
+        carry the loiter widening, so circles are planned on radii that fly as stored loiters.
         """
         if not self.quantised:
             return VehicleLimits(profile=self.name, airspeed_min_mps=airspeed_min_mps,
@@ -153,6 +159,7 @@ class Profile:
         scale = self.eas2tas_at(alt_rel_m) ** 2 if self.lim_bank_deg == 0.0 else 1.0
         return VehicleLimits(
             profile=self.name, loiter_radius_steps=ARDUPLANE_RADIUS_STEPS, loiter_radius_scale=scale,
+            loiter_widening_m2=self._widening_m2(speed_mps) if speed_mps else 0.0,
             mission_items=ARDUPLANE_MISSION_ITEMS, fence_items=ARDUPLANE_FENCE_ITEMS,
             fence_bytes=ARDUPLANE_FENCE_BYTES,
             airspeed_min_mps=ARDUPLANE_AIRSPEED_MIN if airspeed_min_mps is None else airspeed_min_mps,

@@ -141,15 +141,17 @@ def upload_items(url: str, items: list[MissionItem]) -> None:
 
 
 def plan_for(scenario: dict, home_amsl_m: float, lim_bank_deg: float = 0.0, vehicle_limits: bool = True,
-             time_budget_s: float | None = None) -> Plan:
+             time_budget_s: float | None = None, airframe: bool = False) -> Plan:
     """The scenario planned, for ArduPlane's limits at its altitude when `vehicle_limits`
-    (`time_budget_s`: tests on a busy machine give more than the scenario's)."""
+    (`time_budget_s`: tests on a busy machine give more than the scenario's); `airframe`: SITL's
+    (SITL_TURN), so circles land on radii whose widened flight is a stored loiter."""
     scn = parse_scenario(scenario)
     limits = None
     if vehicle_limits:
-        prof = get_profile("ardupilot-plane", lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m)
+        turn = {k: SITL_TURN[k] for k in ("turn_gain", "l1_period_s")} if airframe else {}
+        prof = get_profile("ardupilot-plane", lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, **turn)
         limits = prof.limits(scn.altitude_m(), airspeed_min_mps=SITL_AIRSPEED_MIN_MPS,
-                             airspeed_max_mps=SITL_AIRSPEED_MAX_MPS)
+                             airspeed_max_mps=SITL_AIRSPEED_MAX_MPS, speed_mps=scenario["pursuer"]["speed_mps"])
     return plan_scenario(scn, limits=limits, time_budget_s=time_budget_s)
 
 
@@ -311,7 +313,7 @@ def fly(sitl: Sitl, scenario_at: Callable[[Start], dict], setup: FlightSetup,
             scenario["wind"] = {"speed_mps": setup.wind_mps, "from_deg": setup.wind_from_deg}
         wind_estimate = tm.wind
         lim_bank = LIM_BANK_DEG if setup.airspeed_ratio == "commanded" else 0.0
-        plan = plan_for(scenario, home_amsl_m, lim_bank, setup.vehicle_limits)
+        plan = plan_for(scenario, home_amsl_m, lim_bank, setup.vehicle_limits, airframe=setup.airframe)
         if not plan.ok:
             raise SitlError(f"gcs could not plan the scenario: {plan.status}: {plan.reason}")
         mission = upload_for_flight(sitl.gcs_url, plan, setup.arc_mode, home_amsl_m, ratio, setup.airframe)
