@@ -229,3 +229,25 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
     summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r
     _check(r)
     assert r["at_planned_m"] <= DELAYED_LIMITS_M[case, home_amsl_m], r
+
+
+# The scaled paper cases on SITL's airframe: the calibrated mock (sitl_mock.SITL_CALIBRATION, SITL's
+# measured turn gain 0.73 and roll lag) flies them at 20 m/s, as bench/flight_matrix.py flies them on
+# ArduPlane SITL, with gcs told that airframe (tests/sitl/harness.py SITL_TURN): loiters commanded
+# tighter so they fly on the planned circles. Measured: 0.2-4.9 m at sea level, 4.2 m for ex1b at
+# 1,500 m (SITL 0.4-7.3 m); without the compensation SITL missed by 10.5-63 m at 28 m/s.
+SITL_AIRFRAME_ROWS = [(case, 0.0) for case in PAPER_CASES] + [("ex1b", 1500.0)]
+
+
+@pytest.mark.parametrize("case, home_amsl_m", SITL_AIRFRAME_ROWS)
+def test_scaled_paper_case_on_the_sitl_airframe_meets_the_target_at_the_planned_time(case, home_amsl_m):
+    from sitl.cases import paper_at
+    from sitl.harness import LIM_BANK_DEG, plan_for
+    from sitl.mock import MOCK_START, fly_mock
+
+    build, _ = paper_at(case)
+    plan = plan_for(build(MOCK_START), home_amsl_m, LIM_BANK_DEG, airframe=True, time_budget_s=30.0)
+    r = fly_mock(plan, "loiter", home_amsl_m, calibrated=True, lim_bank_deg=LIM_BANK_DEG)
+    assert r.exit_flown, r.line()
+    assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
+    assert r.clearance_m >= 0.0, r.line()
