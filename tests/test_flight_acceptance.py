@@ -234,8 +234,8 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
 # The scaled paper cases on SITL's airframe: the calibrated mock (sitl_mock.SITL_CALIBRATION, SITL's
 # measured turn gain 0.73 and roll lag) flies them at 20 m/s, as bench/flight_matrix.py flies them on
 # ArduPlane SITL, with gcs told that airframe (tests/sitl/harness.py SITL_TURN): loiters commanded
-# tighter so they fly on the planned circles. Measured: 0.2-4.9 m at sea level, 4.2 m for ex1b at
-# 1,500 m (SITL 0.4-7.3 m); without the compensation SITL missed by 10.5-63 m at 28 m/s.
+# tighter so they fly on the planned circles. Measured: 2.0-6.6 m at sea level, 8.1 m for ex1b at
+# 1,500 m (SITL 0.5-7.8 m); without the compensation SITL missed by 10.5-63 m at 28 m/s, 6.1-26 m at 20.
 SITL_AIRFRAME_ROWS = [(case, 0.0) for case in PAPER_CASES] + [("ex1b", 1500.0)]
 
 
