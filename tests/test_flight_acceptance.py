@@ -251,3 +251,18 @@ def test_scaled_paper_case_on_the_sitl_airframe_meets_the_target_at_the_planned_
     assert r.exit_flown, r.line()
     assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
     assert r.clearance_m >= 0.0, r.line()
+
+
+def test_the_calibrated_mock_is_late_where_sitl_is_without_the_compensation():
+    # The mock must fail where ArduPlane fails: built without SITL's airframe, ex1a-fit at 20 m/s was
+    # 1.17 s late on SITL (23.1 m), 1.37 s on the calibrated mock (27.3 m): both fly its 181 deg start
+    # turn 9 m wide.
+    from sitl.cases import paper_at
+    from sitl.harness import LIM_BANK_DEG, plan_for
+    from sitl.mock import MOCK_START, fly_mock
+
+    build, _ = paper_at("ex1a-fit")
+    plan = plan_for(build(MOCK_START), 0.0, LIM_BANK_DEG, time_budget_s=30.0)
+    r = fly_mock(plan, "loiter", 0.0, calibrated=True, lim_bank_deg=LIM_BANK_DEG, airframe=False)
+    assert r.time_error_s > 0.8 and r.at_planned_m > 15.0, r.line()
+    assert r.xtrack_max_m > 6.0, r.line()

@@ -7,8 +7,8 @@ plans from the predicted start state, uploads with gcs on SERIAL1 and starts the
 as the aircraft passes the start point (tests/sitl/harness.py); it is flown once and
 its figures are checked by several tests. Home at sea level, loiter encoding.
 
-Thresholds are the issues': within 15 m of the target at the planned time (sea level, and two cases at 1,500 m),
-and the flown track never inside an airspace, the exit leg and final loiter included.
+Thresholds: within 10 m of the target at the planned time (the issues ask 15; sea level, and two cases at
+1,500 m), and the flown track never inside an airspace, the exit leg and final loiter included.
 """
 from __future__ import annotations
 
@@ -23,14 +23,18 @@ pytestmark = pytest.mark.skipif(ARDUPLANE is None, reason="ARDUPLANE not set")
 
 HOME = (47.0, 8.0, 0.0, 90.0)  # sea level, runway heading east
 SPEEDUP = 25.0  # leaves headroom on a busy machine (SITL at 50x needs both cores to itself)
-AT_PLANNED_LIMIT_M = 15.0
+# The issues ask 15 m at the planned time; with SITL's turn deficit compensated (harness.SITL_TURN,
+# docs/mavlink.md "Turn deficit") every case meets 10 m, which is what is asserted.
+AT_PLANNED_LIMIT_M = 10.0
+CLOSEST_LIMIT_M = 15.0
 # gcs commands the planned true airspeed as EAS, TAS / k. The harness measures k on the far leg as
 # true airspeed over the commanded AIRSPEED_CRUISE (FlightSetup.airspeed_ratio "commanded"): this
 # SITL's airspeed sensor model applies EAS2TAS twice, and TAS / VFR_HUD.airspeed (gcs's own rule,
 # right on a real aircraft) measures only one of them (1.0049 for 1.0083 here, 1.077 for 1.169 at
-# 1,600 m). Measured: crossing 3.0 m, tail-chase 5.3-5.5 m, delayed 11.9-12.1 m at sea level;
-# crossing 2.1-3.1 m and delayed 10.4-11.8 m at 1,500 m (the delayed case 0.45-0.55 s late: SITL
-# flies its 150 m loiters about 6.5 m wide).
+# 1,600 m). Measured over two runs: crossing 3.1-3.7 m, delayed 4.8-4.9 m, ex1b 0.7-1.4 m, tail-chase
+# 7.4 m at sea level; crossing 3.9 m and delayed 5.1-6.6 m at 1,500 m. Before the compensation the
+# delayed case was 10.4-12.1 m, 0.45-0.55 s late (SITL flies its 150 m loiters 6.5 m wide), and ex1b
+# (at 28 m/s) 63 m.
 
 
 def test_arduplane_binary_runs():
@@ -115,4 +119,4 @@ def test_mission_starts_at_the_planned_start_point(case, flights):
     # second of the start point and the path was then tracked (closest pass < 15 m).
     r = flights(case).report
     assert 0.0 <= r.start_delay_s < 1.0, r.start_delay_s
-    assert r.closest_m < AT_PLANNED_LIMIT_M, r.line()
+    assert r.closest_m < CLOSEST_LIMIT_M, r.line()
