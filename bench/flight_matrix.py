@@ -3,13 +3,15 @@
     ARDUPLANE=../shared/ardupilot-sitl/arduplane python bench/flight_matrix.py \
         [--cases crossing,tail-chase,ex1a,...] [--arc loiter,waypoints] [--elev 0,1500] \
         [--wind 0,5@270,10@0] [--plans wind,still] [--jobs 2] [--speedup 50] [--mock-only]
-        [--mock calibrated|default] [--ratio commanded|link]
+        [--mock calibrated|default] [--ratio commanded|link] [--airframe on|off] [--paper-mps 20]
+        [--trace DIR]
 
 Each row: SITL takes off, settles on a straight leg, plans from its predicted start state
 and flies the plan (tests/sitl/harness.py); the mock (sitl_mock.MockVehicle, in process)
 then flies the very same plan from its start state, in the same wind. Paper cases are scaled as
 tests/test_flight_acceptance.py scales them (x100 lengths, x5 speeds, 15 m margin) and
-re-placed at the start state (flown at PAPER_SITL_MPS, every speed scaled alike: same paths);
+re-placed at the start state (flown at PAPER_SITL_MPS, 20 m/s, every speed scaled alike: same
+paths; tests/sitl/cases.py says why);
 the geographic cases (tests/sitl/cases.py GEO_CASES) likewise. Wind rows (`SPEED@FROM_DEG`,
 SIM_WIND_SPD / SIM_WIND_DIR, flown 100 m above ground where SITL's wind is at full strength)
 fly two plans: the wind-aware one (`wind`) and the same scenario planned as if in still air
@@ -20,8 +22,12 @@ WP_LOITER_RAD 80 m (plane.parm), its airframe's turn limit at ROLL_LIMIT_DEG 65,
 how SITL's airspeed is commanded (tests/sitl/harness.py FlightSetup.airspeed_ratio); with
 "commanded" both vehicles fly NAVL1_LIM_BANK 80 (no radius scaling above ~11 m).
 `--mock-only` flies the mock alone, from a start state on an eastbound leg (no SITL needed).
-Wind rows are planned for ArduPlane's limits (tests/sitl/harness.py plan_for): circles on radii it
-stores as loiters, the enlarged turn radius in wind included.
+Wind rows and paper cases are planned for ArduPlane's limits (tests/sitl/harness.py plan_for):
+circles on radii it stores as loiters, the enlarged turn radius in wind included. `--airframe on`
+(the default) tells gcs SITL's airframe (harness.SITL_TURN: its turn gain 0.73, NAVL1_PERIOD,
+ROLL_LIMIT_DEG) for both vehicles' missions and plans: loiters commanded tighter so they fly the
+planned circles, turns it cannot fly refused (docs/mavlink.md "Turn deficit"); `off` builds them as
+before. `--trace DIR` writes each SITL track with VFR_HUD airspeed, throttle and ATTITUDE roll.
 """
 from __future__ import annotations
 
