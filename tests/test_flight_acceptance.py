@@ -229,3 +229,40 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
     summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r
     _check(r)
     assert r["at_planned_m"] <= DELAYED_LIMITS_M[case, home_amsl_m], r
+
+
+# The scaled paper cases on SITL's airframe: the calibrated mock (sitl_mock.SITL_CALIBRATION, SITL's
+# measured turn gain 0.73 and roll lag) flies them at 20 m/s, as bench/flight_matrix.py flies them on
+# ArduPlane SITL, with gcs told that airframe (tests/sitl/harness.py SITL_TURN): loiters commanded
+# tighter so they fly on the planned circles. Measured: 2.0-6.6 m at sea level, 8.1 m for ex1b at
+# 1,500 m (SITL 0.5-7.8 m); without the compensation SITL missed by 10.5-63 m at 28 m/s, 6.1-26 m at 20.
+SITL_AIRFRAME_ROWS = [(case, 0.0) for case in PAPER_CASES] + [("ex1b", 1500.0)]
+
+
+@pytest.mark.parametrize("case, home_amsl_m", SITL_AIRFRAME_ROWS)
+def test_scaled_paper_case_on_the_sitl_airframe_meets_the_target_at_the_planned_time(case, home_amsl_m):
+    from sitl.cases import paper_at
+    from sitl.harness import LIM_BANK_DEG, plan_for
+    from sitl.mock import MOCK_START, fly_mock
+
+    build, _ = paper_at(case)
+    plan = plan_for(build(MOCK_START), home_amsl_m, LIM_BANK_DEG, airframe=True, time_budget_s=30.0)
+    r = fly_mock(plan, "loiter", home_amsl_m, calibrated=True, lim_bank_deg=LIM_BANK_DEG)
+    assert r.exit_flown, r.line()
+    assert r.at_planned_m <= AT_PLANNED_LIMIT_M, r.line()
+    assert r.clearance_m >= 0.0, r.line()
+
+
+def test_the_calibrated_mock_is_late_where_sitl_is_without_the_compensation():
+    # The mock must fail where ArduPlane fails: built without SITL's airframe, ex1a-fit at 20 m/s was
+    # 1.17 s late on SITL (23.1 m), 1.37 s on the calibrated mock (27.3 m): both fly its 181 deg start
+    # turn 9 m wide.
+    from sitl.cases import paper_at
+    from sitl.harness import LIM_BANK_DEG, plan_for
+    from sitl.mock import MOCK_START, fly_mock
+
+    build, _ = paper_at("ex1a-fit")
+    plan = plan_for(build(MOCK_START), 0.0, LIM_BANK_DEG, time_budget_s=30.0)
+    r = fly_mock(plan, "loiter", 0.0, calibrated=True, lim_bank_deg=LIM_BANK_DEG, airframe=False)
+    assert r.time_error_s > 0.8 and r.at_planned_m > 15.0, r.line()
+    assert r.xtrack_max_m > 6.0, r.line()
