@@ -5,7 +5,7 @@ scale factor, the GeoJSON track, the mission builder's arc waypoints and the plo
 sample paths through here; each picks its own number of pieces (a step in length or
 in angle), this module places the points. A part of n pieces has n + 1 points, both
 ends included. The planner's own pieces (gcs.planning.geometry) are placed by their
-arc-length parametrisation (`along`), so the plan's numbers do not depend on how a
+arc-length parametrisation (`along`, with their vectorised `points`), so the plan's numbers do not depend on how a
 document segment is drawn; plan document segments by their closed form (`segment`).
 """
 from __future__ import annotations
@@ -20,9 +20,10 @@ def count(extent: float, step: float) -> int:
     return max(1, math.ceil(extent / step - 1e-9))
 
 
-def along(at, length: float, n: int, end) -> np.ndarray:
-    """n + 1 points of a part parametrised by arc length: at(length * i / n) for i < n, then `end`."""
-    return np.array([at(length * i / n)[:2] for i in range(n)] + [end], dtype=float)
+def along(points, length: float, n: int, end) -> np.ndarray:
+    """n + 1 points of a part parametrised by arc length: points(length * i / n) for i < n
+    (`points` maps an array of lengths to an (m, 2) array at once), then `end`."""
+    return np.vstack([points(length * np.arange(n) / n), np.asarray(end, dtype=float)[None, :2]])
 
 
 def line(p, q, n: int) -> np.ndarray:

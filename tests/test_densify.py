@@ -36,11 +36,24 @@ def test_a_document_arc_runs_from_its_start_to_its_end_on_its_circle():
 def test_planner_pieces_joined_share_their_joints_and_end_exactly():
     arc = Arc(Circle(0.0, 0.0, 10.0, 1), 0.0, math.pi / 2)
     line = Line(arc.end, (-30.0, 10.0))
-    pts = densify.join(densify.along(p.at, p.length, n, p.end) for p, n in ((arc, 4), (line, 3)))
+    pts = densify.join(densify.along(p.points, p.length, n, p.end) for p, n in ((arc, 4), (line, 3)))
     assert len(pts) == 4 + 3 + 1
     assert tuple(pts[0]) == arc.start and tuple(pts[4]) == pytest.approx(arc.end)
     assert tuple(pts[-1]) == line.end
     assert densify.join([]).shape == (0, 2)
+
+
+@given(st.floats(-50, 50), st.floats(-50, 50), st.floats(0.1, 1e4), st.sampled_from([1, -1]),
+       st.floats(-4, 4), st.floats(0, 20), st.integers(1, 400))
+def test_along_places_the_points_of_the_pieces_own_parametrisation(cx, cy, r, d, phi0, sweep, n):
+    """The vectorised samples are the pieces' own `at`, point by point, to 1e-12 of the scale."""
+    arc = Arc(Circle(cx, cy, r, d), phi0, sweep)
+    line = Line(arc.end, (cx + 3 * r, cy - 2 * r))
+    for p in (arc, line):
+        pts = densify.along(p.points, p.length, n, p.end)
+        want = np.array([p.at(p.length * i / n)[:2] for i in range(n)] + [p.end])
+        assert pts.shape == (n + 1, 2)
+        assert np.max(np.abs(pts - want)) <= 1e-12 * (r + abs(cx) + abs(cy))
 
 
 def test_circle_is_a_closed_ring():

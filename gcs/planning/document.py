@@ -191,7 +191,7 @@ def _track(pieces) -> np.ndarray:
             return densify.count(math.degrees(p.sweep), TRACK_STEP_DEG)
         return LINE_PIECES if p.length > 0 else 1
 
-    return densify.join(densify.along(p.at, p.length, n(p), p.end) for p in pieces)
+    return densify.join(densify.along(p.points, p.length, n(p), p.end) for p in pieces)
 
 
 def track_points(pl) -> np.ndarray:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 TWO_PI = 2.0 * math.pi
 LEFT, RIGHT = 1, -1
 
@@ -129,6 +131,12 @@ class Arc:
         x, y = self.circle.point(phi)
         return x, y, self.circle.heading_at(phi)
 
+    def points(self, s: np.ndarray) -> np.ndarray:
+        """Points (m, 2) at the arc lengths s, as `at` places them (densify.along)."""
+        c = self.circle
+        phi = self.phi0 + c.d * np.asarray(s, dtype=float) / c.r
+        return np.column_stack([c.cx + c.r * np.cos(phi), c.cy + c.r * np.sin(phi)])
+
 
 @dataclass(frozen=True)
 class Line:
@@ -147,6 +155,11 @@ class Line:
     def at(self, s: float) -> tuple[float, float, float]:
         h = self.heading
         return self.start[0] + s * math.cos(h), self.start[1] + s * math.sin(h), h
+
+    def points(self, s: np.ndarray) -> np.ndarray:
+        """Points (m, 2) at the lengths s from the start, as `at` places them (densify.along)."""
+        h, s = self.heading, np.asarray(s, dtype=float)
+        return np.column_stack([self.start[0] + s * math.cos(h), self.start[1] + s * math.sin(h)])
 
 
 Piece = Arc | Line

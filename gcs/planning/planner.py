@@ -611,7 +611,7 @@ def _mean_scale(frame: Frame, sol: Solution, wind: Wind | None = None,
     if plane_len == 0:
         return 1.0, 0.0
     step = max(plane_len / 2000, 1.0)
-    pts = densify.join(densify.along(p.at, p.length, densify.count(p.length, step), p.end) for p in sol.pieces)
+    pts = densify.join(densify.along(p.points, p.length, densify.count(p.length, step), p.end) for p in sol.pieces)
     lat, lon = frame.inverse(pts[:, 0], pts[:, 1])
     az, _, d = GEOD.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     chords = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
