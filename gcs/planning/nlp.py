@@ -55,6 +55,8 @@ class NlpResult:
 
 
 _LOCAL = threading.local()
+ON_CIRCLE = 1e-9  # a final line at most this long (in turn radii) ends on its circle
+AWAY = 1e-7  # a solution this far from the guess (relative to its sum) landed elsewhere
 PANELS, NODES = 4, 16
 _GAUSS = np.polynomial.legendre.leggauss(NODES)
 
@@ -155,7 +157,8 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
 
     start: (x, y, theta); wrapped: [(cx, cy, rho, d)] in route order; target: (x, y);
     guess: (arcs, lines, target_length) from the geometric solution; hold: (length of
-    the hold arc on the start circle, direction of the turn after it), with l_T fixed;
+    the hold arc on the start circle, direction of the turn after it), with l_T fixed
+    (freed instead of the final line when the meeting point is on the last circle);
     turn: the length of a C C ending's second arc (the last line is then fixed at 0);
     extra: a length flown besides the structure (loops or whole turns absorbing a delay),
     which only enters the timing constraint (in wind: V_P x its flight time);
@@ -179,18 +182,40 @@ def solve(start, rmin, start_dir, wrapped, target, target_heading, speed_ratio, 
         x0 = np.append(x0, turn / s)
         lbx, ubx = np.append(lbx, 0.0), np.append(ubx, np.inf)
         lbx[2 * k + 1] = ubx[2 * k + 1] = 0.0  # the C C ending has no line
-    if wind is not None:
-        p += [wind[0], wind[1]]
-    solver = _solver(k, hold is not None, turn is not None, None if wind is None else int(wind[2]))
-    t0 = time.perf_counter()
     # the timing constraint (last): ratio * (pursuer + extra) - l_T = 0
     g0 = np.zeros(2 * k + 3)
     g0[-1] = -speed_ratio * extra / s
-    out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=g0, ubg=g0)
+    if wind is not None:
+        p += [wind[0], wind[1]]
+    solver = _solver(k, hold is not None, turn is not None, None if wind is None else int(wind[2]))
+    tries = [(lbx, ubx, g0, g0)]
+    if turn is None and (hold or extra > 0) and lines[-1] <= ON_CIRCLE * s:
+        # The meeting point lies on the last circle (a delayed intercept where the target
+        # leaves it). There the end point moves along the track only to second order in the
+        # final line: the Jacobian is singular and IPOPT creeps to the line's bound in ten-odd
+        # iterations. So the line is fixed at zero and l_T freed (the end is where the track
+        # crosses the circle); with a hold the timing fixes the hold, without one (loops along
+        # the path: a parameter) it is redundant, checked at the solution (constraint_violation)
+        # instead of imposed. Should it land on the track's other crossing, the first model.
+        lbr, ubr = lbx.copy(), ubx.copy()
+        lbr[2 * k + 1] = ubr[2 * k + 1] = x0[2 * k + 1] = 0.0
+        lbr[2 * k + 2], ubr[2 * k + 2] = 0.0, np.inf
+        lbg, ubg = g0.copy(), g0.copy()
+        if not hold:
+            lbg[-1], ubg[-1] = -np.inf, np.inf
+        tries.insert(0, (lbr, ubr, lbg, ubg))
+    t0 = time.perf_counter()
+    iterations = 0
+    for lb, ub, lg, ug in tries:
+        out = solver(x0=x0, p=p, lbx=lb, ubx=ub, lbg=lg, ubg=ug)
+        stats = solver.stats()
+        iterations += int(stats["iter_count"])
+        xs = np.asarray(out["x"]).ravel()
+        if np.max(np.abs(xs - x0)) <= AWAY * max(1.0, float(np.abs(x0).sum())):
+            break
     dt = time.perf_counter() - t0
-    stats = solver.stats()
-    xs = np.asarray(out["x"]).ravel() * s
-    return NlpResult(stats["return_status"], bool(stats["success"]), int(stats["iter_count"]),
+    xs = xs * s
+    return NlpResult(stats["return_status"], bool(stats["success"]), iterations,
                      xs[:k + 1].tolist(), xs[k + 1:2 * k + 2].tolist(), float(xs[2 * k + 2]), dt,
                      float(xs[2 * k + 3]) if hold else 0.0, float(xs[-1]) if turn is not None else 0.0,
                      float(np.max(np.abs(np.asarray(out["g"]).ravel() - g0))) if out["g"].numel() else 0.0)
