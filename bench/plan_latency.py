@@ -77,15 +77,17 @@ def delayed_pairs():
 def delayed_table(repeat: int) -> None:
     """Each delayed plan beside the undelayed plan of the same size, planned in turn
     (medians of `repeat` runs, wall clock and CPU time)."""
-    print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6} {'CPU ratio':>10}   "
-          f"(planned in turn, medians of {repeat})")
+    print(f"{'delayed':12} {'route':16} {'median ms':>10} {'undelayed ms':>13} {'ratio':>6} {'CPU ratio':>10} "
+          f"{'NLP iter':>9}   (planned in turn, medians of {repeat}; NLP iterations delayed/undelayed)")
     for name, slow, plain in delayed_pairs():
         scns = [parse_scenario(slow), parse_scenario(plain)]
-        plan = plan_scenario(scns[0])
-        assert plan.delay is not None and plan_scenario(scns[1]).delay is None, name
+        plan, other = plan_scenario(scns[0]), plan_scenario(scns[1])
+        assert plan.delay is not None and other.delay is None, name
         t_d, t_u = interleaved(scns, repeat, mode=None)
         c_d, c_u = interleaved(scns, repeat, mode=None, clock=time.process_time)
-        print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f} {c_d / c_u:10.2f}")
+        its = f"{plan.solver.nlp.iterations}/{other.solver.nlp.iterations}"
+        print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f} {c_d / c_u:10.2f} "
+              f"{its:>9}")
 
 
 def windy(data: dict, ratio: float, from_deg: float) -> dict:
