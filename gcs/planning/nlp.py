@@ -95,8 +95,9 @@ def _build(k: int, hold: bool, turn: bool, wind_turns: int | None = None):
     `turn` a C C ending.
 
     With a hold (a delayed intercept, see delay.py) the first CS pair is C C S: the
-    start turn, then the turn the shortest path leaves from. The caller fixes l_T,
-    which keeps the system square. With a C C ending the last pair is C C S: after its
+    start turn, then the turn the shortest path leaves from. The caller fixes l_T
+    (or, with the meeting point on the last circle, the final line: solve), which keeps
+    the system square. With a C C ending the last pair is C C S: after its
     arc the path turns the other way with radius R_min (one more variable, the last
     variable) and the caller fixes that pair's line at zero, which keeps it square.
     """
