@@ -11,9 +11,9 @@ clock and the process's CPU time (the machine is shared: CPU time is the steadie
     python bench/zones_scale.py [--repeat N] [--counts 50,100,...] [--seeds K] [--reach-km 4,6] [--circles]
                                 [--save FILE | --compare FILE]
 
---save writes every plan's intercept, segments, delay and exit to FILE (JSON); --compare
-plans the same fields again and reports any number that differs by more than 1e-12
-(relative) from FILE's: a change meant to make planning faster must leave them equal.
+--save writes every plan's intercept, segments, delay, exit and verification report to FILE
+(JSON); --compare plans the same fields again and reports any number that differs by more
+than 1e-12 (relative) from FILE's: a change meant to make planning faster must leave them equal.
 """
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def timed(scn, repeat: int) -> tuple[float, float, object]:
 
 def fingerprint(plan) -> dict:
     d = plan.model_dump(mode="json")
-    return {k: d.get(k) for k in ("intercept", "segments", "delay", "exit")}
+    return {k: d.get(k) for k in ("intercept", "segments", "delay", "exit", "verification")}
 
 
 def differences(a, b, path: str = "") -> list[str]:
@@ -129,7 +129,8 @@ def main():
             assert plan.verification.ok
             key = f"{kind}/{n}/{seed}/{args.reach_km}"
             prints[key] = fingerprint(plan)
-            if key in saved and (found := differences(prints[key], saved[key])):
+            # only the fields FILE holds: files saved before the verification was kept still compare
+            if key in saved and (found := differences({k: prints[key][k] for k in saved[key]}, saved[key])):
                 differ += 1
                 print(f"{n:6d} seed {seed}: the plan differs from {args.compare}: " + "; ".join(found[:3]))
             ts.append(t)

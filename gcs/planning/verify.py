@@ -177,13 +177,68 @@ def enters_polygon(seg, poly) -> bool:
     return False
 
 
-def _clearance(a: AirspaceDoc, s) -> float:
+def _clearance(a: AirspaceDoc, s, apart: bool = False) -> float:
+    """The segment's clearance from the airspace; `apart`: it is known not to touch the zone."""
     if a.polygon:
         margin = a.clearance_radius - a.radius
-        if enters_polygon(s, a.polygon):
+        if not apart and enters_polygon(s, a.polygon):
             return -margin - max(1.0, margin)  # inside the zone itself, whatever its margin: fails
         return polygon_distance(s, a.polygon) - margin
     return _dist_segment(a.x, a.y, s) - a.clearance_radius
+
+
+def _zone_discs(airspaces) -> tuple[np.ndarray, np.ndarray]:
+    """Each airspace's disc (x, y, radius: a polygon's from its centre to its farthest vertex, a
+    circle's centre) and the margin its clearance subtracts from the distance to it."""
+    discs, margins = np.empty((len(airspaces), 3)), np.empty(len(airspaces))
+    for k, a in enumerate(airspaces):
+        if a.polygon:
+            rho = max(math.hypot(px - a.x, py - a.y) for px, py in a.polygon)
+            discs[k], margins[k] = (a.x, a.y, rho), a.clearance_radius - a.radius
+        else:
+            discs[k], margins[k] = (a.x, a.y, 0.0), a.clearance_radius
+    return discs, margins
+
+
+def _disc_gaps(discs: np.ndarray, segments) -> np.ndarray:
+    """Lower bounds (airspaces x segments) of the distance between a zone's disc and a segment
+    (a line, or an arc's whole circle), less a slack for the rounding of either measure."""
+    px, py = discs[:, 0:1], discs[:, 1:2]
+    lines = [s.type == "line" for s in segments]
+    a = np.array([s.start for s in segments]).reshape(-1, 2)
+    b = np.array([s.end for s in segments]).reshape(-1, 2)
+    c = np.array([s.center if s.type == "arc" else s.start for s in segments]).reshape(-1, 2)
+    r = np.array([0.0 if s.type == "line" else s.radius for s in segments])
+    v = b - a
+    vv = np.einsum("ij,ij->i", v, v)
+    t = np.clip(((px - a[:, 0]) * v[:, 0] + (py - a[:, 1]) * v[:, 1]) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
+    to_line = np.hypot(px - a[:, 0] - t * v[:, 0], py - a[:, 1] - t * v[:, 1])
+    to_circle = np.abs(np.hypot(px - c[:, 0], py - c[:, 1]) - r)
+    gaps = np.where(np.array(lines), to_line, to_circle) - discs[:, 2:3]
+    slack = 1e-9 * max(1.0, float(np.abs(discs).max(initial=0.0)), float(np.abs(np.r_[a, b, c]).max(initial=0.0)),
+                       float(r.max(initial=0.0)))
+    return gaps - slack
+
+
+def _clearances(airspaces, segments) -> list[float]:
+    """Each airspace's clearance: the least `_clearance` over the segments, exactly as if every
+    segment were measured. A segment farther from a zone's disc than `gap` > 0 cannot enter it
+    and has a clearance of at least gap less the margin; segments are measured nearest bound
+    first until the next bound exceeds the least clearance found."""
+    if not segments:
+        return [math.inf] * len(airspaces)
+    discs, margins = _zone_discs(airspaces)
+    gaps = _disc_gaps(discs, segments)
+    bounds = np.where(gaps > 0.0, gaps - margins[:, None], -np.inf)
+    out = []
+    for a, row, gap in zip(airspaces, bounds.tolist(), gaps.tolist()):
+        best = math.inf
+        for j in sorted(range(len(row)), key=row.__getitem__):
+            if row[j] > best:
+                break
+            best = min(best, _clearance(a, segments[j], apart=gap[j] > 0.0))
+        out.append(best)
+    return out
 
 
 def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
@@ -259,8 +314,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
             fail(f"segment {i}: integrating its kind and length ends {err:.3g} {unit} from its declared end")
         prev_end, prev_heading = end, h1
 
-    for a in airspaces:
-        cl = min((_clearance(a, s) for s in segments), default=math.inf)
+    for a, cl in zip(airspaces, _clearances(airspaces, segments)):
         rep["clearance"][a.name] = cl
         rep["min_clearance"] = cl if rep["min_clearance"] is None else min(rep["min_clearance"], cl)
         if cl < -tol:
@@ -270,9 +324,12 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         (lx, ly), lr = loiter.center, loiter.radius
         if lr < rmin * (1 - 1e-9):
             fail(f"exit loiter radius {lr:.6g} {unit} < minimum {rmin:.6g} {unit}")
-        for a in airspaces:
+        centre = LineSegment(start=(lx, ly), end=(lx, ly), length=0.0, heading=0.0, t_start=0.0, t_end=0.0)
+        discs, margins = _zone_discs(airspaces)
+        # a zone whose disc is farther than the ring's radius and its margin cannot fail it
+        near = _disc_gaps(discs, [centre])[:, 0] - lr - margins <= 0.0
+        for a in (a for a, keep in zip(airspaces, near) if keep):
             if a.polygon:
-                centre = LineSegment(start=(lx, ly), end=(lx, ly), length=0.0, heading=0.0, t_start=0.0, t_end=0.0)
                 cl = polygon_distance(centre, a.polygon) - lr - (a.clearance_radius - a.radius)
             else:
                 cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
