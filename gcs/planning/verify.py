@@ -393,6 +393,24 @@ def _polygon_clearance(geod, a: AirspaceDoc, track: list, d_centre) -> float:
     return min(best, far)
 
 
+def _centre_distances(geod, airspaces, pts: list) -> list[float]:
+    """Each airspace centre's least geodesic distance to the vertices `pts` (lon, lat). Only the
+    vertices whose great-circle distance could make the least are measured on the ellipsoid: on
+    a sphere of the mean radius it is within 0.6 % of the geodesic one, 2 % (+1 m) is allowed."""
+    if not airspaces:
+        return []
+    lon, lat = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+    clon, clat = np.array([[a.lon] for a in airspaces]), np.array([[a.lat] for a in airspaces])
+    p1, p2 = np.radians(clat), np.radians(lat)
+    hav = np.sin((p2 - p1) / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(np.radians(lon - clon) / 2) ** 2
+    arc = 2 * 6371008.8 * np.arcsin(np.sqrt(np.clip(hav, 0.0, 1.0)))
+    zi, vi = np.nonzero(0.98 * arc - 1.0 <= (1.02 * arc + 1.0).min(axis=1, keepdims=True))
+    _, _, d = geod.inv(clon[zi, 0], clat[zi, 0], lon[vi], lat[vi])
+    least = np.full(len(airspaces), math.inf)
+    np.minimum.at(least, zi, d)
+    return least.tolist()
+
+
 def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     """Check a wgs84 plan on the ellipsoid, from its lat/lon track alone.
 
@@ -415,11 +433,16 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in line_vertices(f["geometry"])]
     loiter = next((f for f in feats if f["properties"].get("role") == "exit-loiter"), None)
     failures, clearance = [], {}
-    for a in doc.airspaces:
-        n = len(both)
-        _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
-        cl = float(min(d)) - a.radius_m
+    nearest = _centre_distances(geod, doc.airspaces, both)
+    if loiter is not None:
+        (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
+        k = len(doc.airspaces)
+        to_loiter = geod.inv([a.lon for a in doc.airspaces], [a.lat for a in doc.airspaces], [llon] * k, [llat] * k)[2]
+    for i, a in enumerate(doc.airspaces):
+        cl = nearest[i] - a.radius_m
         if a.polygon_latlon and cl < 0:  # inside the enclosing circle: measure to the polygon itself
+            n = len(both)
+            _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
             cl = _polygon_clearance(geod, a, both, d)
             if cl < 0:
                 failures.append(f"track vertex inside airspace {a.name}")
@@ -428,8 +451,7 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
         if loiter is not None:
             # every point of the loiter ring is at least (centre distance - its radius) from
             # the airspace's centre: the triangle inequality of geodesic distance
-            (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
-            ring = float(geod.inv(a.lon, a.lat, llon, llat)[2]) - r - a.radius_m
+            ring = float(to_loiter[i]) - r - a.radius_m
             if a.polygon_latlon and ring < 0:  # the ring crosses the enclosing circle: measure to the polygon
                 ring = _ring_polygon_clearance(geod, a, llon, llat, r)
             if ring < 0:
