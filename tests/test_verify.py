@@ -106,3 +106,53 @@ def test_zones_moved_onto_the_exit_loiter_fail_it_as_measured_against_every_zone
 def test_no_segments_leave_every_zone_unreached(planned):
     _, plan = planned
     assert V._clearances(plan.airspaces, []) == [math.inf] * len(plan.airspaces)
+
+
+def _on_the_ellipsoid(f: dict) -> dict:
+    """A bench field placed about 23.73 N 90.355 E (metres east and north to degrees)."""
+    lat0, lon0 = 23.73, 90.355
+
+    def ll(x, y):
+        return {"lat": lat0 + y / 111_000.0, "lon": lon0 + x / (111_000.0 * math.cos(math.radians(lat0)))}
+
+    p, t = f["pursuer"], f["target"]
+    return {"frame": "wgs84", "time_budget_s": 60, "safety_margin_m": 10.0,
+            "pursuer": {**ll(p["x"], p["y"]), "heading_deg": 90.0, "speed_mps": 20, "min_turn_radius_m": 60},
+            "target": {**ll(t["x"], t["y"]), "heading_deg": (90 - math.degrees(t["theta"])) % 360, "speed_mps": 5},
+            "airspaces": [{"name": z["name"], "polygon": [ll(v["x"], v["y"]) for v in z["polygon"]]}
+                          for z in f["airspaces"]]}
+
+
+def test_geodesic_check_measures_each_zone_from_its_nearest_vertex_of_all():
+    from pyproj import Geod
+
+    from gcs.frame import line_vertices
+
+    plan = plan_scenario(parse_scenario(_on_the_ellipsoid(field(40, 3))))
+    assert plan.verification.geodesic.ok
+    geod = Geod(ellps="WGS84")
+    track = [c for f in plan.geojson["features"] if f["properties"].get("role") in ("pursuer", "exit")
+             for c in line_vertices(f["geometry"])]
+    loiter = next(f for f in plan.geojson["features"] if f["properties"].get("role") == "exit-loiter")
+    r = loiter["properties"]["radius_m"]
+    rng, failed = random.Random(3), 0
+    for trial in range(8):
+        zones = list(plan.airspaces)
+        for k in rng.sample(range(len(zones)), 3):
+            lon, lat = rng.choice(track)
+            dlat, dlon = rng.uniform(-0.003, 0.003), rng.uniform(-0.003, 0.003)
+            a = zones[k]
+            zones[k] = a.model_copy(update={"lat": lat + dlat, "lon": lon + dlon, "polygon_latlon": [
+                (pla - a.lat + lat + dlat, plo - a.lon + lon + dlon) for pla, plo in a.polygon_latlon]})
+        every = [min(geod.inv([a.lon] * len(track), [a.lat] * len(track), [c[0] for c in track],
+                              [c[1] for c in track])[2]) for a in zones]
+        assert V._centre_distances(geod, zones, track) == every, trial
+        rep = V.verify_geodesic(plan.model_copy(update={"airspaces": zones}))
+        inside = [a.name for a, d in zip(zones, every) if d < a.radius_m]
+        for a, d in zip(zones, every):
+            ring = geod.inv(a.lon, a.lat, *loiter["geometry"]["coordinates"])[2] - r - a.radius_m
+            if a.name not in inside and ring >= 0:
+                assert rep["min_clearance_m"][a.name] == min(d - a.radius_m, ring), (trial, a.name)
+        assert all(f.split()[-1] in inside for f in rep["failures"]), trial
+        failed += not rep["ok"]
+    assert failed >= 4
