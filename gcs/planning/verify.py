@@ -177,13 +177,68 @@ def enters_polygon(seg, poly) -> bool:
     return False
 
 
-def _clearance(a: AirspaceDoc, s) -> float:
+def _clearance(a: AirspaceDoc, s, apart: bool = False) -> float:
+    """The segment's clearance from the airspace; `apart`: it is known not to touch the zone."""
     if a.polygon:
         margin = a.clearance_radius - a.radius
-        if enters_polygon(s, a.polygon):
+        if not apart and enters_polygon(s, a.polygon):
             return -margin - max(1.0, margin)  # inside the zone itself, whatever its margin: fails
         return polygon_distance(s, a.polygon) - margin
     return _dist_segment(a.x, a.y, s) - a.clearance_radius
+
+
+def _zone_discs(airspaces) -> tuple[np.ndarray, np.ndarray]:
+    """Each airspace's disc (x, y, radius: a polygon's from its centre to its farthest vertex, a
+    circle's centre) and the margin its clearance subtracts from the distance to it."""
+    discs, margins = np.empty((len(airspaces), 3)), np.empty(len(airspaces))
+    for k, a in enumerate(airspaces):
+        if a.polygon:
+            rho = max(math.hypot(px - a.x, py - a.y) for px, py in a.polygon)
+            discs[k], margins[k] = (a.x, a.y, rho), a.clearance_radius - a.radius
+        else:
+            discs[k], margins[k] = (a.x, a.y, 0.0), a.clearance_radius
+    return discs, margins
+
+
+def _disc_gaps(discs: np.ndarray, segments) -> np.ndarray:
+    """Lower bounds (airspaces x segments) of the distance between a zone's disc and a segment
+    (a line, or an arc's whole circle), less a slack for the rounding of either measure."""
+    px, py = discs[:, 0:1], discs[:, 1:2]
+    lines = [s.type == "line" for s in segments]
+    a = np.array([s.start for s in segments]).reshape(-1, 2)
+    b = np.array([s.end for s in segments]).reshape(-1, 2)
+    c = np.array([s.center if s.type == "arc" else s.start for s in segments]).reshape(-1, 2)
+    r = np.array([0.0 if s.type == "line" else s.radius for s in segments])
+    v = b - a
+    vv = np.einsum("ij,ij->i", v, v)
+    t = np.clip(((px - a[:, 0]) * v[:, 0] + (py - a[:, 1]) * v[:, 1]) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
+    to_line = np.hypot(px - a[:, 0] - t * v[:, 0], py - a[:, 1] - t * v[:, 1])
+    to_circle = np.abs(np.hypot(px - c[:, 0], py - c[:, 1]) - r)
+    gaps = np.where(np.array(lines), to_line, to_circle) - discs[:, 2:3]
+    slack = 1e-9 * max(1.0, float(np.abs(discs).max(initial=0.0)), float(np.abs(np.r_[a, b, c]).max(initial=0.0)),
+                       float(r.max(initial=0.0)))
+    return gaps - slack
+
+
+def _clearances(airspaces, segments) -> list[float]:
+    """Each airspace's clearance: the least `_clearance` over the segments, exactly as if every
+    segment were measured. A segment farther from a zone's disc than `gap` > 0 cannot enter it
+    and has a clearance of at least gap less the margin; segments are measured nearest bound
+    first until the next bound exceeds the least clearance found."""
+    if not segments:
+        return [math.inf] * len(airspaces)
+    discs, margins = _zone_discs(airspaces)
+    gaps = _disc_gaps(discs, segments)
+    bounds = np.where(gaps > 0.0, gaps - margins[:, None], -np.inf)
+    out = []
+    for a, row, gap in zip(airspaces, bounds.tolist(), gaps.tolist()):
+        best = math.inf
+        for j in sorted(range(len(row)), key=row.__getitem__):
+            if row[j] > best:
+                break
+            best = min(best, _clearance(a, segments[j], apart=gap[j] > 0.0))
+        out.append(best)
+    return out
 
 
 def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airspaces: list[AirspaceDoc],
@@ -259,8 +314,7 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
             fail(f"segment {i}: integrating its kind and length ends {err:.3g} {unit} from its declared end")
         prev_end, prev_heading = end, h1
 
-    for a in airspaces:
-        cl = min((_clearance(a, s) for s in segments), default=math.inf)
+    for a, cl in zip(airspaces, _clearances(airspaces, segments)):
         rep["clearance"][a.name] = cl
         rep["min_clearance"] = cl if rep["min_clearance"] is None else min(rep["min_clearance"], cl)
         if cl < -tol:
@@ -270,9 +324,12 @@ def verify(segments: list[Segment], pursuer: PursuerDoc, target: TargetDoc, airs
         (lx, ly), lr = loiter.center, loiter.radius
         if lr < rmin * (1 - 1e-9):
             fail(f"exit loiter radius {lr:.6g} {unit} < minimum {rmin:.6g} {unit}")
-        for a in airspaces:
+        centre = LineSegment(start=(lx, ly), end=(lx, ly), length=0.0, heading=0.0, t_start=0.0, t_end=0.0)
+        discs, margins = _zone_discs(airspaces)
+        # a zone whose disc is farther than the ring's radius and its margin cannot fail it
+        near = _disc_gaps(discs, [centre])[:, 0] - lr - margins <= 0.0
+        for a in (a for a, keep in zip(airspaces, near) if keep):
             if a.polygon:
-                centre = LineSegment(start=(lx, ly), end=(lx, ly), length=0.0, heading=0.0, t_start=0.0, t_end=0.0)
                 cl = polygon_distance(centre, a.polygon) - lr - (a.clearance_radius - a.radius)
             else:
                 cl = math.hypot(lx - a.x, ly - a.y) - lr - a.clearance_radius
@@ -336,6 +393,24 @@ def _polygon_clearance(geod, a: AirspaceDoc, track: list, d_centre) -> float:
     return min(best, far)
 
 
+def _centre_distances(geod, airspaces, pts: list) -> list[float]:
+    """Each airspace centre's least geodesic distance to the vertices `pts` (lon, lat). Only the
+    vertices whose great-circle distance could make the least are measured on the ellipsoid: on
+    a sphere of the mean radius it is within 0.6 % of the geodesic one, 2 % (+1 m) is allowed."""
+    if not airspaces:
+        return []
+    lon, lat = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+    clon, clat = np.array([[a.lon] for a in airspaces]), np.array([[a.lat] for a in airspaces])
+    p1, p2 = np.radians(clat), np.radians(lat)
+    hav = np.sin((p2 - p1) / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(np.radians(lon - clon) / 2) ** 2
+    arc = 2 * 6371008.8 * np.arcsin(np.sqrt(np.clip(hav, 0.0, 1.0)))
+    zi, vi = np.nonzero(0.98 * arc - 1.0 <= (1.02 * arc + 1.0).min(axis=1, keepdims=True))
+    _, _, d = geod.inv(clon[zi, 0], clat[zi, 0], lon[vi], lat[vi])
+    least = np.full(len(airspaces), math.inf)
+    np.minimum.at(least, zi, d)
+    return least.tolist()
+
+
 def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     """Check a wgs84 plan on the ellipsoid, from its lat/lon track alone.
 
@@ -358,11 +433,16 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
     both = track + [c for f in feats if f["properties"].get("role") == "exit" for c in line_vertices(f["geometry"])]
     loiter = next((f for f in feats if f["properties"].get("role") == "exit-loiter"), None)
     failures, clearance = [], {}
-    for a in doc.airspaces:
-        n = len(both)
-        _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
-        cl = float(min(d)) - a.radius_m
+    nearest = _centre_distances(geod, doc.airspaces, both)
+    if loiter is not None:
+        (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
+        k = len(doc.airspaces)
+        to_loiter = geod.inv([a.lon for a in doc.airspaces], [a.lat for a in doc.airspaces], [llon] * k, [llat] * k)[2]
+    for i, a in enumerate(doc.airspaces):
+        cl = nearest[i] - a.radius_m
         if a.polygon_latlon and cl < 0:  # inside the enclosing circle: measure to the polygon itself
+            n = len(both)
+            _, _, d = geod.inv([a.lon] * n, [a.lat] * n, [c[0] for c in both], [c[1] for c in both])
             cl = _polygon_clearance(geod, a, both, d)
             if cl < 0:
                 failures.append(f"track vertex inside airspace {a.name}")
@@ -371,8 +451,7 @@ def verify_geodesic(doc, *, max_miss_m: float = 5.0) -> dict:
         if loiter is not None:
             # every point of the loiter ring is at least (centre distance - its radius) from
             # the airspace's centre: the triangle inequality of geodesic distance
-            (llon, llat), r = loiter["geometry"]["coordinates"], loiter["properties"]["radius_m"]
-            ring = float(geod.inv(a.lon, a.lat, llon, llat)[2]) - r - a.radius_m
+            ring = float(to_loiter[i]) - r - a.radius_m
             if a.polygon_latlon and ring < 0:  # the ring crosses the enclosing circle: measure to the polygon
                 ring = _ring_polygon_clearance(geod, a, llon, llat, r)
             if ring < 0:
