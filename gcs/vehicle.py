@@ -70,6 +70,25 @@ class VehicleLimits(BaseModel):
                 return max(radius_m, n * s.step_m * k)
         return None
 
+    def note(self) -> str:
+        """One line for a plan's `notes`: which limits it was planned for."""
+        parts = []
+        if self.loiter_radius_steps:
+            steps = ", ".join(f"{s.step_m:g} m steps to {s.up_to_m:,.0f} m" for s in self.loiter_radius_steps)
+            parts.append(f"loiter radii stored in {steps}, flown x{self.loiter_radius_scale:.4f}")
+        else:
+            parts.append("loiter radii stored as sent")
+        if self.mission_items:
+            parts.append(f"{self.mission_items} mission items")
+        if self.fence_items:
+            parts.append(f"{self.fence_items} fence items")
+        lo, hi = self.airspeed_min_mps, self.airspeed_max_mps
+        if lo is not None or hi is not None:
+            parts.append(f"airspeed {'' if lo is None else f'{lo:g}'}..{'' if hi is None else f'{hi:g}'} m/s")
+        else:
+            parts.append("airspeed not bounded")
+        return f"planned for the {self.profile} vehicle's limits: " + "; ".join(parts)
+
     def airspeed_issue(self, speed_mps: float) -> str | None:
         """Why the vehicle would not hold this airspeed, or None if it would."""
         lo, hi = self.airspeed_min_mps, self.airspeed_max_mps

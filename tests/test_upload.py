@@ -11,10 +11,12 @@ import pytest
 from test_mission_plans import scaled_example
 
 from gcs.mavlink.mission import build_fence, build_mission
+from gcs.mavlink.profiles import upload_limits
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
+MOCK_HOME_AMSL_M = 584.0  # sitl_mock's default home elevation
 
 
 @pytest.fixture(scope="module")
@@ -45,9 +47,17 @@ def mock_url():
         proc.wait(timeout=10)
 
 
+def for_the_mock(path: str):
+    """The scenario planned as `gcs upload` plans it for the mock: ArduPlane's limits with the
+    loiter radii scaled for the mock's home (584 m AMSL, its HOME_POSITION; parked, no ratio measured)."""
+    scn = load_scenario(path)
+    limits = upload_limits("ardupilot-plane", scn.altitude_m(), home_amsl_m=MOCK_HOME_AMSL_M)
+    return plan_scenario(scn, limits=limits)
+
+
 def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_path, ex2a):
-    plan = plan_scenario(load_scenario(ex2a))
-    n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
+    plan = for_the_mock(ex2a)
+    n, n_fence = len(build_mission(plan, home_amsl_m=MOCK_HOME_AMSL_M).items), len(build_fence(plan))
     r = gcs(ex2a, "--connect", mock_url, "--fence", "--no-log", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert f"uploaded {n} mission items + {n_fence} fence items" in r.stdout
@@ -61,8 +71,8 @@ def test_upload_scenario_with_fence_prints_progress_and_summary(mock_url, tmp_pa
 
 
 def test_upload_writes_a_session_log_named_after_the_input_never_over_another(mock_url, tmp_path, ex2a):
-    plan = plan_scenario(load_scenario(ex2a))
-    n, n_fence = len(build_mission(plan).items), len(build_fence(plan))
+    plan = for_the_mock(ex2a)
+    n, n_fence = len(build_mission(plan, home_amsl_m=MOCK_HOME_AMSL_M).items), len(build_fence(plan))
     first = gcs(ex2a, "--connect", mock_url, "--fence", cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert "session log: ex2a-upload.mcap\n" in first.stdout

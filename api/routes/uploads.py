@@ -54,6 +54,11 @@ def _build(plan: Plan, opts: UploadOptions) -> tuple:
     from gcs.mavlink.session import VehicleSession  # pymavlink: only when uploading
     session = VehicleSession.for_plan(plan, arc_mode=opts.arc_mode, fence=opts.fence, profile=opts.profile,
                                       lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m)
+    if session.mission.fallbacks and (plan.limits is None or plan.limits.profile != opts.profile):
+        # An uploaded plan is kept as it was planned; say how to plan one whose arcs are all loiters.
+        session.mission.report.append(
+            f"the plan was not made for the {opts.profile} vehicle's limits: POST /v1/plans?profile={opts.profile} "
+            "plans every arc on a radius it stores as a loiter")
     return session.mission, session.built_fence or session.fence  # a Fence keeps its report
 
 

@@ -26,7 +26,7 @@ from typing import Any, TextIO
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs.commands import options
+from gcs.commands import options, wind_from
 from gcs.commands.files import write_output
 from gcs.errors import DemoError, LinkError
 from gcs.outputs.export import build_for_export, to_qgc, to_waypoints
@@ -203,13 +203,17 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     if not (math.isfinite(opts.speedup) and 1.0 <= opts.speedup <= 1000.0):
         raise DemoError(f"speedup must be between 1 and 1000, not {opts.speedup:g}")
     MockVehicle = _mock_class()
+    from gcs.mavlink.profiles import upload_limits
     from gcs.planning.planner import plan_scenario
 
     bar = bar or ProgressBar()
     scenario = load_demo_scenario(opts.scenario, opts.zones)
     bar.update("plan", 0.0)
     t = time.monotonic()
-    plan = plan_scenario(scenario)
+    # for the vehicle flown (home at sea level, as _vehicle_config places it): its arcs are stored loiters
+    limits = upload_limits(opts.profile, scenario.altitude_m())
+    plan = plan_scenario(scenario, limits=limits)
+    plan = wind_from.noted(plan, [limits.note()])
     plan_s = time.monotonic() - t
     bar.update("plan", 1.0, f"{plan.route} in {plan_s:.2f} s")
     bar.finish()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -20,7 +21,8 @@ from gcs.mavlink.link import GCS_COMPONENT
 from gcs.mavlink.mission import ARC_MODES
 from gcs.plan import Plan
 from gcs.mavlink.profiles import PROFILE_NAMES
-from gcs.scenario import issues_from, parse_scenario, read_json
+from gcs.mavlink.session import AIR_WINDOW_S
+from gcs.scenario import GeoScenario, issues_from, parse_scenario, read_json
 from gcs.session.recorder import UploadOptions, record_upload
 
 
@@ -35,7 +37,9 @@ def register(sub):
                         "udpin:127.0.0.1:5760), udpin:HOST:PORT, tcp:HOST:PORT or serial:/dev/PORT[:BAUD] (a real serial port; see docs/mavlink.md)")
     p.add_argument("--arc-mode", choices=ARC_MODES, default="loiter",
                    help="arcs as LOITER_TURNS with tangent exit (default) or as waypoints")
-    p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane")
+    p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane",
+                   help="the vehicle's kind: a scenario is planned for its limits (arcs on radii it stores as "
+                        "loiters), the mission built as it stores items (default: ardupilot-plane)")
     p.add_argument("--fence", action="store_true", help="also upload the airspaces as exclusion circles")
     p.add_argument("--start", action="store_true", help="set AUTO, arm and start the mission")
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
@@ -64,10 +68,11 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def load_plan(path: str, args=None) -> Plan:
-    """The plan document, or the scenario planned (in the vehicle's wind with `args.wind_from`)."""
+def load_plan(path: str, args) -> Plan:
+    """The plan document, or the scenario planned for the vehicle's limits (`--profile`, `--lim-bank`,
+    `--home-amsl`; gcs.mavlink.profiles `upload_limits`) and in its wind with `args.wind_from`."""
     data = read_json(path)
-    wind_asked = getattr(args, "wind_from", None) is not None
+    wind_asked = args.wind_from is not None
     if isinstance(data, dict) and "segments" in data:
         if wind_asked:
             raise UsageError(f"--wind-from plans a scenario in the vehicle's wind, but {path} is a plan "
@@ -78,7 +83,58 @@ def load_plan(path: str, args=None) -> Plan:
             raise ScenarioError(issues_from(err)) from None
     from gcs.planning.planner import plan_scenario
     scn, notes = wind_from.apply(args, parse_scenario(data)) if wind_asked else (parse_scenario(data), [])
-    return wind_from.noted(plan_scenario(scn), notes)
+    plan, note = _for_vehicle(args, scn)
+    return wind_from.noted(plan, notes + [note])
+
+
+def _for_vehicle(args, scn) -> tuple[Plan, str]:
+    """`scn` planned for the vehicle's limits, and the note saying which.
+
+    A vehicle that scales loiter radii (ardupilot-plane with NAVL1_LIM_BANK 0) flies them
+    x EAS2TAS^2, which the mission builder takes from the vehicle once connected (its
+    HOME_POSITION and measured ratio): planned for another ratio, the radii are no longer
+    stored loiters and the arcs fall back to waypoints. So after planning for --home-amsl
+    (else sea level) and checking the mission builds (a plan it refuses is refused before
+    any vehicle is contacted), gcs asks the vehicle on a short connection (as --wind-from
+    reads its wind) and plans again if its ratio differs. A vehicle that does not answer
+    keeps the first plan; the upload then reports the link.
+    """
+    from gcs.errors import LinkError
+    from gcs.mavlink import airdata
+    from gcs.mavlink.link import Vehicle
+    from gcs.mavlink.mission import build_mission
+    from gcs.mavlink.profiles import get_profile, upload_limits
+    from gcs.planning.planner import plan_scenario
+    profile, lim_bank, home = args.profile, args.lim_bank, args.home_amsl
+    alt = scn.altitude_m()
+    limits = upload_limits(profile, alt, lim_bank_deg=lim_bank, home_amsl_m=home or 0.0)
+    plan = plan_scenario(scn, limits=limits)
+    if lim_bank > 0 or not get_profile(profile).scales_radius():
+        return plan, f"{limits.note()} (loiter radii flown as commanded)"
+    build_mission(plan, arc_mode=args.arc_mode, profile=profile, home_amsl_m=home)
+    seen = None
+    try:
+        with Vehicle.connect(args.connect, timeout_s=args.timeout, source_component=args.source_component) as v:
+            seen = v.air_data(AIR_WINDOW_S, wind=_wind(scn))
+    except LinkError as err:
+        print(f"gcs upload: the vehicle did not answer before planning ({err.reason}); planned for home "
+              f"at {home or 0.0:g} m AMSL", file=sys.stderr)
+    air, at = airdata.resolve(alt, measured=seen.measured if seen else None,
+                              home_position_amsl_m=seen.home_amsl_m if seen else None, home_amsl_m=home)
+    theirs = upload_limits(profile, alt, home_amsl_m=at or 0.0, eas2tas=air.ratio)
+    if not math.isclose(theirs.loiter_radius_scale, limits.loiter_radius_scale, rel_tol=1e-6):
+        limits, plan = theirs, plan_scenario(scn, limits=theirs)
+    return plan, f"{limits.note()} (EAS2TAS {air.ratio:.4f}: {air.detail})"
+
+
+def _wind(scn) -> tuple[float, float] | None:
+    """The scenario's wind as (m/s, compass degrees it blows from): the airspeed ratio is measured against it."""
+    w = scn.wind
+    if w is None:
+        return None
+    if isinstance(scn, GeoScenario):
+        return w.speed_mps, w.from_deg
+    return w.speed * scn.unit_m, (90.0 - math.degrees(w.from_theta)) % 360.0
 
 
 class ProgressLine:
@@ -166,8 +222,8 @@ def run(args) -> int:
     print(f"retries {res.retries}, time {res.duration_s:.2f} s, verified {verified}, "
           f"started {'yes' if res.started else 'no'}")
     print(f"intercept waypoint: item {m.intercept_seq}; arcs as waypoints instead of loiters: {m.fallbacks}")
-    for note in plan.notes or []:
-        print(f"  - plan: {note}")
+    for line in plan.notes or []:
+        print(f"  - plan: {line}")
     for line in res.report:
         print(f"  - {line}")
     if done.track is not None:

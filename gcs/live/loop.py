@@ -43,7 +43,7 @@ from gcs.live.observations import Gate, Observation
 from gcs.live.path import PlanPath, extrapolate_straight, ground_distance
 from gcs.mavlink.airdata import AirspeedRatio
 from gcs.mavlink.mission import Mission, build_fence, build_mission
-from gcs.mavlink.profiles import get_profile
+from gcs.mavlink.profiles import get_profile, upload_limits
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_margin, parse_scenario
@@ -165,6 +165,8 @@ class InterceptLoop:
         self._over = 0
         self._trigger_t: float | None = None
         self._speed = self.opt.speed_mps
+        self._home_amsl_m: float = 0.0
+        self._air: AirspeedRatio | None = None
 
     # --- inputs -------------------------------------------------------------------------
     def take(self, now: float) -> bool:
@@ -270,13 +272,20 @@ class InterceptLoop:
         return scn, t_a, tgt
 
     def _plan(self, scn: dict) -> Plan:
-        return plan_scenario(parse_scenario(scn))
+        """Planned for the vehicle's limits at its home elevation and measured airspeed ratio, as
+        the mission is built (`replan`): every arc, the wind's enlarged turns included, a stored loiter."""
+        parsed = parse_scenario(scn)
+        limits = upload_limits(self.opt.profile, parsed.altitude_m(), lim_bank_deg=self.opt.lim_bank_deg,
+                               home_amsl_m=self._home_amsl_m, eas2tas=self._air.ratio if self._air else None)
+        plan = plan_scenario(parsed, limits=limits)
+        return plan.model_copy(update={"notes": list(plan.notes or []) + [limits.note()]})
 
     def replan(self, now: float, reason: str) -> bool:
         """Plan, upload and activate; False (recorded) if planning failed and the mission stays."""
         state = self.link.state()
         air = self.link.air(max(0.0, state.alt_m))
         scn, t_a, _ = self.scenario(now, air)
+        self._home_amsl_m, self._air = state.home_amsl_m, air  # what _plan plans the limits for
         t0 = now
         try:
             plan = self.planner(scn)

@@ -19,6 +19,7 @@ from gcs.live.observations import Observation
 from gcs.mavlink.airdata import SEA_LEVEL, AirspeedRatio
 from gcs.plan import Plan
 from gcs.planning.planner import plan_scenario
+from gcs.vehicle import VehicleLimits
 from gcs.scenario import parse_scenario
 from gcs.session.log import iter_messages
 
@@ -95,7 +96,10 @@ class _Recorded:
     def __call__(self, scn: dict) -> Plan:
         if self.failure is not None:
             raise GcsError(self.failure)  # taken from the log (e.g. a planning timeout)
-        plan = plan_scenario(parse_scenario(scn))
+        # for the limits the logged plan was made for (none in logs from before the loop planned for them)
+        limits = None if self.plan is None or self.plan.get("limits") is None else VehicleLimits.model_validate(
+            self.plan["limits"])
+        plan = plan_scenario(parse_scenario(scn), limits=limits)
         self.out.plans += 1
         if self.scenario is not None and parse_scenario(scn).model_dump() != parse_scenario(self.scenario).model_dump():
             self.out.differences.append(f"plan {self.out.plans}: the scenario differs from the logged one")

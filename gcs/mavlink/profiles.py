@@ -185,3 +185,17 @@ def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
     plane = name == "ardupilot-plane"
     return Profile(name, quantised=plane, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas,
                    item_capacity=ARDUPLANE_MISSION_ITEMS if plane else MAVLINK_ITEM_CAPACITY)
+
+
+def upload_limits(name: str, alt_rel_m: float, *, lim_bank_deg: float = 0.0, home_amsl_m: float = 0.0,
+                  eas2tas: float | None = None) -> VehicleLimits:
+    """The limits a plan made for an upload to this vehicle is planned for (`gcs upload` and
+    `gcs demo` with a scenario, the live loop): the profile's loiter radius steps and scaling
+    and its storage, so every arc, the wind's enlarged turns included, is a stored loiter.
+
+    No airspeed bounds: the profile's are ArduPlane's parameter defaults, not the vehicle's
+    own AIRSPEED_MIN / AIRSPEED_MAX, so the speed is not refused here; the mission report
+    warns when the commanded airspeed is outside them (gcs.mavlink.mission `_speed_report`).
+    """
+    limits = get_profile(name, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas).limits(alt_rel_m)
+    return limits.model_copy(update={"airspeed_min_mps": None, "airspeed_max_mps": None})

@@ -29,9 +29,11 @@ UPLOAD_SUMMARY = {"state", "connect", "items_acked", "retries", "verified", "sta
                   "failure", "mission_result"}
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
-# Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan.
+# Paths (dotted, list indices as [i]) never compared: they measure the run, not the plan; and the
+# plan's `notes`, where its inputs came from (a wind or a vehicle read on a link), which re-planning
+# the logged scenario and limits cannot say again.
 IGNORED = re.compile(r"^(solver|verification)(\.[^.]+)*?\.(timings|solve_s|search_s|total_s"
-                     r"|[a-z_]*(wall|elapsed|duration)[a-z_]*)(\.|\[|$)")
+                     r"|[a-z_]*(wall|elapsed|duration)[a-z_]*)(\.|\[|$)|^notes(\.|\[|$)")
 
 
 @dataclass(frozen=True)
