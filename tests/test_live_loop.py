@@ -309,3 +309,41 @@ def test_a_vehicle_off_its_path_is_replanned_from_where_it_is_even_near_the_inte
     here = link.state()
     ahead = ground_distance(here.lat, here.lon, scn["pursuer"]["lat"], scn["pursuer"]["lon"])
     assert ahead == pytest.approx(22.0 * loop.latency_s, abs=1.0) and scn["pursuer"]["heading_deg"] == 0.0
+
+
+class WindyLink(ScriptedLink):
+    """The scripted vehicle in a 10 m/s wind from the west, as its WIND message would report."""
+
+    def state(self):
+        s = super().state()
+        return VehicleState(s.t, s.lat, s.lon, s.alt_m, s.home_amsl_m, s.ve, s.vn, s.heading_deg, armed=s.armed,
+                            wind_from_deg=270.0, wind_mps=10.0)
+
+
+def test_the_loop_plans_for_the_vehicles_limits_so_its_circles_in_wind_are_stored_loiters():
+    from gcs.mavlink.mission import build_mission
+    from gcs.mavlink.profiles import upload_limits
+    link = WindyLink()
+    loop = InterceptLoop(link, None, [], LoopOptions(min_turn_radius_m=150.0))
+    for _ in range(5):
+        link.advance(1.0)
+        loop.take(link.t)
+    assert loop.replan(link.t, "first plan")
+    plan, mission = loop.active.plan, loop.active.mission
+    air = link.air(100.0)
+    assert plan.wind is not None and plan.wind.speed_mps == 10.0
+    # the limits at the ratio the mission is built with (here 1,500 m up: loiters flown x1.10)
+    assert plan.limits == upload_limits("ardupilot-plane", 100.0, eas2tas=air.ratio)
+    assert plan.limits.loiter_radius_scale == pytest.approx(air.ratio ** 2) and air.ratio > 1.04
+    assert any(n.startswith("planned for the ardupilot-plane vehicle's limits") for n in plan.notes)
+    arcs = [s for s in plan.segments if s.type == "arc" and s.role != "exit"]
+    loiters = [i for i in mission.items if i.command == 18]  # LOITER_TURNS
+    assert arcs and mission.fallbacks == 0 and len(loiters) == len(arcs)
+    # each commanded in whole metres (or tens) and flown, scaled, on the planned ground circle
+    for arc, item in zip(arcs, loiters):
+        assert abs(item.param3) == round(abs(item.param3))
+        assert abs(item.param3) * plan.limits.loiter_radius_scale == pytest.approx(arc.radius_m, abs=1e-3)
+    # The same scenario planned without the limits: its enlarged turn, 150 m x (32/22)^2 = 317.4 m, would be
+    # commanded 271.4 m, stored in tens of metres: no loiter flies it.
+    loose = plan_scenario(parse_scenario(plan.scenario))
+    assert build_mission(loose, home_amsl_m=0.0, eas2tas=air).fallbacks > 0
