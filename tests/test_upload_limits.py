@@ -56,3 +56,30 @@ def test_a_wind_scenario_uploaded_to_the_mock_is_planned_for_it_and_flies_every_
     # The same scenario planned with no vehicle: those turns are no stored loiter on this one.
     loose = plan_scenario(parse_scenario(scn))
     assert build_mission(loose, home_amsl_m=MOCK_HOME_AMSL_M).fallbacks >= 2
+
+
+def test_an_http_upload_of_a_plan_made_without_the_vehicles_limits_says_how_to_plan_for_them(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from api.config import Settings
+    from api.main import create_app
+    from upload_wait import finished
+    scn = {**crossing(MOCK_START), "wind": {"speed_mps": 10.0, "from_deg": 270.0}}
+    hint = "the plan was not made for the ardupilot-plane vehicle's limits: POST /v1/plans?profile=ardupilot-plane"
+    with MockVehicle("udpin:127.0.0.1:0", speedup=50.0, wind_mps=10.0, wind_from_deg=270.0) as v:
+        settings = Settings(data_dir=tmp_path, plan_executor="thread", link_timeout_s=5,
+                            vehicles=[{"name": "mock", "connect": f"udpout:127.0.0.1:{v.port}"}])
+        with TestClient(create_app(settings), raise_server_exceptions=False) as c:
+            outcome = {}
+            # (an HTTP upload builds its mission before contacting the vehicle, for home at sea level,
+            # so the plan is made for that too)
+            for query in ("", "?profile=ardupilot-plane"):
+                r = c.post(f"/v1/plans{query}", json=scn)
+                assert r.status_code == 201, r.text
+                up = c.post(f"/v1/plans/{r.json()['id']}/uploads", json={"vehicle": "mock"})
+                assert up.status_code == 202, up.text
+                outcome[query] = finished(lambda path: c.get(path).json(), up.json()["id"])
+    loose, planned = outcome.values()
+    assert loose["state"] == planned["state"] == "done"
+    assert any(x.startswith(hint) for x in loose["report"]) and any("encoded as waypoints instead of loiters" in x for x in loose["report"])
+    assert not any("waypoints instead of loiters" in x or x.startswith(hint[:40]) for x in planned["report"]), planned["report"]
