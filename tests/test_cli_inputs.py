@@ -89,6 +89,10 @@ def test_time_budget_must_be_finite_and_positive(capsys, value):
     (["upload", "x.json", "--lim-bank", "120"], ("--lim-bank",)),
     (["upload", "x.json", "--home-amsl", "inf"], ("--home-amsl",)),
     (["upload", "x.json", "--source-component", "300"], ("--source-component",)),
+    (["intercept", "--connect", "udpout:127.0.0.1:9", "--adsb", "C0FFEE", "--airspaces", "a.json",
+      "--lim-bank", "95"], ("--lim-bank",)),
+    (["intercept", "--connect", "udpout:127.0.0.1:9", "--adsb", "C0FFEE", "--airspaces", "a.json",
+      "--profile", "copter"], ("--profile", "copter")),
     (["demo", "--speedup", "nan"], ("--speedup",)),
     (["demo", "--speedup", "0"], ("--speedup",)),
 ])

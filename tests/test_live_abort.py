@@ -105,8 +105,10 @@ def test_abort_to_rtl_on_the_mock_when_the_way_home_is_clear_and_loiter_when_it_
     assert mode == MODES["RTL"] and breaches == 0
     assert ground_distance(track[-1][1], track[-1][2], HOME[0], HOME[1]) < 200.0  # home, circling it
 
-    # An airspace between the vehicle and home: RTL would cross it, so it loiters clear instead.
-    airspaces = [_airspace(1500.0, 400.0, 300.0), _airspace(700.0, 0.0, 150.0, "behind")]
+    # An airspace between the vehicle and home: RTL would cross it, so it loiters clear instead. (Wide
+    # enough to lie across the way home from wherever the chase has led by then: the routes either
+    # side of the first airspace are near-equal, and which one is flown depends on the re-plans.)
+    airspaces = [_airspace(1500.0, 400.0, 300.0), _airspace(600.0, 150.0, 250.0, "behind")]
     outcome, loop, track, mode, seq, breaches = _fly_then_abort("rtl", airspaces, abort_at_s=60.0, after_s=40.0)
     assert outcome == "aborted" and "RTL refused: the way home" in loop.status.reason
     assert mode == MODES["AUTO"] and seq == 1 and breaches == 0 and _clear_of(track, airspaces) > 0.0

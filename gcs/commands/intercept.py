@@ -26,6 +26,7 @@ from gcs.live.link import MavlinkLink, TrackSource
 from gcs.live.loop import InterceptLoop, LoopOptions
 from gcs.live.observations import read_track
 from gcs.mavlink.link import parse_url
+from gcs.mavlink.profiles import PROFILE_NAMES
 from gcs.scenario import GeoAirspace, issues_from, read_json
 from gcs.session.log import SessionWriter
 from gcs.session.recorder import SessionRecorder
@@ -56,6 +57,10 @@ def register(sub):
                    help="each mission upload (with its read-back) must end within S seconds")
     p.add_argument("--no-fence", action="store_true", help="do not upload the airspaces as a fence")
     p.add_argument("--no-wind", action="store_true", help="plan in still air even when the vehicle reports a wind")
+    p.add_argument("--profile", choices=PROFILE_NAMES, default="ardupilot-plane",
+                   help="the vehicle's kind: every plan is made for its limits (arcs on radii it stores as loiters)")
+    p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
+                   help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
     p.add_argument("--abort", choices=ACTIONS, default="loiter",
                    help="on Ctrl-C: loiter clear of every airspace (default), or RTL when the way home is clear")
     p.add_argument("--loiter-radius", type=options.bounded(1.0, 10000.0), default=None, metavar="M",
@@ -129,7 +134,8 @@ def run(args) -> int:
     source = TrackSource(read_track(args.track)) if args.track else None
     opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
                        min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
-                       wind=not args.no_wind, abort=args.abort, loiter_radius_m=args.loiter_radius)
+                       wind=not args.no_wind, abort=args.abort, loiter_radius_m=args.loiter_radius,
+                       profile=args.profile, lim_bank_deg=args.lim_bank)
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
         link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec, upload_deadline_s=args.upload_deadline)
