@@ -82,4 +82,3 @@ def limits_for(args, scenario):
     from gcs.mavlink.profiles import get_profile
     prof = get_profile(args.profile, lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl)
     return prof.limits(scenario.altitude_m())
-
