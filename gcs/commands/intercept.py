@@ -2,7 +2,8 @@
 
 Connects to the vehicle, takes the target from ADS-B on the vehicle link (by ICAO
 address) or from a file of timestamped fixes (played as a live feed from its first fix),
-plans, uploads, starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
+plans, uploads (with the airspaces as a fence, whose zones simplified or left out are said on
+stderr as gcs upload says them), starts, re-plans in flight (gcs/live/loop.py) and stops at the intercept
 (exit 0), on timeout (exit 1) or Ctrl-C, which aborts: the vehicle is left loitering clear
 of every airspace or in RTL (`--abort`, gcs/live/abort.py; exit 130; a second Ctrl-C
 stops at once). A one-line status goes to stderr; the session
@@ -27,7 +28,7 @@ from gcs.live.loop import InterceptLoop, LoopOptions
 from gcs.live.observations import read_track
 from gcs.mavlink.link import parse_url
 from gcs.mavlink.profiles import PROFILE_NAMES
-from gcs.scenario import GeoAirspace, issues_from, read_json
+from gcs.scenario import GeoZone, issues_from, read_json
 from gcs.session.log import SessionWriter
 from gcs.session.recorder import SessionRecorder
 
@@ -40,7 +41,8 @@ def register(sub):
     src.add_argument("--track", metavar="FILE", help="JSON-lines or CSV fixes: time, lat, lon[, alt_m, heading_deg, "
                                                      "speed_mps, sigma_m]")
     p.add_argument("--airspaces", required=True, metavar="FILE",
-                   help="JSON list of airspaces in the scenario's format ({lat, lon, radius_m[, name]})")
+                   help="JSON list of airspaces in the scenario's format: circles {lat, lon, radius_m[, name]} "
+                        "and polygons {polygon: [{lat, lon}, ...][, name]}")
     p.add_argument("--log", metavar="FILE", help="session log (MCAP) to write")
     p.add_argument("--timeout", type=options.positive, default=900.0, metavar="S",
                    help="give up after S seconds of vehicle time (default 900)")
@@ -83,7 +85,7 @@ def load_airspaces(path: str) -> list[dict]:
     if not isinstance(data, list):
         raise ScenarioError([("airspaces", f"{path} must hold a JSON list of airspaces")])
     try:
-        models = TypeAdapter(list[GeoAirspace]).validate_python(data)
+        models = TypeAdapter(list[GeoZone]).validate_python(data)
     except ValidationError as err:
         raise ScenarioError([(f"airspaces{'' if loc.startswith('[') else '.'}{loc}", msg)
                              for loc, msg in issues_from(err)]) from None
@@ -98,8 +100,13 @@ class StatusLine:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.last = None
+        self.fence_said = False
 
     def __call__(self, status, loop) -> None:
+        if loop.fence_report and not self.fence_said:  # once, when the fence has gone up
+            self.fence_said = True
+            self.stream.write(("\r" + " " * 110 + "\r" if self.tty else "")
+                              + "".join(f"  - {line}\n" for line in loop.fence_report))
         text = _text(status, loop)
         if self.tty:
             self.stream.write("\r" + text[:110].ljust(110))

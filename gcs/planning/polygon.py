@@ -29,7 +29,8 @@ from shapely import STRtree
 
 TWO_PI = 2.0 * math.pi
 ROUNDS = 3  # segment tests: zones measured one at a time along the segment before the rest at once
-TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree
+TREE_ABOVE = 64  # zones: beyond this many, segment candidates come from the STRtree ...
+TREE_PAIRS = 1 << 14  # ... when the segments times the zones are more than this (a call costs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,10 +94,14 @@ def _area2(xy: np.ndarray) -> float:
 class PolygonSet:
     """The clearance tests on a problem's polygon zones (all with the same margin m)."""
 
-    def __init__(self, zones: list[PolygonZone], eps: float):
+    def __init__(self, zones: list[PolygonZone], eps: float, share: "PolygonSet | None" = None):
+        """`share`: a set of the same tolerance and margin (some of the same zones) whose
+        circles' blocked intervals, zone by zone, are reused (they depend on nothing else)."""
         self.zones = zones
         self.eps = eps
         self.margin = zones[0].margin if zones else 0.0
+        same = share is not None and share.eps == eps and share.margin == self.margin
+        self._intervals: dict = share._intervals if same else {}  # (zone, cx, cy, r) -> intervals
         self.reach = self.margin - eps  # closer than this is inside
         self.tree = STRtree([z.shape for z in zones])
         self._edges = [(z.xy, np.roll(z.xy, -1, axis=0)) for z in zones]
@@ -171,10 +176,10 @@ class PolygonSet:
 
     def _candidates(self, px, py, qx, qy, chunk: int = 1 << 22) -> tuple[np.ndarray, np.ndarray]:
         """(segment, zone) pairs whose bounding boxes overlap (the zone's grown by m):
-        by broadcasting for a few zones, through the STRtree for many."""
+        by broadcasting for a few zones or segments, through the STRtree for many."""
         x0, x1 = np.minimum(px, qx), np.maximum(px, qx)
         y0, y1 = np.minimum(py, qy), np.maximum(py, qy)
-        if len(self.zones) > TREE_ABOVE:
+        if len(self.zones) > TREE_ABOVE and px.size * len(self.zones) > TREE_PAIRS:
             pairs = self.box_tree.query(shapely.box(x0, y0, x1, y1))
             return pairs[0], pairs[1]
         ii, kk = [], []
@@ -232,7 +237,11 @@ class PolygonSet:
         """CCW angular intervals (lo, length) of the circle inside some rounded polygon."""
         out = []
         for k in self.near(cx, cy, r):
-            out += self._zone_intervals(int(k), cx, cy, r)
+            key = (self.zones[k], cx, cy, r)
+            got = self._intervals.get(key)
+            if got is None:
+                got = self._intervals[key] = self._zone_intervals(int(k), cx, cy, r)
+            out += got
         return out
 
     def _zone_intervals(self, k: int, cx: float, cy: float, r: float) -> list[tuple[float, float]]:
