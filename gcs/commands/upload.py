@@ -81,7 +81,6 @@ def load_plan(path: str, args) -> Plan:
             return Plan.model_validate(data)
         except ValidationError as err:
             raise ScenarioError(issues_from(err)) from None
-    from gcs.planning.planner import plan_scenario
     scn, notes = wind_from.apply(args, parse_scenario(data)) if wind_asked else (parse_scenario(data), [])
     plan, note = _for_vehicle(args, scn)
     return wind_from.noted(plan, notes + [note])
