@@ -16,12 +16,15 @@ import numpy as np
 
 from gcs.errors import InfeasibleError
 from gcs.planning.geometry import Arc, Line, Piece
+from gcs.planning.events import Variation, event_times, excluded, line_rate
 from gcs.planning.graph import Graph, Problem, Reach, Route, build_path, default_horizon, ground_speeds
 from gcs.planning.wind import path_cost
 
 GRID_MIN, GRID_MAX = 64, 4096
 CHUNK = 128
 REFINE_LEVELS, REFINE_POINTS = 4, 17
+SPLIT = REFINE_POINTS - 1  # parts an interval the rate bounds cannot exclude is split into
+TINY = 1e-12  # of the horizon: intervals narrower than this are not split further
 
 
 # --- earliest intercept -----------------------------------------------------------
@@ -67,31 +70,134 @@ def earliest_intercept(prob: Problem, graph: Graph | None = None, check=None) ->
                     whole[clear] = some
         return reach.length - prob.vp * ts, reach
 
-    ts = np.linspace(0.0, horizon, m)
-    k = None
-    for c0 in range(0, m, CHUNK):  # in time order: most intercepts come early in the horizon
-        if check:
-            check("the intercept-time search")
-        gv, *_ = g(ts[c0:c0 + CHUNK])
-        hit = np.flatnonzero(gv <= 0)
-        if hit.size:
-            k = c0 + int(hit[0])
-            break
-    if k is None:
+    found = _certified(prob, graph, horizon, m, g, check)
+    if found is None:
         raise InfeasibleError(_no_intercept_reason(prob, graph, horizon))
-    if k == 0:
+    lo, hi = found
+    if hi == 0:
         return _solve_at(prob, graph, 0.0, g, m, evals)
-    lo, hi = ts[k - 1], ts[k]
     crossed = _crossing(prob, graph, lo, hi, m, evals)
     if crossed is not None:
         return crossed
-    for _ in range(REFINE_LEVELS):
-        sub = np.linspace(lo, hi, REFINE_POINTS)
-        gs, *_ = g(sub)
-        j = int(np.flatnonzero(gs <= 0)[0]) if (gs <= 0).any() else REFINE_POINTS - 1
-        j = max(j, 1)
-        lo, hi = sub[j - 1], sub[j]
     return _refine(prob, graph, lo, hi, g, m, evals)
+
+
+def _certified(prob: Problem, graph: Graph, horizon: float, m: int, g, check=None) -> tuple[float, float] | None:
+    """A bracket (lo, hi] of the earliest T with L(T) <= V_P T: L(hi) <= V_P hi, and
+    L > V_P T proved on [0, lo] (events.py); None when there is none in the horizon.
+
+    The samples are the search grid and every event (where L may jump) after the first
+    time a straight line could reach the target; they are evaluated in time order in
+    chunks. Each interval between samples before the first hit is excluded by the rate
+    bounds (`events.excluded`) or split in SPLIT parts, again and again, until its parts
+    are excluded or one holds a hit (which is then the earliest). The bracket is then
+    narrowed the same way to the grid spacing over SPLIT^REFINE_LEVELS.
+    """
+    start = _straight_reach(prob, horizon)
+    if start is None:
+        return None
+    grid = np.linspace(0.0, horizon, m)
+    ev = event_times(prob, graph, start, horizon)
+    samples = np.unique(np.concatenate([grid[grid >= start], ev, [start]]))
+    if start > 0:  # nothing before `start` can be reached: its first sample bounds nothing before it
+        samples = samples[samples >= start]
+    k_rate, var = line_rate(prob), Variation(prob, graph)
+    width = (horizon / max(m - 1, 1)) / (REFINE_POINTS - 1) ** REFINE_LEVELS
+    tiny = TINY * max(1.0, horizon)
+    prev = None  # (t, L) of the last sample of the previous chunk
+    for c0 in range(0, samples.size, CHUNK):
+        if check:
+            check("the intercept-time search")
+        ts = samples[c0:c0 + CHUNK]
+        gv, reach = g(ts)
+        lengths = reach.length
+        if prev is not None:
+            ts, lengths, gv = np.r_[prev[0], ts], np.r_[prev[1], lengths], np.r_[prev[1] - prob.vp * prev[0], gv]
+        hit = np.flatnonzero(gv <= 0)
+        if prev is None and hit.size and hit[0] == 0:
+            return (0.0, 0.0) if ts[0] == 0 else (max(0.0, ts[0] - tiny), ts[0])
+        end = hit[0] if hit.size else ts.size - 1
+        a, b, la, lb = ts[:end], ts[1:end + 1], lengths[:end], lengths[1:end + 1]
+        ok = excluded(prob.vp, k_rate, a, b, la, lb, var(a, b))
+        for i in np.flatnonzero(~ok):
+            if i == end - 1 and hit.size:
+                break  # the interval ending at the hit: narrowed below
+            inner = _first_hit(prob, var, k_rate, g, a[i], la[i], b[i], lb[i], width, tiny)
+            if inner is not None:
+                return inner
+        if hit.size:
+            return _narrow(prob, var, k_rate, g, ts[end - 1], lengths[end - 1], ts[end], lengths[end], width, tiny)
+        prev = (ts[-1], lengths[-1])
+    return None
+
+
+def _first_hit(prob, var, k_rate, g, a, la, b, lb, width, tiny):
+    """The earliest bracket in (a, b) (both ends with L > V_P T), or None when the
+    interval is proved free of intercepts by splitting it."""
+    if b - a <= tiny:
+        return None  # narrower than rounding decides: a window there cannot be flown
+    ts = np.linspace(a, b, SPLIT + 1)
+    _, reach = g(ts[1:-1])
+    lengths = np.r_[la, reach.length, lb]
+    gv = lengths - prob.vp * ts
+    hit = np.flatnonzero(gv[1:-1] <= 0)
+    end = hit[0] + 1 if hit.size else SPLIT
+    sa, sb, sla, slb = ts[:end], ts[1:end + 1], lengths[:end], lengths[1:end + 1]
+    ok = excluded(prob.vp, k_rate, sa, sb, sla, slb, var(sa, sb))
+    for i in np.flatnonzero(~ok):
+        if i == end - 1 and hit.size:
+            break
+        inner = _first_hit(prob, var, k_rate, g, sa[i], sla[i], sb[i], slb[i], width, tiny)
+        if inner is not None:
+            return inner
+    if hit.size:
+        return _narrow(prob, var, k_rate, g, ts[end - 1], lengths[end - 1], ts[end], lengths[end], width, tiny)
+    return None
+
+
+def _narrow(prob, var, k_rate, g, a, la, b, lb, width, tiny):
+    """(a, b] holds the earliest hit (L(b) <= V_P b, L(a) > V_P a): split it until it is at
+    most `width` wide, keeping the earliest part that is not proved free."""
+    while b - a > width and b - a > tiny:
+        ts = np.linspace(a, b, SPLIT + 1)
+        _, reach = g(ts[1:-1])
+        lengths = np.r_[la, reach.length, lb]
+        gv = lengths - prob.vp * ts
+        hit = np.flatnonzero(gv[1:] <= 0)[0] + 1  # b itself at the latest
+        sa, sb, sla, slb = ts[:hit], ts[1:hit + 1], lengths[:hit], lengths[1:hit + 1]
+        ok = excluded(prob.vp, k_rate, sa, sb, sla, slb, var(sa, sb))
+        for i in np.flatnonzero(~ok[:-1]):
+            inner = _first_hit(prob, var, k_rate, g, sa[i], sla[i], sb[i], slb[i], width, tiny)
+            if inner is not None:
+                return inner
+        a, la, b, lb = ts[hit - 1], lengths[hit - 1], ts[hit], lengths[hit]
+    return a, b
+
+
+def _straight_reach(prob: Problem, horizon: float) -> float | None:
+    """A time a little before the target first comes within the pursuer's fastest ground
+    speed x T of its start (no path is shorter than the straight line, so no intercept is
+    earlier), or None if it never does within the horizon: the first root of
+    (V_T^2 - V^2) t^2 + 2 (P - P0) . V_T t + |P - P0|^2 <= 0."""
+    vg = ground_speeds(prob)[1]
+    wx, wy = prob.tx - prob.x0, prob.ty - prob.y0
+    a = prob.vt ** 2 - vg * vg
+    b = 2 * (wx * prob.tvx + wy * prob.tvy)
+    c = wx * wx + wy * wy
+    if c == 0:
+        return 0.0
+    disc = b * b - 4 * a * c
+    if a < 0:  # the pursuer is faster: reachable from the positive root on
+        t = (-b - math.sqrt(disc)) / (2 * a)
+    elif disc < 0 or (a == 0 and b >= 0) or (a > 0 and b >= 0):
+        return None
+    elif a == 0:
+        t = -c / b
+    else:  # the target comes towards the pursuer and passes: reachable between the roots
+        t = (-b - math.sqrt(disc)) / (2 * a)
+    if t > horizon:
+        return None
+    return max(0.0, t * (1 - 1e-9) - 1e-12 * max(1.0, horizon))
 
 
 def _solve_at(prob, graph, t, g, m, evals) -> Solution:
