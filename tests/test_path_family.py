@@ -95,3 +95,41 @@ def test_close_target_on_the_ellipsoid_and_in_tour_mode():
     assert plan.intercept.time_s == pytest.approx(1.00665 * 150 / 4, rel=1e-3)
     tour = plan_scenario({**scenario(0.3, 0.9, 90, 0.5), "mode": "tour"})
     assert tour.route == "RLS+S_T" and tour.intercept.time_s == pytest.approx(1.00665, abs=1e-5)
+
+
+def test_touching_direction_matches_a_brute_force_over_the_whole_circle():
+    """A small airspace in the way, at random: the planner's minimum-radius turn touching it
+    is no worse than the best single tangent circle over every touching direction (a 1-degree
+    scan of the whole circle, then golden section about its best)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from gcs.errors import InfeasibleError
+    from gcs.planning.graph import Obstacle, Problem
+    from gcs.planning.search import earliest_intercept
+    from gcs.planning.turns import tangent_circle
+
+    rng = random.Random(27)
+    for _ in range(2):
+        ax, ay, ar = rng.uniform(2.5, 3.5), rng.uniform(-0.3, 0.3), rng.uniform(0.1, 0.4)
+        tx, ty, heading, speed = rng.uniform(5, 7), rng.uniform(-0.6, 0.6), rng.uniform(0, 360), rng.uniform(0.2, 1.0)
+        plan = plan_scenario({**scenario(tx, ty, heading, speed, [(ax, ay, ar)]), "safety_margin": 0})
+        assert plan.verification.ok
+        prob = Problem(0, 0, 0, V, R, tx, ty, *target(tx, ty, heading, speed)[2:], [Obstacle(ax, ay, R, ar, "a", ar)])
+
+        def with_circle(psi):
+            try:
+                return earliest_intercept(replace(prob, turns=[tangent_circle((ax, ay, ar, None), R, psi, "a", 0)])).time
+            except InfeasibleError:
+                return math.inf
+
+        grid = np.radians(np.arange(0, 360, 1.0))
+        best = min(grid, key=with_circle)
+        a, b = best - math.radians(1), best + math.radians(1)
+        g = (math.sqrt(5) - 1) / 2
+        for _ in range(30):
+            c, d = b - g * (b - a), a + g * (b - a)
+            a, b = (a, d) if with_circle(c) < with_circle(d) else (c, b)
+        brute = min(with_circle((a + b) / 2), earliest_intercept(prob).time)
+        assert plan.intercept.time_s <= brute * (1 + 1e-6), (plan.intercept.time_s, brute)

@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import math
 
-from gcs.planning.geometry import Arc
+from gcs.planning.geometry import Arc, Circle, Line, tangent_circles, tangent_to_point
 from gcs.planning.graph import Obstacle
 from gcs.planning.polygon import TWO_PI, PolygonZone
 
 SPREAD = 4
 STEPS = (math.pi / 16, math.pi / 64)
+SCAN = 64  # touching directions over the whole circle bracketing the local optimum (best_direction)
+GOLDEN = 60  # golden-section steps in the bracket: to about 1e-12 rad
 
 
 def corner_circles(zone: PolygonZone, index: int, rho: float) -> list[Obstacle]:
@@ -48,14 +50,15 @@ def tangent_circle(about: tuple, rho: float, psi: float, name: str, zone: int) -
     return Obstacle(x - k * math.cos(psi), y - k * math.sin(psi), rho, rc, name, 0.0, zone, about)
 
 
-def small_arcs(prob, graph, pieces) -> list[tuple[Obstacle, tuple, float]]:
+def small_arcs(prob, graph, pieces) -> list[tuple[Obstacle, tuple, float, int]]:
     """The arcs of a path on circles about clearance circles smaller than the circle: per
-    arc its circle's obstacle, the clearance circle it turns about, and the direction from
-    the circle's centre to the arc's middle (where a tangent circle would touch)."""
+    arc its circle's obstacle, the clearance circle it turns about, the direction from
+    the circle's centre to the arc's middle (where a tangent circle would touch), and the
+    arc's index in `pieces`."""
     index = {c: k for k, c in enumerate(graph.circles)}
     n = len(prob.obstacles)
     out = []
-    for p in pieces:
+    for i, p in enumerate(pieces):
         k = index.get(p.circle) if isinstance(p, Arc) else None
         if k is None or k < 2 or p.sweep <= 0:
             continue
@@ -63,16 +66,19 @@ def small_arcs(prob, graph, pieces) -> list[tuple[Obstacle, tuple, float]]:
         o = prob.obstacles[j] if j < n else prob.turns[j - n]
         about = o.about if o.about is not None else (o.cx, o.cy, o.rc, None)
         if about[2] < o.rho * (1 - 1e-9):
-            out.append((o, about, p.phi0 + p.circle.d * p.sweep / 2))
+            out.append((o, about, p.phi0 + p.circle.d * p.sweep / 2, i))
     return out
 
 
 def more_circles(prob, graph, pieces, step: float) -> list[Obstacle]:
     """Tangent circles about each small clearance circle the path turns around, at the
-    touching directions `candidates` gives about the middle of the path's arc there."""
+    touching directions `candidates` gives about the middle of the path's arc there, and
+    at the best touching direction over the whole circle for the path's neighbouring
+    pieces (`best_direction`)."""
     out = []
-    for o, about, psi0 in small_arcs(prob, graph, pieces):
-        for psi in candidates(psi0, step, about[3]):
+    for o, about, psi0, i in small_arcs(prob, graph, pieces):
+        best = best_direction(prob, pieces, i, about, o.rho)
+        for psi in candidates(psi0, step, about[3]) + ([] if best is None else [best]):
             out.append(tangent_circle(about, o.rho, psi, o.name, o.zone if o.zone >= 0 else
                                       prob.obstacles.index(o)))
     return out
@@ -86,3 +92,65 @@ def candidates(psi0: float, step: float, cone: tuple[float, float] | None) -> li
     lo, width = cone
     kept = [p for p in out if (p - lo) % TWO_PI <= width]
     return kept + [lo, lo + width]
+
+
+def best_direction(prob, pieces, i: int, about: tuple, rho: float) -> float | None:
+    """The touching direction psi minimising the local path through the arc pieces[i]
+    when its circle is replaced by the tangent circle at psi: the circle before it (from
+    where the path joins it), the tangents to and from the new circle, and the circle or
+    meeting point after it (to where the path leaves it, which does not depend on how it
+    was joined) stay; psi ranges over the whole
+    circle (within a polygon corner's normal cone), scanned at SCAN points, then golden
+    section about the best. None when the arc has no line on both sides (C C endings)."""
+    if i < 2 or i + 1 >= len(pieces) or not isinstance(pieces[i - 1], Line) or not isinstance(pieces[i + 1], Line):
+        return None
+    before, arc = pieces[i - 2], pieces[i]
+    if not isinstance(before, Arc):
+        return None
+    after = pieces[i + 2] if i + 2 < len(pieces) else None
+    if after is not None and not isinstance(after, Arc):
+        return None
+    goal = pieces[i + 1].end
+    d = arc.circle.d
+    x, y, rc, cone = about
+    k = rho - rc
+    a = before.circle
+
+    def length(psi: float) -> float:
+        c = Circle(x - k * math.cos(psi), y - k * math.sin(psi), rho, d)
+        t_in = tangent_circles(a, c)
+        if t_in is None:
+            return math.inf
+        total = a.r * a.sweep(before.phi0, a.angle_of(*t_in.start)) + t_in.length
+        t_out = tangent_to_point(c, *goal) if after is None else tangent_circles(c, after.circle)
+        if t_out is None:
+            return math.inf
+        total += rho * c.sweep(c.angle_of(*t_in.end), c.angle_of(*t_out.start)) + t_out.length
+        if after is not None:
+            n = after.circle
+            total += n.r * n.sweep(n.angle_of(*t_out.end), after.phi0 + n.d * after.sweep)
+        return total
+
+    lo, width = (0.0, TWO_PI) if cone is None else cone
+    psis = [lo + width * j / SCAN for j in range(SCAN + (cone is not None))]
+    vals = [length(p) for p in psis]
+    j = min(range(len(vals)), key=vals.__getitem__)
+    if not math.isfinite(vals[j]):
+        return None
+    h = width / SCAN
+    u, v = psis[j] - h, psis[j] + h
+    if cone is not None:
+        u, v = max(u, lo), min(v, lo + width)
+    g = (math.sqrt(5) - 1) / 2
+    p, q = v - g * (v - u), u + g * (v - u)
+    fp, fq = length(p), length(q)
+    for _ in range(GOLDEN):
+        if fp <= fq:
+            v, q, fq = q, p, fp
+            p = v - g * (v - u)
+            fp = length(p)
+        else:
+            u, p, fp = p, q, fq
+            q = u + g * (v - u)
+            fq = length(q)
+    return 0.5 * (u + v)
