@@ -2,8 +2,9 @@
 
 The shortest admissible length L(T) to the target's position at time T comes from the
 tangent graph (graph.py) for many T at once. The earliest T with L(T) <= V_P T is
-bracketed on a grid in time order (L is only piecewise continuous in T), the bracket
-is refined on sub-grids, and the root is polished on the fixed structure found there.
+bracketed on the grid and the events where L can jump (events.py), in time order; every
+interval before the bracket is proved free by the rate bounds or split until it is, the
+bracket is narrowed the same way, and the root is polished on the fixed structure found there.
 Where that structure only becomes admissible inside the bracket (L jumps down), the
 earliest admissible time is bisected and the slack is left to delay.py.
 """
