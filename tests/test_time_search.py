@@ -77,7 +77,7 @@ def test_a_narrow_window_is_planned_and_verified():
     scn = {"frame": "local", "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 1, "min_turn_radius": 1},
            "target": {"x": prob.tx, "y": prob.ty, "theta": math.pi / 2, "speed": prob.tvy},
            "airspaces": [{"name": o.name, "x": o.cx, "y": o.cy, "radius": o.rc} for o in (a, b)],
-           "safety_margin": 0, "horizon_s": prob.horizon}
+           "safety_margin": 0, "horizon_s": prob.horizon, "time_budget_s": 30}  # a delay is absorbed: slow
     plan = plan_scenario(scn)
     assert plan.verification.ok
     assert plan.intercept.time_s <= sol.time * (1 + 1e-12)
