@@ -102,6 +102,16 @@ def goal_circles(graph: Graph) -> np.ndarray:
     return np.unique(graph.node_circle[graph.gnodes])
 
 
+def annulus_entered(prob: Problem, cx, cy, rho) -> np.ndarray:
+    """Whether the target's track (as a whole line) comes within rho + 2R of each centre:
+    the circles a C C ending can leave from at some time."""
+    if prob.vt == 0:
+        return np.zeros(np.shape(cx), dtype=bool)
+    wx, wy = prob.tx - cx, prob.ty - cy
+    miss2 = wx * wx + wy * wy - (wx * prob.tvx + wy * prob.tvy) ** 2 / prob.vt ** 2  # squared closest approach
+    return miss2 <= (rho + 2 * prob.rmin) ** 2 * (1 + 1e-9)
+
+
 def event_times(prob: Problem, graph: Graph, t0: float, t1: float) -> np.ndarray:
     """Sorted distinct times in [t0, t1] at which L(T) may jump (module docstring)."""
     if prob.vt == 0 or t1 < t0:
@@ -111,13 +121,14 @@ def event_times(prob: Problem, graph: Graph, t0: float, t1: float) -> np.ndarray
     ox, oy, orc = _discs(prob)
     lines = _offset_lines(prob)
     out.append(_circle_times(prob, ox, oy, orc, t0, t1))
-    for s in (1.0, -1.0):  # the target at distance m from an edge's line
+    for s in (1.0, -1.0) if lines.size else ():  # the target at distance m from an edge's line
         px, py = lines[:, 0] - s * lines[:, 4] * lines[:, 3], lines[:, 1] + s * lines[:, 4] * lines[:, 2]
         out.append(_line_times(prob, px, py, lines[:, 2], lines[:, 3], t0, t1))
     ks = goal_circles(graph)
     cx, cy, rho, d = graph.cx[ks], graph.cy[ks], graph.cr[ks], graph.cd[ks]
     out.append(_circle_times(prob, cx, cy, rho, t0, t1))
-    out.append(_circle_times(prob, cx, cy, rho + 2 * R, t0, t1))
+    near = annulus_entered(prob, cx, cy, rho)  # the C C events only about these
+    out.append(_circle_times(prob, cx[near], cy[near], rho[near] + 2 * R, t0, t1))
     # the final line grazing a clearance circle: common tangents of (circle, disc), G beyond the disc
     if ox.size and ks.size:
         c_x, c_y, c_r, c_d = (v[:, None] for v in (cx, cy, rho, d))
@@ -158,9 +169,12 @@ def event_times(prob: Problem, graph: Graph, t0: float, t1: float) -> np.ndarray
     ux, uy = -graph.cd[c] * np.sin(phi), graph.cd[c] * np.cos(phi)
     out.append(_line_times(prob, px, py, ux, uy, t0, t1, ahead=True))
     # C C: the second circle's centre Q on the circle (C, rho + R) at those angles
+    cc = np.isin(c, ks[near])
+    c, phi = c[cc], phi[cc]
     big = graph.cr[c] + R
     out.append(_circle_times(prob, graph.cx[c] + big * np.cos(phi), graph.cy[c] + big * np.sin(phi), R, t0, t1))
-    out.append(_second_arc_contacts(prob, cx, cy, rho, ox, oy, orc, lines, t0, t1))
+    if near.any():
+        out.append(_second_arc_contacts(prob, cx[near], cy[near], rho[near], ox, oy, orc, lines, t0, t1))
     t = np.concatenate(out)
     return np.unique(t[np.isfinite(t)])
 
@@ -180,7 +194,7 @@ def _second_arc_contacts(prob, cx, cy, rho, ox, oy, orc, lines, t0, t1) -> np.nd
             with np.errstate(divide="ignore", invalid="ignore"):
                 cos_a = (c_b * c_b + dist * dist - rq[None, :] ** 2) / (2 * c_b * dist)
             ok = (dist > 0) & (np.abs(cos_a) <= 1)
-            a = np.arccos(np.clip(np.nan_to_num(cos_a), -1, 1))
+            a = np.arccos(np.clip(np.where(ok, cos_a, 1.0), -1, 1))
             for s in (1.0, -1.0):
                 ang = (delta + s * a)[ok]
                 qs.append((np.broadcast_to(c_x, ok.shape)[ok] + np.broadcast_to(c_b, ok.shape)[ok] * np.cos(ang),
@@ -226,14 +240,17 @@ class Variation:
     def __init__(self, prob: Problem, graph: Graph):
         ks = goal_circles(graph)
         self.prob = prob
-        self.cx, self.cy, self.rho = graph.cx[ks][:, None], graph.cy[ks][:, None], graph.cr[ks][:, None]
+        # only the circles whose C C annulus the target's track enters at all
+        cx, cy, rho = graph.cx[ks], graph.cy[ks], graph.cr[ks]
+        keep = annulus_entered(prob, cx, cy, rho)
+        self.cx, self.cy, self.rho = cx[keep][:, None], cy[keep][:, None], rho[keep][:, None]
         self.scale = 1.0 if prob.wind is None else 1.0 / ground_speeds(prob)[0] * prob.vp
         self.shift = 0.0 if prob.wind is None else 2.0  # in wind an arc shifted along its circle costs more
 
     def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The largest variation of any C C ending over each interval [a, b] (arrays)."""
         prob, R = self.prob, self.prob.rmin
-        if self.cx.size == 0 or prob.vt == 0:
+        if self.cx.size == 0:
             return np.zeros(np.shape(a))
         ax, ay = prob.target_at(a[None, :])
         bx, by = prob.target_at(b[None, :])
@@ -265,7 +282,7 @@ class Variation:
         d_v = np.abs(second(hi) - second(lo))
         with np.errstate(invalid="ignore", divide="ignore"):
             cos_b = ((ax - self.cx) * (bx - self.cx) + (ay - self.cy) * (by - self.cy)) / (da * db)
-        d_beta = np.arccos(np.clip(np.nan_to_num(cos_b, nan=-1.0), -1.0, 1.0))
+        d_beta = np.arccos(np.clip(np.where(np.isfinite(cos_b), cos_b, -1.0), -1.0, 1.0))
         w = self.scale * (rho * (d_beta + d_gamma) + R * (d_v + self.shift * (d_beta + d_gamma)))
         return np.where(near, w, 0.0).max(axis=0)
 
