@@ -85,3 +85,61 @@ def _clear(x0, y0, th0, r, d, kind, first, second, airspace):
         qx, qy = x1 + d * r * np.sin(th1), y1 - d * r * np.cos(th1)  # the other way's centre
         dist = _arc_distance(cx, cy, qx, qy, r, np.arctan2(y1 - qy, x1 - qx), w / r, -d)
     return ok & (dist >= rc)
+
+
+# --- three pieces: a minimum-radius turn touching a small airspace -------------------
+
+def _segment_distance(ox, oy, px, py, qx, qy):
+    vx, vy = qx - px, qy - py
+    vv = np.maximum(vx * vx + vy * vy, 1e-300)
+    t = np.clip(((ox - px) * vx + (oy - py) * vy) / vv, 0.0, 1.0)
+    return np.hypot(px + t * vx - ox, py + t * vy - oy)
+
+
+def earliest_touching(x0, y0, th0, vp, r, target, airspace, n=3600, steps=2500, horizon=None):
+    """Earliest intercept over C S C S paths whose middle circle (radius r) touches the small
+    clearance circle (cx, cy, rc < r) from outside it, at n touching directions psi: the
+    start turn, the tangent to that circle, an arc on it and the tangent to the meeting
+    point, each solved in closed form; the meeting time on `steps` times over the horizon.
+    Returns (time, resolution): a touching circle's centre moves (r - rc) dpsi between
+    samples, and a tangent path's length at most twice that, so the earliest time is
+    within (r - rc) 2 pi / n / (vp - vt) + the time step of the family's."""
+    tx, ty, vx, vy = target
+    cx, cy, rc = airspace
+    horizon = horizon or 4 * math.pi * r / vp
+    ts = np.linspace(0.0, horizon, steps)
+    gx, gy = tx + vx * ts, ty + vy * ts
+    psi = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    wx, wy = cx - (r - rc) * np.cos(psi), cy - (r - rc) * np.sin(psi)
+    best = math.inf
+    for d0 in (1, -1):
+        sx, sy = x0 - d0 * r * math.sin(th0), y0 + d0 * r * math.cos(th0)
+        for dw in (1, -1):
+            # the directed tangent: p = S + d0 r n(th), q = W + dw r n(th), n(th) = (sin, -cos);
+            # (q - p) . n = 0 gives sin(th - alpha) = (d0 - dw) r / |W - S|
+            dx, dy = wx - sx, wy - sy
+            dist = np.hypot(dx, dy)
+            s = (d0 - dw) * r / np.maximum(dist, 1e-300)
+            ok = np.abs(s) <= 1
+            th = np.arctan2(dy, dx) + np.arcsin(np.clip(s, -1, 1))
+            line1 = dist * np.cos(th - np.arctan2(dy, dx))
+            px, py = sx + d0 * r * np.sin(th), sy - d0 * r * np.cos(th)
+            qx, qy = wx + dw * r * np.sin(th), wy - dw * r * np.cos(th)
+            a0 = math.atan2(y0 - sy, x0 - sx)
+            u1 = np.mod(d0 * (np.arctan2(py - sy, px - sx) - a0), 2 * math.pi)
+            ok &= _arc_distance(cx, cy, sx, sy, r, a0, u1, d0) >= rc
+            ok &= _segment_distance(cx, cy, px, py, qx, qy) >= rc
+            for k in np.flatnonzero(ok):  # per touching direction, every meeting time at once
+                ex, ey = gx - wx[k], gy - wy[k]
+                dg = np.hypot(ex, ey)
+                leg = np.sqrt(np.maximum(dg * dg - r * r, 0.0))
+                th2 = np.arctan2(ey, ex) + dw * np.arctan2(r, leg)
+                fx, fy = wx[k] + dw * r * np.sin(th2), wy[k] - dw * r * np.cos(th2)
+                u2 = np.mod(dw * (np.arctan2(fy - wy[k], fx - wx[k]) - np.arctan2(qy[k] - wy[k], qx[k] - wx[k])),
+                            2 * math.pi)
+                length = r * u1[k] + line1[k] + r * u2 + leg
+                hit = (dg >= r) & (length <= vp * ts) & (_segment_distance(cx, cy, fx, fy, gx, gy) >= rc)
+                if hit.any():
+                    best = min(best, float(ts[np.argmax(hit)]))
+    res = 2 * (r - rc) * (2 * math.pi / n) / (vp - math.hypot(vx, vy)) + horizon / (steps - 1)
+    return best, res

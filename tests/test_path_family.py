@@ -133,3 +133,37 @@ def test_touching_direction_matches_a_brute_force_over_the_whole_circle():
             a, b = (a, d) if with_circle(c) < with_circle(d) else (c, b)
         brute = min(with_circle((a + b) / 2), earliest_intercept(prob).time)
         assert plan.intercept.time_s <= brute * (1 + 1e-6), (plan.intercept.time_s, brute)
+
+
+def test_small_airspace_against_the_brute_force_over_the_whole_family():
+    """One small airspace in the way of a close target: the planner against the brute force
+    over two-piece paths and three-piece paths turning on a minimum-radius circle that
+    touches the airspace (every touching direction): never later than the best of them by
+    more than their resolutions, and equal to it where the plan is of those kinds."""
+    from bruteforce import earliest_touching
+
+    rng = random.Random(7)
+    checked = 0
+    for _ in range(12):
+        ax, ay, ar = rng.uniform(0.8, 2.0), rng.uniform(-0.5, 0.5), rng.uniform(0.1, 0.4)
+        tx, ty = rng.uniform(ax + ar + 0.3, 4.0), rng.uniform(-1.0, 1.0)
+        heading, speed = rng.uniform(0, 360), rng.uniform(0.2, 1.5)
+        tgt = target(tx, ty, heading, speed)
+        two = earliest(0, 0, 0, V, R, tgt, airspace=(ax, ay, ar), n=700)
+        three, res3 = earliest_touching(0, 0, 0, V, R, tgt, (ax, ay, ar), n=1800)
+        brute = min(two, three)
+        if not math.isfinite(brute):
+            continue
+        res = max(resolution(V, speed, R, n=700), res3)
+        plan = plan_scenario({**scenario(tx, ty, heading, speed, [(ax, ay, ar)]), "safety_margin": 0,
+                              "time_budget_s": 60, "allow_no_exit": True})
+        assert plan.verification.ok
+        assert plan.intercept.time_s <= brute + res, (tx, ty, heading, speed, (ax, ay, ar))
+        path = [s for s in plan.segments if s.role != "exit"]
+        arcs = [s for s in path if s.type == "arc" and s.role == "airspace"]
+        covered = len(arcs) <= 1 and not any(s.role == "end-turn" for s in path[2:-2]) and all(
+            abs(math.dist(s.center, (ax, ay)) - (R - ar)) < 1e-9 for s in arcs)
+        if covered:
+            assert plan.intercept.time_s >= brute - res, (tx, ty, heading, speed, (ax, ay, ar))
+        checked += covered
+    assert checked >= 6

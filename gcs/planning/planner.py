@@ -35,7 +35,7 @@ from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.polygon import PolygonZone
-from gcs.planning.turns import STEPS, corner_circles, more_circles
+from gcs.planning.turns import STEPS, corner_circles, more_circles, passing_circles
 from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
@@ -337,6 +337,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
         improved = False
         for _ in range(TURN_ROUNDS):  # again while it helps: the new path may turn about other small circles
             extra = more_circles(prob, graph, sol.pieces, step)
+            if step == STEPS[0]:  # and a first look at the small zones the path passes by
+                extra += passing_circles(prob, graph, sol.pieces)
             if not extra:
                 break
             clock.check("the tangent circles")

@@ -22,12 +22,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from gcs.planning.geometry import Arc, Circle, Line, tangent_circles, tangent_to_point
 from gcs.planning.graph import Obstacle
 from gcs.planning.polygon import TWO_PI, PolygonZone
 
 SPREAD = 4
 STEPS = (math.pi / 16, math.pi / 64)
+RING = 8  # touching directions about a small clearance circle the path passes but does not turn around
 SCAN = 64  # touching directions over the whole circle bracketing the local optimum (best_direction)
 GOLDEN = 60  # golden-section steps in the bracket: to about 1e-12 rad
 
@@ -81,6 +84,29 @@ def more_circles(prob, graph, pieces, step: float) -> list[Obstacle]:
         for psi in candidates(psi0, step, about[3]) + ([] if best is None else [best]):
             out.append(tangent_circle(about, o.rho, psi, o.name, o.zone if o.zone >= 0 else
                                       prob.obstacles.index(o)))
+    return out
+
+
+def passing_circles(prob, graph, pieces) -> list[Obstacle]:
+    """Tangent circles about the small clearance circles the path comes within 2 R_min of
+    without turning around them, at RING directions over the whole circle (a polygon
+    corner's: those within its normal cone, and its ends). A shorter path may turn there
+    although the current one goes elsewhere; once it does, `more_circles` refines it."""
+    turned = {about[:3] for _, about, _, _ in small_arcs(prob, graph, pieces)}
+    pts = [p.at(p.length * k / 16)[:2] for p in pieces for k in range(17)] or [(prob.x0, prob.y0)]
+    xy = np.array(pts)
+    sources = [(o.cx, o.cy, o.rc, None, o.rho, o.name, o.zone if o.zone >= 0 else i)
+               for i, o in enumerate(prob.obstacles) if o.rc < o.rho * (1 - 1e-9)]
+    sources += [(*o.about, o.rho, o.name, o.zone) for o in prob.turns
+                if o.about is not None and o.about[2] < o.rho * (1 - 1e-9) and (o.cx, o.cy) == o.about[:2]]
+    out = []
+    for x, y, rc, cone, rho, name, zone in sources:
+        if (x, y, rc) in turned or np.min(np.hypot(xy[:, 0] - x, xy[:, 1] - y)) > rc + 2 * rho:
+            continue
+        psis = [TWO_PI * k / RING for k in range(RING)]
+        if cone is not None:
+            psis = [p for p in psis if (p - cone[0]) % TWO_PI <= cone[1]] + [cone[0], cone[0] + cone[1]]
+        out += [tangent_circle((x, y, rc, cone), rho, psi, name, zone) for psi in psis]
     return out
 
 
