@@ -349,6 +349,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float,
                 # only an earlier intercept is kept: the zones a path of at most T can come near
                 # (with the slack the ellipsoid correction may need)
                 trial = _near(trial, sol.time * (1 + PRUNE_SLACK), exit_distance)
+            else:  # only an earlier intercept is kept: the search need not look past T
+                trial = replace(trial, horizon=sol.time * (1 + PRUNE_SLACK))
             try:
                 # trial's zones are prob's or fewer (those out of reach of any earlier intercept)
                 found = _solve(trial, Graph(trial, reuse=graph), clock, exit_distance, allow_no_exit)

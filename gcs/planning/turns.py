@@ -88,7 +88,7 @@ def more_circles(prob, graph, pieces, step: float) -> list[Obstacle]:
 
 
 def passing_circles(prob, graph, pieces) -> list[Obstacle]:
-    """Tangent circles about the small clearance circles the path comes within 2 R_min of
+    """Tangent circles about the small clearance circles the path comes within R_min of
     without turning around them, at RING directions over the whole circle (a polygon
     corner's: those within its normal cone, and its ends). A shorter path may turn there
     although the current one goes elsewhere; once it does, `more_circles` refines it."""
@@ -101,7 +101,7 @@ def passing_circles(prob, graph, pieces) -> list[Obstacle]:
                 if o.about is not None and o.about[2] < o.rho * (1 - 1e-9) and (o.cx, o.cy) == o.about[:2]]
     out = []
     for x, y, rc, cone, rho, name, zone in sources:
-        if (x, y, rc) in turned or np.min(np.hypot(xy[:, 0] - x, xy[:, 1] - y)) > rc + 2 * rho:
+        if (x, y, rc) in turned or np.min(np.hypot(xy[:, 0] - x, xy[:, 1] - y)) > rc + rho:
             continue
         psis = [TWO_PI * k / RING for k in range(RING)]
         if cone is not None:
