@@ -97,6 +97,8 @@ def _certified(prob: Problem, graph: Graph, horizon: float, m: int, g, check=Non
     start = _straight_reach(prob, horizon)
     if start is None:
         return None
+    if check:  # every evaluation, splits included, counts against the time budget
+        g = _checked(g, check)
     grid = np.linspace(0.0, horizon, m)
     ev = event_times(prob, graph, start, horizon)
     samples = np.unique(np.concatenate([grid[grid >= start], ev, [start]]))
@@ -107,8 +109,6 @@ def _certified(prob: Problem, graph: Graph, horizon: float, m: int, g, check=Non
     tiny = TINY * max(1.0, horizon)
     prev = None  # (t, L) of the last sample of the previous chunk
     for c0 in range(0, samples.size, CHUNK):
-        if check:
-            check("the intercept-time search")
         ts = samples[c0:c0 + CHUNK]
         gv, reach = g(ts)
         lengths = reach.length
@@ -130,6 +130,13 @@ def _certified(prob: Problem, graph: Graph, horizon: float, m: int, g, check=Non
             return _narrow(prob, var, k_rate, g, ts[end - 1], lengths[end - 1], ts[end], lengths[end], width, tiny)
         prev = (ts[-1], lengths[-1])
     return None
+
+
+def _checked(g, check):
+    def checked(ts):
+        check("the intercept-time search")
+        return g(ts)
+    return checked
 
 
 def _first_hit(prob, var, k_rate, g, a, la, b, lb, width, tiny):
