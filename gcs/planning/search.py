@@ -238,7 +238,9 @@ def _refine(prob: Problem, graph: Graph, lo: float, hi: float, g, m, evals) -> S
     # L - V_P T falls through zero: the root finder wants the rising function
     a, b, fa, fb = illinois(lambda t: -f(t)[0], lo, hi, -f_lo, -f_hi, 1e-14)
     fa, fb = -fa, -fb
-    t = b if abs(fb) <= abs(fa) else a
+    # b is on the side with L <= V_P T; a only where it is as close to a root (not across a jump,
+    # such as an arc's sweep snapping from 2 pi to 0 just before the wrap)
+    t = b if abs(fb) <= abs(fa) or abs(fa) > 1e-9 * max(prob.scale, prob.vp * b) else a
     _, pieces = f(t)
     if pieces is None or not graph.clear.path_clear(pieces) or not graph.end_turn_clear(pieces):
         return _jump(prob, graph, route, lo, hi, f, m, evals)
@@ -311,7 +313,9 @@ def _crossing(prob: Problem, graph: Graph, lo: float, hi: float, m, evals) -> So
     (but its last eps, where rounding decides), so it is the earliest intercept, solved
     exactly. None if there is no such crossing or the pursuer cannot make it.
     """
-    times = sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= hi)
+    # the bracket may end at the leaving time itself, computed as an event (rounding apart)
+    reach = hi + 1e-12 * max(1.0, hi)
+    times = sorted(t for o in prob.obstacles if (t := _leaving(prob, o, lo)) is not None and t <= reach)
     if not times:
         return None
     t = times[0]
