@@ -105,11 +105,14 @@ def goal_circles(graph: Graph) -> np.ndarray:
 def annulus_entered(prob: Problem, cx, cy, rho) -> np.ndarray:
     """Whether the target's track (as a whole line) comes within rho + 2R of each centre:
     the circles a C C ending can leave from at some time."""
-    if prob.vt == 0:
+    vv = prob.tvx * prob.tvx + prob.tvy * prob.tvy
+    if vv == 0:
         return np.zeros(np.shape(cx), dtype=bool)
     wx, wy = prob.tx - cx, prob.ty - cy
-    miss2 = wx * wx + wy * wy - (wx * prob.tvx + wy * prob.tvy) ** 2 / prob.vt ** 2  # squared closest approach
-    return miss2 <= (rho + 2 * prob.rmin) ** 2 * (1 + 1e-9)
+    with np.errstate(invalid="ignore", over="ignore"):
+        miss2 = wx * wx + wy * wy - (wx * prob.tvx + wy * prob.tvy) ** 2 / vv  # squared closest approach
+        far = miss2 > (rho + 2 * prob.rmin) ** 2 * (1 + 1e-9)
+    return ~far  # kept where rounding cannot tell
 
 
 def event_times(prob: Problem, graph: Graph, t0: float, t1: float) -> np.ndarray:
