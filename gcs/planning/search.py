@@ -91,8 +91,9 @@ def _certified(prob: Problem, graph: Graph, horizon: float, m: int, g, check=Non
     time a straight line could reach the target; they are evaluated in time order in
     chunks. Each interval between samples before the first hit is excluded by the rate
     bounds (`events.excluded`) or split in SPLIT parts, again and again, until its parts
-    are excluded or one holds a hit (which is then the earliest). The bracket is then
-    narrowed the same way to the grid spacing over SPLIT^REFINE_LEVELS.
+    are excluded, one holds a hit (which is then the earliest) or they are as narrow as the
+    final bracket. The bracket is then narrowed the same way to the grid spacing over
+    SPLIT^REFINE_LEVELS.
     """
     start = _straight_reach(prob, horizon)
     if start is None:
@@ -142,8 +143,11 @@ def _checked(g, check):
 def _first_hit(prob, var, k_rate, g, a, la, b, lb, width, tiny):
     """The earliest bracket in (a, b) (both ends with L > V_P T), or None when the
     interval is proved free of intercepts by splitting it."""
-    if b - a <= tiny:
-        return None  # narrower than rounding decides: a window there cannot be flown
+    if b - a <= max(width, tiny):
+        # not split below the bracket's resolution: near the C C annulus's outer edge the
+        # variation bound shrinks only as the square root of the width, and splitting on to
+        # rounding level takes hundreds of thousands of evaluations as L - V_P T nears zero
+        return None
     ts = np.linspace(a, b, SPLIT + 1)
     _, reach = g(ts[1:-1])
     lengths = np.r_[la, reach.length, lb]
