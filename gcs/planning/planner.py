@@ -35,7 +35,7 @@ from gcs.scenario import GeoScenario, LocalScenario, parse_scenario
 from gcs.vehicle import VehicleLimits
 from gcs.planning.graph import Graph, Obstacle, Problem
 from gcs.planning.polygon import PolygonZone
-from gcs.planning.turns import STEPS, corner_circles, more_circles
+from gcs.planning.turns import STEPS, corner_circles, more_circles, passing_circles
 from gcs.planning.search import Solution, at_time, default_horizon, earliest_intercept, time_step
 from gcs.planning.delay import absorb
 from gcs.planning.exit_leg import ExitLeg, plan_exit
@@ -355,6 +355,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float, allow_no_
         improved = False
         for _ in range(TURN_ROUNDS):  # again while it helps: the new path may turn about other small circles
             extra = more_circles(prob, graph, sol.pieces, step)
+            if step == STEPS[0]:  # and a first look at the small zones the path passes by
+                extra += passing_circles(prob, graph, sol.pieces)
             if not extra:
                 break
             clock.check("the tangent circles")
@@ -365,6 +367,8 @@ def _solve_turns(prob: Problem, clock: "_Clock", exit_distance: float, allow_no_
                 # only an earlier intercept is kept: the zones a path of at most T can come near
                 # (with the slack the ellipsoid correction may need)
                 trial = _near(trial, sol.time * (1 + PRUNE_SLACK), exit_distance)
+            else:  # only an earlier intercept is kept: the search need not look past T
+                trial = replace(trial, horizon=sol.time * (1 + PRUNE_SLACK))
             try:
                 # trial's zones are prob's or fewer (those out of reach of any earlier intercept)
                 found = _solve(trial, Graph(trial, reuse=graph), clock, exit_distance, allow_no_exit)
