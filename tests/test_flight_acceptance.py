@@ -28,6 +28,7 @@ from pyproj import Geod, Transformer
 from test_mission_plans import PAPER_MARGIN_M, scaled_example
 
 from gcs.mavlink.mission import AIM_LEAD, build_mission
+from gcs.mavlink.profiles import upload_limits
 from gcs.mavlink.session import VehicleSession
 from gcs.planning.planner import plan_scenario
 from gcs.scenario import parse_scenario
@@ -58,13 +59,17 @@ def summary():
               f"clearance {r['clearance_m']:7.1f} m")
 
 
-def _fly(scenario: dict, arc_mode: str, speedup: float, home_amsl_m: float = 0.0, **mock) -> dict:
+def _fly(scenario: dict, arc_mode: str, speedup: float, home_amsl_m: float = 0.0, for_vehicle: bool = False,
+         **mock) -> dict:
     """Fly a mission built on the link: the session measures the mock's EAS2TAS before building.
 
     The mock flies EAS (true airspeed = EAS x the ISA EAS2TAS at its altitude), held at the
     start state at its cruise airspeed until armed, so the ratio is measured there.
+    `for_vehicle` plans for the vehicle's limits at its home elevation, as `gcs upload` does.
     """
-    plan = plan_scenario(parse_scenario(scenario))
+    scn = parse_scenario(scenario)
+    limits = upload_limits("ardupilot-plane", scn.altitude_m(), home_amsl_m=home_amsl_m) if for_vehicle else None
+    plan = plan_scenario(scn, limits=limits)
     p = plan.pursuer
     home = (p.lat, p.lon, home_amsl_m)
     with MockVehicle("udpin:127.0.0.1:0", home=home, heading_deg=p.heading_deg, start_alt_m=p.alt_m,
@@ -206,10 +211,11 @@ def delayed_case(name: str) -> dict:
             "origin": {"lat": 47.0, "lon": 8.0, "alt_m": 100.0}}
 
 
-# The delayed cases meet the issue's 10 m at sea level (over four runs: leaves 1.6-5.4 m, once 11.0 m on
-# a busy machine; turns 0.6-8.6 m) and "leaves" at 1,500 m (1.5-4.6 m). "turns" at 1,500 m is on the
-# limit (5.5-11.2 m): its 100 m circles are commanded 86 m (flown 99.57 m at x1.158 scaling), a
-# shortfall its two whole holding turns add up. Bounded here, not met.
+# The delayed cases are planned for the vehicle's limits at its home elevation, as `gcs upload` plans
+# them (every circle on a radius the vehicle stores at that altitude's scaling). They meet the issue's
+# 10 m at sea level (leaves 2.0-2.2 m, turns 0.7-3.0 m; earlier runs once 11.0 m on a busy machine)
+# and "leaves" at 1,500 m (5.9 m). "turns" at 1,500 m is on the limit (6.1-10.1 m, 0.2-0.34 s late,
+# as "leaves" is there; earlier 5.5-11.2 m with radii that were not storable): bounded here, not met.
 DELAYED_LIMITS_M = {("leaves", 0.0): AT_PLANNED_LIMIT_M, ("leaves", 1500.0): AT_PLANNED_LIMIT_M,
                     ("turns", 0.0): AT_PLANNED_LIMIT_M, ("turns", 1500.0): 15.0}
 
@@ -225,7 +231,7 @@ def test_delayed_case_holds_as_loiters_and_meets_the_target_at_the_planned_time(
     assert mission.items[2] is hold[0] and sum(it.param1 for it in hold) == pytest.approx(
         (plan.segments[0].length / plan.segments[0].radius - AIM_LEAD) / (2 * math.pi), abs=1 / 256)
     assert not any(line.startswith("arc 0") and "waypoints" in line for line in mission.report)
-    r = _fly(scenario, "loiter", speedup=100.0, home_amsl_m=home_amsl_m, l1_period_s=PAPER_L1_PERIOD_S)
+    r = _fly(scenario, "loiter", speedup=100.0, home_amsl_m=home_amsl_m, for_vehicle=True, l1_period_s=PAPER_L1_PERIOD_S)
     summary[f"delayed-{case}/loiter@{home_amsl_m:.0f}m"] = r
     _check(r)
     assert r["at_planned_m"] <= DELAYED_LIMITS_M[case, home_amsl_m], r
