@@ -21,6 +21,16 @@ class VehicleConfig(BaseModel):
                       description="what upload bodies name (letters, digits, . _ -; at most 64)")
     connect: str = Field(description="connection string (gcs.mavlink.endpoint): udpout:, udpin:, udp:, tcp:, serial:")
     description: str = Field("", max_length=200)
+    # The airframe's turn (docs/mavlink.md "Turn deficit"): the operator's measurement, never a client's.
+    turn_gain: float | None = Field(None, ge=0.3, le=1.0, description="lateral acceleration the airframe achieves "
+                                    "over g tan(roll); below 1 loiters are commanded tighter")
+    l1_period_s: float | None = Field(None, ge=1.0, le=60.0, description="the vehicle's NAVL1_PERIOD")
+    roll_limit_deg: float | None = Field(None, ge=5.0, le=89.0, description="the vehicle's ROLL_LIMIT_DEG: "
+                                         "missions with turns needing more bank are refused")
+
+    def airframe(self) -> dict[str, float]:
+        """The airframe options set, by the upload options' names."""
+        return {k: v for k in ("turn_gain", "l1_period_s", "roll_limit_deg") if (v := getattr(self, k)) is not None}
 
     @field_validator("connect")
     @classmethod
@@ -34,7 +44,8 @@ class VehicleConfig(BaseModel):
 
 
 def read_vehicles_file(path: Path) -> list[VehicleConfig]:
-    """`[[vehicle]]` tables (name, connect, description) of a TOML file; ValueError naming the problem."""
+    """`[[vehicle]]` tables (name, connect, description, and the airframe's turn_gain, l1_period_s,
+    roll_limit_deg) of a TOML file; ValueError naming the problem."""
     try:
         doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as err:

@@ -47,13 +47,15 @@ def _options(body_: UploadCreate, settings: Settings) -> UploadOptions:
     return UploadOptions(connect=vehicle.connect, vehicle=vehicle.name, arc_mode=body_.arc_mode, fence=body_.fence,
                          start=body_.start, verify=body_.verify, profile=body_.profile,
                          track_s=min(body_.track_s, settings.max_track_s), timeout_s=settings.link_timeout_s,
-                         connect_timeout_s=settings.connect_timeout_s, deadline_s=settings.upload_deadline_s)
+                         connect_timeout_s=settings.connect_timeout_s, deadline_s=settings.upload_deadline_s,
+                         **vehicle.airframe())
 
 
 def _build(plan: Plan, opts: UploadOptions) -> tuple:
     from gcs.mavlink.session import VehicleSession  # pymavlink: only when uploading
     session = VehicleSession.for_plan(plan, arc_mode=opts.arc_mode, fence=opts.fence, profile=opts.profile,
-                                      lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m)
+                                      lim_bank_deg=opts.lim_bank_deg, home_amsl_m=opts.home_amsl_m,
+                                      **opts.airframe())
     if session.mission.fallbacks and (plan.limits is None or plan.limits.profile != opts.profile):
         # An uploaded plan is kept as it was planned; say how to plan one whose arcs are all loiters.
         session.mission.report.append(

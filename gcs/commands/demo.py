@@ -58,6 +58,9 @@ class DemoOptions:
     speedup: float = DEFAULT_SPEEDUP
     arc_mode: str = "loiter"
     profile: str = "ardupilot-plane"
+    # The airframe's turn (docs/mavlink.md "Turn deficit"), by build_mission's names (turn_gain,
+    # l1_period_s, roll_limit_deg): planned and built for, and the mock flies with that turn gain.
+    airframe: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -190,12 +193,13 @@ def load_demo_scenario(path: Path | None, zones: Path | None = None):
     return scenario
 
 
-def _vehicle_config(plan: Plan, speedup: float) -> dict:
+def _vehicle_config(plan: Plan, speedup: float, airframe: dict[str, float] | None = None) -> dict:
     p = plan.pursuer
     wind = {} if plan.wind is None else dict(wind_mps=plan.wind.speed_mps, wind_from_deg=plan.wind.from_deg)
+    turn = {k: v for k, v in (airframe or {}).items() if k in ("turn_gain", "l1_period_s")}
     return dict(home=(p.lat, p.lon, 0.0), heading_deg=p.heading_deg, start_alt_m=p.alt_m,
                 airspeed_mps=p.speed_mps, turn_radius_m=TURN_HEADROOM * p.min_turn_radius_m,
-                speedup=speedup, **wind)  # the mock flies in the wind the scenario gives
+                speedup=speedup, **wind, **turn)  # the mock flies in the wind the scenario gives, with its airframe
 
 
 def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
@@ -211,7 +215,8 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     bar.update("plan", 0.0)
     t = time.monotonic()
     # for the vehicle flown (home at sea level, as _vehicle_config places it): its arcs are stored loiters
-    limits = upload_limits(opts.profile, scenario.altitude_m())
+    turn = options.turn_limits(opts.airframe, scenario)
+    limits = upload_limits(opts.profile, scenario.altitude_m(), **turn)
     plan = plan_scenario(scenario, limits=limits)
     plan = wind_from.noted(plan, [limits.note()])
     plan_s = time.monotonic() - t
@@ -220,14 +225,14 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
 
     out = Path(opts.out_dir)
     files = {name: out / name for name in FILES}  # write_output makes the directory
-    mission, fence = build_for_export(plan, opts.arc_mode, opts.profile)
+    mission, fence = build_for_export(plan, opts.arc_mode, opts.profile, **opts.airframe)
     write_output(files["plan.json"], plan.model_dump_json(indent=1) + "\n")
     write_output(files["plan.geojson"], json.dumps(plan.geojson, indent=1) + "\n")
     write_output(files["mission.plan"], to_qgc(plan, mission, fence.items))
     write_output(files["mission.waypoints"], to_waypoints(mission))
 
     vehicle = MockVehicle(listen="udpin:127.0.0.1:0", profile=opts.profile,
-                          **_vehicle_config(plan, opts.speedup))
+                          **_vehicle_config(plan, opts.speedup, opts.airframe))
     with SessionWriter(files["session.mcap"]) as log:
         rec = SessionRecorder(log)
         rec.plan(plan)
@@ -236,7 +241,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
         except OSError as err:
             raise LinkError(f"cannot start the mock vehicle on 127.0.0.1: {err}") from None
         upload_opts = UploadOptions(connect=f"udpout:127.0.0.1:{vehicle.port}", arc_mode=opts.arc_mode,
-                                    fence=True, start=True, verify=True, profile=opts.profile)
+                                    fence=True, start=True, verify=True, profile=opts.profile, **opts.airframe)
         try:
             with rec.upload(plan, upload_opts, lambda stage, done, total: bar.update(stage, done / max(1, total)),
                             built=(mission, fence)) as session:
@@ -372,12 +377,13 @@ def register(subparsers) -> None:
     p.add_argument("--speedup", type=options.bounded(1, 1000), default=DEFAULT_SPEEDUP, metavar="K",
                    help=f"simulated seconds per wall second (default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--arc-mode", choices=("loiter", "waypoints"), default="loiter")
+    options.airframe(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     res = run_demo(DemoOptions(out_dir=args.out, scenario=args.scenario, zones=args.zones,
                                speedup=args.speedup,
-                               arc_mode=args.arc_mode))
+                               arc_mode=args.arc_mode, airframe=options.airframe_options(args)))
     print(summary(res))
     return 0 if res.reached else 1

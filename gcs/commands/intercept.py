@@ -66,6 +66,7 @@ def register(sub):
                    help="the vehicle's kind: every plan is made for its limits (arcs on radii it stores as loiters)")
     p.add_argument("--lim-bank", type=options.bounded(0, 89), default=0.0, metavar="DEG",
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
+    options.airframe(p)
     p.add_argument("--abort", choices=ACTIONS, default="loiter",
                    help="on Ctrl-C: loiter clear of every airspace (default), or RTL when the way home is clear")
     p.add_argument("--loiter-radius", type=options.bounded(1.0, 10000.0), default=None, metavar="M",
@@ -145,7 +146,7 @@ def run(args) -> int:
     opts = LoopOptions(min_turn_radius_m=args.turn_radius, speed_mps=args.speed, threshold_m=args.threshold,
                        final_threshold_m=args.final_threshold, min_interval_s=args.min_interval, timeout_s=args.timeout, fence=not args.no_fence,
                        wind=not args.no_wind, abort=args.abort, loiter_radius_m=args.loiter_radius,
-                       profile=args.profile, lim_bank_deg=args.lim_bank)
+                       profile=args.profile, lim_bank_deg=args.lim_bank, **options.airframe_options(args))
     with (SessionWriter(args.log) if args.log else nullcontext()) as log:
         rec = SessionRecorder(log)
         link = MavlinkLink(args.connect, adsb_icao=args.adsb, on_message=rec, upload_deadline_s=args.upload_deadline)

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from gcs.errors import UsageError
+
 
 def _number(text: str) -> float:
     try:
@@ -63,6 +65,43 @@ def connection(text: str) -> str:
     return text
 
 
+def airframe(p: argparse.ArgumentParser, roll_limit: bool = True) -> None:
+    """--turn-gain, --l1-period and --roll-limit: the airframe's turn (docs/mavlink.md "Turn deficit"),
+    for the planner's limits and the mission builder. Unset: a coordinated turn, no roll limit checked.
+    The roll limit is checked on the mission, so commands that build none take only the first two."""
+    p.add_argument("--turn-gain", type=bounded(0.3, 1.0), default=None, metavar="G",
+                   help="lateral acceleration the airframe achieves over g tan(roll), measured in steady turns "
+                        "(e.g. 0.73 for ArduPlane SITL's plane); below 1 loiters are commanded tighter so they "
+                        "settle on the planned circle (default 1)")
+    p.add_argument("--l1-period", type=bounded(1.0, 60.0), default=None, metavar="S",
+                   help="the vehicle's NAVL1_PERIOD, with --turn-gain (default ArduPlane's 17)")
+    if not roll_limit:
+        return
+    p.add_argument("--roll-limit", type=bounded(5.0, 89.0), default=None, metavar="DEG",
+                   help="the vehicle's ROLL_LIMIT_DEG: a turn needing more bank is refused "
+                        "(default: not checked, a warning past 45)")
+
+
+def airframe_options(args) -> dict[str, float]:
+    """The airframe options given, by build_mission's names (turn_gain, l1_period_s, roll_limit_deg)."""
+    given = {"turn_gain": getattr(args, "turn_gain", None), "l1_period_s": getattr(args, "l1_period", None),
+             "roll_limit_deg": getattr(args, "roll_limit", None)}
+    return {k: v for k, v in given.items() if v is not None}
+
+
+def planned_airspeed_mps(scenario) -> float:
+    """The scenario's pursuer speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
+    p = scenario.pursuer
+    return p.speed_mps if hasattr(p, "speed_mps") else p.speed * scenario.unit_m
+
+
+def turn_limits(airframe: dict[str, float], scenario) -> dict[str, float]:
+    """upload_limits' airframe arguments: the turn gain and NAVL1_PERIOD, with the planned true airspeed
+    when the airframe turns short (the limits then carry the loiter widening)."""
+    out = {k: v for k, v in airframe.items() if k in ("turn_gain", "l1_period_s")}
+    return {**out, "speed_mps": planned_airspeed_mps(scenario)} if out.get("turn_gain", 1.0) < 1.0 else out
+
+
 def vehicle_limits(p: argparse.ArgumentParser, default: str | None) -> None:
     """--profile, --lim-bank and --home-amsl: the vehicle a plan is made for (as `gcs upload` takes them)."""
     from gcs.mavlink.profiles import PROFILE_NAMES
@@ -73,12 +112,21 @@ def vehicle_limits(p: argparse.ArgumentParser, default: str | None) -> None:
                    help="the vehicle's NAVL1_LIM_BANK (0 = loiter radii scale with altitude)")
     p.add_argument("--home-amsl", type=finite, default=0.0, metavar="M",
                    help="home elevation above sea level, for the loiter radius scaling")
+    airframe(p, roll_limit=False)  # no mission is built here: the roll limit is checked where one is
 
 
 def limits_for(args, scenario):
-    """The VehicleLimits of args.profile at the scenario's altitude, or None without a profile."""
+    """The VehicleLimits of args.profile at the scenario's altitude, or None without a profile
+    (the airframe options need one: UsageError)."""
+    given = airframe_options(args)
     if getattr(args, "profile", None) is None:
+        if given:
+            flags = {"turn_gain": "--turn-gain", "l1_period_s": "--l1-period"}
+            raise UsageError(f"{' and '.join(flags[k] for k in given)}: the airframe of the vehicle a plan is made for; "
+                             "add --profile ardupilot-plane")
         return None
     from gcs.mavlink.profiles import get_profile
-    prof = get_profile(args.profile, lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl)
-    return prof.limits(scenario.altitude_m())
+    turn = turn_limits(given, scenario)
+    speed = turn.pop("speed_mps", None)
+    prof = get_profile(args.profile, lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl, **turn)
+    return prof.limits(scenario.altitude_m(), speed_mps=speed)

@@ -54,6 +54,7 @@ def register(sub):
                    help="home elevation above sea level, for the airspeed (EAS) and loiter radius scaling "
                         "when the vehicle reports neither its HOME_POSITION nor a measurable airspeed ratio "
                         "(default: sea level)")
+    options.airframe(p)
     p.add_argument("--source-component", type=options.integer(1, 255), default=GCS_COMPONENT, metavar="ID",
                    help="our MAVLink component id (distinct ids let two ground stations share a vehicle)")
     p.add_argument("--track", type=options.bounded(0, 86400), default=0.0, metavar="S",
@@ -70,7 +71,8 @@ def register(sub):
 
 def load_plan(path: str, args) -> Plan:
     """The plan document, or the scenario planned for the vehicle's limits (`--profile`, `--lim-bank`,
-    `--home-amsl`; gcs.mavlink.profiles `upload_limits`) and in its wind with `args.wind_from`."""
+    `--home-amsl`, the airframe's `--turn-gain` and `--l1-period`; gcs.mavlink.profiles `upload_limits`)
+    and in its wind with `args.wind_from`."""
     data = read_json(path)
     wind_asked = args.wind_from is not None
     if isinstance(data, dict) and "segments" in data:
@@ -105,12 +107,13 @@ def _for_vehicle(args, scn) -> tuple[Plan, str]:
     from gcs.mavlink.profiles import get_profile, upload_limits
     from gcs.planning.planner import plan_scenario
     profile, lim_bank, home = args.profile, args.lim_bank, args.home_amsl
-    alt = scn.altitude_m()
-    limits = upload_limits(profile, alt, lim_bank_deg=lim_bank, home_amsl_m=home or 0.0)
+    alt, airframe = scn.altitude_m(), options.airframe_options(args)
+    turn = options.turn_limits(airframe, scn)
+    limits = upload_limits(profile, alt, lim_bank_deg=lim_bank, home_amsl_m=home or 0.0, **turn)
     plan = plan_scenario(scn, limits=limits)
     if lim_bank > 0 or not get_profile(profile).scales_radius():
         return plan, f"{limits.note()} (loiter radii flown as commanded)"
-    build_mission(plan, arc_mode=args.arc_mode, profile=profile, home_amsl_m=home)
+    build_mission(plan, arc_mode=args.arc_mode, profile=profile, home_amsl_m=home, **airframe)
     seen = None
     try:
         with Vehicle.connect(args.connect, timeout_s=args.timeout, source_component=args.source_component) as v:
@@ -120,7 +123,7 @@ def _for_vehicle(args, scn) -> tuple[Plan, str]:
               f"at {home or 0.0:g} m AMSL", file=sys.stderr)
     air, at = airdata.resolve(alt, measured=seen.measured if seen else None,
                               home_position_amsl_m=seen.home_amsl_m if seen else None, home_amsl_m=home)
-    theirs = upload_limits(profile, alt, home_amsl_m=at or 0.0, eas2tas=air.ratio)
+    theirs = upload_limits(profile, alt, home_amsl_m=at or 0.0, eas2tas=air.ratio, **turn)
     if not math.isclose(theirs.loiter_radius_scale, limits.loiter_radius_scale, rel_tol=1e-6):
         limits, plan = theirs, plan_scenario(scn, limits=theirs)
     return plan, f"{limits.note()} (EAS2TAS {air.ratio:.4f}: {air.detail})"
@@ -195,7 +198,7 @@ def run(args) -> int:
                          verify=args.verify, profile=args.profile, track_s=args.track, timeout_s=args.timeout,
                          deadline_s=args.deadline,
                          lim_bank_deg=args.lim_bank, home_amsl_m=args.home_amsl,
-                         source_component=args.source_component)
+                         source_component=args.source_component, **options.airframe_options(args))
     progress = ProgressLine()
     try:
         done = record_upload(log, plan, opts, progress)

@@ -54,6 +54,7 @@ from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_margin, parse_scenario
 from gcs.session import records as rec_models
 from gcs.session.log import location_fix
+from gcs.session.records import AIRFRAME_OPTIONS
 
 
 WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
@@ -123,6 +124,11 @@ class LoopOptions:
     mode: str = "avoid"
     profile: str = "ardupilot-plane"
     lim_bank_deg: float = 0.0
+    # The airframe's turn (docs/mavlink.md "Turn deficit"); None: a coordinated turn, ArduPlane's
+    # NAVL1_PERIOD, no roll limit checked.
+    turn_gain: float | None = None
+    l1_period_s: float | None = None
+    roll_limit_deg: float | None = None
     arc_mode: str = "loiter"
     filter: FilterOptions = field(default_factory=FilterOptions)
     max_target_speed_mps: float = 150.0
@@ -313,12 +319,19 @@ class InterceptLoop:
                 scn[key] = getattr(self.opt, key)
         return scn, t_a, tgt
 
+    def airframe(self) -> dict[str, float]:
+        """The airframe options set, by build_mission's names."""
+        return {k: v for k in AIRFRAME_OPTIONS if (v := getattr(self.opt, k)) is not None}
+
     def _plan(self, scn: dict) -> Plan:
         """Planned for the vehicle's limits at its home elevation and measured airspeed ratio, as
         the mission is built (`replan`): every arc, the wind's enlarged turns included, a stored loiter."""
         parsed = parse_scenario(scn)
+        turn = {k: v for k, v in self.airframe().items() if k != "roll_limit_deg"}
+        if turn.get("turn_gain", 1.0) < 1.0:
+            turn["speed_mps"] = parsed.pursuer.speed_mps  # the planned true airspeed: the loiter widening
         limits = upload_limits(self.opt.profile, parsed.altitude_m(), lim_bank_deg=self.opt.lim_bank_deg,
-                               home_amsl_m=self._home_amsl_m, eas2tas=self._air.ratio if self._air else None)
+                               home_amsl_m=self._home_amsl_m, eas2tas=self._air.ratio if self._air else None, **turn)
         plan = plan_scenario(parsed, limits=limits)
         return plan.model_copy(update={"notes": list(plan.notes or []) + [limits.note()]})
 
@@ -338,7 +351,8 @@ class InterceptLoop:
             self._decided(now, "skip", f"{reason}; planning failed: {err.code}: {err.reason}", {})
             return False
         mission = build_mission(plan, arc_mode=self.opt.arc_mode, profile=self.opt.profile,
-                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m, eas2tas=air)
+                                lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m, eas2tas=air,
+                                **self.airframe())
         if self.rec is not None:
             self.rec.plan(plan)
             self._write("/mission", rec_models.MissionRecord.of(mission))
@@ -464,8 +478,9 @@ class InterceptLoop:
         # ArduPlane flies a loiter radius scaled with altitude (EAS2TAS^2 unless NAVL1_LIM_BANK):
         # commanded so that the circle flown is the one checked, as the mission builder does.
         alt = float(plan.pursuer.alt_m)
+        turn = {k: v for k, v in self.airframe().items() if k != "roll_limit_deg"}
         prof = get_profile(self.opt.profile, lim_bank_deg=self.opt.lim_bank_deg, home_amsl_m=state.home_amsl_m,
-                           eas2tas=mission.eas2tas.ratio if mission.eas2tas else None)
+                           eas2tas=mission.eas2tas.ratio if mission.eas2tas else None, **turn)
         scale = prof.flown_radius(radius, alt, mission.airspeed_mps or va) / radius
         leave = loiter_mission(mission.items[0], where, alt, max(1.0, float(round(radius / scale))), radius,
                                self.opt.profile)
@@ -503,12 +518,13 @@ class InterceptLoop:
 
 
 def options_record(opt: LoopOptions) -> dict:
-    """The options as JSON (a non-finite number as its text: "inf" disables re-planning)."""
+    """The options as JSON (a non-finite number as its text: "inf" disables re-planning; the airframe's
+    options only when set, as older logs have none)."""
     def clean(v):
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items()}
         return str(v) if isinstance(v, float) and not math.isfinite(v) else v
-    return clean(asdict(opt))
+    return clean({k: v for k, v in asdict(opt).items() if not (k in AIRFRAME_OPTIONS and v is None)})
 
 
 def options_from_record(d: dict) -> LoopOptions:

@@ -251,7 +251,8 @@ def get_profile(name: str = "ardupilot-plane", *, lim_bank_deg: float = 0.0,
 
 
 def upload_limits(name: str, alt_rel_m: float, *, lim_bank_deg: float = 0.0, home_amsl_m: float = 0.0,
-                  eas2tas: float | None = None) -> VehicleLimits:
+                  eas2tas: float | None = None, turn_gain: float = 1.0, l1_period_s: float = ARDUPLANE_L1_PERIOD_S,
+                  speed_mps: float | None = None) -> VehicleLimits:
     """The limits a plan made for an upload to this vehicle is planned for (`gcs upload` and
     `gcs demo` with a scenario, the live loop): the profile's loiter radius steps and scaling
     and its storage, so every arc, the wind's enlarged turns included, is a stored loiter.
@@ -259,6 +260,10 @@ def upload_limits(name: str, alt_rel_m: float, *, lim_bank_deg: float = 0.0, hom
     No airspeed bounds: the profile's are ArduPlane's parameter defaults, not the vehicle's
     own AIRSPEED_MIN / AIRSPEED_MAX, so the speed is not refused here; the mission report
     warns when the commanded airspeed is outside them (gcs.mavlink.mission `_speed_report`).
+    With a turn deficit (`turn_gain` < 1) and the planned true airspeed `speed_mps`, circles are
+    planned on the radii stored loiters settle at (`Profile.limits`).
     """
-    limits = get_profile(name, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas).limits(alt_rel_m)
+    prof = get_profile(name, lim_bank_deg=lim_bank_deg, home_amsl_m=home_amsl_m, eas2tas=eas2tas,
+                       turn_gain=turn_gain, l1_period_s=l1_period_s)
+    limits = prof.limits(alt_rel_m, speed_mps=speed_mps)
     return limits.model_copy(update={"airspeed_min_mps": None, "airspeed_max_mps": None})

@@ -110,7 +110,7 @@ class SessionRecorder:
             if built is None:
                 session = VehicleSession.for_plan(plan, arc_mode=opts.arc_mode, fence=opts.fence,
                                                   profile=opts.profile, lim_bank_deg=opts.lim_bank_deg,
-                                                  home_amsl_m=opts.home_amsl_m)
+                                                  home_amsl_m=opts.home_amsl_m, **opts.airframe())
             else:
                 session = VehicleSession(*built)
             session.on_message, session.progress = self, _Progress(self, progress)
