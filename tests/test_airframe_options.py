@@ -195,3 +195,24 @@ def test_an_http_upload_to_a_configured_airframe_commands_its_loiters_tighter(tm
     prof = get_profile(turn_gain=0.73, l1_period_s=15.0)
     assert len(radii["sitl"]) == len(radii["plain"]) >= 2 and radii["sitl"][0] < radii["plain"][0]
     assert prof.widened(radii["sitl"][0], 22.0) == pytest.approx(radii["plain"][0], abs=1.5)
+
+
+def test_the_demo_flies_the_airframe_on_the_mock_with_loiters_commanded_for_it(tmp_path):
+    import os
+
+    from gcs.commands.demo import DemoOptions, ProgressBar, run_demo
+    path = tmp_path / "crossing.json"
+    path.write_text(json.dumps(crossing(MOCK_START)))
+    airframe = {"turn_gain": 0.73, "l1_period_s": 15.0, "roll_limit_deg": 65.0}
+    res = run_demo(DemoOptions(out_dir=tmp_path / "out", scenario=path, speedup=20.0, airframe=airframe),
+                   ProgressBar(open(os.devnull, "w")))
+    assert res.reached and res.upload.verified
+    # The mock's home is at sea level: loiters are scaled by EAS2TAS^2 at 100 m and widened by the turn.
+    m, prof = res.upload.mission, get_profile(eas2tas=res.upload.mission.eas2tas.ratio, **airframe)
+    arcs = [s for s in res.plan.segments if s.type == "arc" and s.role != "exit"]
+    radii = _loiters(m.items)
+    assert len(radii) == len(arcs) >= 2
+    for arc, r in zip(arcs, radii):
+        assert prof.flown_radius(r, 100.0, m.airspeed_mps) == pytest.approx(arc.radius_m, abs=0.6)
+    opts = [r for r in read_session(res.files["session.mcap"]).all("/upload/status") if r.get("state") == "started"]
+    assert {k: opts[-1]["options"][k] for k in airframe} == airframe
