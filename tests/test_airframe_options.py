@@ -216,3 +216,18 @@ def test_the_demo_flies_the_airframe_on_the_mock_with_loiters_commanded_for_it(t
         assert prof.flown_radius(r, 100.0, m.airspeed_mps) == pytest.approx(arc.radius_m, abs=0.6)
     opts = [r for r in read_session(res.files["session.mcap"]).all("/upload/status") if r.get("state") == "started"]
     assert {k: opts[-1]["options"][k] for k in airframe} == airframe
+
+
+def test_export_builds_the_mission_upload_would_send_for_the_airframe(tmp_path, capsys):
+    path = tmp_path / "crossing.json"
+    path.write_text(json.dumps(crossing(MOCK_START)))
+    out = {}
+    for name, extra in (("plain", []), ("airframe", TURN[:4])):
+        assert main(["export", str(path), "-f", "qgc", "-o", str(tmp_path / f"{name}.plan"), *extra]) == 0
+        items = json.loads((tmp_path / f"{name}.plan").read_text())["mission"]["items"]
+        out[name] = [abs(i["params"][2]) for i in items if i.get("command") == 18]
+    # The scenario planned without a vehicle, home at sea level assumed: the 150 m start turn at 22 m/s is
+    # commanded 149 m for the EAS2TAS^2 scaling alone, 142 m once the airframe's widening is added.
+    assert out["plain"][0] == 149.0 and out["airframe"][0] == 142.0
+    assert main(["export", str(path), "-f", "qgc", "-o", str(tmp_path / "x.plan"), *TURN[:4], "--roll-limit", "10"]) == 2
+    assert "ROLL_LIMIT_DEG of 10 deg" in capsys.readouterr().err

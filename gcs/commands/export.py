@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from gcs.commands import options
 from gcs.commands.files import default_stem, write_output
 from gcs.outputs.export import FORMATS, SUFFIX, export_plan
 from gcs.session.inputs import load_input
@@ -21,6 +22,7 @@ def register(subparsers) -> None:
                    help="how mission arcs are encoded (qgc, waypoints)")
     p.add_argument("--profile", choices=("ardupilot-plane", "generic"), default="ardupilot-plane",
                    help="vehicle profile the mission is built for (qgc, waypoints)")
+    options.airframe(p)  # the mission is the one gcs upload would send with the same options
     p.add_argument("--out", "-o", metavar="FILE",
                    help="output file (default: INPUT's name without .plan.json, .json or .mcap, or the "
                         "plan's name when INPUT is -, plus the format's suffix, here; '-' for stdout)")
@@ -30,7 +32,8 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     plan = load_input(args.input).plan
     report: list[str] = []
-    text = export_plan(plan, args.format, arc_mode=args.arc_mode, profile=args.profile, report=report)
+    text = export_plan(plan, args.format, arc_mode=args.arc_mode, profile=args.profile, report=report,
+                       **options.airframe_options(args))
     for line in report:  # zones the vehicle's fence storage cannot hold
         print(f"gcs export: {line}", file=sys.stderr)
     if args.out == "-":
