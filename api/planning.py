@@ -38,16 +38,19 @@ _ERRORS = {cls.__name__: cls for cls in (errors.InfeasibleError, errors.Planning
 def plan_job(data: dict[str, Any], vehicle: dict[str, Any] | None = None) -> tuple[str, Any]:
     """Validate and plan one scenario; never raises a gcs error (returns it instead).
 
-    `vehicle` ({profile, lim_bank_deg, home_amsl_m}) plans for that vehicle's limits.
+    `vehicle` ({profile, lim_bank_deg, home_amsl_m}, and the airframe's turn_gain and l1_period_s when
+    given) plans for that vehicle's limits (with a turn gain below 1, the loiter widening at the
+    pursuer's true airspeed).
     """
     from gcs.mavlink.profiles import get_profile
     from gcs.planning.planner import plan_scenario
     from gcs.scenario import parse_scenario
     try:
         scn = parse_scenario(data)
+        turn = {k: vehicle[k] for k in ("turn_gain", "l1_period_s") if vehicle and vehicle.get(k) is not None}
         limits = None if vehicle is None else get_profile(
             vehicle["profile"], lim_bank_deg=vehicle["lim_bank_deg"],
-            home_amsl_m=vehicle["home_amsl_m"]).limits(scn.altitude_m())
+            home_amsl_m=vehicle["home_amsl_m"], **turn).limits(scn.altitude_m(), speed_mps=_airspeed_mps(scn))
         plan = plan_scenario(scn, limits=limits)
     except errors.ScenarioError as err:
         return "ScenarioError", err.issues
@@ -60,6 +63,12 @@ def plan_job(data: dict[str, Any], vehicle: dict[str, Any] | None = None) -> tup
         log.warning("planner arithmetic failure", exc_info=True)
         return "SolverError", f"numbers out of range for the planner ({type(err).__name__}: {err})"
     return "ok", plan.model_dump(mode="json")
+
+
+def _airspeed_mps(scn) -> float:
+    """The pursuer's speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
+    p = scn.pursuer
+    return p.speed_mps if hasattr(p, "speed_mps") else p.speed * scn.unit_m
 
 
 def _die_with_parent(parent_pid: int) -> None:

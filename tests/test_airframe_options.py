@@ -180,8 +180,17 @@ def test_an_http_upload_to_a_configured_airframe_commands_its_loiters_tighter(tm
             r = c.post("/v1/plans?profile=ardupilot-plane", json=crossing(MOCK_START))
             assert r.status_code == 201, r.text
             pid, radii = r.json()["id"], {}
-            for name in ("plain", "sitl"):
-                up = c.post(f"/v1/plans/{pid}/uploads", json={"vehicle": name})
+            # Planned for the airframe too (query options, as profile's): the loiter widening at 22 m/s.
+            widened = c.post("/v1/plans?profile=ardupilot-plane&turn_gain=0.73&l1_period_s=15", json=crossing(MOCK_START))
+            assert widened.status_code == 201, widened.text
+            limits = c.get(f"/v1/plans/{widened.json()['id']}").json()["limits"]
+            assert limits["loiter_widening_m2"] == pytest.approx(get_profile(turn_gain=0.73, l1_period_s=15.0)
+                                                                 ._widening_m2(22.0))
+            for query, field in (("turn_gain=0.1&profile=ardupilot-plane", "turn_gain"), ("turn_gain=0.73", "turn_gain")):
+                bad = c.post(f"/v1/plans?{query}", json=crossing(MOCK_START))
+                assert bad.status_code == 422 and field in bad.text, bad.text
+            for name, plan_id in (("plain", pid), ("sitl", widened.json()["id"])):
+                up = c.post(f"/v1/plans/{plan_id}/uploads", json={"vehicle": name})
                 assert up.status_code == 202, up.text
                 done = finished(lambda path: c.get(path).json(), up.json()["id"])
                 assert done["state"] == "done", done

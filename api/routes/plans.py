@@ -48,6 +48,11 @@ async def create_plan(
     lim_bank_deg: Annotated[float, Query(ge=0, le=89, description="the vehicle's NAVL1_LIM_BANK")] = 0.0,
     home_amsl_m: Annotated[float, Query(ge=-500, le=9000, description="home elevation, for the loiter "
                                         "radius scaling")] = 0.0,
+    turn_gain: Annotated[float | None, Query(ge=0.3, le=1, description="with profile: the airframe's turn gain "
+                                             "(docs/mavlink.md \"Turn deficit\"); circles on the radii its "
+                                             "loiters settle at")] = None,
+    l1_period_s: Annotated[float | None, Query(ge=1, le=60, description="with turn_gain: the vehicle's "
+                                               "NAVL1_PERIOD")] = None,
 ) -> PlanPublic:
     data: dict[str, Any] = scenario.model_dump(mode="json")
     data.pop("zones", None)  # imported from the raw body below, with its paths in the zone file
@@ -62,8 +67,12 @@ async def create_plan(
         data["time_budget_s"] = min(data["time_budget_s"], settings.max_time_budget_s)  # the default
     if data["time_budget_s"] > settings.max_time_budget_s:
         raise ScenarioError([("time_budget_s", f"at most {settings.max_time_budget_s:g} s on this service")])
+    if profile is None and (turn_gain is not None or l1_period_s is not None):
+        raise ScenarioError([("turn_gain" if turn_gain is not None else "l1_period_s",
+                              "the airframe describes the vehicle a plan is made for: add profile=ardupilot-plane")])
+    airframe = {k: v for k, v in (("turn_gain", turn_gain), ("l1_period_s", l1_period_s)) if v is not None}
     vehicle = {} if profile is None else {"vehicle": {"profile": profile, "lim_bank_deg": lim_bank_deg,
-                                                      "home_amsl_m": home_amsl_m}}
+                                                      "home_amsl_m": home_amsl_m, **airframe}}
     plan = await runner.plan(data, data["time_budget_s"] + settings.plan_grace_s, client=client, **vehicle)
     plan_id = store.new_id()
     # Session file first, then the index row: a plan is listed only once its log exists,
