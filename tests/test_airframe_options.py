@@ -153,6 +153,19 @@ def test_intercept_passes_the_airframe_to_the_loop_and_its_log(tmp_path, monkeyp
     assert options_from_record(rec) == seen["opts"] == LoopOptions(min_turn_radius_m=100.0)
 
 
+def test_the_loop_plans_its_missions_for_the_airframe():
+    from test_live_loop import ScriptedLink
+
+    from gcs.live.loop import InterceptLoop, LoopOptions
+    scn = crossing(MOCK_START)
+    told = InterceptLoop(ScriptedLink(), None, [], LoopOptions(turn_gain=0.73, l1_period_s=15.0, roll_limit_deg=65.0))
+    plain = InterceptLoop(ScriptedLink(), None, [], LoopOptions())
+    assert told.airframe() == {"turn_gain": 0.73, "l1_period_s": 15.0, "roll_limit_deg": 65.0}
+    assert told._plan(scn).limits.loiter_widening_m2 == pytest.approx(
+        get_profile(turn_gain=0.73, l1_period_s=15.0)._widening_m2(22.0))
+    assert plain.airframe() == {} and plain._plan(scn).limits.loiter_widening_m2 == 0.0
+
+
 def test_configured_vehicles_carry_the_airframe_and_refuse_bad_values(tmp_path):
     from api.config import VehicleConfig, read_vehicles_file
     v = VehicleConfig(name="sitl", connect="udpout:127.0.0.1:5760", turn_gain=0.73, l1_period_s=15, roll_limit_deg=65)
