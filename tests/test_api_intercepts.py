@@ -143,3 +143,24 @@ def test_intercepts_are_records_in_the_index_and_survive_a_restart(tmp_path):
         assert (tmp_path / state["log"]).stat().st_size > 0
         assert c.get("/v1/intercepts/nope").status_code == 404
         assert c.post(f"/v1/intercepts/{iid}/abort").status_code == 404  # not running here
+
+
+def test_a_configured_vehicles_airframe_reaches_the_loop(tmp_path):
+    """The turn deficit comes from the service's vehicle entry (never from the request)."""
+    with MockVehicle("udpin:127.0.0.1:0", home=HOME, speedup=1.0) as v:
+        cfg = [{"name": "plane1", "connect": f"udpout:127.0.0.1:{v.port}", "turn_gain": 0.73, "l1_period_s": 15.0}]
+        app = create_app(Settings(data_dir=tmp_path, plan_executor="thread", link_timeout_s=5, vehicles=cfg))
+        with TestClient(app, raise_server_exceptions=False) as c:
+            lat, lon = offset(5000.0, 5000.0)
+            first = {"time": time.time(), "lat": lat, "lon": lon, "sigma_m": 5.0}
+            r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"observation": first},
+                                               "options": {"turn_gain": 0.5}})
+            assert r.status_code == 422 and "turn_gain" in r.text  # not a client's to set
+            r = c.post("/v1/intercepts", json={"vehicle": "plane1", "target": {"observation": first}})
+            assert r.status_code == 201, r.text
+            iid = r.json()["id"]
+            assert c.post(f"/v1/intercepts/{iid}/abort").status_code == 202
+            _events(c, iid)
+    started = next(r for _, _, r in iter_messages(tmp_path / "intercepts" / f"{iid}.mcap", ["/live/status"]))
+    opts = _as_dict(started)["options"]
+    assert opts["turn_gain"] == 0.73 and opts["l1_period_s"] == 15.0 and "roll_limit_deg" not in opts

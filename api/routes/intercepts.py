@@ -150,7 +150,8 @@ def create_intercept(body: InterceptCreate, registry: Registry, settings: Settin
     o = body.options
     opts = LoopOptions(min_turn_radius_m=o.min_turn_radius_m, speed_mps=o.speed_mps, threshold_m=o.threshold_m,
                        final_threshold_m=o.final_threshold_m, min_interval_s=o.min_interval_s, timeout_s=o.timeout_s, fence=o.fence, mode=body.mode,
-                       wind=o.wind, abort=o.abort, loiter_radius_m=o.loiter_radius_m)
+                       wind=o.wind, abort=o.abort, loiter_radius_m=o.loiter_radius_m,
+                       **vehicle.airframe())  # the configured vehicle's, never the client's
     with registry.lock:
         if registry.running() >= MAX_SESSIONS:
             raise TooManyRequestsError(f"{MAX_SESSIONS} interceptions are running; abort one first")
