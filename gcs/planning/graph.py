@@ -155,6 +155,14 @@ class Reach(NamedTuple):
 
 REACH_SAMPLES, REACH_MARGIN = 256, 1.01  # the circles in reach of an admissible path (Graph._in_reach)
 DOMINANCE_FROM = 8  # nodes on a circle: from this many, dominated ones are dropped (Graph._undominated)
+ENDINGS_KEPT = 16  # meeting points whose airspace circles' endings a graph keeps (Graph._fixed_endings)
+
+
+def _joined(first, then):
+    """The _endings of two row ranges, the second after the first, as one."""
+    (ok, line_c, phi_exit), cc = (tuple(np.concatenate(v) for v in zip(first[0], then[0])),
+                                  [c for c in (first[1], then[1]) if c is not None])
+    return (ok, line_c, phi_exit), (tuple(np.concatenate(v) for v in zip(*cc)) if cc else None)
 
 
 def snap_sweep(sw: float) -> float:
@@ -216,7 +224,8 @@ class Graph:
         n_c = len(self.circles)
         obs_of = np.array([-1 if i is None else i for i in self.obstacle_of])
         group = np.arange(n_c) // 2  # the geometric circle: no tangent from a circle to itself
-        a, b = (v.ravel() for v in np.meshgrid(np.arange(2 if base else n_c), np.arange(n_c), indexing="ij"))
+        n_a = 2 if base else n_c
+        a, b = np.repeat(np.arange(n_a), n_c), np.tile(np.arange(n_c), n_a)  # every pair, a major
         keep = (group[b] >= 1) & (group[b] != group[a]) & self.useful[a] & self.useful[b]
         old = None
         if reuse is not None:  # only the tangents touching a circle the other graph lacks are built
@@ -326,7 +335,10 @@ class Graph:
         self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
         self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
         u, e, c = self._relax = self._relaxations()
-        graph = csr_matrix((c, (u, e + 2)), shape=(n_nodes, n_nodes))
+        # one entry per (node, edge) pair: the rows' entries in CSR form directly (no duplicates to sum)
+        by_row = np.argsort(u, kind="stable")
+        indptr = np.r_[0, np.cumsum(np.bincount(u, minlength=n_nodes))]
+        graph = csr_matrix((c[by_row], e[by_row] + 2, indptr), shape=(n_nodes, n_nodes))
         dist = dijkstra(graph, indices=[0, 1], min_only=True)
         pred = np.full(n_nodes, -1, dtype=int)
         v = e + 2
@@ -516,26 +528,13 @@ class Graph:
         if within is not None:  # per circle, the least dist of a node lengths are measured from
             least = np.full(len(self.circles), np.inf)
             np.minimum.at(least, self.node_circle[self.gnodes], self.dist[self.gnodes])
-        cx, cy, r, d = (v[:, None] for v in (self.cx, self.cy, self.cr, self.cd))
-        dx, dy = gx[None, :] - cx, gy[None, :] - cy
-        dist = np.hypot(dx, dy)
-        ok = dist >= r * (1 - 1e-12)
-        ok &= self._goal_rows[:, None]  # the final lines from circles no goal node is on are never used
-        # atan2 of the tangent's legs, not asin(r / dist): near tangency (a meeting point
-        # on a circle) asin loses half the digits, atan2 with (dist - r)(dist + r) none.
-        line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
-        theta = np.arctan2(dy, dx) + np.arctan2(d * r, line)
-        px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
-        rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - self.b_lo[:, None, :], TWO_PI)
-        ok &= ~((rel > 1e-9) & (rel < self.b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
-        gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
-        line_c = line_cost(self.prob.wind, line, theta)
-        if least is not None:
-            ok &= least[:, None] + line_c <= within[None, :]
-        ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
-        if self.prob.exit_turn:
-            ok[ok] = self.turn_clear(gxx[ok], gyy[ok], theta[ok])
-        phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
+        if within is None and gx.size == 1 and len(self.circles) > 2:
+            # the endings of the airspace circles do not depend on the start: once per point
+            (ok, line_c, phi_exit), cc = _joined(self._endings(slice(0, 2), gx, gy, goal=self._goal_rows),
+                                                 self._fixed_endings(gx, gy))
+            ok = ok & self._goal_rows[:, None]
+        else:
+            (ok, line_c, phi_exit), cc = self._endings(slice(None), gx, gy, least, within, self._goal_rows)
 
         nodes = self.gnodes
         if nodes.size == 0:
@@ -544,10 +543,8 @@ class Graph:
         nc = self.node_circle[nodes]
         nphi = self.node_phi[nodes][:, None]
         first = self._first_arcs(nc, nphi, phi_exit, ok)
-        line = line_c
-        total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line[nc], np.inf)
+        total = np.where(first[1], self.dist[nodes][:, None] + first[0] + line_c[nc], np.inf)
         ending = np.zeros(total.shape, dtype=int)
-        cc = self._turn_endings(gx, gy, dist, dx, dy, least, within)
         if cc is not None:  # only the nodes on circles some point is within reach of
             near, phi, second, branch, reach = cc
             sel = np.flatnonzero(np.isin(nc, near))
@@ -562,6 +559,49 @@ class Graph:
         length = np.where(self.clear.points_clear(gx, gy), total[best, cols], np.inf)
         return Reach(length, nodes[best], nc[best], ending[best, cols])
 
+    def _fixed_endings(self, gx, gy):
+        """_endings of the airspace circles (rows 2 on) to one point, kept per point by the graph
+        whose airspace circles these are (`base` for a moved start), so the graphs of the delay
+        search's many start poses compute them once."""
+        owner = self._lent[0] if self._lent is not None else self
+        # the planner may set exit_turn on a problem whose graph it keeps (planner._solve)
+        key = (float(gx[0]), float(gy[0]), self.prob.exit_turn)
+        cache = owner.__dict__.setdefault("_ending_cache", {})
+        if key not in cache:
+            if len(cache) >= ENDINGS_KEPT:
+                cache.clear()
+            cache[key] = owner._endings(slice(2, None), gx, gy, exit_turn=key[2])
+        return cache[key]
+
+    def _endings(self, rows: slice, gx, gy, least=None, within=None, goal=None, exit_turn=None):
+        """The two endings of lengths_to from the circles `rows` to the points: per circle x
+        point whether the final line is admissible (on the `goal` circles only, if given),
+        its cost and the angular position it leaves from; and the C C endings (_turn_endings,
+        None if none)."""
+        cx, cy, r, d = (v[rows, None] for v in (self.cx, self.cy, self.cr, self.cd))
+        b_lo, b_len = self.b_lo[rows], self.b_len[rows]
+        dx, dy = gx[None, :] - cx, gy[None, :] - cy
+        dist = np.hypot(dx, dy)
+        ok = dist >= r * (1 - 1e-12)
+        if goal is not None:  # the final lines from circles no goal node is on are never used
+            ok &= goal[rows, None]
+        # atan2 of the tangent's legs, not asin(r / dist): near tangency (a meeting point
+        # on a circle) asin loses half the digits, atan2 with (dist - r)(dist + r) none.
+        line = np.sqrt(np.maximum((dist - r) * (dist + r), 0.0))
+        theta = np.arctan2(dy, dx) + np.arctan2(d * r, line)
+        px, py = cx + d * r * np.sin(theta), cy - d * r * np.cos(theta)
+        rel = np.mod(np.arctan2(py - cy, px - cx)[..., None] - b_lo[:, None, :], TWO_PI)
+        ok &= ~((rel > 1e-9) & (rel < b_len[:, None, :] - 1e-9)).any(axis=-1)  # starts inside: see _on_blocked
+        gxx, gyy = np.broadcast_to(gx[None, :], ok.shape), np.broadcast_to(gy[None, :], ok.shape)
+        line_c = line_cost(self.prob.wind, line, theta)
+        if least is not None:
+            ok &= least[rows, None] + line_c <= within[None, :]
+        ok[ok] = self.clear.segments_clear(px[ok], py[ok], gxx[ok], gyy[ok])
+        if self.prob.exit_turn if exit_turn is None else exit_turn:
+            ok[ok] = self.turn_clear(gxx[ok], gyy[ok], theta[ok])
+        phi_exit = np.mod(theta - d * (math.pi / 2), TWO_PI)
+        return (ok, line_c, phi_exit), self._turn_endings(gx, gy, dist, dx, dy, rows, least, within)
+
     def _first_arcs(self, nc, nphi, phi, ok, slot=None):
         """Arc lengths from each node along its circle to the angular positions phi
         (per circle x point, or per `slot` of the node's circle), and whether that arc is
@@ -575,18 +615,21 @@ class Graph:
         valid = ok[slot] & arcs_free(self.b_lo[nc][:, None, :], self.b_len[nc][:, None, :], lo, sw)
         return arc_cost(self.prob.wind, self.cr[nc][:, None], nphi + ndir * (math.pi / 2), ndir, sw), valid
 
-    def _turn_endings(self, gx, gy, dist, dx, dy, least=None, within=None):
-        """The C C endings of the circles some point is within reach of: those circles,
+    def _turn_endings(self, gx, gy, dist, dx, dy, rows=slice(None), least=None, within=None):
+        """The C C endings of the circles `rows` (dist, dx, dy are theirs) some point is within
+        reach of: those circles,
         and per circle x point the switch angle, second arc length, branch and
         admissibility; None when no point is within reach of any circle. Endings whose
         `least` dist on the circle plus the second arc exceeds `within` are not admitted
         (lengths_to)."""
         rmin = self.prob.rmin
-        inside = (dist >= self.cr[:, None] * (1 - 1e-12)) & (dist <= self.cr[:, None] + 2 * rmin)
+        cr = self.cr[rows, None]
+        inside = (dist >= cr * (1 - 1e-12)) & (dist <= cr + 2 * rmin)
         near = np.flatnonzero(inside.any(axis=1))
         if near.size == 0:
             return None
         inside, dist, dx, dy = inside[near], dist[near], dx[near], dy[near]
+        near = near + (rows.start or 0)
         cx, cy, r, d = (v[near][:, None] for v in (self.cx, self.cy, self.cr, self.cd))
         big = r + rmin
         with np.errstate(divide="ignore", invalid="ignore"):
