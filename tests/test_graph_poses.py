@@ -78,3 +78,24 @@ def test_a_changed_exit_turn_is_not_answered_from_endings_kept_without_it():
         assert same(after, graph.lengths_to(px, py, FRESH))
         changed += not same(before, after)
     assert changed > 0
+
+
+def test_where_every_line_leaves_a_start_circle_the_costs_are_scipys_dijkstra():
+    """One airspace (or none within reach of another): Graph._dijkstra takes each node's one
+    step instead of searching; the costs must be the search's to the bit (the predecessors
+    follow from them)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = random.Random(8)
+    one_step = 0
+    for i in range(80):
+        prob = random_problem(rng, "tour" if i % 2 else "avoid")
+        del prob.obstacles[1 + (i % 3 == 0):]  # one airspace, some with a second
+        for g in (Graph(prob), Graph(Problem(**{**prob.__dict__, "theta0": prob.theta0 + 1.0}), base=Graph(prob))):
+            u, e, c = g._relax
+            n = len(g.node_circle)
+            searched = dijkstra(csr_matrix((c, (u, e + 2)), shape=(n, n)), indices=[0, 1], min_only=True)
+            assert np.array_equal(g.dist, searched)
+            one_step += bool(u.size) and u.max() < 2
+    assert one_step > 60

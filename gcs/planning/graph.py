@@ -335,11 +335,18 @@ class Graph:
         self.node_circle = np.array([0, 1] + [e.b for e in self.edges], dtype=int)
         self.node_phi = np.array(phi0 + [e.phi_entry for e in self.edges])
         u, e, c = self._relax = self._relaxations()
-        # one entry per (node, edge) pair: the rows' entries in CSR form directly (no duplicates to sum)
-        by_row = np.argsort(u, kind="stable")
-        indptr = np.r_[0, np.cumsum(np.bincount(u, minlength=n_nodes))]
-        graph = csr_matrix((c[by_row], e[by_row] + 2, indptr), shape=(n_nodes, n_nodes))
-        dist = dijkstra(graph, indices=[0, 1], min_only=True)
+        if u.size == 0 or u.max() < 2:
+            # every line leaves a start circle (one airspace, or no line reaches another's circle):
+            # a node's cost is that of the one step to it, as Dijkstra finds it (0 + c)
+            dist = np.full(n_nodes, np.inf)
+            dist[:2] = 0.0
+            np.minimum.at(dist, e + 2, c)
+        else:
+            # one entry per (node, edge) pair: the rows' entries in CSR form directly (no duplicates to sum)
+            by_row = np.argsort(u, kind="stable")
+            indptr = np.r_[0, np.cumsum(np.bincount(u, minlength=n_nodes))]
+            graph = csr_matrix((c[by_row], e[by_row] + 2, indptr), shape=(n_nodes, n_nodes))
+            dist = dijkstra(graph, indices=[0, 1], min_only=True)
         pred = np.full(n_nodes, -1, dtype=int)
         v = e + 2
         tight = (dist[u] + c == dist[v]) & np.isfinite(dist[v])
