@@ -412,11 +412,13 @@ class Graph:
             return self._pairs(np.arange(len(self.node_circle)))
         base, moved = self._lent
         bu, be, bc = base._relax
-        node = np.r_[-1, -1, np.where(moved >= 0, moved + 2, -1)]  # base's node index -> this graph's
+        node = np.concatenate(([-1, -1], np.where(moved >= 0, moved + 2, -1)))  # base's node index -> this graph's
         keep = (node[bu] >= 0) & (moved[be] >= 0)
-        fresh = np.r_[0, 1, 2 + np.flatnonzero(self.e_a < 2)]
+        fresh = np.concatenate(([0, 1], 2 + np.flatnonzero(self.e_a < 2)))
         u, e, c = self._pairs(fresh)
-        return np.r_[u, node[bu[keep]]], np.r_[e, moved[be[keep]]], np.r_[c, bc[keep]]
+        # (np.concatenate rather than np.r_: this runs for every pose of the delay search)
+        return (np.concatenate((u, node[bu[keep]])), np.concatenate((e, moved[be[keep]])),
+                np.concatenate((c, bc[keep])))
 
     def _pairs(self, rows: np.ndarray, chunk: int = 1 << 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """_relaxations for the nodes `rows`, a few circles at a time (about `chunk` pairs
@@ -426,11 +428,12 @@ class Graph:
         edges = np.argsort(self.e_a, kind="stable")
         n_in = np.bincount(self.node_circle[rows], minlength=n_c)
         n_out = np.bincount(self.e_a, minlength=n_c)
-        in0, out0 = np.r_[0, np.cumsum(n_in)[:-1]], np.r_[0, np.cumsum(n_out)[:-1]]
+        in0, out0 = np.concatenate(([0], np.cumsum(n_in)[:-1])), np.concatenate(([0], np.cumsum(n_out)[:-1]))
         per = n_in * n_out
         ends = np.cumsum(per)
         step = max(1, chunk // max(1, self.b_lo.shape[1]))
-        cuts = np.unique(np.r_[0, np.searchsorted(ends, np.arange(step, ends[-1] if n_c else 0, step)), n_c])
+        cuts = np.unique(np.concatenate(([0], np.searchsorted(ends, np.arange(step, ends[-1] if n_c else 0, step)),
+                                         [n_c])))
         wind = self.prob.wind
         if wind is not None:
             node_integral = wind.course_integral(self.node_phi + self.cd[self.node_circle] * (math.pi / 2))
