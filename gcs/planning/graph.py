@@ -471,6 +471,8 @@ class Graph:
         Only circles with many nodes are examined (the savings are there), in still air."""
         if self.prob.wind is not None:  # arcs then cost by their courses, not their lengths: not used
             return nodes
+        if nodes.size < DOMINANCE_FROM or np.bincount(self.node_circle[nodes]).max() < DOMINANCE_FROM:
+            return nodes  # no circle has that many (most graphs of the delay search's poses)
         keep = np.ones(nodes.size, dtype=bool)
         nc = self.node_circle[nodes]
         order = np.argsort(nc, kind="stable")
