@@ -88,6 +88,44 @@ def delayed_table(repeat: int) -> None:
         its = f"{plan.solver.nlp.iterations}/{other.solver.nlp.iterations}"
         print(f"{name:12} {plan.route:16} {t_d * 1e3:10.2f} {t_u * 1e3:13.2f} {t_d / t_u:6.2f} {c_d / c_u:10.2f} "
               f"{its:>9}")
+        if name == "loops":
+            delay_search_parts(slow, repeat)
+
+
+def delay_search_parts(data: dict, repeat: int) -> None:
+    """Where a delayed plan's CPU time goes: the graphs built from poses on the start turn
+    and their lengths_to calls, against the whole plan (the graph methods timed in place)."""
+    from gcs.planning.graph import Graph
+    scn = parse_scenario(data)
+    plan_scenario(scn)  # warm
+    spent = {"graphs": 0.0, "lengths": 0.0, "n": 0}
+    build, measure = Graph.__init__, Graph.lengths_to
+
+    def built(self, *args, **kwargs):
+        t0 = time.process_time()
+        build(self, *args, **kwargs)
+        if kwargs.get("base") is not None:
+            spent["graphs"] += time.process_time() - t0
+            spent["n"] += 1
+
+    def measured(self, *args, **kwargs):
+        t0 = time.process_time()
+        out = measure(self, *args, **kwargs)
+        if self._lent is not None:  # a graph from a moved start
+            spent["lengths"] += time.process_time() - t0
+        return out
+
+    Graph.__init__, Graph.lengths_to = built, measured
+    try:
+        t0 = time.process_time()
+        for _ in range(repeat):
+            plan_scenario(scn)
+        whole = (time.process_time() - t0) / repeat
+    finally:
+        Graph.__init__, Graph.lengths_to = build, measure
+    n = spent["n"] / repeat
+    print(f"  CPU per plan {whole * 1e3:.1f} ms (timed in place, means of {repeat}): {n:.0f} graphs from start-turn "
+          f"poses {spent['graphs'] / repeat * 1e3:.1f} ms, their lengths_to {spent['lengths'] / repeat * 1e3:.1f} ms")
 
 
 def windy(data: dict, ratio: float, from_deg: float) -> dict:
