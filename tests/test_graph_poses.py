@@ -3,7 +3,8 @@
 The final lines and C C endings from the airspace circles to a meeting point do not depend
 on the start pose, so a graph keeps them per point (Graph._fixed_endings), shared with the
 graphs built on it from other poses. What lengths_to gives from them must be exactly what
-it measures afresh: the same lengths, nodes, circles and endings, to the last bit.
+it measures afresh, and what a graph built from nothing at that pose gives: the same
+lengths, nodes, circles and endings, to the last bit.
 """
 import math
 import random
@@ -50,12 +51,15 @@ def test_kept_endings_give_exactly_the_lengths_measured_afresh_from_random_poses
                 phi = c.angle_of(prob.x0, prob.y0) + d * rng.uniform(0, 2 * math.pi)
                 x, y = c.point(phi)
                 sub = Problem(**{**prob.__dict__, "x0": x, "y0": y, "theta0": c.heading_at(phi)})
+                alone = Graph(sub)  # built from nothing (everything is within the horizon's reach)
                 for g in (base, Graph(sub, base=base)):
                     for gx, gy in points:
                         px, py = np.array([gx]), np.array([gy])
                         kept = g.lengths_to(px, py)
                         assert same(kept, g.lengths_to(px, py))  # and once more from what was kept
                         assert same(kept, g.lengths_to(px, py, FRESH))
+                        if g is not base:
+                            assert same(kept, alone.lengths_to(px, py, FRESH))
                         compared += 1
                         finite += bool(np.isfinite(kept.length[0]))
     assert compared == 60 * 2 * 4 * 2 * 6
