@@ -11,6 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from gcs.errors import LinkError
+from gcs.vehicle import L1Period, RollLimit, TurnGain, airframe_of
 
 
 class VehicleConfig(BaseModel):
@@ -22,15 +23,13 @@ class VehicleConfig(BaseModel):
     connect: str = Field(description="connection string (gcs.mavlink.endpoint): udpout:, udpin:, udp:, tcp:, serial:")
     description: str = Field("", max_length=200)
     # The airframe's turn (docs/mavlink.md "Turn deficit"): the operator's measurement, never a client's.
-    turn_gain: float | None = Field(None, ge=0.3, le=1.0, description="lateral acceleration the airframe achieves "
-                                    "over g tan(roll); below 1 loiters are commanded tighter")
-    l1_period_s: float | None = Field(None, ge=1.0, le=60.0, description="the vehicle's NAVL1_PERIOD")
-    roll_limit_deg: float | None = Field(None, ge=5.0, le=89.0, description="the vehicle's ROLL_LIMIT_DEG: "
-                                         "missions with turns needing more bank are refused")
+    turn_gain: TurnGain = None
+    l1_period_s: L1Period = None
+    roll_limit_deg: RollLimit = None
 
     def airframe(self) -> dict[str, float]:
         """The airframe options set, by the upload options' names."""
-        return {k: v for k in ("turn_gain", "l1_period_s", "roll_limit_deg") if (v := getattr(self, k)) is not None}
+        return airframe_of(self)
 
     @field_validator("connect")
     @classmethod

@@ -7,8 +7,24 @@ MAVLink. None in a field means "no limit known".
 from __future__ import annotations
 
 import math
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
+
+# The airframe's turn (docs/mavlink.md "Turn deficit"), as the operator measured it; unset: a
+# coordinated turn, ArduPlane's NAVL1_PERIOD, no roll limit checked. One declaration for every
+# model that carries them (upload options, a configured vehicle).
+AIRFRAME_OPTIONS = ("turn_gain", "l1_period_s", "roll_limit_deg")  # build_mission's names
+TurnGain = Annotated[float | None, Field(ge=0.3, le=1.0, description="lateral acceleration the airframe achieves "
+                                         "over g tan(roll) (measured); below 1 loiters are commanded tighter")]
+L1Period = Annotated[float | None, Field(ge=1.0, le=60.0, description="the vehicle's NAVL1_PERIOD")]
+RollLimit = Annotated[float | None, Field(ge=5.0, le=89.0, description="the vehicle's ROLL_LIMIT_DEG: missions "
+                                          "with turns needing more bank are refused")]
+
+
+def airframe_of(options: Any) -> dict[str, float]:
+    """The airframe options set on `options` (any object with those attributes), by build_mission's names."""
+    return {k: v for k in AIRFRAME_OPTIONS if (v := getattr(options, k)) is not None}
 
 
 class RadiusStep(BaseModel):

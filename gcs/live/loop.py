@@ -54,7 +54,7 @@ from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_margin, parse_scenario
 from gcs.session import records as rec_models
 from gcs.session.log import location_fix
-from gcs.session.records import AIRFRAME_OPTIONS
+from gcs.vehicle import AIRFRAME_OPTIONS, airframe_of
 
 
 WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
@@ -321,7 +321,7 @@ class InterceptLoop:
 
     def airframe(self) -> dict[str, float]:
         """The airframe options set, by build_mission's names."""
-        return {k: v for k in AIRFRAME_OPTIONS if (v := getattr(self.opt, k)) is not None}
+        return airframe_of(self.opt)
 
     def _plan(self, scn: dict) -> Plan:
         """Planned for the vehicle's limits at its home elevation and measured airspeed ratio, as

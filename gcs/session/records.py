@@ -15,6 +15,7 @@ from gcs.mavlink.items import MissionItem
 from gcs.mavlink.mission import Mission
 from gcs.plan import Plan
 from gcs.scenario import Scenario
+from gcs.vehicle import L1Period, RollLimit, TurnGain, airframe_of
 
 
 class Record(BaseModel):
@@ -94,7 +95,6 @@ class LocationFix(Record):
 
 
 # --- uploads ----------------------------------------------------------------------------
-AIRFRAME_OPTIONS = ("turn_gain", "l1_period_s", "roll_limit_deg")  # build_mission's names for the airframe's turn
 
 class UploadOptions(Record):
     """What an upload does: where to, how the mission is built, what follows the transfer."""
@@ -115,17 +115,14 @@ class UploadOptions(Record):
     home_amsl_m: float | None = Field(None, description="home elevation above sea level (mission builder; "
                                       "the vehicle's HOME_POSITION wins; unset: sea level unless the vehicle says)")
     source_component: int = Field(190, description="our MAVLink component id")
-    # The airframe's turn (docs/mavlink.md "Turn deficit"), for the planner's limits and the builder;
-    # unset: a coordinated turn, ArduPlane's NAVL1_PERIOD, no roll limit checked.
-    turn_gain: float | None = Field(None, ge=0.3, le=1.0, description="lateral acceleration the airframe achieves "
-                                    "over g tan(roll) (measured); below 1 loiters are commanded tighter")
-    l1_period_s: float | None = Field(None, ge=1.0, le=60.0, description="the vehicle's NAVL1_PERIOD")
-    roll_limit_deg: float | None = Field(None, ge=5.0, le=89.0, description="the vehicle's ROLL_LIMIT_DEG: "
-                                         "turns needing more bank are refused")
+    # The airframe's turn (docs/mavlink.md "Turn deficit"), for the planner's limits and the builder.
+    turn_gain: TurnGain = None
+    l1_period_s: L1Period = None
+    roll_limit_deg: RollLimit = None
 
     def airframe(self) -> dict[str, float]:
         """The airframe options that are set, as build_mission takes them."""
-        return {k: v for k in AIRFRAME_OPTIONS if (v := getattr(self, k)) is not None}
+        return airframe_of(self)
 
 
 class UploadStarted(Record):
