@@ -101,14 +101,9 @@ def test_touching_direction_matches_a_brute_force_over_the_whole_circle():
     """A small airspace in the way, at random: the planner's minimum-radius turn touching it
     is no worse than the best single tangent circle over every touching direction (a 1-degree
     scan of the whole circle, then golden section about its best)."""
-    from dataclasses import replace
-
-    import numpy as np
-
-    from gcs.errors import InfeasibleError
     from gcs.planning.graph import Obstacle, Problem
     from gcs.planning.search import earliest_intercept
-    from gcs.planning.turns import tangent_circle
+    from touching import best_touching
 
     rng = random.Random(27)
     for _ in range(2):
@@ -117,21 +112,7 @@ def test_touching_direction_matches_a_brute_force_over_the_whole_circle():
         plan = plan_scenario({**scenario(tx, ty, heading, speed, [(ax, ay, ar)]), "safety_margin": 0})
         assert plan.verification.ok
         prob = Problem(0, 0, 0, V, R, tx, ty, *target(tx, ty, heading, speed)[2:], [Obstacle(ax, ay, R, ar, "a", ar)])
-
-        def with_circle(psi):
-            try:
-                return earliest_intercept(replace(prob, turns=[tangent_circle((ax, ay, ar, None), R, psi, "a", 0)])).time
-            except InfeasibleError:
-                return math.inf
-
-        grid = np.radians(np.arange(0, 360, 1.0))
-        best = min(grid, key=with_circle)
-        a, b = best - math.radians(1), best + math.radians(1)
-        g = (math.sqrt(5) - 1) / 2
-        for _ in range(30):
-            c, d = b - g * (b - a), a + g * (b - a)
-            a, b = (a, d) if with_circle(c) < with_circle(d) else (c, b)
-        brute = min(with_circle((a + b) / 2), earliest_intercept(prob).time)
+        brute = min(best_touching(prob, (ax, ay, ar, None), R, "a"), earliest_intercept(prob).time)
         assert plan.intercept.time_s <= brute * (1 + 1e-6), (plan.intercept.time_s, brute)
 
 

@@ -1,7 +1,6 @@
 """Planning around polygon airspaces, and minimum-radius circles tangent to small ones."""
 import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,12 +14,12 @@ from gcs.planning.graph import Obstacle, Problem
 from gcs.planning.planner import _projected_polygon, plan_scenario
 from gcs.planning.polygon import PolygonSet, PolygonZone
 from gcs.planning.search import earliest_intercept
-from gcs.planning.turns import tangent_circle
 from gcs.planning.verify import polygon_distance, verify
 from gcs.scenario import LatLon
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 from zones_scale import field  # noqa: E402
+from touching import best_touching  # noqa: E402
 
 PURSUER = {"x": 0, "y": 0, "theta": 0, "speed": 5, "min_turn_radius": 1}
 
@@ -157,21 +156,7 @@ def test_tangent_circle_beats_the_centred_circle_and_matches_a_brute_force():
     centred = earliest_intercept(prob).time
     assert plan.intercept.time_s < centred * 0.97
 
-    def with_circle(psi):
-        try:
-            return earliest_intercept(replace(prob, turns=[tangent_circle((3.0, 0.0, 0.2, None), 1.0, psi, "s", 0)])).time
-        except InfeasibleError:
-            return math.inf
-
-    # brute force over the touching direction: a 1-degree scan, then golden section about its best
-    grid = np.radians(np.arange(0, 360, 1.0))
-    best = min(grid, key=with_circle)
-    a, b = best - math.radians(1), best + math.radians(1)
-    g = (math.sqrt(5) - 1) / 2
-    for _ in range(30):
-        c, d = b - g * (b - a), a + g * (b - a)
-        a, b = (a, d) if with_circle(c) < with_circle(d) else (c, b)
-    brute = with_circle((a + b) / 2)
+    brute = best_touching(prob, (3.0, 0.0, 0.2, None), 1.0, "s")  # every touching direction
     assert abs(plan.intercept.time_s - brute) < 1e-6 * brute
 
 
