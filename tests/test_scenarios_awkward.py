@@ -128,6 +128,16 @@ def test_a_slower_pursuer_is_explained():
         plan_scenario(parse_scenario(data))
 
 
+@pytest.mark.parametrize("r_min", [1.0, 0.548098103392354])
+def test_a_target_as_fast_as_the_pursuer_on_a_parallel_course_is_not_met_at_an_absurd_time(r_min):
+    # Its speed, rebuilt from components, came out 1e-15 below the pursuer's: the horizon was then
+    # 1.6e16 s and rounding "met" the parallel chase at 3e14 s (found by the property test).
+    scn = {"frame": "local", "pursuer": {"x": 0, "y": 0, "theta": 0, "speed": 7.0, "min_turn_radius": r_min},
+           "target": {"x": 0, "y": 1, "theta": 0.3046875, "speed": 7.0}, "airspaces": []}
+    with pytest.raises(InfeasibleError, match="at least as fast as the pursuer"):
+        plan_scenario(scn)
+
+
 def test_a_scenario_too_large_for_the_projection_is_refused():
     data = geo(pursuer__speed_mps=250, pursuer__min_turn_radius_m=2000, safety_margin_m=20,
                target={"lat": 60.0, "lon": 40.0, "heading_deg": 0, "speed_mps": 10},

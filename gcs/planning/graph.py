@@ -119,7 +119,10 @@ def default_horizon(prob: Problem) -> float:
     detour = 2 * math.pi * prob.rmin + sum((math.pi + 2) * o.rho for o in prob.obstacles) + \
         sum(z.shape.length + (math.pi + 2) * max(z.margin, prob.rmin) for z in prob.polygons)
     slowest = ground_speeds(prob)[0]
-    if slowest > prob.vt:
+    # Equal speeds within rounding count as equal: the closing speed of a target as fast as
+    # the pursuer, its speed rebuilt from components, can come out 1e-15 of it and put the
+    # horizon at 1e16 s, where rounding then "meets" a parallel chase that never closes.
+    if slowest - prob.vt > 1e-9 * slowest:
         return 2.0 * (d0 + detour) / (slowest - prob.vt) + 1e-9
     return 10.0 * (d0 + detour) / slowest
 

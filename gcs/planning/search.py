@@ -387,7 +387,7 @@ def _no_intercept_reason(prob: Problem, graph: Graph, horizon: float) -> str:
             return (f"in this wind the pursuer's ground speed along the target's course ({along / prob.vp:.4g} of its "
                     f"airspeed {prob.speed_text(0)}) is not above the target's ({prob.speed_text(1)}): it cannot be "
                     f"caught from behind within the {horizon:.6g} s horizon")
-    if prob.vp <= prob.vt:
+    if prob.vp - prob.vt <= 1e-9 * prob.vp:  # equal within rounding, as default_horizon takes them
         return (f"the target ({prob.speed_text(1)}) is at least as fast as the pursuer ({prob.speed_text(0)}) "
                 f"and cannot be caught within the {horizon:.6g} s horizon")
     return f"no admissible intercept within the {horizon:.6g} s horizon (every meeting point is blocked)"
