@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs import densify
@@ -136,6 +138,7 @@ class _Context:
         self.r_min = float(r_min)
         self.profile = profile
         self.opts = opts
+        self.wind = plan.wind
         self.capacity = min(profile.item_capacity, opts.max_items or profile.item_capacity)
         self.count = 3  # home, DO_CHANGE_SPEED and the final loiter
 
@@ -198,12 +201,53 @@ def _densify(ctx: _Context, arc: ArcSegment) -> list[MissionItem]:
     return out
 
 
-def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
-    """Commanded radius whose stored and flown radius equals the plan, or (None, why)."""
+def _widening_speed(ctx: _Context, arc: ArcSegment) -> float | None:
+    """The speed at which the calm-air widening equals an arc's in the plan's wind (None in calm).
+
+    L1 asks for Vg^2 / r + Kx x (+ Kv x') across the ground track; the airframe delivers turn_gain of
+    it across its air velocity, beta (the drift angle) off the track's normal, so it settles where
+    turn_gain cos(beta) (Kx x + Vg^2 / r) = Vg^2 / r: c(chi) = Vg^2 (1 / (turn_gain cos beta) - 1) / Kx,
+    wider downwind (Vg large) and crosswind (beta large) than the calm c = Va^2 (1 / turn_gain - 1) / Kx
+    (docs/mavlink.md "Turn deficit"). Over the arc, timed at dt = r dchi / Vg, the mean offset is that
+    of the time-weighted mean of c; the speed returned gives that c in the calm formula. Vg and beta
+    are the wind triangle's (gcs.planning.wind, which this package may not import)."""
+    w, sweep, g = ctx.wind, _sweep(arc), ctx.profile.turn_gain
+    if w is None or w.speed_mps <= 0.0 or sweep <= 0.0 or g >= 1.0:
+        return None
+    d = 1.0 if arc.turn == "L" else -1.0  # L: course counter-clockwise
+    phi = arc.start_heading - w.toward + d * sweep * (np.arange(256) + 0.5) / 256
+    cross = w.speed_mps * np.sin(phi)  # the wind across the track, = Va sin(beta)
+    cos_beta = np.sqrt(1.0 - (cross / w.airspeed_mps) ** 2)
+    vg = w.speed_mps * np.cos(phi) + w.airspeed_mps * cos_beta
+    c = vg ** 2 * (1.0 / (g * cos_beta) - 1.0)
+    mean_c = (c / vg).sum() / (1.0 / vg).sum()
+    return float(math.sqrt(mean_c / (1.0 / g - 1.0)))
+
+
+def _loiter_radius(ctx: _Context, planned_m: float, ground_mps: float | None = None) -> tuple[float | None, str]:
+    """Commanded radius whose stored and flown radius equals the plan, or (None, why); `ground_mps`:
+    the speed the loiter is widened at over its arc (`_widening_speed`), else the true airspeed.
+
+    Where no storable radius flies the arc's widening within the tolerance (10 m steps above 255 m),
+    the radius is chosen as in calm air, where the planner put the circle (`VehicleLimits.planned_radius`
+    at the true airspeed), and the report says how far the arc flies off it."""
+    if ground_mps is None or ctx.profile.turn_gain >= 1.0:
+        return _commanded(ctx, planned_m, None)
+    radius, note = _commanded(ctx, planned_m, ground_mps)
+    if radius is None or "not inside it" in note:
+        radius, note = _commanded(ctx, planned_m, None)
+        if radius is not None:
+            arc = ctx.profile.flown_radius(radius, ctx.alt, ctx.airspeed, ground_mps)
+            note += (f"; over its courses, at {ground_mps:.2f} m/s over the ground, it flies {arc:.2f} m "
+                     f"({arc - planned_m:+.2f} m), which 10 m steps cannot compensate")
+    return radius, note
+
+
+def _commanded(ctx: _Context, planned_m: float, ground_mps: float | None) -> tuple[float | None, str]:
     prof = ctx.profile
 
     def flown(c: float) -> float:
-        return prof.flown_radius(c, ctx.alt, ctx.airspeed)
+        return prof.flown_radius(c, ctx.alt, ctx.airspeed, ground_mps)
 
     scale = flown(planned_m) / planned_m  # flown / commanded
     exact = planned_m / scale
@@ -222,6 +266,8 @@ def _loiter_radius(ctx: _Context, planned_m: float) -> tuple[float | None, str]:
     # Absolute cap for large circles, 1 % for small ones (a 0.5 m plan must not fly 1 m).
     tolerance = min(ctx.opts.radius_tolerance_m, 0.01 * planned_m)
     widening = f", turn gain {prof.turn_gain:g} at NAVL1_PERIOD {prof.l1_period_s:g} s" if prof.turn_gain < 1 else ""
+    if widening and ground_mps:
+        widening += f", over its courses at {ground_mps:.2f} m/s over the ground"
     why = (f"x{scale:.4f} (EAS2TAS^2, k = {prof.eas2tas_at(ctx.alt):.4f}, NAVL1_LIM_BANK={prof.lim_bank_deg:g}"
            f"{widening})")
     off = ""
@@ -266,7 +312,7 @@ def _loiter(ctx: _Context, arc: ArcSegment, idx: int, report: list[str],
     shortened = lead > 0.0
     turns = max(0.0, _sweep(arc) - lead + early) / (2.0 * math.pi)
     label = f"arc {idx} ({arc.turn}, {planned_m:.1f} m, {math.degrees(_sweep(arc)):.1f} deg)"
-    radius, note = _loiter_radius(ctx, planned_m)
+    radius, note = _loiter_radius(ctx, planned_m, _widening_speed(ctx, arc))
     if radius is None:
         report.append(f"{label}: {note}; encoded as waypoints")
         return None

@@ -93,11 +93,15 @@ class Profile:
     def eas2tas_at(self, alt_rel_m: float) -> float:
         return self.eas2tas if self.eas2tas is not None else math.sqrt(eas2tas_sq(self.home_amsl_m + alt_rel_m))
 
-    def flown_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float) -> float:
+    def flown_radius(self, commanded_m: float, alt_rel_m: float, airspeed_mps: float,
+                     ground_speed_mps: float | None = None) -> float:
         """Radius flown for a commanded loiter radius (AP_L1_Control::loiter_radius), widened by
-        the airframe's turn deficit (`widened`)."""
+        the airframe's turn deficit (`widened`) at `ground_speed_mps` (L1 turns on the ground
+        velocity; in wind the arc's `arc_widening_speed`), by default the true airspeed."""
         r = self._l1_radius(commanded_m, alt_rel_m, airspeed_mps)
-        return self.widened(r, airspeed_mps * self.eas2tas_at(alt_rel_m)) if self.quantised else r
+        if not self.quantised:
+            return r
+        return self.widened(r, ground_speed_mps or airspeed_mps * self.eas2tas_at(alt_rel_m))
 
     def widened(self, radius_m: float, speed_mps: float) -> float:
         """Where L1 settles circling `radius_m` at `speed_mps` (true airspeed; ground speed in calm).
