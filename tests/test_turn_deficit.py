@@ -12,8 +12,8 @@ from gcs.errors import ScenarioError
 from gcs.mavlink.mission import build_mission
 from gcs.mavlink.profiles import get_profile
 from sitl.cases import paper_at
-from sitl.harness import LIM_BANK_DEG, SITL_TURN, plan_for
-from sitl.mock import MOCK_START
+from sitl.harness import LIM_BANK_DEG, SITL_TURN, plan_for, relative_scenario
+from sitl.mock import MOCK_START, fly_mock
 
 
 def _plan(case: str, speed_mps: float):
@@ -75,3 +75,46 @@ def test_without_the_vehicles_roll_limit_a_steep_turn_is_a_warning():
 def test_bad_airframe_options_are_refused_by_name(field, value):
     with pytest.raises(ScenarioError, match=field):
         build_mission(_plan("ex2b", 28.0), **{field: value})
+
+
+def _delayed_in_wind(from_deg: float):
+    # The delayed case with 100 m turns: in 10 m/s its circles are 211.8 m, storable in whole metres.
+    s = relative_scenario(MOCK_START, speed_mps=22.0, turn_radius_m=100.0, target=(2500.0, 0.0, -90.0, 4.0),
+                          airspaces=[(2500.0, 0.0, 500.0)], name="delayed-100")
+    s["wind"] = {"speed_mps": 10.0, "from_deg": from_deg}
+    return plan_for(s, 0.0, LIM_BANK_DEG, airframe=True)
+
+
+def _first_loiter(plan):
+    m = build_mission(plan, lim_bank_deg=LIM_BANK_DEG, **SITL_TURN)
+    prof = get_profile(lim_bank_deg=LIM_BANK_DEG, eas2tas=m.eas2tas.ratio, **SITL_TURN)
+    arc = plan.segments[0]
+    assert arc.type == "arc" and arc.radius_m < 255.0
+    loiter = next(i for i in m.items if i.command == 18)
+    # the calm-air rule: the storable radius that flies the plan at the true airspeed
+    calm = min(range(150, 256), key=lambda c: abs(prof.flown_radius(c, plan.pursuer.alt_m, m.airspeed_mps)
+                                                  - arc.radius_m))
+    return abs(loiter.param3), calm, m
+
+
+def test_a_loiter_is_commanded_for_the_widening_over_the_courses_it_flies():
+    # Entered downwind (wind from 270, the hold turns right from east), the arc is flown fast and crosswind:
+    # widened more than at the true airspeed, so it is commanded tighter. Entered upwind, the start turn
+    # (19 deg at 12 m/s) is widened less, so it is commanded wider.
+    down, calm_down, m = _first_loiter(_delayed_in_wind(270.0))
+    assert down < calm_down, m.report
+    assert any("over its courses at" in line and f"commanded as {down:.0f} m" in line for line in m.report)
+    up, calm_up, _ = _first_loiter(_delayed_in_wind(90.0))
+    assert up > calm_up
+
+
+def test_in_wind_with_turn_gain_1_the_mission_is_as_before():
+    plan = _delayed_in_wind(270.0)
+    assert build_mission(plan, turn_gain=1.0, l1_period_s=15.0).items == build_mission(plan).items
+
+
+def test_the_calibrated_mock_flies_a_downwind_hold_on_time():
+    # Measured: 26.0 m off at the planned time (+0.95 s) with the true-airspeed rule, 7.2 m (+0.25 s) so.
+    plan = _delayed_in_wind(315.0)
+    flight = fly_mock(plan, "loiter", 0.0, (10.0, 315.0), calibrated=True, lim_bank_deg=LIM_BANK_DEG)
+    assert flight.at_planned_m < 15.0, flight
