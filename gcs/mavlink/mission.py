@@ -233,13 +233,15 @@ def _loiter_radius(ctx: _Context, planned_m: float, ground_mps: float | None = N
     at the true airspeed), and the report says how far the arc flies off it."""
     if ground_mps is None or ctx.profile.turn_gain >= 1.0:
         return _commanded(ctx, planned_m, None)
+    def flown(c: float) -> float:
+        return ctx.profile.flown_radius(c, ctx.alt, ctx.airspeed, ground_mps)
+
     radius, note = _commanded(ctx, planned_m, ground_mps)
-    if radius is None or "not inside it" in note:
+    if radius is None or abs(flown(radius) - planned_m) > min(ctx.opts.radius_tolerance_m, 0.01 * planned_m):
         radius, note = _commanded(ctx, planned_m, None)
         if radius is not None:
-            arc = ctx.profile.flown_radius(radius, ctx.alt, ctx.airspeed, ground_mps)
-            note += (f"; over its courses, at {ground_mps:.2f} m/s over the ground, it flies {arc:.2f} m "
-                     f"({arc - planned_m:+.2f} m), which 10 m steps cannot compensate")
+            note += (f"; over its courses, at {ground_mps:.2f} m/s over the ground, it flies {flown(radius):.2f} m "
+                     f"({flown(radius) - planned_m:+.2f} m), which 10 m steps cannot compensate")
     return radius, note
 
 
