@@ -21,6 +21,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs import densify
+from gcs.airmass import drift_cos, ground_factor
 from gcs.errors import ScenarioError
 from gcs.frame import Frame, line_vertices
 from gcs.plan import ArcSegment, LineSegment, Plan
@@ -210,15 +211,14 @@ def _widening_speed(ctx: _Context, arc: ArcSegment) -> float | None:
     wider downwind (Vg large) and crosswind (beta large) than the calm c = Va^2 (1 / turn_gain - 1) / Kx
     (docs/mavlink.md "Turn deficit"). Over the arc, timed at dt = r dchi / Vg, the mean offset is that
     of the time-weighted mean of c; the speed returned gives that c in the calm formula. Vg and beta
-    are the wind triangle's (gcs.planning.wind, which this package may not import)."""
+    are the wind triangle's (gcs.airmass, which the planner times its paths with)."""
     w, sweep, g = ctx.wind, _sweep(arc), ctx.profile.turn_gain
     if w is None or w.speed_mps <= 0.0 or sweep <= 0.0 or g >= 1.0:
         return None
     d = 1.0 if arc.turn == "L" else -1.0  # L: course counter-clockwise
     phi = arc.start_heading - w.toward + d * sweep * (np.arange(256) + 0.5) / 256
-    cross = w.speed_mps * np.sin(phi)  # the wind across the track, = Va sin(beta)
-    cos_beta = np.sqrt(1.0 - (cross / w.airspeed_mps) ** 2)
-    vg = w.speed_mps * np.cos(phi) + w.airspeed_mps * cos_beta
+    k = w.speed_mps / w.airspeed_mps
+    cos_beta, vg = drift_cos(k, phi), w.airspeed_mps * ground_factor(k, phi)
     c = vg ** 2 * (1.0 / (g * cos_beta) - 1.0)
     mean_c = (c / vg).sum() / (1.0 / vg).sum()
     return float(math.sqrt(mean_c / (1.0 / g - 1.0)))

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipeinc
 
+from gcs.airmass import ground_factor
+
 RULE = "R_min ((Va + W) / Va)^2"
 
 
@@ -36,9 +38,7 @@ class Wind:
 
     def ground_factor(self, chi):
         """Vg / Va on ground course chi (float or array)."""
-        phi = np.asarray(chi, dtype=float) - self.toward
-        k = self.ratio
-        g = k * np.cos(phi) + np.sqrt(1.0 - (k * np.sin(phi)) ** 2)
+        g = ground_factor(self.ratio, np.asarray(chi, dtype=float) - self.toward)
         return float(g) if g.ndim == 0 else g
 
     def _course_integral(self, phi):
@@ -115,9 +115,7 @@ def piece_cost(wind: Wind | None, piece) -> float:
         return wind.arc_cost(float(c.r), float(piece.start_heading), int(c.d), float(piece.sweep))
     if piece.length == 0:
         return 0.0
-    k = wind.ratio
-    a = piece.heading - wind.toward
-    return piece.length / (k * math.cos(a) + math.sqrt(1.0 - (k * math.sin(a)) ** 2))
+    return piece.length / float(ground_factor(wind.ratio, piece.heading - wind.toward))
 
 
 def path_cost(wind: Wind | None, pieces) -> float:
