@@ -51,9 +51,11 @@ def _case(name: str):
 
 
 _long = pytest.mark.skipif(not long_flights(), reason="a longer SITL flight: set GCS_SITL_LONG=1")
-# CI flies three: the crossing, the delayed case and ex1b; the tail-chase (two airspace wraps, as
-# ex1b's) with GCS_SITL_LONG=1.
-FLOWN = ["crossing", "delayed", "ex1b", pytest.param("tail-chase", marks=_long)]
+# CI flies three: the crossing, the delayed case and the tail-chase; ex1b with GCS_SITL_LONG=1. At 20 m/s
+# ex1b's 50 m turns are within 15 % of the tightest circle L1 holds outside its commanded one (43.6 m,
+# docs/mavlink.md "Turn deficit"), and on a loaded machine SITL once flew one of them a whole extra
+# circle (+16 s; 0.7-1.4 m in the other runs): a marginal case, not one for every CI run.
+FLOWN = ["crossing", "delayed", "tail-chase", pytest.param("ex1b", marks=_long)]
 
 
 @pytest.fixture(scope="module")
