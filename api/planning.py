@@ -50,7 +50,7 @@ def plan_job(data: dict[str, Any], vehicle: dict[str, Any] | None = None) -> tup
         turn = {k: vehicle[k] for k in ("turn_gain", "l1_period_s") if vehicle and vehicle.get(k) is not None}
         limits = None if vehicle is None else get_profile(
             vehicle["profile"], lim_bank_deg=vehicle["lim_bank_deg"],
-            home_amsl_m=vehicle["home_amsl_m"], **turn).limits(scn.altitude_m(), speed_mps=_airspeed_mps(scn))
+            home_amsl_m=vehicle["home_amsl_m"], **turn).limits(scn.altitude_m(), speed_mps=scn.airspeed_mps())
         plan = plan_scenario(scn, limits=limits)
     except errors.ScenarioError as err:
         return "ScenarioError", err.issues
@@ -63,12 +63,6 @@ def plan_job(data: dict[str, Any], vehicle: dict[str, Any] | None = None) -> tup
         log.warning("planner arithmetic failure", exc_info=True)
         return "SolverError", f"numbers out of range for the planner ({type(err).__name__}: {err})"
     return "ok", plan.model_dump(mode="json")
-
-
-def _airspeed_mps(scn) -> float:
-    """The pursuer's speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
-    p = scn.pursuer
-    return p.speed_mps if hasattr(p, "speed_mps") else p.speed * scn.unit_m
 
 
 def _die_with_parent(parent_pid: int) -> None:

@@ -443,6 +443,10 @@ class GeoScenario(_Common):
         """Mission altitude above home, metres (what a vehicle's limits depend on)."""
         return self.pursuer.alt_m
 
+    def airspeed_mps(self) -> float:
+        """The pursuer's speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
+        return self.pursuer.speed_mps
+
     def margin(self) -> float:
         if self.safety_margin_m is not None:
             return self.safety_margin_m
@@ -474,6 +478,10 @@ class LocalScenario(_Common):
     def altitude_m(self) -> float:
         """Mission altitude above home, metres (what a vehicle's limits depend on)."""
         return self.origin.alt_m
+
+    def airspeed_mps(self) -> float:
+        """The pursuer's speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
+        return self.pursuer.speed * self.unit_m
 
     @model_validator(mode="after")
     def _earth_sized(self):

@@ -89,17 +89,11 @@ def airframe_options(args) -> dict[str, float]:
     return {k: v for k, v in given.items() if v is not None}
 
 
-def planned_airspeed_mps(scenario) -> float:
-    """The scenario's pursuer speed in m/s: its true airspeed (in wind, speeds are airspeeds)."""
-    p = scenario.pursuer
-    return p.speed_mps if hasattr(p, "speed_mps") else p.speed * scenario.unit_m
-
-
 def turn_limits(airframe: dict[str, float], scenario) -> dict[str, float]:
     """upload_limits' airframe arguments: the turn gain and NAVL1_PERIOD, with the planned true airspeed
     when the airframe turns short (the limits then carry the loiter widening)."""
     out = {k: v for k, v in airframe.items() if k in ("turn_gain", "l1_period_s")}
-    return {**out, "speed_mps": planned_airspeed_mps(scenario)} if out.get("turn_gain", 1.0) < 1.0 else out
+    return {**out, "speed_mps": scenario.airspeed_mps()} if out.get("turn_gain", 1.0) < 1.0 else out
 
 
 def vehicle_limits(p: argparse.ArgumentParser, default: str | None) -> None:

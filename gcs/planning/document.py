@@ -144,17 +144,12 @@ def _segments(pl) -> list:
     return segs
 
 
-def _airspeed_mps(pl) -> float:
-    scn = pl.scenario
-    return scn.pursuer.speed * scn.unit_m if pl.frame.kind == "local" else scn.pursuer.speed_mps
-
-
 def _ground_speeds(pl, h0: float, h1: float) -> dict:
     """A segment's ground speeds (m/s) at its start and end courses; nothing in still air."""
     w = pl.prob.wind
     if w is None:
         return {}
-    va = _airspeed_mps(pl)
+    va = pl.scenario.airspeed_mps()
     return {"ground_speed_start_mps": va * w.ground_factor(h0), "ground_speed_end_mps": va * w.ground_factor(h1)}
 
 
@@ -162,7 +157,7 @@ def wind_doc(pl) -> WindDoc | None:
     w, scn, prob = pl.prob.wind, pl.scenario, pl.prob
     if w is None:
         return None
-    va = _airspeed_mps(pl)
+    va = pl.scenario.airspeed_mps()
     if pl.frame.kind == "local":
         from_deg = compass_from_angle(scn.wind.from_theta)
         turn_m = prob.rmin * pl.frame.unit_m
