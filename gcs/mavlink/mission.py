@@ -29,7 +29,7 @@ from gcs.vehicle import VehicleLimits
 from gcs.mavlink.airdata import AirspeedRatio, resolve
 from gcs.mavlink.enclose import enclose
 from gcs.mavlink.items import FENCE, MissionItem, f32
-from gcs.mavlink.profiles import (ARDUPLANE_L1_DAMPING, ARDUPLANE_L1_PERIOD_S, ARDUPLANE_ROLL_LIMIT_DEG, Profile,
+from gcs.mavlink.profiles import (ARDUPLANE_L1_DAMPING, ARDUPLANE_L1_PERIOD_S, ARDUPLANE_ROLL_LIMIT_DEG, GRAVITY, Profile,
                                   get_profile)
 
 ARC_MODES = ("loiter", "waypoints")
@@ -512,7 +512,7 @@ def _bank_report(ctx: _Context, plan: Plan, segs: list) -> list[str]:
             f"{bank:.1f} deg of bank{gain}")
     l1_m = prof.l1_min_radius(speed)
     if limit is not None and bank > limit:
-        widest = speed ** 2 / (9.80665 * min(prof.turn_gain, 1.0) * math.tan(math.radians(limit)))
+        widest = speed ** 2 / (GRAVITY * min(prof.turn_gain, 1.0) * math.tan(math.radians(limit)))
         why = (f"more than the vehicle's ROLL_LIMIT_DEG of {limit:g} deg: ArduPlane clamps its roll there",
                widest)
     elif l1_m is not None and r_m < l1_m:
