@@ -27,6 +27,14 @@ def airframe_of(options: Any) -> dict[str, float]:
     return {k: v for k in AIRFRAME_OPTIONS if (v := getattr(options, k)) is not None}
 
 
+def turn_limits(airframe: dict[str, float], scenario: Any) -> dict[str, float]:
+    """The planning limits' airframe arguments (`Profile.limits` / `upload_limits`): the turn gain and
+    NAVL1_PERIOD, with the scenario's true airspeed when the airframe turns short (the limits then
+    carry the loiter widening)."""
+    out = {k: v for k, v in airframe.items() if k in ("turn_gain", "l1_period_s")}
+    return {**out, "speed_mps": scenario.airspeed_mps()} if out.get("turn_gain", 1.0) < 1.0 else out
+
+
 class RadiusStep(BaseModel):
     """Loiter radii up to `up_to_m` are stored in whole multiples of `step_m`."""
 

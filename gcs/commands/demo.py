@@ -35,6 +35,7 @@ from gcs.session.log import SessionWriter
 from gcs.plan import Plan
 from gcs.session.recorder import SessionRecorder, UploadOptions
 from gcs.session.records import TrackRecord
+from gcs.vehicle import turn_limits
 
 DEFAULT_SPEEDUP = 100.0
 # The simulated airframe turns a little tighter than the planning limit, as a real one
@@ -215,7 +216,7 @@ def run_demo(opts: DemoOptions, bar: ProgressBar | None = None) -> DemoResult:
     bar.update("plan", 0.0)
     t = time.monotonic()
     # for the vehicle flown (home at sea level, as _vehicle_config places it): its arcs are stored loiters
-    turn = options.turn_limits(opts.airframe, scenario)
+    turn = turn_limits(opts.airframe, scenario)
     limits = upload_limits(opts.profile, scenario.altitude_m(), **turn)
     plan = plan_scenario(scenario, limits=limits)
     plan = wind_from.noted(plan, [limits.note()])

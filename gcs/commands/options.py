@@ -7,6 +7,7 @@ import argparse
 import math
 
 from gcs.errors import UsageError
+from gcs.vehicle import turn_limits
 
 
 def _number(text: str) -> float:
@@ -87,13 +88,6 @@ def airframe_options(args) -> dict[str, float]:
     given = {"turn_gain": getattr(args, "turn_gain", None), "l1_period_s": getattr(args, "l1_period", None),
              "roll_limit_deg": getattr(args, "roll_limit", None)}
     return {k: v for k, v in given.items() if v is not None}
-
-
-def turn_limits(airframe: dict[str, float], scenario) -> dict[str, float]:
-    """upload_limits' airframe arguments: the turn gain and NAVL1_PERIOD, with the planned true airspeed
-    when the airframe turns short (the limits then carry the loiter widening)."""
-    out = {k: v for k, v in airframe.items() if k in ("turn_gain", "l1_period_s")}
-    return {**out, "speed_mps": scenario.airspeed_mps()} if out.get("turn_gain", 1.0) < 1.0 else out
 
 
 def vehicle_limits(p: argparse.ArgumentParser, default: str | None) -> None:

@@ -24,6 +24,7 @@ from gcs.mavlink.profiles import PROFILE_NAMES
 from gcs.mavlink.session import AIR_WINDOW_S
 from gcs.scenario import GeoScenario, issues_from, parse_scenario, read_json
 from gcs.session.recorder import UploadOptions, record_upload
+from gcs.vehicle import turn_limits
 
 
 def register(sub):
@@ -108,7 +109,7 @@ def _for_vehicle(args, scn) -> tuple[Plan, str]:
     from gcs.planning.planner import plan_scenario
     profile, lim_bank, home = args.profile, args.lim_bank, args.home_amsl
     alt, airframe = scn.altitude_m(), options.airframe_options(args)
-    turn = options.turn_limits(airframe, scn)
+    turn = turn_limits(airframe, scn)
     limits = upload_limits(profile, alt, lim_bank_deg=lim_bank, home_amsl_m=home or 0.0, **turn)
     plan = plan_scenario(scn, limits=limits)
     if lim_bank > 0 or not get_profile(profile).scales_radius():

@@ -54,7 +54,7 @@ from gcs.planning.planner import plan_scenario
 from gcs.scenario import default_margin, parse_scenario
 from gcs.session import records as rec_models
 from gcs.session.log import location_fix
-from gcs.vehicle import AIRFRAME_OPTIONS, airframe_of
+from gcs.vehicle import AIRFRAME_OPTIONS, airframe_of, turn_limits
 
 
 WIND_MIN_MPS = 0.5  # a reported wind below this is planned as still air
@@ -327,9 +327,7 @@ class InterceptLoop:
         """Planned for the vehicle's limits at its home elevation and measured airspeed ratio, as
         the mission is built (`replan`): every arc, the wind's enlarged turns included, a stored loiter."""
         parsed = parse_scenario(scn)
-        turn = {k: v for k, v in self.airframe().items() if k != "roll_limit_deg"}
-        if turn.get("turn_gain", 1.0) < 1.0:
-            turn["speed_mps"] = parsed.pursuer.speed_mps  # the planned true airspeed: the loiter widening
+        turn = turn_limits(self.airframe(), parsed)  # with the planned true airspeed: the loiter widening
         limits = upload_limits(self.opt.profile, parsed.altitude_m(), lim_bank_deg=self.opt.lim_bank_deg,
                                home_amsl_m=self._home_amsl_m, eas2tas=self._air.ratio if self._air else None, **turn)
         plan = plan_scenario(parsed, limits=limits)
